@@ -1,0 +1,1 @@
+"""lcn-lab's service: FastAPI routes, settings, the ``lcn`` command."""

@@ -1,0 +1,22 @@
+"""Settings: ``LCN_*`` environment variables, with defaults that need nothing installed."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    """Where the dashboard listens and where it keeps its data.
+
+    The defaults run on a laptop with nothing else installed: the dashboard on
+    http://127.0.0.1:8000 and everything it writes under ``./lcn-data``.
+    """
+
+    model_config = SettingsConfigDict(env_prefix="LCN_", env_file=".env", extra="ignore")
+
+    host: str = Field("127.0.0.1", description="Interface to listen on (127.0.0.1 = this computer only).")
+    port: int = Field(8000, ge=1, le=65535, description="TCP port of the dashboard.")
+    data_dir: Path = Field(Path("lcn-data"), description="Folder for the registry, policies and logs.")

@@ -1,0 +1,88 @@
+"""Randomness stages (thesis 6.3 and 6.4, Tables 10 to 12).
+
+=====  ==========================  ===================================  =====================
+stage  rotation (actions 0 / 2)    forward (action 1)                   thesis target
+=====  ==========================  ===================================  =====================
+1      -25 / +25 deg               straight                             fixed (150, 400)
+2      -90*U / +90*U, U ~ U(0,1)   straight                             fixed
+3      -90*U / +90*U               straight                             six, cycled every 99
+4      -90*U / +90*U               plus a rotation of -45*U1 + 45*U2    random, every 50
+=====  ==========================  ===================================  =====================
+
+The stage fixes the dynamics noise; the target schedule is a separate spec
+(:mod:`lcn_core.sim.targets`), with the stage's thesis schedule as the default.
+
+Random numbers are drawn at a fixed rate: every step draws ``draws_per_step`` uniforms whatever
+the action (rotation U, then U1, U2), so a seed fixes the noise sequence independently of the
+policy, and the scalar and batch implementations consume their generators identically.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from lcn_core.errors import ConfigError, require_choice, require_finite
+
+FORWARD_NOISE_ORDERS = ("after", "before")
+DEFAULT_FORWARD_NOISE_ORDER = "after"
+
+
+@dataclass(frozen=True)
+class NoiseSpec:
+    """How much each action's effect varies.
+
+    Without ``random_rotation`` a side leg turns the body by the fixed
+    :attr:`SwimmerParams.rotation_deg` (25 deg); with it, by ``random_rotation_max_deg * U``.
+
+    ``forward_noise_order`` says when stage 4's extra forward rotation is applied:
+
+    - ``"after"`` (default): the swimmer moves along the heading it had when the middle leg was
+      lit, and the asymmetric flow turns it during the move. The move direction is then the one
+      the vision measured before firing, which is what the controller sees on the rig, and it is
+      the natural reading of Table 12 ("forward movement with random rotation"). It is also the
+      order the reference baselines (``shared/reference/rl-baselines.md``) were measured with.
+    - ``"before"``: the body turns first and then moves along the perturbed heading; a harder
+      variant (lower success ceiling) kept for comparison.
+    """
+
+    random_rotation: bool = False
+    random_rotation_max_deg: float = 90.0
+    forward_rotation_max_deg: float = 0.0
+    forward_noise_order: str = DEFAULT_FORWARD_NOISE_ORDER
+
+    def __post_init__(self) -> None:
+        for name in ("random_rotation_max_deg", "forward_rotation_max_deg"):
+            value = require_finite(f"noise.{name}", getattr(self, name))
+            if not 0.0 <= value <= 180.0:
+                raise ConfigError(f"noise.{name}", f"must be in [0, 180]; got {value!r}")
+        require_choice("forward_noise", self.forward_noise_order, FORWARD_NOISE_ORDERS)
+
+    @property
+    def forward_noise(self) -> bool:
+        return self.forward_rotation_max_deg > 0.0
+
+    @property
+    def draws_per_step(self) -> int:
+        """Uniforms drawn per step: none, U (rotation), or U, U1, U2 (stage 4)."""
+        if self.forward_noise:
+            return 3
+        return 1 if self.random_rotation else 0
+
+    @property
+    def draws_per_forward(self) -> int:
+        """Uniforms drawn by the reset's forward pre-step (U1, U2 when forward is noisy)."""
+        return 2 if self.forward_noise else 0
+
+
+STAGES = (1, 2, 3, 4)
+
+
+def noise_for_stage(stage: int, forward_noise: str = DEFAULT_FORWARD_NOISE_ORDER) -> NoiseSpec:
+    """The thesis noise of ``stage`` (1 to 4)."""
+    require_choice("stage", stage, STAGES)
+    require_choice("forward_noise", forward_noise, FORWARD_NOISE_ORDERS)
+    return NoiseSpec(
+        random_rotation=stage >= 2,
+        forward_rotation_max_deg=45.0 if stage >= 4 else 0.0,
+        forward_noise_order=forward_noise,
+    )

@@ -1,0 +1,96 @@
+"""The service and the ``lcn`` command as a user meets them."""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import cv2
+import pytest
+from fastapi.testclient import TestClient
+
+from app.cli import main
+from app.config import Settings
+from app.main import create_app
+
+REPO = Path(__file__).resolve().parent.parent
+LCN = [sys.executable, "-m", "app.cli"]
+
+
+def test_health_and_index(tmp_path):
+    client = TestClient(create_app(Settings(data_dir=tmp_path)))
+    health = client.get("/health")
+    assert health.status_code == 200
+    assert health.json()["status"] == "ok" and health.json()["simulator"] == "LCNSwimmer-v0"
+    page = client.get("/")
+    assert page.status_code == 200 and "lcn-lab" in page.text
+
+
+def test_help_lists_the_subcommands():
+    out = subprocess.run([*LCN, "--help"], capture_output=True, text=True, cwd=REPO, check=True).stdout
+    assert "serve" in out and "sim" in out
+
+
+def test_sim_prints_a_summary_and_draws_a_trajectory(tmp_path, capsys):
+    png = tmp_path / "episode.png"
+    assert main(["sim", "--stage", "4", "--episodes", "2000", "--render", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "episodes          2000" in out and "reached target" in out
+    image = cv2.imread(str(png))
+    assert image is not None and image.shape == (500, 500, 3)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["sim", "--episodes", "0"], "episodes: must be a whole number in [1, inf]"),
+        (["sim", "--max-steps", "-3"], "max_steps: must be a whole number in [1, inf]"),
+        (["sim", "--target", "0", "0"], "target: must lie inside the boundary circle"),
+        (["sim", "--stage", "7"], "argument --stage: invalid choice"),
+        (["sim", "--reward", "lots"], "argument --reward: invalid choice"),
+        (["serve", "--port", "http"], "argument --port: invalid int value"),
+    ],
+)
+def test_bad_arguments_exit_2_with_a_message(argv, message):
+    result = subprocess.run([*LCN, *argv], capture_output=True, text=True, cwd=REPO)
+    assert result.returncode == 2
+    assert message in result.stderr
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+def test_lcn_serve_answers_health_over_tcp(tmp_path):
+    port = _free_port()
+    env = {"LCN_DATA_DIR": str(tmp_path / "data"), "PATH": "/usr/bin:/bin"}
+    server = subprocess.Popen(
+        [*LCN, "serve", "--port", str(port)],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
+    try:
+        deadline = time.monotonic() + 30
+        while True:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/health", timeout=1) as reply:
+                    assert json.load(reply)["status"] == "ok"
+                    break
+            except OSError:
+                assert server.poll() is None, server.stdout.read().decode()
+                assert time.monotonic() < deadline, "server did not answer within 30 s"
+                time.sleep(0.2)
+        assert (tmp_path / "data").is_dir()
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
