@@ -47,6 +47,131 @@ def _sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train(args: argparse.Namespace) -> int:
+    from datetime import datetime
+    from pathlib import Path
+
+    from app.config import Settings
+    from lcn_core.errors import require_int
+    from lcn_core.rl.config import resolve_preset
+    from lcn_core.rl.curriculum import resolve_curriculum, single_stage
+    from lcn_core.rl.training_run import run_training
+
+    config = resolve_preset(args.preset)
+    if args.curriculum and args.stage:
+        raise ConfigError("curriculum", "give either --curriculum or --stage, not both")
+    if args.stage:
+        steps = args.steps if args.steps is not None or args.episodes is not None else 200_000
+        curriculum = single_stage(args.stage, args.episodes, steps)
+    else:
+        if args.episodes is not None or args.steps is not None:
+            raise ConfigError(
+                "budget", "--episodes/--steps go with --stage; a curriculum sets its own budgets"
+            )
+        curriculum = resolve_curriculum(args.curriculum or args.preset)
+    require_int("eval_every", args.eval_every, low=1)
+    out = (
+        Path(args.out)
+        if args.out
+        else Settings().data_dir / "runs" / datetime.now().strftime("train-%Y%m%d-%H%M%S")
+    )
+    print(f"training preset {args.preset!r}, curriculum {curriculum.name!r}, seed {args.seed} -> {out}")
+    summary = run_training(
+        config,
+        curriculum,
+        out,
+        seed=args.seed,
+        resume=args.resume,
+        eval_every=args.eval_every,
+        eval_episodes=args.eval_episodes,
+        progress=not args.quiet,
+    )
+    print(summary.table())
+    if summary.interrupted:
+        print(f"interrupted: resume with --resume {out / 'checkpoint.pt'}")
+        return 130
+    return 0
+
+
+def _resolve_policy(name: str, stage: int, max_steps: int, forward_noise: str):
+    from lcn_core.rl.oracle import Oracle, OracleSpec
+    from lcn_core.rl.policies import GreedyTurnPolicy, RandomPolicy, load_policy
+
+    if name == "random":
+        return RandomPolicy(0)
+    if name == "greedy" or name.startswith("greedy:"):
+        threshold = name.partition(":")[2] or "45"
+        try:
+            return GreedyTurnPolicy(float(threshold))
+        except ValueError:
+            raise ConfigError(
+                "policy", f"greedy:THRESHOLD needs a number of degrees; got {threshold!r}"
+            ) from None
+    if name == "oracle":
+        return Oracle(OracleSpec(stage=stage, horizon=max_steps, forward_noise=forward_noise)).policy()
+    return load_policy(name)
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from lcn_core.rl.evaluation import evaluate, format_results
+
+    rows = {}
+    for limit in args.max_steps:
+        policy = _resolve_policy(args.policy, args.stage, limit, args.forward_noise)
+        rows.setdefault(args.policy, {}).update(
+            evaluate(
+                policy,
+                stage=args.stage,
+                target=tuple(args.target) if args.target else None,
+                episodes=args.episodes,
+                max_steps=limit,
+                seed=args.seed,
+                forward_noise=args.forward_noise,
+            )
+        )
+    print(format_results(rows))
+    return 0
+
+
+def _oracle(args: argparse.Namespace) -> int:
+    from lcn_core.rl.evaluation import evaluate, format_results
+    from lcn_core.rl.oracle import Oracle, OracleSpec
+    from lcn_core.rl.policies import GreedyTurnPolicy, save_policy
+    from lcn_core.sim.vector_env import SwimmerVectorEnv
+
+    spec = OracleSpec(stage=args.stage, horizon=args.max_steps, forward_noise=args.forward_noise)
+    oracle = Oracle(spec)
+    starts, _ = SwimmerVectorEnv(
+        num_envs=args.episodes, stage=args.stage, forward_noise=args.forward_noise
+    ).reset(seed=args.seed)
+    ceiling = oracle.ceiling(starts)
+    policy = oracle.policy(ceiling)
+    print(f"stage {args.stage}, {args.max_steps} steps, forward noise {args.forward_noise!r}")
+    print(f"success ceiling (boundary ignored, so an upper bound): {ceiling:.2%}")
+    rows = {
+        "oracle": evaluate(
+            policy,
+            stage=args.stage,
+            episodes=args.episodes,
+            max_steps=args.max_steps,
+            seed=args.seed,
+            forward_noise=args.forward_noise,
+        ),
+        "greedy:45": evaluate(
+            GreedyTurnPolicy(45),
+            stage=args.stage,
+            episodes=args.episodes,
+            max_steps=args.max_steps,
+            seed=args.seed,
+            forward_noise=args.forward_noise,
+        ),
+    }
+    print(format_results(rows))
+    if args.out:
+        print(f"oracle policy written to {save_policy(policy, args.out)}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="lcn", description="lcn-lab: light-driven soft micro-robot control."
@@ -72,6 +197,59 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--render", metavar="PNG", help="draw the first episode's trajectory to this PNG file")
     sim.set_defaults(run=_sim)
+
+    train = sub.add_parser("train", help="train a deep-Q controller (a preset, a curriculum or one stage)")
+    train.add_argument(
+        "--preset", default="fast", choices=("fast", "thesis"), help="hyper-parameters (default fast)"
+    )
+    train.add_argument(
+        "--curriculum", choices=("fast", "thesis"), help="stages to train through (default: the preset's)"
+    )
+    train.add_argument(
+        "--stage", type=int, choices=(1, 2, 3, 4), help="train one stage instead of a curriculum"
+    )
+    train.add_argument("--episodes", type=int, help="budget in episodes (with --stage)")
+    train.add_argument("--steps", type=int, help="budget in env steps (with --stage; default 200000)")
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--out", help="output folder (default LCN_DATA_DIR/runs/train-TIME)")
+    train.add_argument(
+        "--resume", metavar="CHECKPOINT", help="continue from a checkpoint.pt (same preset and stages)"
+    )
+    train.add_argument(
+        "--eval-every", type=int, default=10_000, help="env steps between evaluations (best policy)"
+    )
+    train.add_argument("--eval-episodes", type=int, default=10_000, help="episodes per periodic evaluation")
+    train.add_argument("--quiet", action="store_true", help="no progress bar")
+    train.set_defaults(run=_train)
+
+    ev = sub.add_parser(
+        "eval", help="evaluate a policy file or a baseline (greedy, greedy:DEG, random, oracle)"
+    )
+    ev.add_argument("policy", help="policy file (.pt) or baseline name")
+    ev.add_argument("--stage", type=int, default=4, choices=(1, 2, 3, 4))
+    ev.add_argument(
+        "--target",
+        type=float,
+        nargs=2,
+        metavar=("X", "Y"),
+        help="fixed target (default: the stage's schedule)",
+    )
+    ev.add_argument("--episodes", type=int, default=100_000)
+    ev.add_argument("--max-steps", type=int, nargs="+", default=[20, 50], help="step limits (default 20 50)")
+    ev.add_argument("--seed", type=int, default=7)
+    ev.add_argument("--forward-noise", default="after", choices=("after", "before"))
+    ev.set_defaults(run=_eval)
+
+    orc = sub.add_parser(
+        "oracle", help="solve the dynamic-programming oracle: success ceiling and its policy"
+    )
+    orc.add_argument("--stage", type=int, default=4, choices=(1, 2, 3, 4))
+    orc.add_argument("--max-steps", type=int, default=20, help="horizon K (default 20)")
+    orc.add_argument("--episodes", type=int, default=100_000, help="episodes for the ceiling and the check")
+    orc.add_argument("--seed", type=int, default=7)
+    orc.add_argument("--forward-noise", default="after", choices=("after", "before"))
+    orc.add_argument("--out", help="write the oracle policy to this file")
+    orc.set_defaults(run=_oracle)
     return parser
 
 

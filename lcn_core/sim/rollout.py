@@ -15,6 +15,7 @@ from lcn_core.sim.env import SwimmerEnv
 from lcn_core.sim.vector_env import SwimmerVectorEnv
 
 ActionRule = Callable[[np.ndarray], np.ndarray]
+TimedActionRule = Callable[[np.ndarray, int], np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -50,17 +51,28 @@ class EpisodeBatch:
 
 
 def first_episodes(
-    env: SwimmerVectorEnv, act: ActionRule, seed: int | None, options: dict | None = None
+    env: SwimmerVectorEnv,
+    act: ActionRule | None,
+    seed: int | None,
+    options: dict | None = None,
+    act_at: TimedActionRule | None = None,
 ) -> EpisodeBatch:
-    """Step ``env`` until each of its envs has finished one episode; later episodes are ignored."""
+    """Step ``env`` until each of its envs has finished one episode; later episodes are ignored.
+
+    ``act_at(obs, step)`` replaces ``act`` for rules that depend on the step index (all first
+    episodes start together, so the index is the same for every env still running).
+    """
     n = env.num_envs
     obs, _ = env.reset(seed=seed, options=options)
     returns = np.zeros(n)
     lengths = np.zeros(n, np.int64)
     outcomes = np.zeros(n, np.int8)
     running = np.ones(n, np.bool_)
+    step = 0
     while running.any():
-        obs, reward, terminated, truncated, info = env.step(act(obs))
+        actions = act_at(obs, step) if act_at is not None else act(obs)
+        obs, reward, terminated, truncated, info = env.step(actions)
+        step += 1
         returns += np.where(running, reward, 0.0)
         done = (terminated | truncated) & running
         lengths[done] = info["steps"][done]

@@ -188,6 +188,37 @@ class SwimmerVectorEnv(gym.vector.VectorEnv):
             self._pool.shutdown(wait=True)
             self._pool = None
 
+    _STATE_ARRAYS = (
+        "x",
+        "y",
+        "a",
+        "hx",
+        "hy",
+        "d",
+        "pre_d",
+        "cos_angle",
+        "xt",
+        "yt",
+        "steps",
+        "episode",
+        "_obs",
+    )
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue exactly where this env is (for training checkpoints)."""
+        state = {name: getattr(self, name).copy() for name in self._STATE_ARRAYS}
+        state["rng"] = self._np_random.bit_generator.state
+        state["started"] = self._started
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if state["x"].shape != (self.num_envs,):
+            raise ConfigError("state", f"is for {state['x'].shape[0]} envs, this env has {self.num_envs}")
+        for name in self._STATE_ARRAYS:
+            setattr(self, name, state[name].copy())
+        self._np_random.bit_generator.state = state["rng"]
+        self._started = state["started"]
+
     # -- internals ---------------------------------------------------------------------------
     def _reset_rows(self, rows: np.ndarray, targets: np.ndarray | None, first: bool) -> np.ndarray:
         """Start new episodes for ``rows`` (target, start pose, the thesis pre-step, measure);

@@ -1,0 +1,155 @@
+"""Curricula: a sequence of training stages, each warm-starting from the previous one.
+
+A stage names its environment (noise stage, target schedule, reward, step limit), its budget
+(episodes and/or env steps), its stop criteria and whether the replay buffer is kept from the
+stage before (the thesis kept it: ``ResetExperienceBufferBeforeTraining = 0``). The agent
+(weights, optimiser, epsilon) always carries over, as the thesis continued from saved agents.
+
+==========  ===============================================================================
+preset      stages
+==========  ===============================================================================
+``thesis``  stages 1, 2, 3, 4 with the thesis's 500, 1,200, 2,000 and 4,500 episodes (20 steps
+            each, Program 3's criteria: save at return >= 100, stop at a 5-episode average of
+            300, which the reward never reaches, so the episode budgets decide)
+``fast``    stage 4 with random targets for 200,000 env steps: the reference measurements found
+            no benefit in the earlier stages for a learner that sees the full noise from the start
+==========  ===============================================================================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from lcn_core.errors import ConfigError, require_choice, require_int
+from lcn_core.rl.trainer import Callback, StopCriteria, Trainer, TrainResult
+from lcn_core.sim.config import SwimmerConfig, make_config
+
+
+@dataclass(frozen=True)
+class CurriculumStage:
+    name: str
+    stage: int
+    target: Any = None
+    reward: str = "thesis-code"
+    forward_noise: str = "after"
+    max_episode_steps: int = 20
+    episodes: int | None = None
+    env_steps: int | None = None
+    stop_average_return: float | None = None
+    average_window: int = 5
+    save_return_threshold: float | None = 100.0
+    keep_replay: bool = True
+
+    def env_config(self) -> SwimmerConfig:
+        return make_config(
+            stage=self.stage, reward=self.reward, target=self.target, forward_noise=self.forward_noise
+        )
+
+    def criteria(self) -> StopCriteria:
+        return StopCriteria(
+            max_episodes=self.episodes,
+            max_env_steps=self.env_steps,
+            stop_average_return=self.stop_average_return,
+            average_window=self.average_window,
+            save_return_threshold=self.save_return_threshold,
+        )
+
+    def validate(self) -> None:
+        self.env_config()
+        self.criteria()
+        require_int(f"{self.name}.max_episode_steps", self.max_episode_steps, low=1)
+
+
+@dataclass(frozen=True)
+class CurriculumSpec:
+    name: str
+    stages: tuple[CurriculumStage, ...] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        if not self.stages:
+            raise ConfigError("curriculum", "must have at least one stage")
+        for stage in self.stages:
+            stage.validate()
+
+
+def _thesis_stage(stage: int, episodes: int) -> CurriculumStage:
+    return CurriculumStage(
+        name=f"stage {stage}",
+        stage=stage,
+        episodes=episodes,
+        stop_average_return=300.0,
+        average_window=5,
+        save_return_threshold=100.0,
+        keep_replay=True,
+    )
+
+
+CURRICULA: dict[str, CurriculumSpec] = {
+    "thesis": CurriculumSpec(
+        "thesis",
+        (_thesis_stage(1, 500), _thesis_stage(2, 1200), _thesis_stage(3, 2000), _thesis_stage(4, 4500)),
+    ),
+    "fast": CurriculumSpec("fast", (CurriculumStage(name="stage 4", stage=4, env_steps=200_000),)),
+}
+
+
+def resolve_curriculum(name: str) -> CurriculumSpec:
+    return CURRICULA[require_choice("curriculum", name, CURRICULA)]
+
+
+def single_stage(stage: int, episodes: int | None, env_steps: int | None, **kwargs: Any) -> CurriculumSpec:
+    """A one-stage curriculum (``lcn train --stage N`` with a budget)."""
+    if episodes is None and env_steps is None:
+        raise ConfigError("budget", "give --episodes or --steps (or both)")
+    return CurriculumSpec(
+        f"stage {stage}",
+        (CurriculumStage(f"stage {stage}", stage, episodes=episodes, env_steps=env_steps, **kwargs),),
+    )
+
+
+def make_trainer(config: Any, spec: CurriculumSpec, seed: int = 0, **kwargs: Any) -> Trainer:
+    """A trainer set up for the first stage of ``spec``."""
+    first = spec.stages[0]
+    return Trainer(config, first.env_config(), seed=seed, max_episode_steps=first.max_episode_steps, **kwargs)
+
+
+@dataclass
+class StageOutcome:
+    name: str
+    result: TrainResult
+
+
+def run_curriculum(
+    trainer: Trainer, spec: CurriculumSpec, start_stage: int = 0, on_stage_end: Any = None
+) -> list[StageOutcome]:
+    """Train ``trainer`` through ``spec``'s stages from ``start_stage`` (to resume a curriculum).
+
+    The trainer must have been made with the first stage's environment (see :func:`make_trainer`)
+    or restored from a checkpoint of this curriculum; a stage it is already in continues where it
+    stopped. ``on_stage_end(index, stage, outcome)`` runs after each stage.
+    """
+    outcomes = []
+    for index in range(start_stage, len(spec.stages)):
+        stage = spec.stages[index]
+        if index != trainer.stage_index:
+            trainer.stage_index = index
+            trainer.set_env(stage.env_config(), stage.max_episode_steps, keep_replay=stage.keep_replay)
+        outcome = StageOutcome(stage.name, trainer.train(stage.criteria()))
+        outcomes.append(outcome)
+        if on_stage_end is not None:
+            on_stage_end(index, stage, outcome)
+    return outcomes
+
+
+__all__ = [
+    "CURRICULA",
+    "Callback",
+    "CurriculumSpec",
+    "CurriculumStage",
+    "StageOutcome",
+    "make_trainer",
+    "resolve_curriculum",
+    "run_curriculum",
+    "single_stage",
+]

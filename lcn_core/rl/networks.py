@@ -1,0 +1,105 @@
+"""Q-networks: the thesis's Q(s, a) critic (Table 8) and a one-output-per-action MLP.
+
+Both map a batch of observations ``(B, 7)`` to action values ``(B, 3)``, so the agent, the
+policies and the evaluation treat them alike. An optional fixed input scaling built from the
+simulator's known observation bounds maps every component to about [-1, 1]; it is a buffer of
+the module, so a saved policy carries it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import nn
+
+from lcn_core.errors import ConfigError, require_choice, require_int
+from lcn_core.sim.params import DEFAULT_PARAMS
+
+NETWORK_KINDS = ("thesis", "mlp")
+
+
+@dataclass(frozen=True)
+class NetworkSpec:
+    """Which Q-network, its hidden sizes (``"mlp"`` only) and whether inputs are scaled."""
+
+    kind: str = "mlp"
+    hidden: tuple[int, ...] = (64, 64)
+    normalize_obs: bool = True
+
+    def __post_init__(self) -> None:
+        require_choice("network", self.kind, NETWORK_KINDS)
+        if self.kind == "mlp" and len(self.hidden) == 0:
+            raise ConfigError("hidden", "must list at least one layer size")
+        for i, size in enumerate(self.hidden):
+            require_int(f"hidden[{i}]", size, low=1, high=4096)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class ObservationScaling(nn.Module):
+    """``(obs - centre) / half_range`` from the simulator's observation bounds (or identity)."""
+
+    def __init__(self, enabled: bool) -> None:
+        super().__init__()
+        low, high = DEFAULT_PARAMS.observation_bounds()
+        low_t, high_t = torch.tensor(low), torch.tensor(high)
+        centre = (high_t + low_t) / 2 if enabled else torch.zeros(7)
+        half = (high_t - low_t) / 2 if enabled else torch.ones(7)
+        self.register_buffer("centre", centre)
+        self.register_buffer("inv_half", 1.0 / half)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return (obs - self.centre) * self.inv_half
+
+
+class ThesisCritic(nn.Module):
+    """Table 8: observation path 7 -> FC12 -> ReLU -> FC12; the scalar action k (1, 2 or 3, the
+    thesis's numbering) -> FC12; the two added -> ReLU -> FC1.
+
+    It scores one (state, action) pair at a time, so :meth:`forward` evaluates the three actions
+    and stacks them. Weights start Glorot-uniform with zero biases, MATLAB's defaults.
+    """
+
+    def __init__(self, normalize_obs: bool = False) -> None:
+        super().__init__()
+        self.scaling = ObservationScaling(normalize_obs)
+        self.state_fc1 = nn.Linear(7, 12)
+        self.state_fc2 = nn.Linear(12, 12)
+        self.action_fc1 = nn.Linear(1, 12)
+        self.output = nn.Linear(12, 1)
+        self.register_buffer("action_inputs", torch.tensor([[1.0], [2.0], [3.0]]))
+        for layer in (self.state_fc1, self.state_fc2, self.action_fc1, self.output):
+            nn.init.xavier_uniform_(layer.weight)
+            nn.init.zeros_(layer.bias)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        state = self.state_fc2(torch.relu(self.state_fc1(self.scaling(obs))))  # (B, 12)
+        action = self.action_fc1(self.action_inputs)  # (3, 12)
+        joint = torch.relu(state.unsqueeze(1) + action.unsqueeze(0))  # (B, 3, 12)
+        return self.output(joint).squeeze(-1)  # (B, 3)
+
+
+class MLPQNetwork(nn.Module):
+    """Observation -> hidden ReLU layers -> one value per action."""
+
+    def __init__(self, hidden: tuple[int, ...] = (64, 64), normalize_obs: bool = True) -> None:
+        super().__init__()
+        self.scaling = ObservationScaling(normalize_obs)
+        layers: list[nn.Module] = []
+        width = 7
+        for size in hidden:
+            layers += [nn.Linear(width, size), nn.ReLU()]
+            width = size
+        layers.append(nn.Linear(width, 3))
+        self.body = nn.Sequential(*layers)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.body(self.scaling(obs))
+
+
+def build_q_network(spec: NetworkSpec) -> nn.Module:
+    if spec.kind == "thesis":
+        return ThesisCritic(spec.normalize_obs)
+    return MLPQNetwork(tuple(spec.hidden), spec.normalize_obs)

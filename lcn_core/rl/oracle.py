@@ -1,0 +1,213 @@
+"""A dynamic-programming oracle: the best achievable success within K steps.
+
+The swimmer's chance of success depends only on its distance ``d`` to the target and the
+signed angle ``phi`` from its heading to the target, so value iteration runs on a grid over
+``(d, phi)`` (1 unit x 1 degree by default) under the stage's noise:
+
+- a side leg turns the body, which moves ``phi`` by the (random) rotation: a circular
+  convolution along ``phi`` (anticlockwise ``a += r`` gives ``phi += r``);
+- the middle leg moves 20 along the heading: ``d' = |(d sin phi, d cos phi - 20)|``,
+  ``phi' = atan2(d sin phi, d cos phi - 20)``, read off the grid by bilinear interpolation,
+  with stage 4's extra rotation as a convolution after (or before) the move;
+- success is ``d' < 30`` after a move; rotations never succeed.
+
+The boundary circle is ignored, so the computed success probability is an **upper bound**
+(the ceiling) for any controller; the oracle's own policy, run in the real simulator with the
+boundary, shows how close it is achievable. The ceiling is the exact ``K``-step objective
+(undiscounted); the policy is taken from a second sweep that discounts success by ``discount``
+per step, which breaks the ties of the undiscounted problem toward faster arrival (without it
+a 50-step policy dawdles and leaves the circle).
+
+The optimal K-step policy depends on the steps left. :meth:`OraclePolicy.act` is stationary
+(the first-step decision of the K-step problem, what a caller that does not count steps gets);
+:meth:`OraclePolicy.act_at` takes the step index and is what batched evaluation uses, since
+its episodes all start together.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from lcn_core.errors import require_choice, require_int, require_range
+from lcn_core.sim.noise import FORWARD_NOISE_ORDERS, STAGES, NoiseSpec, noise_for_stage
+from lcn_core.sim.params import DEFAULT_PARAMS, SwimmerParams
+
+
+@dataclass(frozen=True)
+class OracleSpec:
+    stage: int = 4
+    forward_noise: str = "after"
+    horizon: int = 20
+    d_step: float = 1.0
+    angle_step: float = 1.0
+    discount: float = 0.99
+
+    def __post_init__(self) -> None:
+        require_choice("stage", self.stage, STAGES)
+        require_choice("forward_noise", self.forward_noise, FORWARD_NOISE_ORDERS)
+        require_int("horizon", self.horizon, low=1, high=1000)
+        require_range("d_step", self.d_step, 0.05, 20.0)
+        require_range("angle_step", self.angle_step, 0.1, 30.0)
+        if not float(360.0 / self.angle_step).is_integer():
+            require_choice("angle_step", self.angle_step, [1.0, 0.5, 2.0, 3.0, 5.0])
+        require_range("discount", self.discount, 0.0, 1.0, low_open=True)
+
+
+def circulant(samples_deg: np.ndarray, probs: np.ndarray, n_phi: int, angle_step: float) -> np.ndarray:
+    """Matrix ``M`` with ``(V @ M)[:, j] = E[V(phi_j + s)]`` for the shift ``s`` distributed as
+    ``probs`` over ``samples_deg``, with V linear between grid angles."""
+    kernel = np.zeros(n_phi)
+    pos = samples_deg / angle_step
+    lo = np.floor(pos)
+    frac = pos - lo
+    np.add.at(kernel, lo.astype(np.int64) % n_phi, probs * (1 - frac))
+    np.add.at(kernel, (lo.astype(np.int64) + 1) % n_phi, probs * frac)
+    j = np.arange(n_phi)
+    return kernel[(j[:, None] - j[None, :]) % n_phi]
+
+
+def _uniform(low: float, high: float, points: int = 2001) -> tuple[np.ndarray, np.ndarray]:
+    return np.linspace(low, high, points), np.full(points, 1.0 / points)
+
+
+def _triangular(half_width: float, points: int = 2001) -> tuple[np.ndarray, np.ndarray]:
+    s = np.linspace(-half_width, half_width, points)
+    p = half_width - np.abs(s)
+    return s, p / p.sum()
+
+
+class Oracle:
+    """Solves the DP once; :attr:`ceiling_table` and :attr:`policy_table` hold the results."""
+
+    def __init__(self, spec: OracleSpec, params: SwimmerParams = DEFAULT_PARAMS) -> None:
+        self.spec = spec
+        self.params = params
+        self.noise: NoiseSpec = noise_for_stage(spec.stage, spec.forward_noise)
+        d_max = 2 * params.circle.radius + 3 * params.step_length
+        self.d = np.arange(0.0, d_max + spec.d_step, spec.d_step)
+        self.n_phi = round(360.0 / spec.angle_step)
+        self.phi = -180.0 + spec.angle_step * np.arange(self.n_phi)
+        self._build_operators()
+        self.ceiling_table = self._sweep(discount=1.0)[0]
+        self.discounted_value, self.policy_tables = self._sweep(discount=spec.discount)
+
+    def _build_operators(self) -> None:
+        noise, params, step = self.noise, self.params, self.spec.angle_step
+        if noise.random_rotation:
+            turn = _uniform(0.0, noise.random_rotation_max_deg)
+        else:
+            turn = (np.array([params.rotation_deg]), np.array([1.0]))
+        self.turn_anticlockwise = circulant(turn[0], turn[1], self.n_phi, step)
+        self.turn_clockwise = circulant(-turn[0], turn[1], self.n_phi, step)
+        if noise.forward_noise:
+            self.forward_turn = circulant(*_triangular(noise.forward_rotation_max_deg), self.n_phi, step)
+        else:
+            self.forward_turn = None
+        d, phi = np.meshgrid(self.d, np.radians(self.phi), indexing="ij")
+        rx, ry = d * np.sin(phi), d * np.cos(phi) - params.step_length
+        moved_d = np.hypot(rx, ry)
+        moved_phi = np.degrees(np.arctan2(rx, ry))
+        self.success = moved_d < params.proximity
+        pos_d = np.clip(moved_d / self.spec.d_step, 0, len(self.d) - 1 - 1e-9)
+        self._i0 = np.floor(pos_d).astype(np.int64)
+        self._wd = pos_d - self._i0
+        pos_phi = (moved_phi + 180.0) / step
+        j0 = np.floor(pos_phi)
+        self._wp = pos_phi - j0
+        self._j0 = j0.astype(np.int64) % self.n_phi
+        self._j1 = (self._j0 + 1) % self.n_phi
+
+    def _moved(self, value: np.ndarray) -> np.ndarray:
+        i0, i1 = self._i0, self._i0 + 1
+        wd, wp = self._wd, self._wp
+        return (1 - wd) * ((1 - wp) * value[i0, self._j0] + wp * value[i0, self._j1]) + wd * (
+            (1 - wp) * value[i1, self._j0] + wp * value[i1, self._j1]
+        )
+
+    def _sweep(self, discount: float) -> tuple[np.ndarray, np.ndarray]:
+        """K steps of value iteration; returns V_K and the policies for 1..K steps left."""
+        value = np.zeros((len(self.d), self.n_phi))
+        policies = np.empty((self.spec.horizon, *value.shape), np.int8)
+        after = self.spec.forward_noise == "after"
+        for k in range(self.spec.horizon):
+            if self.forward_turn is not None and after:
+                forward = self.success + (~self.success) * discount * self._moved(value @ self.forward_turn)
+            else:
+                forward = self.success + (~self.success) * discount * self._moved(value)
+                if self.forward_turn is not None:
+                    forward = forward @ self.forward_turn
+            q = np.stack(
+                [discount * value @ self.turn_clockwise, forward, discount * value @ self.turn_anticlockwise]
+            )
+            policies[k] = q.argmax(axis=0)
+            value = q.max(axis=0)
+        return value, policies
+
+    def value_at(self, table: np.ndarray, d: np.ndarray, angle: np.ndarray) -> np.ndarray:
+        """Bilinear interpolation of a value table at observed distances and angles."""
+        pos_d = np.clip(np.asarray(d, np.float64) / self.spec.d_step, 0, len(self.d) - 1 - 1e-9)
+        i0 = np.floor(pos_d).astype(np.int64)
+        wd = pos_d - i0
+        pos_phi = (np.asarray(angle, np.float64) + 180.0) / self.spec.angle_step
+        j0f = np.floor(pos_phi)
+        wp = pos_phi - j0f
+        j0 = j0f.astype(np.int64) % self.n_phi
+        j1 = (j0 + 1) % self.n_phi
+        return (1 - wd) * ((1 - wp) * table[i0, j0] + wp * table[i0, j1]) + wd * (
+            (1 - wp) * table[i0 + 1, j0] + wp * table[i0 + 1, j1]
+        )
+
+    def ceiling(self, start_obs: np.ndarray) -> float:
+        """Mean optimal K-step success probability over these first observations."""
+        return float(self.value_at(self.ceiling_table, start_obs[:, 0], start_obs[:, 1]).mean())
+
+    def policy(self, ceiling: float | None = None) -> OraclePolicy:
+        return OraclePolicy(self.spec, self.policy_tables, ceiling)
+
+
+class OraclePolicy:
+    """The oracle's policy tables, read at the nearest grid cell of the observed (d, angle)."""
+
+    kind = "oracle"
+
+    def __init__(self, spec: OracleSpec, tables: np.ndarray, ceiling: float | None = None) -> None:
+        self.spec = spec
+        self.tables = np.asarray(tables, np.int8)  # (steps left - 1, d, angle)
+        self.ceiling = ceiling
+        self.meta: dict[str, Any] = {"ceiling": ceiling, **asdict(spec)}
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Stationary: the decision with the whole horizon ahead."""
+        return self.act_at(obs, 0)
+
+    def act_at(self, obs: np.ndarray, step: int) -> np.ndarray:
+        """The decision at 0-based ``step`` of an episode (``horizon - step`` steps left)."""
+        obs = np.asarray(obs)
+        table = self.tables[max(self.spec.horizon - 1 - step, 0)]
+        i = np.clip(np.rint(obs[:, 0] / self.spec.d_step), 0, table.shape[0] - 1).astype(np.int64)
+        j = np.rint((obs[:, 1] + 180.0) / self.spec.angle_step).astype(np.int64) % table.shape[1]
+        return table[i, j].astype(np.int64)
+
+    def to_file_payload(self) -> dict[str, Any]:
+        return {"spec": asdict(self.spec), "tables": self.tables, "ceiling": self.ceiling}
+
+    @classmethod
+    def from_file_payload(cls, payload: dict[str, Any], meta: dict[str, Any]) -> OraclePolicy:
+        return cls(OracleSpec(**payload["spec"]), payload["tables"], payload.get("ceiling"))
+
+
+def solve_oracle(
+    spec: OracleSpec, start_obs: np.ndarray | None = None, params: SwimmerParams = DEFAULT_PARAMS
+) -> tuple[Oracle, float | None]:
+    """Solve and, given first observations, report the ceiling over them."""
+    oracle = Oracle(spec, params)
+    return oracle, (oracle.ceiling(start_obs) if start_obs is not None else None)
+
+
+def oracle_grid_note(spec: OracleSpec) -> str:
+    cells = math.ceil((2 * DEFAULT_PARAMS.circle.radius + 60) / spec.d_step) * round(360 / spec.angle_step)
+    return f"{cells:,} cells ({spec.d_step:g} x {spec.angle_step:g} deg), horizon {spec.horizon}"

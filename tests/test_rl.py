@@ -1,0 +1,348 @@
+"""The deep-Q trainer, curricula, evaluation, policies and baselines."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from lcn_core.errors import ConfigError
+from lcn_core.rl import (
+    PRESETS,
+    CurriculumSpec,
+    CurriculumStage,
+    GreedyTurnPolicy,
+    Oracle,
+    OracleSpec,
+    PolicyFileError,
+    QPolicy,
+    RandomPolicy,
+    StopCriteria,
+    Trainer,
+    evaluate,
+    load_policy,
+    record_trajectory,
+    run_curriculum,
+    save_policy,
+)
+from lcn_core.rl.callbacks import PeriodicEvaluation
+from lcn_core.rl.curriculum import make_trainer
+from lcn_core.rl.evaluation import wilson_interval
+from lcn_core.rl.networks import ThesisCritic
+from lcn_core.rl.trainer import Callback
+from lcn_core.sim import SwimmerEnv, make_config
+
+REPO = Path(__file__).resolve().parent.parent
+LCN = [sys.executable, "-m", "app.cli"]
+
+SMALL_FAST = PRESETS["fast"].with_overrides(num_envs=4, batch_size=32, buffer_size=5_000, learning_starts=100)
+
+
+# -- learning ------------------------------------------------------------------------------------
+@pytest.mark.parametrize(("preset", "steps"), [("thesis", 3_000), ("fast", 60_000)])
+def test_tiny_run_of_each_preset_learns_stage_1(preset, steps):
+    trainer = Trainer(PRESETS[preset], make_config(stage=1), seed=0)
+    result = trainer.train(StopCriteria(max_env_steps=steps, save_return_threshold=None))
+    assert result.reason == "max_env_steps"
+    outcome = evaluate(trainer.policy(), stage=1, episodes=4, max_steps=20)[20]
+    assert outcome.success_rate == 1.0  # stage 1 is deterministic: every episode reaches (150, 400)
+    path = record_trajectory(trainer.policy(), (150.0, 400.0), stage=1, max_steps=20)
+    assert path[-1]["termination"] == "target" and math.hypot(path[-1]["x"] - 150, path[-1]["y"] - 400) < 30
+
+
+def _train(total: int, resume_at: int | None, tmp_path: Path, config=SMALL_FAST) -> Trainer:
+    env_config = make_config(stage=4)
+    trainer = Trainer(config, env_config, seed=3)
+    if resume_at is not None:
+        trainer.train(StopCriteria(max_env_steps=resume_at, save_return_threshold=None))
+        trainer.save_checkpoint(tmp_path / "checkpoint.pt")
+        del trainer
+        trainer = Trainer.from_checkpoint(tmp_path / "checkpoint.pt")
+    trainer.train(StopCriteria(max_env_steps=total, save_return_threshold=None))
+    return trainer
+
+
+@pytest.mark.parametrize("preset", ["fast", "thesis"])
+def test_exact_resume_gives_the_same_weights(tmp_path, preset):
+    config = SMALL_FAST if preset == "fast" else PRESETS["thesis"]
+    straight = _train(1_600, None, tmp_path, config)
+    resumed = _train(1_600, 700, tmp_path, config)
+    for a, b in zip(
+        straight.agent.q.state_dict().values(), resumed.agent.q.state_dict().values(), strict=True
+    ):
+        assert torch.equal(a, b)
+    for a, b in zip(
+        straight.agent.target.state_dict().values(), resumed.agent.target.state_dict().values(), strict=True
+    ):
+        assert torch.equal(a, b)
+    assert straight.agent.epsilon == resumed.agent.epsilon
+    assert straight.agent.gradient_steps == resumed.agent.gradient_steps > 0
+    np.testing.assert_array_equal(straight.obs, resumed.obs)
+    assert [r.episode_return for r in straight.history] == [r.episode_return for r in resumed.history]
+
+
+def test_epsilon_decays_multiplicatively_and_q0_is_recorded():
+    trainer = Trainer(PRESETS["thesis"], make_config(stage=1), seed=0)
+    trainer.train(StopCriteria(max_episodes=30, save_return_threshold=None))
+    records = trainer.history
+    assert len(records) == 30
+    # the record holds the epsilon of the episode's last step: max(0.995 ** (steps before it), 0.01)
+    for record in (records[0], records[10], records[-1]):
+        assert record.epsilon == pytest.approx(max(0.995 ** (record.env_steps - 1), 0.01), rel=1e-9)
+    assert records[0].epsilon > records[10].epsilon > records[-1].epsilon
+    assert all(math.isfinite(r.q0) for r in records)
+    assert [r.index for r in records] == list(range(30))
+
+
+# -- criteria ------------------------------------------------------------------------------------
+def test_criteria_fire(tmp_path):
+    thesis = PRESETS["thesis"]
+    trainer = Trainer(thesis, make_config(stage=1), seed=0, out_dir=tmp_path)
+    assert trainer.train(StopCriteria(max_episodes=7)).reason == "max_episodes"
+    assert trainer.stage_episodes == 7
+    assert trainer.train(StopCriteria(max_env_steps=trainer.stage_env_steps + 10)).reason == "max_env_steps"
+    assert trainer.train(StopCriteria(max_wall_time=0.05, max_episodes=10**6)).reason == "max_wall_time"
+    result = trainer.train(StopCriteria(max_episodes=10**6, stop_average_return=-1e9, average_window=5))
+    assert result.reason == "average_return" and len(result.history) >= 1
+    # the save criterion keeps the latest episode whose return reached the threshold
+    trainer.train(StopCriteria(max_episodes=trainer.stage_episodes + 40, save_return_threshold=-1e9))
+    assert trainer.history[-1].saved and (tmp_path / "policy_saved.pt").is_file()
+    assert isinstance(load_policy(tmp_path / "policy_saved.pt"), QPolicy)
+
+    class StopAfter(Callback):
+        def on_episode(self, trainer, record):
+            return record.index >= 3
+
+    fresh = Trainer(thesis, make_config(stage=1), seed=0, callbacks=[StopAfter()])
+    assert fresh.train(StopCriteria(max_episodes=100)).reason == "callback"
+    assert len(fresh.history) == 4
+
+
+def test_bad_criteria_and_configs_name_the_field():
+    with pytest.raises(ConfigError, match="max_env_steps: must be a whole number in"):
+        StopCriteria(max_env_steps=-5)
+    with pytest.raises(ConfigError, match="budget: give at least one"):
+        StopCriteria()
+    with pytest.raises(ConfigError, match="gamma: must be in"):
+        PRESETS["fast"].with_overrides(gamma=1.5)
+    with pytest.raises(ConfigError, match="loss: must be one of 'mse', 'huber'"):
+        PRESETS["fast"].with_overrides(loss="l1")
+
+
+# -- networks ------------------------------------------------------------------------------------
+def test_thesis_critic_forward_matches_hand_computation():
+    critic = ThesisCritic(normalize_obs=False)
+    with torch.no_grad():
+        critic.state_fc1.weight.copy_(torch.arange(84, dtype=torch.float32).reshape(12, 7) / 100 - 0.4)
+        critic.state_fc1.bias.copy_(torch.linspace(-0.5, 0.5, 12))
+        critic.state_fc2.weight.copy_(torch.eye(12) * 0.5 - 0.02)
+        critic.state_fc2.bias.fill_(0.1)
+        critic.action_fc1.weight.copy_(torch.linspace(-1, 1, 12).reshape(12, 1))
+        critic.action_fc1.bias.fill_(-0.2)
+        critic.output.weight.copy_(torch.linspace(0.3, -0.3, 12).reshape(1, 12))
+        critic.output.bias.fill_(0.7)
+    obs = np.array([[219.6, -29.1, 164.1, 214.1, -45.0, 150.0, 400.0]], np.float32)
+    w1 = np.arange(84).reshape(12, 7) / 100 - 0.4
+    b1 = np.linspace(-0.5, 0.5, 12)
+    w2, b2 = np.eye(12) * 0.5 - 0.02, np.full(12, 0.1)
+    wa, ba = np.linspace(-1, 1, 12), -0.2
+    wo, bo = np.linspace(0.3, -0.3, 12), 0.7
+    state = w2 @ np.maximum(w1 @ obs[0].astype(np.float64) + b1, 0) + b2
+    expected = [wo @ np.maximum(state + wa * k + ba, 0) + bo for k in (1, 2, 3)]
+    got = critic(torch.from_numpy(obs)).detach().numpy()[0]
+    np.testing.assert_allclose(got, expected, rtol=1e-5)
+
+
+# -- evaluation ----------------------------------------------------------------------------------
+def test_wilson_interval_known_values():
+    low, high = wilson_interval(50, 100)
+    assert (round(low, 4), round(high, 4)) == (0.4038, 0.5962)
+    assert wilson_interval(100, 100)[1] == 1.0 and wilson_interval(100, 100)[0] == pytest.approx(
+        0.963, abs=1e-3
+    )
+
+
+def test_evaluation_statistics_on_scripted_policies():
+    class SpinClockwise:
+        def act(self, obs):
+            return np.zeros(len(obs), np.int64)
+
+    spin = evaluate(SpinClockwise(), stage=1, episodes=50, max_steps=(20, 50), reset_mode="clean")
+    # spinning never moves: every episode is truncated; the return is the exact sum of the
+    # per-step rewards of the scalar env (r1 = 0 always, r2 by angle, r3 = -1)
+    env = SwimmerEnv(stage=1, reset_mode="clean")
+    env.reset(seed=0)
+    rewards = [env.step(0)[1] for _ in range(50)]
+    for limit in (20, 50):
+        r = spin[limit]
+        assert r.success_rate == 0.0 and r.truncated_rate == 1.0 and r.boundary_rate == 0.0
+        assert r.mean_return == pytest.approx(sum(rewards[:limit]))
+        assert math.isnan(r.mean_steps_success)
+    # the greedy rule reaches near targets within 20 steps and not far ones: exactly half
+    targets = np.array([[200.0, 330.0], [250.0, 480.0]] * 50)
+    greedy = GreedyTurnPolicy(25)
+    result = evaluate(greedy, stage=1, targets=targets, episodes=100, max_steps=10)[10]
+    trajectory = record_trajectory(greedy, (200.0, 330.0), stage=1, max_steps=10)
+    assert result.success_rate == 0.5
+    assert result.mean_steps_success == trajectory[-1]["step"]
+    assert (result.ci_low, result.ci_high) == pytest.approx(wilson_interval(50, 100))
+
+
+def test_evaluating_100k_episodes_is_batched():
+    result = evaluate(GreedyTurnPolicy(), stage=4, episodes=100_000, max_steps=20)[20]
+    assert result.episodes == 100_000 and 0.9 < result.success_rate < 1.0
+    assert result.ci_high - result.ci_low < 0.003
+
+
+# -- baselines -----------------------------------------------------------------------------------
+def test_oracle_value_iteration_converges_and_bounds_hold():
+    short = Oracle(OracleSpec(stage=4, horizon=10))
+    long = Oracle(OracleSpec(stage=4, horizon=20))
+    for table in (short.ceiling_table, long.ceiling_table):
+        assert table.min() >= 0.0 and table.max() <= 1.0 + 1e-9
+    assert np.all(long.ceiling_table >= short.ceiling_table - 1e-9)  # more steps never hurt
+    # value iteration converges: once every start can be reached, one more sweep changes nothing
+    converged = Oracle(OracleSpec(stage=4, horizon=50))
+    once_more = Oracle(OracleSpec(stage=4, horizon=51))
+    assert np.abs(once_more.discounted_value - converged.discounted_value).max() < 1e-3
+    assert np.abs(once_more.ceiling_table - converged.ceiling_table).max() < 1e-3
+    # a robot 40 units straight ahead succeeds with certainty in one move
+    assert long.value_at(long.ceiling_table, np.array([40.0]), np.array([0.0]))[0] == pytest.approx(1.0)
+
+
+def test_oracle_beats_the_greedy_rule_at_20_steps_under_stage_4():
+    oracle = Oracle(OracleSpec(stage=4, horizon=20))
+    from lcn_core.sim import SwimmerVectorEnv
+
+    starts, _ = SwimmerVectorEnv(num_envs=30_000, stage=4).reset(seed=5)
+    ceiling = oracle.ceiling(starts)
+    policy = oracle.policy(ceiling)
+    mine = evaluate(policy, stage=4, episodes=30_000, max_steps=20, seed=5)[20]
+    greedy = evaluate(GreedyTurnPolicy(45), stage=4, episodes=30_000, max_steps=20, seed=5)[20]
+    assert mine.success_rate > greedy.success_rate
+    assert mine.success_rate <= ceiling + 0.005  # the ceiling bounds what the policy achieves
+
+
+# -- policy files --------------------------------------------------------------------------------
+def test_policy_files_round_trip_and_reject_other_files(tmp_path):
+    trainer = Trainer(SMALL_FAST, make_config(stage=1), seed=0)
+    obs = np.random.default_rng(0).uniform(0, 400, (64, 7)).astype(np.float32)
+    oracle = Oracle(OracleSpec(stage=2, horizon=5)).policy()
+    for policy in (trainer.policy(), GreedyTurnPolicy(30), RandomPolicy(3), oracle):
+        path = save_policy(policy, tmp_path / f"{policy.kind}.pt")
+        loaded = load_policy(path)
+        assert type(loaded) is type(policy)
+        if not isinstance(policy, RandomPolicy):
+            np.testing.assert_array_equal(loaded.act(obs), policy.act(obs))
+        assert loaded.act(obs).shape == (64,) and set(np.unique(loaded.act(obs))) <= {0, 1, 2}
+    trainer.save_checkpoint(tmp_path / "checkpoint.pt")
+    with pytest.raises(PolicyFileError, match="training checkpoint"):
+        load_policy(tmp_path / "checkpoint.pt")
+    (tmp_path / "junk.pt").write_bytes(b"not a torch file")
+    with pytest.raises(PolicyFileError, match="is not a policy file"):
+        load_policy(tmp_path / "junk.pt")
+    with pytest.raises(PolicyFileError, match="no such file"):
+        load_policy(tmp_path / "missing.pt")
+
+
+# -- curricula -----------------------------------------------------------------------------------
+def test_curriculum_warm_starts_and_keeps_or_resets_the_replay():
+    stages = (
+        CurriculumStage("one", 1, episodes=5, save_return_threshold=None),
+        CurriculumStage("two", 2, episodes=5, keep_replay=True, save_return_threshold=None),
+        CurriculumStage("four", 4, episodes=5, keep_replay=False, save_return_threshold=None),
+    )
+    spec = CurriculumSpec("tiny", stages)
+    trainer = make_trainer(PRESETS["thesis"], spec, seed=0)
+    sizes = []
+    outcomes = run_curriculum(
+        trainer, spec, on_stage_end=lambda i, s, o: sizes.append(len(trainer.agent.replay))
+    )
+    assert [o.result.episodes for o in outcomes] == [5, 5, 5]
+    assert [r.stage for r in trainer.history] == [1] * 5 + [2] * 5 + [4] * 5
+    assert sizes[1] > sizes[0]  # kept: the buffer kept growing
+    assert sizes[2] < sizes[1]  # reset: only stage four's transitions
+    assert trainer.agent.epsilon < 1.0  # exploration carried over
+
+
+def test_periodic_evaluation_keeps_the_best(tmp_path):
+    evaluation = PeriodicEvaluation(every_env_steps=2_000, episodes=200, out_dir=tmp_path)
+    trainer = Trainer(SMALL_FAST, make_config(stage=1), seed=0, callbacks=[evaluation])
+    trainer.train(StopCriteria(max_env_steps=6_000, save_return_threshold=None))
+    assert len(evaluation.points) == 3
+    assert evaluation.best.result.success_rate == max(p.result.success_rate for p in evaluation.points)
+    assert (tmp_path / "policy_best.pt").is_file()
+
+
+# -- command line --------------------------------------------------------------------------------
+def run_lcn(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([*LCN, *args], capture_output=True, text=True, cwd=REPO)
+
+
+def test_lcn_train_eval_and_oracle(tmp_path):
+    out = tmp_path / "run"
+    trained = run_lcn(
+        "train", "--stage", "1", "--steps", "4000", "--out", str(out), "--eval-every", "2000", "--quiet"
+    )
+    assert trained.returncode == 0, trained.stderr
+    assert "final policy: success@20" in trained.stdout
+    for name in ("policy_final.pt", "policy_best.pt", "checkpoint.pt", "history.csv", "summary.json"):
+        assert (out / name).is_file(), name
+    evaluated = run_lcn(
+        "eval", str(out / "policy_final.pt"), "--stage", "1", "--episodes", "100", "--max-steps", "20"
+    )
+    assert evaluated.returncode == 0, evaluated.stderr
+    assert "success" in evaluated.stdout and "100" in evaluated.stdout
+    baseline = run_lcn("eval", "greedy:40", "--stage", "4", "--episodes", "2000", "--max-steps", "20", "50")
+    assert baseline.returncode == 0 and baseline.stdout.count("greedy:40") == 2
+    oracle = run_lcn("oracle", "--stage", "2", "--episodes", "2000", "--out", str(tmp_path / "oracle.pt"))
+    assert oracle.returncode == 0 and "success ceiling" in oracle.stdout
+    assert isinstance(
+        load_policy(tmp_path / "oracle.pt"), type(Oracle(OracleSpec(stage=2, horizon=2)).policy())
+    )
+    resumed = run_lcn(
+        "train",
+        "--stage",
+        "1",
+        "--steps",
+        "5000",
+        "--out",
+        str(out),
+        "--resume",
+        str(out / "checkpoint.pt"),
+        "--quiet",
+    )
+    assert resumed.returncode == 0, resumed.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (("train", "--preset", "turbo"), "argument --preset: invalid choice"),
+        (("train", "--stage", "1", "--steps", "-5"), "max_env_steps: must be a whole number in [1, inf]"),
+        (("train", "--stage", "1", "--episodes", "0"), "max_episodes: must be a whole number in [1, inf]"),
+        (
+            ("train", "--curriculum", "thesis", "--stage", "2"),
+            "curriculum: give either --curriculum or --stage",
+        ),
+        (("eval", "greedy:wide"), "greedy:THRESHOLD needs a number"),
+        (("eval", "nothing-here.pt"), "policy: no such file"),
+        (("eval", "greedy", "--episodes", "0"), "episodes: must be a whole number"),
+    ],
+)
+def test_bad_training_and_eval_arguments_exit_2(args, message):
+    result = run_lcn(*args)
+    assert result.returncode == 2, result.stdout
+    assert message in result.stderr
+
+
+def test_eval_rejects_a_checkpoint_with_exit_2(tmp_path):
+    trainer = Trainer(SMALL_FAST, make_config(stage=1), seed=0)
+    trainer.save_checkpoint(tmp_path / "checkpoint.pt")
+    result = run_lcn("eval", str(tmp_path / "checkpoint.pt"))
+    assert result.returncode == 2 and "training checkpoint" in result.stderr
