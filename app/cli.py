@@ -122,7 +122,7 @@ def _eval(args: argparse.Namespace) -> int:
             evaluate(
                 policy,
                 stage=args.stage,
-                target=tuple(args.target) if args.target else None,
+                target=tuple(args.target) if args.target else args.schedule,
                 episodes=args.episodes,
                 max_steps=limit,
                 seed=args.seed,
@@ -232,7 +232,10 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         nargs=2,
         metavar=("X", "Y"),
-        help="fixed target (default: the stage's schedule)",
+        help="one fixed target for every episode (default: the stage's schedule)",
+    )
+    ev.add_argument(
+        "--schedule", choices=("fixed", "six", "random"), help="target schedule (default: the stage's)"
     )
     ev.add_argument("--episodes", type=int, default=100_000)
     ev.add_argument("--max-steps", type=int, nargs="+", default=[20, 50], help="step limits (default 20 50)")

@@ -129,38 +129,28 @@ def record_trajectory(
     """
     env = SwimmerEnv(stage=stage, target=target, **env_kwargs)
     obs, _ = env.reset(seed=seed)
-    x, y, a = env.pose
-    rows: list[dict[str, Any]] = [
-        {
-            "step": 0,
+
+    def row(step: int, action: int | None, reward: float, termination: str | None) -> dict[str, Any]:
+        x, y, a = env.pose
+        return {
+            "step": step,
             "x": x,
             "y": y,
             "a": a,
             "d": float(obs[0]),
             "angle": float(obs[1]),
-            "action": None,
-            "reward": 0.0,
+            "action": action,
+            "reward": reward,
+            "termination": termination,
         }
-    ]
+
+    rows = [row(0, None, 0.0, None)]
     act_at = getattr(policy, "act_at", None)
     for step in range(max_steps):
         batch_obs = obs[None, :]
         action = int((act_at(batch_obs, step) if act_at else policy.act(batch_obs))[0])
         obs, reward, terminated, _, info = env.step(action)
-        x, y, a = env.pose
-        rows.append(
-            {
-                "step": step + 1,
-                "x": x,
-                "y": y,
-                "a": a,
-                "d": float(obs[0]),
-                "angle": float(obs[1]),
-                "action": action,
-                "reward": float(reward),
-                "termination": info["termination"],
-            }
-        )
+        rows.append(row(step + 1, action, float(reward), info["termination"]))
         if terminated:
             break
     return rows
