@@ -346,3 +346,38 @@ def test_eval_rejects_a_checkpoint_with_exit_2(tmp_path):
     trainer.save_checkpoint(tmp_path / "checkpoint.pt")
     result = run_lcn("eval", str(tmp_path / "checkpoint.pt"))
     assert result.returncode == 2 and "training checkpoint" in result.stderr
+
+
+@pytest.mark.slow
+def test_interrupted_training_resumes_to_the_same_result(tmp_path):
+    import signal
+    import time
+
+    args = [
+        "train",
+        "--preset",
+        "thesis",
+        "--stage",
+        "1",
+        "--steps",
+        "6000",
+        "--quiet",
+        "--eval-every",
+        "3000",
+    ]
+    straight = run_lcn(*args, "--out", str(tmp_path / "straight"))
+    assert straight.returncode == 0, straight.stderr
+    out = tmp_path / "interrupted"
+    process = subprocess.Popen([*LCN, *args, "--out", str(out)], cwd=REPO, stdout=subprocess.PIPE, text=True)
+    time.sleep(4.0)
+    process.send_signal(signal.SIGINT)
+    stdout, _ = process.communicate(timeout=60)
+    assert process.returncode == 130, stdout
+    assert "resume with --resume" in stdout and (out / "checkpoint.pt").is_file()
+    resumed = run_lcn(*args, "--out", str(out), "--resume", str(out / "checkpoint.pt"))
+    assert resumed.returncode == 0, resumed.stderr
+    a = load_policy(tmp_path / "straight" / "policy_final.pt").network.state_dict()
+    b = load_policy(out / "policy_final.pt").network.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    lines = lambda p: (p / "history.csv").read_text().count("\n")  # noqa: E731
+    assert lines(out) == lines(tmp_path / "straight")

@@ -83,6 +83,20 @@ class PeriodicEvaluation(Callback):
         return point
 
 
+class StopRequest(Callback):
+    """Ends training at the next step boundary once :meth:`request` is called (from a signal
+    handler, say), so the checkpoint written afterwards is exactly resumable."""
+
+    def __init__(self) -> None:
+        self.requested = False
+
+    def request(self, *_: Any) -> None:
+        self.requested = True
+
+    def on_step(self, trainer: Trainer) -> bool | None:
+        return self.requested
+
+
 class ProgressBar(Callback):
     """One live line: episodes, success and average return of the last 100, epsilon, speed."""
 

@@ -127,7 +127,8 @@ def run_curriculum(
 
     The trainer must have been made with the first stage's environment (see :func:`make_trainer`)
     or restored from a checkpoint of this curriculum; a stage it is already in continues where it
-    stopped. ``on_stage_end(index, stage, outcome)`` runs after each stage.
+    stopped. ``on_stage_end(index, stage, outcome)`` runs after each stage. A stage ended by a
+    callback (a stop request, an interrupt) ends the curriculum there.
     """
     outcomes = []
     for index in range(start_stage, len(spec.stages)):
@@ -139,6 +140,8 @@ def run_curriculum(
         outcomes.append(outcome)
         if on_stage_end is not None:
             on_stage_end(index, stage, outcome)
+        if outcome.result.reason == "callback":  # a callback asked to stop: not just this stage
+            break
     return outcomes
 
 

@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import csv
 import json
+import signal
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from lcn_core.rl.callbacks import PeriodicEvaluation, ProgressBar
+from lcn_core.rl.callbacks import PeriodicEvaluation, ProgressBar, StopRequest
 from lcn_core.rl.config import DQNConfig
 from lcn_core.rl.curriculum import CurriculumSpec, StageOutcome, make_trainer, run_curriculum
 from lcn_core.rl.evaluation import evaluate
@@ -96,7 +98,8 @@ def run_training(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     evaluation = PeriodicEvaluation(every_env_steps=eval_every, episodes=eval_episodes, out_dir=out)
-    callbacks: list[Callback] = [evaluation, *(extra_callbacks or [])]
+    stop = StopRequest()
+    callbacks: list[Callback] = [evaluation, stop, *(extra_callbacks or [])]
     if progress:
         callbacks.append(ProgressBar())
     if resume is not None:
@@ -110,11 +113,16 @@ def run_training(
         summary.stages.append(_stage_row(outcome))
         trainer.save_checkpoint(out / "checkpoint.pt")
 
+    # Ctrl-C and SIGTERM end the run at the next step boundary, with a resumable checkpoint
+    handled = (signal.SIGINT, signal.SIGTERM)
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = {sig: signal.signal(sig, stop.request) for sig in handled} if main_thread else {}
     try:
         run_curriculum(trainer, curriculum, start_stage=trainer.stage_index, on_stage_end=stage_done)
-    except KeyboardInterrupt:
-        summary.interrupted = True
-        trainer.save_checkpoint(out / "checkpoint.pt")
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    summary.interrupted = stop.requested
     summary.wall_time = time.perf_counter() - started
     trainer.save_policy(out / "policy_final.pt")
     write_history(trainer, out / "history.csv")
