@@ -52,6 +52,7 @@ def _train(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from app.config import Settings
+    from app.runs import RecordedTraining
     from lcn_core.errors import require_int
     from lcn_core.rl.config import resolve_preset
     from lcn_core.rl.curriculum import resolve_curriculum, single_stage
@@ -70,22 +71,39 @@ def _train(args: argparse.Namespace) -> int:
             )
         curriculum = resolve_curriculum(args.curriculum or args.preset)
     require_int("eval_every", args.eval_every, low=1)
-    out = (
-        Path(args.out)
-        if args.out
-        else Settings().data_dir / "runs" / datetime.now().strftime("train-%Y%m%d-%H%M%S")
+    settings = Settings()
+    run_config = {
+        "preset": args.preset,
+        "curriculum": curriculum.name,
+        "seed": args.seed,
+        "dqn": config.to_dict(),
+        "resume": args.resume,
+    }
+    recorded = None if args.no_registry else RecordedTraining.start(settings, curriculum.name, run_config)
+    default_name = f"run-{recorded.run_id}" if recorded else datetime.now().strftime("train-%Y%m%d-%H%M%S")
+    out = Path(args.out) if args.out else settings.data_dir / "runs" / default_name
+    where = f" (registry run {recorded.run_id})" if recorded else ""
+    print(
+        f"training preset {args.preset!r}, curriculum {curriculum.name!r}, seed {args.seed} -> {out}{where}"
     )
-    print(f"training preset {args.preset!r}, curriculum {curriculum.name!r}, seed {args.seed} -> {out}")
-    summary = run_training(
-        config,
-        curriculum,
-        out,
-        seed=args.seed,
-        resume=args.resume,
-        eval_every=args.eval_every,
-        eval_episodes=args.eval_episodes,
-        progress=not args.quiet,
-    )
+    try:
+        summary = run_training(
+            config,
+            curriculum,
+            out,
+            seed=args.seed,
+            resume=args.resume,
+            eval_every=args.eval_every,
+            eval_episodes=args.eval_episodes,
+            progress=not args.quiet,
+            extra_callbacks=[recorded.recorder] if recorded else None,
+        )
+    except BaseException as error:
+        if recorded:
+            recorded.fail(error)
+        raise
+    if recorded:
+        recorded.finish(summary, settings.data_dir)
     print(summary.table())
     if summary.interrupted:
         print(f"interrupted: resume with --resume {out / 'checkpoint.pt'}")
@@ -172,6 +190,64 @@ def _oracle(args: argparse.Namespace) -> int:
     return 0
 
 
+def _db(args: argparse.Namespace) -> int:
+    from app.config import Settings
+    from app.db import migrate
+    from app.db.engine import check_connection, make_engine
+
+    engine = make_engine(Settings().resolved_database_url())
+    check_connection(engine)
+    if args.action == "upgrade":
+        migrate.upgrade(engine)
+    elif args.action == "downgrade":
+        migrate.downgrade(engine, "base")
+    where = engine.url.render_as_string(hide_password=True)
+    current, head = migrate.current_revision(engine), migrate.head_revision(engine)
+    print(f"registry {where} at revision {current} (head {head})")
+    return 0
+
+
+def _runs(args: argparse.Namespace) -> int:
+    from app.config import Settings
+    from app.db import repository
+    from app.db.engine import session_scope
+    from app.db.session import open_registry
+
+    _, factory = open_registry(Settings())
+    with session_scope(factory) as session:
+        if args.action == "list":
+            runs = repository.list_runs(session, limit=args.limit, status=args.status)
+            print(f"{'id':>5} {'kind':<8} {'status':<12} {'created (UTC)':<20} {'episodes':>8}  name")
+            for run in runs:
+                count = repository.episode_count(session, run.id)
+                print(
+                    f"{run.id:>5} {run.kind:<8} {run.status:<12} {run.created_at:%Y-%m-%d %H:%M:%S} "
+                    f"{count:>8}  {run.name}"
+                )
+            return 0
+        run = repository.get_run(session, args.run_id)
+        if run is None:
+            raise ConfigError("run_id", f"no run {args.run_id} in the registry")
+        print(f"run {run.id}: {run.kind} {run.name!r}, {run.status}")
+        print(f"  created {run.created_at}, started {run.started_at}, finished {run.finished_at}")
+        print(f"  version {run.package_version}, commit {run.git_commit or 'unknown'}")
+        if run.error:
+            print(f"  error: {run.error}")
+        print(f"  config: {run.config}")
+        print(f"  episodes recorded: {repository.episode_count(session, run.id)}")
+        for stage in run.stages:
+            print(f"  stage {stage.index}: {stage.name}, {stage.episodes} episodes, {stage.env_steps} steps")
+        for artifact in run.artifacts:
+            print(f"  {artifact.kind} {artifact.role}: {artifact.path} (sha256 {artifact.sha256[:12]}...)")
+        for evaluation in repository.evaluations_of(session, run.id):
+            print(
+                f"  evaluation {evaluation.policy_ref}: "
+                f"success@{evaluation.max_steps} {evaluation.success_rate:.2%} "
+                f"[{evaluation.ci_low:.2%}, {evaluation.ci_high:.2%}] over {evaluation.episodes:,} episodes"
+            )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="lcn", description="lcn-lab: light-driven soft micro-robot control."
@@ -220,6 +296,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     train.add_argument("--eval-episodes", type=int, default=10_000, help="episodes per periodic evaluation")
     train.add_argument("--quiet", action="store_true", help="no progress bar")
+    train.add_argument("--no-registry", action="store_true", help="do not record the run in the registry")
     train.set_defaults(run=_train)
 
     ev = sub.add_parser(
@@ -253,16 +330,35 @@ def build_parser() -> argparse.ArgumentParser:
     orc.add_argument("--forward-noise", default="after", choices=("after", "before"))
     orc.add_argument("--out", help="write the oracle policy to this file")
     orc.set_defaults(run=_oracle)
+
+    db = sub.add_parser("db", help="the registry database: upgrade (apply migrations), current, downgrade")
+    db.add_argument("action", choices=("upgrade", "current", "downgrade"))
+    db.set_defaults(run=_db)
+
+    runs = sub.add_parser("runs", help="the run registry: list, show ID")
+    runs_sub = runs.add_subparsers(dest="action", required=True, metavar="ACTION")
+    runs_list = runs_sub.add_parser("list", help="the latest runs")
+    runs_list.add_argument("--limit", type=int, default=50)
+    runs_list.add_argument(
+        "--status", choices=("queued", "running", "succeeded", "failed", "cancelled", "interrupted")
+    )
+    runs_show = runs_sub.add_parser("show", help="one run in full")
+    runs_show.add_argument("run_id", type=int)
+    runs.set_defaults(run=_runs)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from app.db.engine import RegistryUnavailable
+
     try:
         return args.run(args)
     except ConfigError as error:
         parser.exit(2, f"lcn {args.command}: error: {error}\n")
+    except RegistryUnavailable as error:
+        parser.exit(1, f"lcn {args.command}: error: {error}\n")
     return 0
 
 

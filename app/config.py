@@ -20,3 +20,13 @@ class Settings(BaseSettings):
     host: str = Field("127.0.0.1", description="Interface to listen on (127.0.0.1 = this computer only).")
     port: int = Field(8000, ge=1, le=65535, description="TCP port of the dashboard.")
     data_dir: Path = Field(Path("lcn-data"), description="Folder for the registry, policies and logs.")
+    database_url: str | None = Field(
+        None,
+        description="Registry database; default: SQLite at DATA_DIR/registry.sqlite3. "
+        "PostgreSQL: postgresql+psycopg://user@host:5432/name",
+    )
+
+    def resolved_database_url(self) -> str:
+        from app.db.engine import default_url
+
+        return self.database_url or default_url(self.data_dir)

@@ -23,11 +23,12 @@ LCN = [sys.executable, "-m", "app.cli"]
 
 
 def test_health_and_index(tmp_path):
-    client = TestClient(create_app(Settings(data_dir=tmp_path)))
-    health = client.get("/health")
+    with TestClient(create_app(Settings(data_dir=tmp_path))) as client:
+        health = client.get("/health")
+        page = client.get("/")
+    assert (tmp_path / "registry.sqlite3").is_file()  # the embedded registry is created at start
     assert health.status_code == 200
     assert health.json()["status"] == "ok" and health.json()["simulator"] == "LCNSwimmer-v0"
-    page = client.get("/")
     assert page.status_code == 200 and "lcn-lab" in page.text
 
 
@@ -94,3 +95,55 @@ def test_lcn_serve_answers_health_over_tcp(tmp_path):
     finally:
         server.terminate()
         server.wait(timeout=10)
+
+
+def test_server_start_marks_runs_of_a_dead_server_interrupted(tmp_path):
+    from app.db import repository
+    from app.db.engine import session_scope
+    from app.db.session import open_registry
+
+    settings = Settings(data_dir=tmp_path)
+    _, factory = open_registry(settings)
+    with session_scope(factory) as session:
+        run = repository.create_run(session, "train", "left running", {})
+        repository.mark_running(session, run.id, "pid:999999")
+    with TestClient(create_app(settings)):
+        pass
+    with session_scope(factory) as session:
+        stored = repository.get_run(session, run.id)
+        assert stored.status == "interrupted" and "server stopped" in stored.error
+
+
+def test_lcn_train_records_into_the_registry_and_runs_reads_it(tmp_path):
+    env = {"LCN_DATA_DIR": str(tmp_path), "PATH": "/usr/bin:/bin"}
+    train = subprocess.run(
+        [
+            *LCN,
+            "train",
+            "--preset",
+            "thesis",
+            "--stage",
+            "1",
+            "--episodes",
+            "40",
+            "--quiet",
+            "--eval-every",
+            "500",
+        ],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    assert train.returncode == 0, train.stderr
+    assert "(registry run 1)" in train.stdout and (tmp_path / "runs" / "run-1" / "policy_final.pt").is_file()
+    listed = subprocess.run([*LCN, "runs", "list"], cwd=REPO, env=env, capture_output=True, text=True)
+    assert listed.returncode == 0 and "succeeded" in listed.stdout and "      40  stage 1" in listed.stdout
+    shown = subprocess.run([*LCN, "runs", "show", "1"], cwd=REPO, env=env, capture_output=True, text=True)
+    assert shown.returncode == 0, shown.stderr
+    assert (
+        "episodes recorded: 40" in shown.stdout and "policy final: runs/run-1/policy_final.pt" in shown.stdout
+    )
+    assert "evaluation policy_final.pt: success@20" in shown.stdout
+    missing = subprocess.run([*LCN, "runs", "show", "7"], cwd=REPO, env=env, capture_output=True, text=True)
+    assert missing.returncode == 2 and "run_id: no run 7" in missing.stderr

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import math
+import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +41,8 @@ from lcn_core.sim import SwimmerEnv, make_config
 
 REPO = Path(__file__).resolve().parent.parent
 LCN = [sys.executable, "-m", "app.cli"]
+DATA_DIR = tempfile.mkdtemp(prefix="lcn-test-data-")  # the registry these CLI runs record into
+CLI_ENV = {**os.environ, "LCN_DATA_DIR": DATA_DIR}
 
 SMALL_FAST = PRESETS["fast"].with_overrides(num_envs=4, batch_size=32, buffer_size=5_000, learning_starts=100)
 
@@ -281,7 +285,7 @@ def test_periodic_evaluation_keeps_the_best(tmp_path):
 
 # -- command line --------------------------------------------------------------------------------
 def run_lcn(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([*LCN, *args], capture_output=True, text=True, cwd=REPO)
+    return subprocess.run([*LCN, *args], capture_output=True, text=True, cwd=REPO, env=CLI_ENV)
 
 
 def test_lcn_train_eval_and_oracle(tmp_path):
@@ -368,7 +372,9 @@ def test_interrupted_training_resumes_to_the_same_result(tmp_path):
     straight = run_lcn(*args, "--out", str(tmp_path / "straight"))
     assert straight.returncode == 0, straight.stderr
     out = tmp_path / "interrupted"
-    process = subprocess.Popen([*LCN, *args, "--out", str(out)], cwd=REPO, stdout=subprocess.PIPE, text=True)
+    process = subprocess.Popen(
+        [*LCN, *args, "--out", str(out)], cwd=REPO, stdout=subprocess.PIPE, text=True, env=CLI_ENV
+    )
     time.sleep(4.0)
     process.send_signal(signal.SIGINT)
     stdout, _ = process.communicate(timeout=60)

@@ -60,11 +60,12 @@ class RunSummary:
         return "\n".join(lines)
 
 
-def _stage_row(outcome: StageOutcome) -> dict[str, Any]:
+def _stage_row(outcome: StageOutcome, stage: int) -> dict[str, Any]:
     last = outcome.result.history[-100:]
     n = max(len(last), 1)
     return {
         "name": outcome.name,
+        "stage": stage,
         "reason": outcome.result.reason,
         "episodes": outcome.result.episodes,
         "env_steps": outcome.result.env_steps,
@@ -110,7 +111,7 @@ def run_training(
     started = time.perf_counter()
 
     def stage_done(index: int, stage: Any, outcome: StageOutcome) -> None:
-        summary.stages.append(_stage_row(outcome))
+        summary.stages.append(_stage_row(outcome, stage.stage))
         trainer.save_checkpoint(out / "checkpoint.pt")
 
     # Ctrl-C and SIGTERM end the run at the next step boundary, with a resumable checkpoint

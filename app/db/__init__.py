@@ -1,0 +1,1 @@
+"""The run registry: SQLAlchemy models, engines and sessions, repository functions."""

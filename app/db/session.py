@@ -1,0 +1,21 @@
+"""The registry as the service and the CLI open it: settings -> engine -> migrated -> sessions."""
+
+from __future__ import annotations
+
+from sqlalchemy import Engine
+from sqlalchemy.orm import Session, sessionmaker
+
+from app.config import Settings
+from app.db import migrate
+from app.db.engine import check_connection, make_engine, session_factory
+
+
+def open_registry(settings: Settings, upgrade_embedded: bool = True) -> tuple[Engine, sessionmaker[Session]]:
+    """Connect (one clear :class:`RegistryUnavailable` if that fails) and, on the embedded SQLite
+    default, bring the schema to head. A PostgreSQL registry is migrated with ``lcn db upgrade``."""
+    url = settings.resolved_database_url()
+    engine = make_engine(url)
+    check_connection(engine)
+    if upgrade_embedded and url.startswith("sqlite"):
+        migrate.upgrade(engine)
+    return engine, session_factory(engine)

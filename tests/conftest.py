@@ -1,0 +1,54 @@
+"""Shared fixtures: registry engines on SQLite and on the real PostgreSQL server."""
+
+from __future__ import annotations
+
+import os
+import uuid
+
+import pytest
+from sqlalchemy import create_engine, text
+
+from app.db.engine import make_engine
+
+POSTGRES_URL = os.environ.get("LCN_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test")
+
+
+def _postgres_reason() -> str | None:
+    """None when the server answers, else why not."""
+    try:
+        engine = create_engine(POSTGRES_URL, connect_args={"connect_timeout": 3})
+        with engine.connect() as connection:
+            connection.execute(text("SELECT 1"))
+        engine.dispose()
+    except Exception as error:  # any failure to connect means: no server to test against
+        return (
+            f"no PostgreSQL reachable at {POSTGRES_URL}: {type(error).__name__}: {str(error).splitlines()[0]}"
+        )
+    return None
+
+
+POSTGRES_UNAVAILABLE = _postgres_reason()
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def engine(request, tmp_path):
+    """A fresh, empty database per test: a SQLite file, or a private schema on PostgreSQL."""
+    if request.param == "sqlite":
+        engine = make_engine(f"sqlite:///{tmp_path / 'registry.sqlite3'}")
+        yield engine
+        engine.dispose()
+        return
+    if POSTGRES_UNAVAILABLE:
+        if os.environ.get("LCN_REQUIRE_POSTGRES") == "1":
+            pytest.fail(POSTGRES_UNAVAILABLE + " (LCN_REQUIRE_POSTGRES=1)")
+        pytest.skip(POSTGRES_UNAVAILABLE)
+    schema = f"t_{uuid.uuid4().hex[:12]}"
+    admin = create_engine(POSTGRES_URL)
+    with admin.begin() as connection:
+        connection.execute(text(f'CREATE SCHEMA "{schema}"'))
+    engine = create_engine(POSTGRES_URL, connect_args={"options": f"-csearch_path={schema}"})
+    yield engine
+    engine.dispose()
+    with admin.begin() as connection:
+        connection.execute(text(f'DROP SCHEMA "{schema}" CASCADE'))
+    admin.dispose()
