@@ -26,6 +26,12 @@ class Settings(BaseSettings):
         "PostgreSQL: postgresql+psycopg://user@host:5432/name",
     )
 
+    max_parallel_jobs: int = Field(
+        1, ge=1, le=64, description="Background jobs running at once (1 on 2 cores)."
+    )
+    heartbeat_timeout_s: float = Field(60.0, gt=0, description="A worker silent this long is marked failed.")
+    cancel_grace_s: float = Field(20.0, gt=0, description="Seconds between SIGTERM and SIGKILL on cancel.")
+
     def resolved_database_url(self) -> str:
         from app.db.engine import default_url
 

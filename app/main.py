@@ -15,6 +15,7 @@ from app.config import Settings
 from app.db import repository
 from app.db.engine import session_scope
 from app.db.session import open_registry
+from app.jobs.runner import JobRunner
 from lcn_core.sim import ENV_ID
 
 FRONTEND_DIR = Path(__file__).resolve().parent.parent / "frontend_static"
@@ -34,7 +35,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         if interrupted:
             log.warning("runs left running by a stopped server are now interrupted: %s", interrupted)
         app.state.registry = factory
+        app.state.jobs = JobRunner(settings, factory)
+        app.state.jobs.start()
         yield
+        app.state.jobs.stop()
         engine.dispose()
 
     app = FastAPI(title="lcn-lab", version=lcn_core.__version__, lifespan=lifespan)

@@ -40,8 +40,20 @@ class RecordedTraining:
             run_id = run.id
         return cls(factory, run_id, RegistryRecorder(factory, run_id))
 
-    def finish(self, summary: RunSummary, data_dir: Path) -> None:
-        """Stages, files (path + sha256), evaluations and the final status."""
+    @classmethod
+    def attach(cls, factory: sessionmaker[Session], run_id: int, heartbeat_seconds: float | None = None):
+        """For a run that already exists (a queued job picked up by a worker)."""
+        return cls(factory, run_id, RegistryRecorder(factory, run_id, heartbeat_seconds=heartbeat_seconds))
+
+    def finish(
+        self,
+        summary: RunSummary,
+        data_dir: Path,
+        stopped_status: str = "interrupted",
+        exit_code: int | None = None,
+    ) -> None:
+        """Stages, files (path + sha256), evaluations and the final status (``stopped_status``
+        when the run was stopped before its budgets)."""
         self.recorder.flush()
         with session_scope(self.factory) as session:
             for index, stage in enumerate(summary.stages):
@@ -68,8 +80,10 @@ class RecordedTraining:
                     repository.add_evaluation(
                         session, result, f"policy_{role}.pt", {}, self.run_id, artifacts[role].id
                     )
-            status = "interrupted" if summary.interrupted else "succeeded"
-            repository.finish_run(session, self.run_id, status, exit_code=130 if summary.interrupted else 0)
+            status = stopped_status if summary.interrupted else "succeeded"
+            if exit_code is None:  # the CLI's convention: 130 after Ctrl-C
+                exit_code = 130 if summary.interrupted else 0
+            repository.finish_run(session, self.run_id, status, exit_code=exit_code)
 
     def fail(self, error: BaseException) -> None:
         try:

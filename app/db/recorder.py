@@ -23,7 +23,9 @@ class RegistryRecorder(Callback):
         run_id: int,
         flush_every: int = 500,
         flush_seconds: float = 2.0,
+        heartbeat_seconds: float | None = None,
     ) -> None:
+        """``heartbeat_seconds``: also beat (and flush) from step hooks when no episode ends."""
         self.factory = factory
         self.run_id = run_id
         self.flush_every = flush_every
@@ -31,10 +33,19 @@ class RegistryRecorder(Callback):
         self.pending: list[dict[str, Any]] = []
         self._last_flush = time.monotonic()
         self.flushed = 0
+        self.heartbeat_seconds = heartbeat_seconds
 
     def on_episode(self, trainer: Trainer, record: EpisodeRecord) -> bool | None:
         self.pending.append(record.to_dict())
         if len(self.pending) >= self.flush_every or time.monotonic() - self._last_flush >= self.flush_seconds:
+            self.flush()
+        return None
+
+    def on_step(self, trainer: Trainer) -> bool | None:
+        if (
+            self.heartbeat_seconds is not None
+            and time.monotonic() - self._last_flush >= self.heartbeat_seconds
+        ):
             self.flush()
         return None
 

@@ -83,6 +83,25 @@ class PeriodicEvaluation(Callback):
         return point
 
 
+class PeriodicCheckpoint(Callback):
+    """Writes the trainer's checkpoint every ``every_env_steps`` env steps, at a step boundary,
+    so a killed process loses at most that much training."""
+
+    def __init__(self, path: Path, every_env_steps: int) -> None:
+        self.path = Path(path)
+        self.every = require_int("checkpoint_every", every_env_steps, low=1)
+        self._next = 0
+
+    def on_start(self, trainer: Trainer) -> None:
+        self._next = trainer.agent.env_steps + self.every
+
+    def on_step(self, trainer: Trainer) -> bool | None:
+        if trainer.agent.env_steps >= self._next:
+            self._next += self.every
+            trainer.save_checkpoint(self.path)
+        return None
+
+
 class StopRequest(Callback):
     """Ends training at the next step boundary once :meth:`request` is called (from a signal
     handler, say), so the checkpoint written afterwards is exactly resumable."""

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from lcn_core.rl.callbacks import PeriodicEvaluation, ProgressBar, StopRequest
+from lcn_core.rl.callbacks import PeriodicCheckpoint, PeriodicEvaluation, ProgressBar, StopRequest
 from lcn_core.rl.config import DQNConfig
 from lcn_core.rl.curriculum import CurriculumSpec, StageOutcome, make_trainer, run_curriculum
 from lcn_core.rl.evaluation import evaluate
@@ -95,12 +95,21 @@ def run_training(
     final_eval_episodes: int = 100_000,
     progress: bool = True,
     extra_callbacks: list[Callback] | None = None,
+    checkpoint_every: int | None = 50_000,
+    stop: StopRequest | None = None,
 ) -> RunSummary:
+    """Train ``curriculum`` into ``out_dir``; see the module docstring for the files.
+
+    ``checkpoint_every`` env steps (and at every stage end) the checkpoint is rewritten. SIGINT
+    and SIGTERM (or ``stop.request()``) end the run at the next step boundary.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     evaluation = PeriodicEvaluation(every_env_steps=eval_every, episodes=eval_episodes, out_dir=out)
-    stop = StopRequest()
+    stop = stop or StopRequest()
     callbacks: list[Callback] = [evaluation, stop, *(extra_callbacks or [])]
+    if checkpoint_every is not None:
+        callbacks.append(PeriodicCheckpoint(out / "checkpoint.pt", checkpoint_every))
     if progress:
         callbacks.append(ProgressBar())
     if resume is not None:

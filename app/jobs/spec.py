@@ -1,0 +1,64 @@
+"""Job configurations: validated before anything is queued."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from lcn_core.errors import ConfigError, require_choice, require_int
+from lcn_core.rl.config import DQNConfig, resolve_preset
+from lcn_core.rl.curriculum import CurriculumSpec, resolve_curriculum, single_stage
+
+TRAINING_KEYS = {
+    "job",
+    "preset",
+    "curriculum",
+    "stage",
+    "episodes",
+    "steps",
+    "seed",
+    "eval_every",
+    "eval_episodes",
+    "checkpoint_every",
+    "resume_from_run",
+}
+
+
+def training_job(config: dict[str, Any]) -> tuple[DQNConfig, CurriculumSpec, dict[str, Any]]:
+    """The DQN config, the curriculum and the normalised job dict, or a ConfigError naming the field."""
+    unknown = sorted(set(config) - TRAINING_KEYS)
+    if unknown:
+        raise ConfigError(
+            unknown[0], f"is not a training job setting; known: {', '.join(sorted(TRAINING_KEYS))}"
+        )
+    job = {
+        "job": "train",
+        "preset": "fast",
+        "curriculum": None,
+        "stage": None,
+        "episodes": None,
+        "steps": None,
+        "seed": 0,
+        "eval_every": 10_000,
+        "eval_episodes": 10_000,
+        "checkpoint_every": 20_000,
+        "resume_from_run": None,
+        **config,
+    }
+    require_choice("job", job["job"], ("train",))
+    dqn = resolve_preset(job["preset"])
+    require_int("seed", job["seed"], low=0, high=2**31 - 1)
+    require_int("eval_every", job["eval_every"], low=1)
+    require_int("eval_episodes", job["eval_episodes"], low=1)
+    require_int("checkpoint_every", job["checkpoint_every"], low=1)
+    if job["stage"] is not None:
+        if job["curriculum"] is not None:
+            raise ConfigError("curriculum", "give either curriculum or stage, not both")
+        require_choice("stage", job["stage"], (1, 2, 3, 4))
+        steps = job["steps"] if job["steps"] is not None or job["episodes"] is not None else 200_000
+        curriculum = single_stage(job["stage"], job["episodes"], steps)
+    else:
+        if job["episodes"] is not None or job["steps"] is not None:
+            raise ConfigError("budget", "episodes/steps go with stage; a curriculum sets its own budgets")
+        curriculum = resolve_curriculum(job["curriculum"] or job["preset"])
+    curriculum.stages[0].criteria()  # budgets validated now, not in the worker
+    return dqn, curriculum, job

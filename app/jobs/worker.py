@@ -1,0 +1,94 @@
+"""One background job: ``python -m app.jobs.worker RUN_ID``.
+
+Reads the run's configuration from the registry, trains into ``DATA_DIR/runs/run-ID``,
+writes episode metrics in batches with a heartbeat, and checkpoints periodically. SIGTERM (a
+cancel) stops at the next step boundary with a checkpoint and ends the run as ``cancelled``.
+If the server that started it dies, it stops the same way but leaves the status alone: the next
+server start marks the run ``interrupted``. Any error ends the run as ``failed`` with its text.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import traceback
+
+from app.config import Settings
+from app.db import repository
+from app.db.engine import session_scope
+from app.db.session import open_registry
+from app.jobs.spec import training_job
+from app.runs import RecordedTraining
+from lcn_core.rl.callbacks import StopRequest
+from lcn_core.rl.trainer import Callback, Trainer
+from lcn_core.rl.training_run import run_training
+
+
+class ParentWatch(Callback):
+    """Stops training when the process that started this worker is gone (re-parented)."""
+
+    def __init__(self, stop: StopRequest) -> None:
+        self.parent = os.getppid()
+        self.stop = stop
+        self.orphaned = False
+        self._countdown = 0
+
+    def on_step(self, trainer: Trainer) -> bool | None:
+        self._countdown -= 1
+        if self._countdown <= 0:
+            self._countdown = 200
+            if os.getppid() != self.parent:
+                self.orphaned = True
+                self.stop.request()
+        return None
+
+
+def run_dir(settings: Settings, run_id: int):
+    return settings.data_dir / "runs" / f"run-{run_id}"
+
+
+def main(argv: list[str]) -> int:
+    run_id = int(argv[0])
+    settings = Settings()
+    _, factory = open_registry(settings)
+    with session_scope(factory) as session:
+        run = repository.get_run(session, run_id)
+        if run is None:
+            print(f"no run {run_id}", file=sys.stderr)
+            return 2
+        job_config = dict(run.config)
+        repository.mark_running(session, run_id, f"pid:{os.getpid()}")
+    recorded = RecordedTraining.attach(factory, run_id, heartbeat_seconds=1.0)
+    stop = StopRequest()
+    watch = ParentWatch(stop)
+    try:
+        dqn, curriculum, job = training_job(job_config)
+        resume = None
+        if job["resume_from_run"] is not None:
+            resume = run_dir(settings, job["resume_from_run"]) / "checkpoint.pt"
+        summary = run_training(
+            dqn,
+            curriculum,
+            run_dir(settings, run_id),
+            seed=job["seed"],
+            resume=resume,
+            eval_every=job["eval_every"],
+            eval_episodes=job["eval_episodes"],
+            progress=False,
+            extra_callbacks=[recorded.recorder, watch],
+            checkpoint_every=job["checkpoint_every"],
+            stop=stop,
+        )
+    except Exception as error:  # the run records why it failed; the traceback goes to the log
+        traceback.print_exc()
+        recorded.fail(error)
+        return 1
+    if watch.orphaned:
+        recorded.recorder.flush()
+        return 0
+    recorded.finish(summary, settings.data_dir, stopped_status="cancelled", exit_code=0)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

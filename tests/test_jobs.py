@@ -1,0 +1,180 @@
+"""Background jobs with real worker processes: queue, limit, cancel, kills, resume."""
+
+from __future__ import annotations
+
+import itertools
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+from fastapi.testclient import TestClient
+
+from app.config import Settings
+from app.db import repository
+from app.db.engine import session_scope
+from app.db.session import open_registry
+from app.jobs.runner import JobRunner
+from app.main import create_app
+from lcn_core.errors import ConfigError
+from lcn_core.rl import load_policy
+
+REPO = Path(__file__).resolve().parent.parent
+QUICK = {"preset": "thesis", "stage": 1, "episodes": 20, "eval_every": 100_000, "eval_episodes": 100}
+
+
+@pytest.fixture
+def jobs(tmp_path):
+    settings = Settings(data_dir=tmp_path, max_parallel_jobs=1, cancel_grace_s=15)
+    _, factory = open_registry(settings)
+    runner = JobRunner(settings, factory, poll_interval=0.2)
+    yield runner
+    for run_id in runner.executor.active():
+        runner.executor.kill(run_id)
+
+
+def status_of(runner: JobRunner, run_id: int):
+    with session_scope(runner.factory) as session:
+        run = repository.get_run(session, run_id)
+        return run.status, repository.episode_count(session, run_id), run
+
+
+def wait_until(predicate, runner: JobRunner | None, timeout: float = 90.0) -> None:
+    """Poll ``predicate``, ticking ``runner`` in between (None: someone else runs the jobs)."""
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert time.monotonic() < deadline, "timed out"
+        if runner is not None:
+            runner.tick()
+        time.sleep(0.2)
+
+
+def test_bad_job_configs_are_rejected_before_queueing(jobs):
+    for config, message in [
+        ({"preset": "turbo"}, "preset: must be one of"),
+        ({"stage": 1, "steps": -5}, "max_env_steps: must be a whole number"),
+        ({"stage": 9}, "stage: must be one of 1, 2, 3, 4"),
+        ({"speed": "max"}, "speed: is not a training job setting"),
+    ]:
+        with pytest.raises(ConfigError, match=message):
+            jobs.submit_training(config)
+    with session_scope(jobs.factory) as session:
+        assert repository.list_runs(session) == []
+
+
+@pytest.mark.slow
+def test_queue_order_and_parallel_limit(jobs):
+    ids = [jobs.submit_training(QUICK, name=f"job {i}") for i in range(3)]
+    most_running = 0
+
+    def all_done():
+        nonlocal most_running
+        statuses = [status_of(jobs, i)[0] for i in ids]
+        most_running = max(most_running, statuses.count("running"))
+        return all(s == "succeeded" for s in statuses)
+
+    wait_until(all_done, jobs, timeout=120)
+    assert most_running == 1
+    runs = [status_of(jobs, i)[2] for i in ids]
+    for earlier, later in itertools.pairwise(runs):
+        assert later.started_at >= earlier.finished_at  # FIFO, one at a time
+    for run_id in ids:
+        _, episodes, run = status_of(jobs, run_id)
+        assert episodes == 20 and run.exit_code == 0
+        assert (jobs.settings.data_dir / "runs" / f"run-{run_id}" / "policy_final.pt").is_file()
+
+
+@pytest.mark.slow
+def test_cancel_a_running_job(jobs):
+    run_id = jobs.submit_training({"preset": "fast", "stage": 4, "steps": 5_000_000, "eval_every": 10**7})
+    wait_until(lambda: status_of(jobs, run_id)[1] > 0, jobs)
+    assert jobs.cancel(run_id) == "cancelling"
+    wait_until(lambda: status_of(jobs, run_id)[0] == "cancelled", jobs, timeout=60)
+    run = status_of(jobs, run_id)[2]
+    assert run.exit_code == 0  # the worker stopped itself at a step boundary, not the SIGKILL
+    assert (jobs.settings.data_dir / "runs" / f"run-{run_id}" / "checkpoint.pt").is_file()
+    queued = jobs.submit_training(QUICK)
+    jobs.executor = type(jobs.executor)(jobs.settings)  # nothing may start it before the cancel
+    with session_scope(jobs.factory) as session:
+        assert repository.get_run(session, queued).status == "queued"
+    assert jobs.cancel(queued) == "cancelled"
+
+
+@pytest.mark.slow
+def test_killed_worker_fails_and_resume_reaches_the_uninterrupted_result(jobs):
+    config = {**QUICK, "episodes": 400, "checkpoint_every": 500}
+    straight = jobs.submit_training(config, name="straight")
+    jobs.wait_for(straight, ("succeeded",), timeout=120)
+    victim = jobs.submit_training(config, name="victim")
+    wait_until(lambda: status_of(jobs, victim)[1] >= 120, jobs)
+    jobs.executor.kill(victim)
+    wait_until(lambda: status_of(jobs, victim)[0] == "failed", jobs)
+    _, flushed, run = status_of(jobs, victim)
+    assert "killed by signal 9" in run.error and run.exit_code == -signal.SIGKILL
+    assert flushed >= 120
+    with session_scope(jobs.factory) as session:
+        indices = [e.index for e in repository.episodes(session, victim)]
+    assert indices == list(range(len(indices)))  # every episode up to the last flush, no gaps
+    resumed = jobs.resume(victim)
+    jobs.wait_for(resumed, ("succeeded",), timeout=120)
+    with session_scope(jobs.factory) as session:
+        new = repository.episodes(session, resumed)
+        assert repository.get_run(session, resumed).resumed_from_id == victim
+    assert new[-1].index + 1 == 400  # the same final episode count as the uninterrupted run
+    folder = jobs.settings.data_dir / "runs"
+    a = load_policy(folder / f"run-{straight}" / "policy_final.pt").network.state_dict()
+    b = load_policy(folder / f"run-{resumed}" / "policy_final.pt").network.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+def test_server_killed_while_a_job_runs(tmp_path):
+    settings = Settings(data_dir=tmp_path)
+    _, factory = open_registry(settings)
+    runner = JobRunner(settings, factory)  # used only to validate, queue and read: the server runs it
+    run_id = runner.submit_training({"preset": "fast", "stage": 4, "steps": 5_000_000, "eval_every": 10**7})
+    env = {"LCN_DATA_DIR": str(tmp_path), "PATH": "/usr/bin:/bin"}
+    server = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "serve", "--port", str(_free_port())],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        wait_until(lambda: status_of(runner, run_id)[1] > 0, None, timeout=90)
+    finally:
+        server.kill()
+        server.wait()
+    # the orphaned worker notices, checkpoints and exits; its flushed episodes stay
+    worker_pid = int(status_of(runner, run_id)[2].executor_handle.rsplit(":", 1)[-1])
+    deadline = time.monotonic() + 60
+    while _alive(worker_pid):
+        assert time.monotonic() < deadline, "the orphaned worker did not stop"
+        time.sleep(0.2)
+    before = status_of(runner, run_id)[1]
+    with TestClient(create_app(settings)):
+        pass
+    status, after, _ = status_of(runner, run_id)
+    assert status == "interrupted" and after == before and after > 0
+    assert (tmp_path / "runs" / f"run-{run_id}" / "checkpoint.pt").is_file()
+    assert runner.resume(run_id) > run_id  # and it can be continued
+
+
+def _alive(pid: int) -> bool:
+    """True while ``pid`` runs (a zombie waiting for its reaper counts as gone)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, IndexError):
+        return False
+    return state != "Z"
