@@ -111,31 +111,13 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _resolve_policy(name: str, stage: int, max_steps: int, forward_noise: str):
-    from lcn_core.rl.oracle import Oracle, OracleSpec
-    from lcn_core.rl.policies import GreedyTurnPolicy, RandomPolicy, load_policy
-
-    if name == "random":
-        return RandomPolicy(0)
-    if name == "greedy" or name.startswith("greedy:"):
-        threshold = name.partition(":")[2] or "45"
-        try:
-            return GreedyTurnPolicy(float(threshold))
-        except ValueError:
-            raise ConfigError(
-                "policy", f"greedy:THRESHOLD needs a number of degrees; got {threshold!r}"
-            ) from None
-    if name == "oracle":
-        return Oracle(OracleSpec(stage=stage, horizon=max_steps, forward_noise=forward_noise)).policy()
-    return load_policy(name)
-
-
 def _eval(args: argparse.Namespace) -> int:
     from lcn_core.rl.evaluation import evaluate, format_results
+    from lcn_core.rl.policies import resolve_policy
 
     rows = {}
     for limit in args.max_steps:
-        policy = _resolve_policy(args.policy, args.stage, limit, args.forward_noise)
+        policy = resolve_policy(args.policy, args.stage, limit, args.forward_noise)
         rows.setdefault(args.policy, {}).update(
             evaluate(
                 policy,

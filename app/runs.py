@@ -15,6 +15,7 @@ from app.db.engine import session_scope
 from app.db.recorder import RegistryRecorder
 from app.db.session import open_registry
 from lcn_core.rl.evaluation import EvalResult
+from lcn_core.rl.policies import load_policy
 from lcn_core.rl.training_run import RunSummary
 
 ARTIFACTS = (
@@ -71,8 +72,9 @@ class RecordedTraining:
             for kind, role, filename, criterion in ARTIFACTS:
                 path = summary.out_dir / filename
                 if path.is_file():
+                    metrics = load_policy(path).meta if kind == "policy" else summary.checkpoint_metrics
                     artifacts[role] = repository.add_artifact(
-                        session, self.run_id, kind, role, path, data_dir, criterion=criterion
+                        session, self.run_id, kind, role, path, data_dir, criterion=criterion, metrics=metrics
                     )
             for role, figures in (("final", summary.final_eval), ("best", summary.best_eval)):
                 if figures and role in artifacts:
@@ -80,6 +82,11 @@ class RecordedTraining:
                     repository.add_evaluation(
                         session, result, f"policy_{role}.pt", {}, self.run_id, artifacts[role].id
                     )
+            if summary.trajectory:
+                target, rows = summary.trajectory
+                repository.add_trajectory(
+                    session, rows, target, summary.stages[-1]["stage"], 50, run_id=self.run_id
+                )
             status = stopped_status if summary.interrupted else "succeeded"
             if exit_code is None:  # the CLI's convention: 130 after Ctrl-C
                 exit_code = 130 if summary.interrupted else 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import os
 import signal
 import socket
 import subprocess
@@ -178,3 +179,42 @@ def _alive(pid: int) -> bool:
     except (FileNotFoundError, IndexError):
         return False
     return state != "Z"
+
+
+@pytest.mark.slow
+def test_an_evaluation_job_records_its_results(jobs):
+    from lcn_core.rl import GreedyTurnPolicy, evaluate
+
+    with pytest.raises(ConfigError, match="policy: no such file"):
+        jobs.submit({"job": "evaluate", "policy": "missing.pt"})
+    with pytest.raises(ConfigError, match="max_steps: must be a whole number"):
+        jobs.submit({"job": "evaluate", "policy": "greedy", "max_steps": [0]})
+    run_id = jobs.submit({"job": "evaluate", "policy": "greedy:40", "episodes": 3000, "max_steps": [20, 50]})
+    assert jobs.wait_for(run_id, ("succeeded", "failed")) == "succeeded"
+    expected = evaluate(GreedyTurnPolicy(40), stage=4, episodes=3000, max_steps=(20, 50), seed=7)
+    with session_scope(jobs.factory) as session:
+        stored = repository.evaluations_of(session, run_id)
+        assert repository.get_run(session, run_id).kind == "evaluate"
+    assert [(e.max_steps, e.success_rate) for e in stored] == [
+        (k, r.success_rate) for k, r in expected.items()
+    ]
+
+
+@pytest.mark.slow
+def test_a_silent_worker_is_failed_and_a_stuck_cancel_is_killed(tmp_path):
+    settings = Settings(data_dir=tmp_path, heartbeat_timeout_s=3, cancel_grace_s=1)
+    _, factory = open_registry(settings)
+    runner = JobRunner(settings, factory, poll_interval=0.2)
+    long = {"preset": "fast", "stage": 4, "steps": 5_000_000, "eval_every": 10**7}
+    silent = runner.submit_training(long)
+    wait_until(lambda: status_of(runner, silent)[1] > 0, runner)
+    pid = runner.executor.processes[silent].pid
+    os.kill(pid, signal.SIGSTOP)  # alive but silent: no more heartbeats
+    wait_until(lambda: status_of(runner, silent)[0] == "failed", runner, timeout=30)
+    assert "no heartbeat" in status_of(runner, silent)[2].error
+    stuck = runner.submit_training(long)
+    wait_until(lambda: status_of(runner, stuck)[1] > 0, runner)
+    os.kill(runner.executor.processes[stuck].pid, signal.SIGSTOP)  # it cannot act on SIGTERM
+    runner.cancel(stuck)
+    wait_until(lambda: status_of(runner, stuck)[0] == "cancelled", runner, timeout=30)
+    assert status_of(runner, stuck)[2].exit_code == -signal.SIGKILL

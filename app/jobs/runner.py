@@ -21,7 +21,7 @@ from app.db import repository
 from app.db.engine import session_scope
 from app.db.models import Run, utcnow
 from app.jobs.executor import Executor, LocalExecutor
-from app.jobs.spec import training_job
+from app.jobs.spec import training_job, validate_job
 from lcn_core.errors import ConfigError
 
 RESUMABLE = ("failed", "cancelled", "interrupted")
@@ -49,14 +49,17 @@ class JobRunner:
         self._stopping = threading.Event()
 
     # -- requests ----------------------------------------------------------------------------
-    def submit_training(self, config: dict[str, Any], name: str | None = None, **links: Any) -> int:
-        """Validate and queue; a bad config raises ConfigError and queues nothing."""
-        _, curriculum, job = training_job(config)
+    def submit(self, config: dict[str, Any], name: str | None = None, **links: Any) -> int:
+        """Validate a training or an evaluation job and queue it; a bad config raises
+        ConfigError and queues nothing."""
+        kind, job = validate_job(config)
+        if name is None:
+            name = training_job(job)[1].name if kind == "train" else f"evaluate {job['policy']}"
         with session_scope(self.factory) as session:
-            run = repository.create_run(
-                session, "train", name or curriculum.name, job, status="queued", **links
-            )
-            return run.id
+            return repository.create_run(session, kind, name, job, status="queued", **links).id
+
+    def submit_training(self, config: dict[str, Any], name: str | None = None, **links: Any) -> int:
+        return self.submit({**config, "job": "train"}, name, **links)
 
     def cancel(self, run_id: int) -> str:
         """Queued: cancelled at once. Running: SIGTERM now, SIGKILL after the grace period."""

@@ -62,3 +62,60 @@ def training_job(config: dict[str, Any]) -> tuple[DQNConfig, CurriculumSpec, dic
         curriculum = resolve_curriculum(job["curriculum"] or job["preset"])
     curriculum.stages[0].criteria()  # budgets validated now, not in the worker
     return dqn, curriculum, job
+
+
+EVALUATION_KEYS = {
+    "job",
+    "policy",
+    "stage",
+    "schedule",
+    "target",
+    "episodes",
+    "max_steps",
+    "seed",
+    "forward_noise",
+}
+
+
+def evaluation_job(config: dict[str, Any]) -> dict[str, Any]:
+    """The normalised evaluation job, checked by building its policy and environment now."""
+    from lcn_core.rl.policies import resolve_policy
+    from lcn_core.sim.config import make_config
+
+    unknown = sorted(set(config) - EVALUATION_KEYS)
+    if unknown:
+        raise ConfigError(
+            unknown[0], f"is not an evaluation job setting; known: {', '.join(sorted(EVALUATION_KEYS))}"
+        )
+    job = {
+        "job": "evaluate",
+        "policy": None,
+        "stage": 4,
+        "schedule": None,
+        "target": None,
+        "episodes": 100_000,
+        "max_steps": [20, 50],
+        "seed": 7,
+        "forward_noise": "after",
+        **config,
+    }
+    if not isinstance(job["policy"], str) or not job["policy"]:
+        raise ConfigError(
+            "policy", "must name a policy file or a baseline (random, greedy, greedy:DEG, oracle)"
+        )
+    require_int("episodes", job["episodes"], low=1, high=2_000_000)
+    limits = job["max_steps"] if isinstance(job["max_steps"], list) else [job["max_steps"]]
+    job["max_steps"] = [require_int("max_steps", m, low=1, high=10_000) for m in limits]
+    require_int("seed", job["seed"], low=0, high=2**31 - 1)
+    target = job["target"] if job["target"] is not None else job["schedule"]
+    make_config(stage=job["stage"], target=target, forward_noise=job["forward_noise"])
+    if job["policy"] != "oracle":  # the oracle is solved in the worker; files and rules load now
+        resolve_policy(job["policy"], job["stage"], job["max_steps"][0], job["forward_noise"])
+    return job
+
+
+def validate_job(config: dict[str, Any]) -> tuple[str, dict[str, Any]]:
+    """(kind, normalised config) for a training or an evaluation job."""
+    if config.get("job", "train") == "evaluate":
+        return "evaluate", evaluation_job(config)
+    return "train", training_job(config)[2]

@@ -17,7 +17,7 @@ from app.config import Settings
 from app.db import repository
 from app.db.engine import session_scope
 from app.db.session import open_registry
-from app.jobs.spec import training_job
+from app.jobs.spec import evaluation_job, training_job
 from app.runs import RecordedTraining
 from lcn_core.rl.callbacks import StopRequest
 from lcn_core.rl.trainer import Callback, Trainer
@@ -43,6 +43,35 @@ class ParentWatch(Callback):
         return None
 
 
+def run_evaluation(factory, run_id: int, job_config: dict) -> int:
+    """An evaluation job: one registry evaluation per step limit."""
+    from lcn_core.rl.evaluation import evaluate
+    from lcn_core.rl.policies import resolve_policy
+
+    try:
+        job = evaluation_job(job_config)
+        target = tuple(job["target"]) if job["target"] is not None else job["schedule"]
+        env = {"stage": job["stage"], "target": target, "forward_noise": job["forward_noise"]}
+        for limit in job["max_steps"]:
+            policy = resolve_policy(job["policy"], job["stage"], limit, job["forward_noise"])
+            result = evaluate(policy, episodes=job["episodes"], max_steps=limit, seed=job["seed"], **env)[
+                limit
+            ]
+            with session_scope(factory) as session:
+                repository.add_evaluation(session, result, job["policy"], {**env, "target": target}, run_id)
+                repository.heartbeat(session, run_id)
+    except Exception as error:  # recorded on the run; the traceback goes to the log
+        traceback.print_exc()
+        with session_scope(factory) as session:
+            repository.finish_run(
+                session, run_id, "failed", error=f"{type(error).__name__}: {error}", exit_code=1
+            )
+        return 1
+    with session_scope(factory) as session:
+        repository.finish_run(session, run_id, "succeeded", exit_code=0)
+    return 0
+
+
 def run_dir(settings: Settings, run_id: int):
     return settings.data_dir / "runs" / f"run-{run_id}"
 
@@ -58,6 +87,8 @@ def main(argv: list[str]) -> int:
             return 2
         job_config = dict(run.config)
         repository.mark_running(session, run_id, f"pid:{os.getpid()}")
+    if job_config.get("job") == "evaluate":
+        return run_evaluation(factory, run_id, job_config)
     recorded = RecordedTraining.attach(factory, run_id, heartbeat_seconds=1.0)
     stop = StopRequest()
     watch = ParentWatch(stop)

@@ -166,3 +166,26 @@ def load_policy(path: str | Path) -> Any:
             field, f"{path} holds an unknown policy kind {kind!r}; known: {sorted(classes)}"
         )
     return classes[kind].from_file_payload(data["payload"], data.get("meta", {}))
+
+
+BASELINE_NAMES = ("random", "greedy", "greedy:DEGREES", "oracle")
+
+
+def resolve_policy(name: str, stage: int = 4, max_steps: int = 20, forward_noise: str = "after") -> Any:
+    """A policy file's path or a baseline name (``random``, ``greedy``, ``greedy:DEGREES``,
+    ``oracle``, solved for this stage and step limit) as a policy."""
+    from lcn_core.rl.oracle import Oracle, OracleSpec
+
+    if name == "random":
+        return RandomPolicy(0)
+    if name == "greedy" or name.startswith("greedy:"):
+        threshold = name.partition(":")[2] or "45"
+        try:
+            return GreedyTurnPolicy(float(threshold))
+        except ValueError:
+            raise ConfigError(
+                "policy", f"greedy:THRESHOLD needs a number of degrees; got {threshold!r}"
+            ) from None
+    if name == "oracle":
+        return Oracle(OracleSpec(stage=stage, horizon=max_steps, forward_noise=forward_noise)).policy()
+    return load_policy(name)

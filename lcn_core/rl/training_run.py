@@ -20,8 +20,10 @@ from typing import Any
 from lcn_core.rl.callbacks import PeriodicCheckpoint, PeriodicEvaluation, ProgressBar, StopRequest
 from lcn_core.rl.config import DQNConfig
 from lcn_core.rl.curriculum import CurriculumSpec, StageOutcome, make_trainer, run_curriculum
-from lcn_core.rl.evaluation import evaluate
+from lcn_core.rl.evaluation import evaluate, record_trajectory
 from lcn_core.rl.trainer import Callback, Trainer
+
+THESIS_EVALUATION_TARGET = (250.0, 450.0)
 
 
 @dataclass
@@ -32,6 +34,8 @@ class RunSummary:
     best_eval: dict[str, Any] | None = None
     wall_time: float = 0.0
     interrupted: bool = False
+    checkpoint_metrics: dict[str, Any] = field(default_factory=dict)
+    trajectory: tuple[tuple[float, float], list[dict[str, Any]]] | None = None
 
     def table(self) -> str:
         head = (
@@ -136,7 +140,12 @@ def run_training(
     summary.wall_time = time.perf_counter() - started
     trainer.save_policy(out / "policy_final.pt")
     write_history(trainer, out / "history.csv")
+    summary.checkpoint_metrics = {"env_steps": trainer.agent.env_steps, "episodes": len(trainer.history)}
     if not summary.interrupted:
+        # the thesis's evaluation listing: target (250, 450), 50 steps, for replay
+        target = THESIS_EVALUATION_TARGET
+        rows = record_trajectory(trainer.policy(), target, stage=trainer.env_config.stage, max_steps=50)
+        summary.trajectory = (target, rows)
         final = evaluate(
             trainer.policy(), config=trainer.env_config, episodes=final_eval_episodes, max_steps=20
         )[20]
