@@ -22,6 +22,9 @@ def _serve(args: argparse.Namespace) -> int:
     overrides = {k: v for k, v in (("host", args.host), ("port", args.port)) if v is not None}
     settings = Settings(**overrides)
     settings.data_dir.mkdir(parents=True, exist_ok=True)
+    from app.db.session import open_registry
+
+    open_registry(settings)[0].dispose()  # an unreachable registry: one clear line, before uvicorn
     where = settings.data_dir.resolve()
     print(f"lcn-lab dashboard on http://{settings.host}:{settings.port}  (data in {where})")
     uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="info")
@@ -52,6 +55,7 @@ def _train(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from app.config import Settings
+    from app.jobs.spec import resolved_config
     from app.runs import RecordedTraining
     from lcn_core.errors import require_int
     from lcn_core.rl.config import resolve_preset
@@ -76,8 +80,8 @@ def _train(args: argparse.Namespace) -> int:
         "preset": args.preset,
         "curriculum": curriculum.name,
         "seed": args.seed,
-        "dqn": config.to_dict(),
         "resume": args.resume,
+        "resolved": resolved_config(config, curriculum),
     }
     recorded = None if args.no_registry else RecordedTraining.start(settings, curriculum.name, run_config)
     default_name = f"run-{recorded.run_id}" if recorded else datetime.now().strftime("train-%Y%m%d-%H%M%S")

@@ -20,6 +20,7 @@ TRAINING_KEYS = {
     "eval_episodes",
     "checkpoint_every",
     "resume_from_run",
+    "resolved",
 }
 
 
@@ -61,7 +62,28 @@ def training_job(config: dict[str, Any]) -> tuple[DQNConfig, CurriculumSpec, dic
             raise ConfigError("budget", "episodes/steps go with stage; a curriculum sets its own budgets")
         curriculum = resolve_curriculum(job["curriculum"] or job["preset"])
     curriculum.stages[0].criteria()  # budgets validated now, not in the worker
+    job["resolved"] = resolved_config(dqn, curriculum)
     return dqn, curriculum, job
+
+
+def resolved_config(dqn: DQNConfig, curriculum: CurriculumSpec) -> dict[str, Any]:
+    """Every hyper-parameter and stage as the run used them, for the registry."""
+    from dataclasses import asdict
+
+    return {"dqn": dqn.to_dict(), "curriculum": json_safe(asdict(curriculum))}
+
+
+def json_safe(value: Any) -> Any:
+    """Dataclass dumps as plain JSON values (tuples to lists, specs to their fields)."""
+    from dataclasses import asdict, is_dataclass
+
+    if is_dataclass(value) and not isinstance(value, type):
+        return json_safe(asdict(value))
+    if isinstance(value, dict):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    return value
 
 
 EVALUATION_KEYS = {
