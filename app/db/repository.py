@@ -138,7 +138,7 @@ def add_episodes(session: Session, run_id: int, records: Iterable[Any]) -> int:
     """Bulk-insert :class:`~lcn_core.rl.trainer.EpisodeRecord` objects (or their dicts)."""
     rows = [{"run_id": run_id, **(r if isinstance(r, dict) else r.to_dict())} for r in records]
     if rows:
-        session.execute(insert(EpisodeMetric), rows)
+        session.execute(insert(EpisodeMetric.__table__), rows)  # Core executemany: no ORM bulk path
     return len(rows)
 
 
