@@ -31,12 +31,11 @@ POSTGRES_UNAVAILABLE = _postgres_reason()
 
 
 @pytest.fixture(params=["sqlite", "postgresql"])
-def engine(request, tmp_path):
-    """A fresh, empty database per test: a SQLite file, or a private schema on PostgreSQL."""
+def database_url(request, tmp_path):
+    """A fresh, empty database per test, as a URL any process can open: a SQLite file, or a
+    private schema on the PostgreSQL server (selected through the connection's search_path)."""
     if request.param == "sqlite":
-        engine = make_engine(f"sqlite:///{tmp_path / 'registry.sqlite3'}")
-        yield engine
-        engine.dispose()
+        yield f"sqlite:///{tmp_path / 'registry.sqlite3'}"
         return
     if POSTGRES_UNAVAILABLE:
         if os.environ.get("LCN_REQUIRE_POSTGRES") == "1":
@@ -46,9 +45,14 @@ def engine(request, tmp_path):
     admin = create_engine(POSTGRES_URL)
     with admin.begin() as connection:
         connection.execute(text(f'CREATE SCHEMA "{schema}"'))
-    engine = create_engine(POSTGRES_URL, connect_args={"options": f"-csearch_path={schema}"})
-    yield engine
-    engine.dispose()
+    yield f"{POSTGRES_URL}?options=-csearch_path%3D{schema}"
     with admin.begin() as connection:
         connection.execute(text(f'DROP SCHEMA "{schema}" CASCADE'))
     admin.dispose()
+
+
+@pytest.fixture
+def engine(database_url):
+    engine = make_engine(database_url)
+    yield engine
+    engine.dispose()

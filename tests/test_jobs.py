@@ -16,7 +16,7 @@ import torch
 from fastapi.testclient import TestClient
 
 from app.config import Settings
-from app.db import repository
+from app.db import migrate, repository
 from app.db.engine import session_scope
 from app.db.session import open_registry
 from app.jobs.runner import JobRunner
@@ -29,9 +29,11 @@ QUICK = {"preset": "thesis", "stage": 1, "episodes": 20, "eval_every": 100_000, 
 
 
 @pytest.fixture
-def jobs(tmp_path):
-    settings = Settings(data_dir=tmp_path, max_parallel_jobs=1, cancel_grace_s=15)
-    _, factory = open_registry(settings)
+def jobs(tmp_path, database_url):
+    """A runner on SQLite and on PostgreSQL; its workers open the same database by URL."""
+    settings = Settings(data_dir=tmp_path, database_url=database_url, max_parallel_jobs=1, cancel_grace_s=15)
+    engine, factory = open_registry(settings)
+    migrate.upgrade(engine)  # PostgreSQL is migrated explicitly (`lcn db upgrade`); SQLite already is
     runner = JobRunner(settings, factory, poll_interval=0.2)
     yield runner
     for run_id in runner.executor.active():
