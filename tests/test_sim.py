@@ -487,3 +487,13 @@ def test_render_draws_circle_body_target_and_trajectory():
     # the target dot sits at (150, 400) -> pixel row 100, column 150
     assert red[100, 150]
     assert SwimmerEnv().render() is None
+
+
+def test_action_numbering_matches_the_thesis_k():
+    from lcn_core.sim import LEG_NAMES, Action, from_thesis_k, thesis_k
+
+    assert [thesis_k(a) for a in Action] == [1, 2, 3]
+    assert [from_thesis_k(k) for k in (1, 2, 3)] == [Action.CLOCKWISE, Action.FORWARD, Action.ANTICLOCKWISE]
+    assert [LEG_NAMES[a] for a in Action] == ["left", "middle", "right"]
+    with pytest.raises(ValueError, match="k must be 1"):
+        from_thesis_k(4)

@@ -26,7 +26,6 @@ its episodes all start together.
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -198,16 +197,3 @@ class OraclePolicy:
     @classmethod
     def from_file_payload(cls, payload: dict[str, Any], meta: dict[str, Any]) -> OraclePolicy:
         return cls(OracleSpec(**payload["spec"]), payload["tables"], payload.get("ceiling"))
-
-
-def solve_oracle(
-    spec: OracleSpec, start_obs: np.ndarray | None = None, params: SwimmerParams = DEFAULT_PARAMS
-) -> tuple[Oracle, float | None]:
-    """Solve and, given first observations, report the ceiling over them."""
-    oracle = Oracle(spec, params)
-    return oracle, (oracle.ceiling(start_obs) if start_obs is not None else None)
-
-
-def oracle_grid_note(spec: OracleSpec) -> str:
-    cells = math.ceil((2 * DEFAULT_PARAMS.circle.radius + 60) / spec.d_step) * round(360 / spec.angle_step)
-    return f"{cells:,} cells ({spec.d_step:g} x {spec.angle_step:g} deg), horizon {spec.horizon}"

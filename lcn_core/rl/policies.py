@@ -48,10 +48,6 @@ class QPolicy:
         q = self.network(torch.as_tensor(np.ascontiguousarray(obs), dtype=torch.float32))
         return q.argmax(dim=1).numpy()
 
-    @torch.no_grad()
-    def values(self, obs: np.ndarray) -> np.ndarray:
-        return self.network(torch.as_tensor(np.ascontiguousarray(obs), dtype=torch.float32)).numpy()
-
     def to_file_payload(self) -> dict[str, Any]:
         return {"network": self.spec.to_dict(), "state_dict": self.network.state_dict()}
 
@@ -166,9 +162,6 @@ def load_policy(path: str | Path) -> Any:
             field, f"{path} holds an unknown policy kind {kind!r}; known: {sorted(classes)}"
         )
     return classes[kind].from_file_payload(data["payload"], data.get("meta", {}))
-
-
-BASELINE_NAMES = ("random", "greedy", "greedy:DEGREES", "oracle")
 
 
 def resolve_policy(name: str, stage: int = 4, max_steps: int = 20, forward_noise: str = "after") -> Any:

@@ -58,10 +58,6 @@ class Circle:
     cy: float = 250.0
     radius: float = 250.0
 
-    def contains(self, x: float, y: float) -> bool:
-        """The thesis's ``is_in_circle`` test (boundary counts as inside)."""
-        return (x - self.cx) ** 2 + (y - self.cy) ** 2 <= self.radius**2
-
 
 @dataclass(frozen=True)
 class Body:
