@@ -204,16 +204,18 @@ def test_an_evaluation_job_records_its_results(jobs):
 
 @pytest.mark.slow
 def test_a_silent_worker_is_failed_and_a_stuck_cancel_is_killed(tmp_path):
-    settings = Settings(data_dir=tmp_path, heartbeat_timeout_s=3, cancel_grace_s=1)
+    settings = Settings(data_dir=tmp_path, cancel_grace_s=1)
     _, factory = open_registry(settings)
     runner = JobRunner(settings, factory, poll_interval=0.2)
     long = {"preset": "fast", "stage": 4, "steps": 5_000_000, "eval_every": 10**7}
     silent = runner.submit_training(long)
     wait_until(lambda: status_of(runner, silent)[1] > 0, runner)
+    settings.heartbeat_timeout_s = 3  # short only once the worker is up (imports can take seconds)
     pid = runner.executor.processes[silent].pid
     os.kill(pid, signal.SIGSTOP)  # alive but silent: no more heartbeats
     wait_until(lambda: status_of(runner, silent)[0] == "failed", runner, timeout=30)
     assert "no heartbeat" in status_of(runner, silent)[2].error
+    settings.heartbeat_timeout_s = 60
     stuck = runner.submit_training(long)
     wait_until(lambda: status_of(runner, stuck)[1] > 0, runner)
     os.kill(runner.executor.processes[stuck].pid, signal.SIGSTOP)  # it cannot act on SIGTERM

@@ -375,7 +375,10 @@ def test_interrupted_training_resumes_to_the_same_result(tmp_path):
     process = subprocess.Popen(
         [*LCN, *args, "--out", str(out)], cwd=REPO, stdout=subprocess.PIPE, text=True, env=CLI_ENV
     )
-    time.sleep(4.0)
+    deadline = time.monotonic() + 60
+    while not (out / "policy_best.pt").is_file():  # written at 3,000 of 6,000 steps: mid-training
+        assert process.poll() is None and time.monotonic() < deadline, "training did not get going"
+        time.sleep(0.05)
     process.send_signal(signal.SIGINT)
     stdout, _ = process.communicate(timeout=60)
     assert process.returncode == 130, stdout

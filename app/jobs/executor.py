@@ -25,6 +25,8 @@ class Executor(Protocol):
 
     def active(self) -> list[int]: ...
 
+    def tracked(self) -> list[int]: ...
+
     def forget(self, run_id: int) -> None: ...
 
 
@@ -73,6 +75,10 @@ class LocalExecutor:
 
     def active(self) -> list[int]:
         return [run_id for run_id, process in self.processes.items() if process.poll() is None]
+
+    def tracked(self) -> list[int]:
+        """Every job started here and not yet forgotten, running or exited."""
+        return list(self.processes)
 
     def forget(self, run_id: int) -> None:
         self.processes.pop(run_id, None)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import threading
 import time
-from datetime import timedelta
+from datetime import UTC, datetime, timedelta
 from typing import Any
 
 from sqlalchemy import select
@@ -103,7 +103,7 @@ class JobRunner:
             self._start_queued()
 
     def _reap(self) -> None:
-        for run_id in list(getattr(self.executor, "processes", {})):
+        for run_id in self.executor.tracked():
             code = self.executor.poll(run_id)
             if code is None:
                 continue
@@ -185,8 +185,6 @@ class JobRunner:
         raise TimeoutError(f"run {run_id} did not reach {statuses} within {timeout} s (now {status})")
 
 
-def _aware(moment):
+def _aware(moment: datetime) -> datetime:
     """SQLite returns naive datetimes for timezone columns; they are UTC."""
-    from datetime import UTC
-
     return moment if moment.tzinfo is not None else moment.replace(tzinfo=UTC)
