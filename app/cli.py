@@ -17,17 +17,33 @@ def _serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from app.config import Settings
+    from app.db.session import open_registry
     from app.main import create_app
 
     overrides = {k: v for k, v in (("host", args.host), ("port", args.port)) if v is not None}
     settings = Settings(**overrides)
+    if not settings.is_loopback():
+        print(
+            f"warning: listening on {settings.host}, so other computers can reach this dashboard; "
+            "anyone with the token can drive the rig",
+            file=sys.stderr,
+        )
+        if settings.token is None:
+            print(
+                "lcn serve: refusing to listen beyond this computer without a token you chose: "
+                "set LCN_TOKEN (16+ characters) and LCN_ALLOWED_HOSTS (the names clients use)",
+                file=sys.stderr,
+            )
+            return 2
     settings.data_dir.mkdir(parents=True, exist_ok=True)
-    from app.db.session import open_registry
-
     open_registry(settings)[0].dispose()  # an unreachable registry: one clear line, before uvicorn
-    where = settings.data_dir.resolve()
-    print(f"lcn-lab dashboard on http://{settings.host}:{settings.port}  (data in {where})")
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="info")
+    app = create_app(settings)
+    shown = "127.0.0.1" if settings.host in ("0.0.0.0", "::", "") else settings.host
+    shown = f"[{shown}]" if ":" in shown else shown
+    token = app.state.credentials.token
+    print(f"lcn-lab dashboard (data in {settings.data_dir.resolve()})")
+    print(f"    open http://{shown}:{settings.port}/?token={token}", flush=True)
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level="info", workers=1, server_header=False)
     return 0
 
 
@@ -337,12 +353,19 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from pydantic import ValidationError
+
     from app.db.engine import RegistryUnavailable
 
     try:
         return args.run(args)
     except ConfigError as error:
         parser.exit(2, f"lcn {args.command}: error: {error}\n")
+    except ValidationError as error:  # a bad LCN_* setting or config-file value
+        problems = "; ".join(
+            f"LCN_{'_'.join(str(p) for p in e['loc']).upper()}: {e['msg']}" for e in error.errors()
+        )
+        parser.exit(2, f"lcn {args.command}: error: {problems}\n")
     except RegistryUnavailable as error:
         parser.exit(1, f"lcn {args.command}: error: {error}\n")
     return 0

@@ -1,15 +1,36 @@
-"""Settings: ``LCN_*`` environment variables, with defaults that need nothing installed."""
+"""Settings: ``LCN_*`` environment variables and an optional TOML file, with defaults that need
+nothing installed.
+
+Precedence, highest first: arguments to ``Settings(...)`` (the CLI's flags), ``LCN_*`` environment
+variables, a ``.env`` file in the working folder, then the TOML file named by ``LCN_CONFIG_FILE``
+(default ``lcn.toml`` in the working folder, when it exists).
+"""
 
 from __future__ import annotations
 
+import ipaddress
+import os
 from pathlib import Path
+from typing import Annotated
 
-from pydantic import Field
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from pydantic import Field, SecretStr, field_validator
+from pydantic_settings import (
+    BaseSettings,
+    NoDecode,
+    PydanticBaseSettingsSource,
+    SettingsConfigDict,
+    TomlConfigSettingsSource,
+)
+
+LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
+
+
+def config_file() -> Path:
+    return Path(os.environ.get("LCN_CONFIG_FILE", "lcn.toml"))
 
 
 class Settings(BaseSettings):
-    """Where the dashboard listens and where it keeps its data.
+    """Where the dashboard listens, who may use it, and where it keeps its data.
 
     The defaults run on a laptop with nothing else installed: the dashboard on
     http://127.0.0.1:8000 and everything it writes under ``./lcn-data``.
@@ -26,13 +47,76 @@ class Settings(BaseSettings):
         "PostgreSQL: postgresql+psycopg://user@host:5432/name",
     )
 
+    token: SecretStr | None = Field(
+        None,
+        description="Access token for the API and the panel; default: generated at first start and kept "
+        "in DATA_DIR/token (mode 0600). Required when HOST is not a loopback address.",
+    )
+    allowed_hosts: Annotated[list[str], NoDecode] = Field(
+        default_factory=list,
+        description="Comma-separated extra Host names the server answers to (a DNS-rebinding guard); "
+        "localhost, 127.0.0.1, ::1 and HOST itself are always allowed.",
+    )
+
     max_parallel_jobs: int = Field(
         1, ge=1, le=64, description="Background jobs running at once (1 on 2 cores)."
     )
+    run_jobs: bool = Field(
+        True, description="Start queued jobs; false keeps them queued (maintenance, a read-only dashboard)."
+    )
+    worker_nice: int = Field(
+        10,
+        ge=0,
+        le=19,
+        description="Niceness of job workers, so the dashboard answers quickly while they train.",
+    )
     heartbeat_timeout_s: float = Field(60.0, gt=0, description="A worker silent this long is marked failed.")
     cancel_grace_s: float = Field(20.0, gt=0, description="Seconds between SIGTERM and SIGKILL on cancel.")
+
+    @field_validator("allowed_hosts", mode="before")
+    @classmethod
+    def _split_hosts(cls, value: object) -> object:
+        if isinstance(value, str):
+            return [part.strip() for part in value.split(",") if part.strip()]
+        return value
+
+    @field_validator("token")
+    @classmethod
+    def _token_length(cls, value: SecretStr | None) -> SecretStr | None:
+        if value is not None and len(value.get_secret_value()) < 16:
+            raise ValueError(
+                "must be at least 16 characters (generate one: python -m secrets or openssl rand)"
+            )
+        return value
+
+    @classmethod
+    def settings_customise_sources(
+        cls,
+        settings_cls: type[BaseSettings],
+        init_settings: PydanticBaseSettingsSource,
+        env_settings: PydanticBaseSettingsSource,
+        dotenv_settings: PydanticBaseSettingsSource,
+        file_secret_settings: PydanticBaseSettingsSource,
+    ) -> tuple[PydanticBaseSettingsSource, ...]:
+        toml = TomlConfigSettingsSource(settings_cls, toml_file=config_file())
+        return init_settings, env_settings, dotenv_settings, toml, file_secret_settings
 
     def resolved_database_url(self) -> str:
         from app.db.engine import default_url
 
         return self.database_url or default_url(self.data_dir)
+
+    def is_loopback(self) -> bool:
+        if self.host in LOOPBACK_NAMES:
+            return True
+        try:
+            return ipaddress.ip_address(self.host).is_loopback
+        except ValueError:
+            return False
+
+    def host_allow_list(self) -> set[str]:
+        """Host header names (without port) this server answers to."""
+        names = {*LOOPBACK_NAMES, *(h.lower() for h in self.allowed_hosts)}
+        if self.host not in ("0.0.0.0", "::", ""):
+            names.add(self.host.lower())
+        return names

@@ -11,27 +11,38 @@ from fastapi import FastAPI
 from fastapi.responses import FileResponse
 
 import lcn_core
+from app.api import curricula, evaluations, health, policies, rig, runs, session
+from app.api.cache import FinishedRunCache
+from app.api.errors import install_error_handlers
+from app.api.security import AccessGuard, Credentials, load_or_create_token
 from app.config import Settings
 from app.db import repository
 from app.db.engine import session_scope
 from app.db.session import open_registry
 from app.jobs.runner import JobRunner
-from lcn_core.sim import ENV_ID
 
 FRONTEND_DIR = Path(__file__).resolve().parent.parent / "frontend_static"
 log = logging.getLogger("lcn.app")
+
+DESCRIPTION = """Control software for light-driven liquid-crystal-network micro-robots.
+
+Every endpoint but `/health` and the login page needs the access token (`lcn serve` prints it):
+`Authorization: Bearer TOKEN`, or the session cookie `POST /api/session` sets, with the
+`X-CSRF-Token` header on changes. Errors share one format: `status`, `error`, `message`, `fields`.
+"""
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The dashboard service for ``settings`` (defaults from ``LCN_*`` variables)."""
     settings = settings or Settings()
+    credentials = Credentials(load_or_create_token(settings))
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         settings.data_dir.mkdir(parents=True, exist_ok=True)
         engine, factory = open_registry(settings)
-        with session_scope(factory) as session:
-            interrupted = repository.mark_interrupted(session)
+        with session_scope(factory) as db:
+            interrupted = repository.mark_interrupted(db)
         if interrupted:
             log.warning("runs left running by a stopped server are now interrupted: %s", interrupted)
         app.state.registry = factory
@@ -41,16 +52,18 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.jobs.stop()
         engine.dispose()
 
-    app = FastAPI(title="lcn-lab", version=lcn_core.__version__, lifespan=lifespan)
+    app = FastAPI(title="lcn-lab", version=lcn_core.__version__, description=DESCRIPTION, lifespan=lifespan)
     app.state.settings = settings
-
-    @app.get("/health")
-    def health() -> dict[str, str]:
-        """Liveness: the service answers and knows its simulator."""
-        return {"status": "ok", "version": lcn_core.__version__, "simulator": ENV_ID}
+    app.state.credentials = credentials
+    app.state.run_cache = FinishedRunCache()
+    app.state.rig = None  # the rig service (simulated or hardware) plugs in here
+    install_error_handlers(app)
+    for module in (health, session, runs, curricula, evaluations, policies, rig):
+        app.include_router(module.router)
 
     @app.get("/", include_in_schema=False)
     def index() -> FileResponse:
         return FileResponse(FRONTEND_DIR / "index.html")
 
+    app.add_middleware(AccessGuard, credentials=credentials, allowed_hosts=settings.host_allow_list())
     return app

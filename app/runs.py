@@ -63,7 +63,7 @@ class RecordedTraining:
                     self.run_id,
                     index,
                     stage["name"],
-                    int(stage["name"].split()[-1]) if stage["name"].split()[-1].isdigit() else 0,
+                    int(stage.get("stage", 0)),
                     stage["episodes"],
                     stage["env_steps"],
                     stage["reason"],

@@ -10,6 +10,8 @@ from sqlalchemy import Engine, create_engine, event, text
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
+SQLITE_POOL_SIZE = 40  # AnyIO's default thread-pool size, which runs FastAPI's sync handlers
+
 
 class RegistryUnavailable(RuntimeError):
     """The database cannot be reached: one clear sentence instead of a driver traceback."""
@@ -25,12 +27,18 @@ def make_engine(url: str) -> Engine:
         path = url.split("///", 1)[-1]
         if path and path != ":memory:":
             Path(path).parent.mkdir(parents=True, exist_ok=True)
-        engine = create_engine(url, connect_args={"timeout": 30})
+        # A pool as large as the server's thread pool: connections are reused, never churned
+        # (a new connection costs file locks, and under load SQLite's busy handler sleeps).
+        engine = create_engine(url, connect_args={"timeout": 30}, pool_size=SQLITE_POOL_SIZE, max_overflow=8)
+        wal_checked = False
 
         @event.listens_for(engine, "connect")
         def _pragmas(dbapi_connection, _record) -> None:
+            nonlocal wal_checked
             cursor = dbapi_connection.cursor()
-            cursor.execute("PRAGMA journal_mode=WAL")
+            if not wal_checked:  # WAL is a property of the file: set once, it stays
+                cursor.execute("PRAGMA journal_mode=WAL")
+                wal_checked = True
             cursor.execute("PRAGMA foreign_keys=ON")
             cursor.execute("PRAGMA synchronous=NORMAL")
             cursor.close()

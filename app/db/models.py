@@ -46,6 +46,7 @@ class Run(Base):
     error: Mapped[str | None] = mapped_column(Text)
     parent_id: Mapped[int | None] = mapped_column(ForeignKey("runs.id", ondelete="SET NULL"))
     resumed_from_id: Mapped[int | None] = mapped_column(ForeignKey("runs.id", ondelete="SET NULL"))
+    deleted_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))  # soft delete
 
     stages: Mapped[list[RunStage]] = relationship(back_populates="run", order_by="RunStage.index")
     artifacts: Mapped[list[Artifact]] = relationship(back_populates="run", order_by="Artifact.id")

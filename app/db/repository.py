@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import subprocess
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import func, insert, select, update
+from sqlalchemy import Integer, String, cast, func, insert, select, update
 from sqlalchemy.orm import Session
 
 import lcn_core
@@ -31,8 +32,9 @@ from lcn_core.errors import require_choice
 REPO = Path(__file__).resolve().parents[2]
 
 
+@functools.cache
 def git_commit() -> str | None:
-    """The checkout's commit, or None outside a git checkout."""
+    """The checkout's commit, or None outside a git checkout (asked once per process)."""
     try:
         out = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True, timeout=5
@@ -264,14 +266,53 @@ def append_audit(
 
 
 def list_runs(
-    session: Session, limit: int = 50, status: str | None = None, kind: str | None = None
+    session: Session,
+    limit: int = 50,
+    status: str | None = None,
+    kind: str | None = None,
+    tag: str | None = None,
+    text: str | None = None,
+    offset: int = 0,
+    include_deleted: bool = False,
 ) -> list[Run]:
-    query = select(Run).order_by(Run.id.desc()).limit(limit)
+    """Newest first; ``tag`` matches a whole tag, ``text`` any part of the name (any case)."""
+    query = _run_filters(select(Run), status, kind, tag, text, include_deleted)
+    return list(session.scalars(query.order_by(Run.id.desc()).limit(limit).offset(offset)))
+
+
+def count_runs(
+    session: Session,
+    status: str | None = None,
+    kind: str | None = None,
+    tag: str | None = None,
+    text: str | None = None,
+    include_deleted: bool = False,
+) -> int:
+    query = _run_filters(select(func.count()).select_from(Run), status, kind, tag, text, include_deleted)
+    return session.scalar(query)
+
+
+def _like_escape(value: str) -> str:
+    return value.replace("\\", "\\\\").replace("%", "\\%").replace("_", "\\_")
+
+
+def _run_filters(query, status, kind, tag, text, include_deleted):
     if status:
         query = query.where(Run.status == require_choice("status", status, RUN_STATUSES))
     if kind:
         query = query.where(Run.kind == require_choice("kind", kind, RUN_KINDS))
-    return list(session.scalars(query))
+    if tag:  # tags are a JSON list; its text holds each tag in quotes on SQLite and PostgreSQL alike
+        query = query.where(cast(Run.tags, String).like(f'%"{_like_escape(tag)}"%', escape="\\"))
+    if text:
+        query = query.where(func.lower(Run.name).like(f"%{_like_escape(text.lower())}%", escape="\\"))
+    if not include_deleted:
+        query = query.where(Run.deleted_at.is_(None))
+    return query
+
+
+def soft_delete_run(session: Session, run_id: int) -> None:
+    """Hidden from lists and lookups; its rows and files stay (an audit trail is never lost)."""
+    session.execute(update(Run).where(Run.id == run_id).values(deleted_at=utcnow()))
 
 
 def get_run(session: Session, run_id: int) -> Run | None:
@@ -299,3 +340,93 @@ def evaluations_of(session: Session, run_id: int) -> list[Evaluation]:
     return list(
         session.scalars(select(Evaluation).where(Evaluation.run_id == run_id).order_by(Evaluation.id))
     )
+
+
+def last_episode(session: Session, run_id: int) -> EpisodeMetric | None:
+    return session.scalars(
+        select(EpisodeMetric)
+        .where(EpisodeMetric.run_id == run_id)
+        .order_by(EpisodeMetric.index.desc())
+        .limit(1)
+    ).first()
+
+
+EPISODE_AVERAGES = ("episode_return", "length", "average_return", "q0", "epsilon")
+EPISODE_FIELDS = (
+    "index",
+    "stage",
+    "episode_return",
+    "length",
+    "success",
+    "average_return",
+    "q0",
+    "epsilon",
+    "env_steps",
+    "wall_time",
+)
+
+
+def episode_rows(session: Session, run_id: int, start: int, end: int) -> list[dict[str, Any]]:
+    """Episodes ``start <= index < end`` as plain dicts (a Core query: no ORM objects to build,
+    which is most of the cost of a long plot)."""
+    m = EpisodeMetric
+    query = (
+        select(*[getattr(m, name) for name in EPISODE_FIELDS])
+        .where(m.run_id == run_id, m.index >= start, m.index < end)
+        .order_by(m.index)
+    )
+    return [dict(zip(EPISODE_FIELDS, row, strict=True)) for row in session.execute(query)]
+
+
+def episode_buckets(session: Session, run_id: int, start: int, end: int, bucket: int) -> list[dict[str, Any]]:
+    """Episodes ``start <= index < end`` averaged ``bucket`` at a time (for plots of long runs);
+    each point carries its first index, the bucket's success rate and its last env step count."""
+    m = EpisodeMetric
+    group = ((m.index - start) // bucket).label("bucket")  # floor division, rendered per dialect
+    query = (
+        select(
+            func.min(m.index).label("index"),
+            func.max(m.stage).label("stage"),
+            *[func.avg(getattr(m, name)).label(name) for name in EPISODE_AVERAGES],
+            func.avg(cast(m.success, Integer)).label("success"),
+            func.max(m.env_steps).label("env_steps"),
+            func.max(m.wall_time).label("wall_time"),
+        )
+        .where(m.run_id == run_id, m.index >= start, m.index < end)
+        .group_by(group)
+        .order_by(group)
+    )
+    return [dict(row._mapping) for row in session.execute(query)]
+
+
+def artifacts(session: Session, kind: str | None = None, run_id: int | None = None) -> list[Artifact]:
+    query = select(Artifact).join(Run).where(Run.deleted_at.is_(None)).order_by(Artifact.id.desc())
+    if kind:
+        query = query.where(Artifact.kind == kind)
+    if run_id is not None:
+        query = query.where(Artifact.run_id == run_id)
+    return list(session.scalars(query))
+
+
+def get_artifact(session: Session, artifact_id: int) -> Artifact | None:
+    return session.get(Artifact, artifact_id)
+
+
+def trajectories_of(session: Session, evaluation_run_id: int) -> list[Trajectory]:
+    """Recorded episodes of an evaluation job (or a training run), in recording order."""
+    return list(
+        session.scalars(
+            select(Trajectory).where(Trajectory.run_id == evaluation_run_id).order_by(Trajectory.id)
+        )
+    )
+
+
+def trajectory_step_counts(session: Session, trajectory_ids: Sequence[int]) -> dict[int, int]:
+    if not trajectory_ids:
+        return {}
+    query = (
+        select(TrajectoryStep.trajectory_id, func.count())
+        .where(TrajectoryStep.trajectory_id.in_(trajectory_ids))
+        .group_by(TrajectoryStep.trajectory_id)
+    )
+    return dict(session.execute(query).all())

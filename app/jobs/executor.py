@@ -45,6 +45,7 @@ class LocalExecutor:
             **os.environ,
             "LCN_DATA_DIR": str(self.settings.data_dir.resolve()),
             "LCN_DATABASE_URL": self.settings.resolved_database_url(),
+            "LCN_WORKER_NICE": str(self.settings.worker_nice),
         }
         with (folder / "worker.log").open("ab") as log:
             process = subprocess.Popen(

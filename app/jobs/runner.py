@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Sequence
 from datetime import UTC, datetime, timedelta
 from typing import Any
 
@@ -48,18 +49,26 @@ class JobRunner:
         self._thread: threading.Thread | None = None
         self._stopping = threading.Event()
 
+    def session(self):
+        """A registry transaction (committed when the block ends)."""
+        return session_scope(self.factory)
+
     # -- requests ----------------------------------------------------------------------------
-    def submit(self, config: dict[str, Any], name: str | None = None, **links: Any) -> int:
+    def submit(
+        self, config: dict[str, Any], name: str | None = None, tags: Sequence[str] = (), **links: Any
+    ) -> int:
         """Validate a training or an evaluation job and queue it; a bad config raises
         ConfigError and queues nothing."""
         kind, job = validate_job(config)
         if name is None:
             name = training_job(job)[1].name if kind == "train" else f"evaluate {job['policy']}"
         with session_scope(self.factory) as session:
-            return repository.create_run(session, kind, name, job, status="queued", **links).id
+            return repository.create_run(session, kind, name, job, tags=tags, status="queued", **links).id
 
-    def submit_training(self, config: dict[str, Any], name: str | None = None, **links: Any) -> int:
-        return self.submit({**config, "job": "train"}, name, **links)
+    def submit_training(
+        self, config: dict[str, Any], name: str | None = None, tags: Sequence[str] = (), **links: Any
+    ) -> int:
+        return self.submit({**config, "job": "train"}, name, tags, **links)
 
     def cancel(self, run_id: int) -> str:
         """Queued: cancelled at once. Running: SIGTERM now, SIGKILL after the grace period."""
@@ -87,12 +96,12 @@ class JobRunner:
                     "run_id", f"run {run_id} is {run.status}; only {', '.join(RESUMABLE)} runs resume"
                 )
             config = dict(run.config)
-            name = run.name
+            name, tags = run.name, list(run.tags)
         checkpoint = self.settings.data_dir / "runs" / f"run-{run_id}" / "checkpoint.pt"
         if not checkpoint.is_file():
             raise ConfigError("run_id", f"run {run_id} left no checkpoint to resume from")
         config["resume_from_run"] = run_id
-        return self.submit_training(config, name=f"{name} (resumed)", resumed_from_id=run_id)
+        return self.submit_training(config, name=f"{name} (resumed)", tags=tags, resumed_from_id=run_id)
 
     # -- the loop ----------------------------------------------------------------------------
     def tick(self) -> None:
@@ -144,6 +153,8 @@ class JobRunner:
                     )
 
     def _start_queued(self) -> None:
+        if not self.settings.run_jobs:
+            return
         room = self.settings.max_parallel_jobs - len(self.executor.active())
         if room <= 0:
             return

@@ -6,7 +6,12 @@ from typing import Any
 
 from lcn_core.errors import ConfigError, require_choice, require_int
 from lcn_core.rl.config import DQNConfig, resolve_preset
-from lcn_core.rl.curriculum import CurriculumSpec, resolve_curriculum, single_stage
+from lcn_core.rl.curriculum import (
+    CurriculumSpec,
+    CurriculumStage,
+    resolve_curriculum,
+    single_stage,
+)
 
 TRAINING_KEYS = {
     "job",
@@ -21,7 +26,11 @@ TRAINING_KEYS = {
     "checkpoint_every",
     "resume_from_run",
     "resolved",
+    "dqn",
+    "curriculum_spec",
+    "stage_overrides",
 }
+STAGE_FIELDS = {f for f in CurriculumStage.__dataclass_fields__}
 
 
 def training_job(config: dict[str, Any]) -> tuple[DQNConfig, CurriculumSpec, dict[str, Any]]:
@@ -43,17 +52,25 @@ def training_job(config: dict[str, Any]) -> tuple[DQNConfig, CurriculumSpec, dic
         "eval_episodes": 10_000,
         "checkpoint_every": 20_000,
         "resume_from_run": None,
+        "dqn": None,
+        "curriculum_spec": None,
+        "stage_overrides": None,
         **config,
     }
     require_choice("job", job["job"], ("train",))
-    dqn = resolve_preset(job["preset"])
+    dqn = with_dqn_overrides(resolve_preset(job["preset"]), job["dqn"])
     require_int("seed", job["seed"], low=0, high=2**31 - 1)
     require_int("eval_every", job["eval_every"], low=1)
     require_int("eval_episodes", job["eval_episodes"], low=1)
     require_int("checkpoint_every", job["checkpoint_every"], low=1)
-    if job["stage"] is not None:
-        if job["curriculum"] is not None:
-            raise ConfigError("curriculum", "give either curriculum or stage, not both")
+    chosen = [key for key in ("stage", "curriculum", "curriculum_spec") if job[key] is not None]
+    if len(chosen) > 1:
+        raise ConfigError(chosen[1], f"give one of stage, curriculum or curriculum_spec; got {chosen}")
+    if job["curriculum_spec"] is not None:
+        if job["episodes"] is not None or job["steps"] is not None:
+            raise ConfigError("budget", "episodes/steps go with stage; a curriculum sets its own budgets")
+        curriculum = curriculum_from_dict(job["curriculum_spec"])
+    elif job["stage"] is not None:
         require_choice("stage", job["stage"], (1, 2, 3, 4))
         steps = job["steps"] if job["steps"] is not None or job["episodes"] is not None else 200_000
         curriculum = single_stage(job["stage"], job["episodes"], steps)
@@ -61,9 +78,82 @@ def training_job(config: dict[str, Any]) -> tuple[DQNConfig, CurriculumSpec, dic
         if job["episodes"] is not None or job["steps"] is not None:
             raise ConfigError("budget", "episodes/steps go with stage; a curriculum sets its own budgets")
         curriculum = resolve_curriculum(job["curriculum"] or job["preset"])
-    curriculum.stages[0].criteria()  # budgets validated now, not in the worker
+    curriculum = with_stage_overrides(curriculum, job["stage_overrides"])
+    for stage in curriculum.stages:
+        stage.criteria()  # budgets validated now, not in the worker
     job["resolved"] = resolved_config(dqn, curriculum)
     return dqn, curriculum, job
+
+
+def with_dqn_overrides(dqn: DQNConfig, overrides: Any) -> DQNConfig:
+    """The preset with some hyper-parameters replaced (``network`` merges field by field)."""
+    if overrides is None:
+        return dqn
+    if not isinstance(overrides, dict):
+        raise ConfigError("dqn", f"must be an object of DQN settings; got {overrides!r}")
+    base = dqn.to_dict()
+    merged = {**base, **overrides}
+    if isinstance(overrides.get("network"), dict):
+        merged["network"] = {**base["network"], **overrides["network"]}
+    try:
+        return DQNConfig.from_dict(merged)
+    except ConfigError as error:
+        raise ConfigError(f"dqn.{error.field}", error.message) from None
+    except (TypeError, ValueError) as error:  # a value of the wrong shape deeper down
+        raise ConfigError("dqn", f"{type(error).__name__}: {error}") from None
+
+
+def _stage(data: Any, where: str) -> CurriculumStage:
+    if not isinstance(data, dict):
+        raise ConfigError(where, f"must be an object of stage settings; got {data!r}")
+    unknown = sorted(set(data) - STAGE_FIELDS)
+    if unknown:
+        raise ConfigError(
+            f"{where}.{unknown[0]}", f"is not a stage setting; known: {', '.join(sorted(STAGE_FIELDS))}"
+        )
+    if "stage" not in data:
+        raise ConfigError(f"{where}.stage", "is required (1, 2, 3 or 4)")
+    values = dict(data)
+    values.setdefault("name", f"stage {values['stage']}")
+    if isinstance(values.get("target"), list):
+        values["target"] = tuple(values["target"])
+    try:
+        return CurriculumStage(**values)
+    except ConfigError as error:
+        raise ConfigError(f"{where}.{error.field}", error.message) from None
+
+
+def curriculum_from_dict(data: Any) -> CurriculumSpec:
+    """A full curriculum given inline: ``{"name": ..., "stages": [{"stage": 1, "episodes": 500}, ...]}``."""
+    if not isinstance(data, dict) or not isinstance(data.get("stages"), list):
+        raise ConfigError("curriculum_spec", "must be an object with a list of stages")
+    unknown = sorted(set(data) - {"name", "stages"})
+    if unknown:
+        raise ConfigError(f"curriculum_spec.{unknown[0]}", "is not a curriculum setting; known: name, stages")
+    stages = tuple(_stage(s, f"curriculum_spec.stages[{i}]") for i, s in enumerate(data["stages"]))
+    try:
+        return CurriculumSpec(str(data.get("name") or "custom"), stages)
+    except ConfigError as error:
+        raise ConfigError(f"curriculum_spec.{error.field}", error.message) from None
+
+
+def with_stage_overrides(curriculum: CurriculumSpec, overrides: Any) -> CurriculumSpec:
+    """``{stage index: {setting: value}}`` applied to a curriculum's stages (budgets, targets, ...)."""
+    from dataclasses import asdict
+
+    if not overrides:
+        return curriculum
+    if not isinstance(overrides, dict):
+        raise ConfigError("stage_overrides", f"must map stage indices to settings; got {overrides!r}")
+    stages = list(curriculum.stages)
+    for key, changes in overrides.items():
+        index = require_int("stage_overrides", int(key) if str(key).isdigit() else key, 0, len(stages) - 1)
+        if not isinstance(changes, dict):
+            raise ConfigError(
+                f"stage_overrides.{key}", f"must be an object of stage settings; got {changes!r}"
+            )
+        stages[index] = _stage({**asdict(stages[index]), **changes}, f"stage_overrides.{key}")
+    return CurriculumSpec(curriculum.name, tuple(stages))
 
 
 def resolved_config(dqn: DQNConfig, curriculum: CurriculumSpec) -> dict[str, Any]:
@@ -96,6 +186,8 @@ EVALUATION_KEYS = {
     "max_steps",
     "seed",
     "forward_noise",
+    "trajectories",
+    "policy_id",
 }
 
 
@@ -119,6 +211,8 @@ def evaluation_job(config: dict[str, Any]) -> dict[str, Any]:
         "max_steps": [20, 50],
         "seed": 7,
         "forward_noise": "after",
+        "trajectories": 0,
+        "policy_id": None,
         **config,
     }
     if not isinstance(job["policy"], str) or not job["policy"]:
@@ -129,6 +223,7 @@ def evaluation_job(config: dict[str, Any]) -> dict[str, Any]:
     limits = job["max_steps"] if isinstance(job["max_steps"], list) else [job["max_steps"]]
     job["max_steps"] = [require_int("max_steps", m, low=1, high=10_000) for m in limits]
     require_int("seed", job["seed"], low=0, high=2**31 - 1)
+    require_int("trajectories", job["trajectories"], low=0, high=50)
     target = job["target"] if job["target"] is not None else job["schedule"]
     make_config(stage=job["stage"], target=target, forward_noise=job["forward_noise"])
     if job["policy"] != "oracle":  # the oracle is solved in the worker; files and rules load now

@@ -58,8 +58,11 @@ def run_evaluation(factory, run_id: int, job_config: dict) -> int:
                 limit
             ]
             with session_scope(factory) as session:
-                repository.add_evaluation(session, result, job["policy"], {**env, "target": target}, run_id)
+                repository.add_evaluation(
+                    session, result, job["policy"], {**env, "target": target}, run_id, job["policy_id"]
+                )
                 repository.heartbeat(session, run_id)
+        record_replays(factory, run_id, job, env)
     except Exception as error:  # recorded on the run; the traceback goes to the log
         traceback.print_exc()
         with session_scope(factory) as session:
@@ -72,6 +75,26 @@ def run_evaluation(factory, run_id: int, job_config: dict) -> int:
     return 0
 
 
+def record_replays(factory, run_id: int, job: dict, env: dict) -> None:
+    """The first ``trajectories`` episodes step by step (seeds seed, seed+1, ...), for replay."""
+    from lcn_core.rl.evaluation import record_trajectory
+    from lcn_core.rl.policies import resolve_policy
+
+    limit = job["max_steps"][0]
+    policy = resolve_policy(job["policy"], job["stage"], limit, job["forward_noise"])
+    for index in range(job["trajectories"]):
+        rows = record_trajectory(
+            policy,
+            env["target"],
+            stage=job["stage"],
+            max_steps=limit,
+            seed=job["seed"] + index,
+            forward_noise=job["forward_noise"],
+        )
+        with session_scope(factory) as session:
+            repository.add_trajectory(session, rows, rows[0]["target"], job["stage"], limit, run_id=run_id)
+
+
 def run_dir(settings: Settings, run_id: int):
     return settings.data_dir / "runs" / f"run-{run_id}"
 
@@ -79,6 +102,7 @@ def run_dir(settings: Settings, run_id: int):
 def main(argv: list[str]) -> int:
     run_id = int(argv[0])
     settings = Settings()
+    os.nice(settings.worker_nice)  # the dashboard's requests come before a training step
     _, factory = open_registry(settings)
     with session_scope(factory) as session:
         run = repository.get_run(session, run_id)

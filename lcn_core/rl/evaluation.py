@@ -117,7 +117,7 @@ def format_results(rows: dict[str, dict[int, EvalResult]]) -> str:
 
 def record_trajectory(
     policy: Any,
-    target: tuple[float, float],
+    target: Any,
     stage: int = 1,
     max_steps: int = 50,
     seed: int = 0,
@@ -125,7 +125,8 @@ def record_trajectory(
 ) -> list[dict[str, Any]]:
     """One episode toward ``target`` with the scalar env: pose, action, reward per step (for replay).
 
-    The first row is the first observation (no action yet).
+    The first row is the first observation (no action yet) and names the episode's ``target``
+    (``target`` may be a schedule name, which picks it).
     """
     env = SwimmerEnv(stage=stage, target=target, **env_kwargs)
     obs, _ = env.reset(seed=seed)
@@ -144,7 +145,7 @@ def record_trajectory(
             "termination": termination,
         }
 
-    rows = [row(0, None, 0.0, None)]
+    rows = [{**row(0, None, 0.0, None), "target": env.target}]
     act_at = getattr(policy, "act_at", None)
     for step in range(max_steps):
         batch_obs = obs[None, :]

@@ -1,0 +1,58 @@
+"""Curricula and presets: what can be launched, its JSON schema, and a dry-run validation."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter
+
+from app.api.errors import NotFound, responses
+from app.api.schemas import CurriculumOut, PresetOut, RunLaunch, Validation
+from app.jobs.spec import json_safe, training_job
+from lcn_core.rl.config import PRESETS
+from lcn_core.rl.curriculum import CURRICULA
+
+router = APIRouter(tags=["curricula"], responses=responses(401))
+
+
+def curriculum_out(name: str) -> CurriculumOut:
+    return CurriculumOut(name=name, stages=json_safe(list(CURRICULA[name].stages)))
+
+
+@router.get("/api/presets", response_model=list[PresetOut])
+async def list_presets() -> list[PresetOut]:
+    """DQN hyper-parameter presets (``fast``: our tuned default; ``thesis``: Table 9 as published)."""
+    return [PresetOut(name=name, config=config.to_dict()) for name, config in PRESETS.items()]
+
+
+@router.get("/api/presets/{name}", response_model=PresetOut, responses=responses(404))
+async def get_preset(name: str) -> PresetOut:
+    if name not in PRESETS:
+        raise NotFound(f"no preset {name!r}; known: {', '.join(PRESETS)}")
+    return PresetOut(name=name, config=PRESETS[name].to_dict())
+
+
+@router.get("/api/curricula", response_model=list[CurriculumOut])
+async def list_curricula() -> list[CurriculumOut]:
+    return [curriculum_out(name) for name in CURRICULA]
+
+
+@router.get("/api/curricula/schema")
+async def launch_schema() -> dict[str, Any]:
+    """The JSON schema of a launch request (``POST /api/runs``)."""
+    return RunLaunch.model_json_schema()
+
+
+@router.post("/api/curricula/validate", response_model=Validation, responses=responses(422))
+async def validate_launch(body: RunLaunch) -> Validation:
+    """Check a launch request as ``POST /api/runs`` would, and show every setting it resolves to,
+    without queuing anything."""
+    _, _, job = training_job(body.job_config())
+    return Validation(valid=True, kind="train", resolved=job["resolved"])
+
+
+@router.get("/api/curricula/{name}", response_model=CurriculumOut, responses=responses(404))
+async def get_curriculum(name: str) -> CurriculumOut:
+    if name not in CURRICULA:
+        raise NotFound(f"no curriculum {name!r}; known: {', '.join(CURRICULA)}")
+    return curriculum_out(name)

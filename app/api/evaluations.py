@@ -1,0 +1,99 @@
+"""Evaluations: launch one (a registry policy or a baseline) as a background job; its results and
+its recorded trajectories."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Query
+
+from app.api.deps import AppSettings, Index, Registry, RunId, Runner, visible_run
+from app.api.errors import FieldError, Invalid, NotFound, responses
+from app.api.runs import run_out
+from app.api.schemas import (
+    EvaluationLaunch,
+    EvaluationOut,
+    EvaluationResultOut,
+    RunOut,
+    RunPage,
+    TrajectoryOut,
+)
+from app.api.trajectories import summaries, trajectory_out
+from app.db import repository
+from app.db.models import Artifact
+
+router = APIRouter(prefix="/api/evaluations", tags=["evaluations"], responses=responses(401))
+
+
+def policy_file(session, settings: AppSettings, policy_id: int) -> str:
+    artifact = repository.get_artifact(session, policy_id)
+    if artifact is None or artifact.kind != "policy" or artifact.run.deleted_at is not None:
+        raise NotFound(f"no policy {policy_id} (see GET /api/policies)")
+    path = artifact_path(settings, artifact)
+    if not path.is_file():
+        raise NotFound(f"policy {policy_id}'s file {artifact.path} is missing from the data directory")
+    return str(path)
+
+
+def artifact_path(settings: AppSettings, artifact: Artifact):
+    from pathlib import Path
+
+    path = Path(artifact.path)
+    return path if path.is_absolute() else settings.data_dir / path
+
+
+@router.post("", status_code=202, response_model=RunOut, responses=responses(404, 422))
+async def launch_evaluation(body: EvaluationLaunch, runner: Runner, settings: AppSettings) -> RunOut:
+    """Queue an evaluation job: success rate with its 95 % interval per step limit."""
+    if (body.policy_id is None) == (body.baseline is None):
+        fields = [FieldError(field="policy_id", value=body.policy_id, message="give policy_id or baseline")]
+        raise Invalid("give exactly one of policy_id (a registry policy) or baseline", fields)
+    if body.target is not None and body.schedule is not None:
+        raise Invalid(
+            "give a target or a schedule, not both", [FieldError(field="target", message="or schedule")]
+        )
+    with runner.session() as session:
+        policy = body.baseline or policy_file(session, settings, body.policy_id)
+    job = {
+        "job": "evaluate",
+        "policy": policy,
+        "policy_id": body.policy_id,
+        **body.model_dump(
+            include={"stage", "schedule", "episodes", "max_steps", "seed", "forward_noise", "trajectories"}
+        ),
+        "target": list(body.target) if body.target is not None else None,
+    }
+    name = body.name or f"evaluate {'policy ' + str(body.policy_id) if body.policy_id else body.baseline}"
+    run_id = runner.submit(job, name=name, tags=body.tags)
+    with runner.session() as session:
+        return run_out(repository.get_run(session, run_id))
+
+
+@router.get("", response_model=RunPage)
+async def list_evaluations(
+    session: Registry,
+    limit: Annotated[int, Query(ge=1, le=500)] = 50,
+    offset: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
+) -> RunPage:
+    items = repository.list_runs(session, limit=limit, offset=offset, kind="evaluate")
+    total = repository.count_runs(session, kind="evaluate")
+    return RunPage(items=[run_out(r) for r in items], total=total, limit=limit, offset=offset)
+
+
+@router.get("/{run_id}", response_model=EvaluationOut, responses=responses(404))
+async def get_evaluation(run_id: RunId, session: Registry) -> EvaluationOut:
+    """The job, what it was asked, one result per step limit (once it finished) and its replays."""
+    run = visible_run(session, run_id, kind="evaluate")
+    request = {k: v for k, v in run.config.items() if k != "policy" or run.config.get("policy_id") is None}
+    return EvaluationOut(
+        run=run_out(run),
+        request=request,
+        results=[EvaluationResultOut.model_validate(e) for e in repository.evaluations_of(session, run_id)],
+        trajectories=summaries(session, run_id),
+    )
+
+
+@router.get("/{run_id}/trajectories/{index}", response_model=TrajectoryOut, responses=responses(404))
+async def get_evaluation_trajectory(run_id: RunId, index: Index, session: Registry) -> TrajectoryOut:
+    visible_run(session, run_id, kind="evaluate")
+    return trajectory_out(session, run_id, index)

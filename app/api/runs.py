@@ -1,0 +1,230 @@
+"""Runs: launch a training run or curriculum, list, detail, episodes, live events, cancel, resume,
+soft delete."""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Annotated, Any
+
+import orjson
+from fastapi import APIRouter, Header, Query, Request, Response
+from fastapi.responses import StreamingResponse
+
+from app.api import events
+from app.api.deps import AppSettings, Index, Registry, RunId, Runner, visible_run
+from app.api.errors import Conflict, responses
+from app.api.schemas import (
+    ArtifactOut,
+    CancelOut,
+    EpisodeSeries,
+    EvaluationResultOut,
+    RunDetail,
+    RunKind,
+    RunLaunch,
+    RunOut,
+    RunPage,
+    RunStatus,
+    StageOut,
+    Tag,
+    TrajectoryOut,
+)
+from app.api.trajectories import trajectory_out
+from app.config import Settings
+from app.db import repository
+from app.db.models import Artifact, EpisodeMetric, Run
+from app.jobs.runner import RESUMABLE
+from app.jobs.worker import run_dir
+from lcn_core.errors import ConfigError
+
+router = APIRouter(prefix="/api/runs", tags=["runs"], responses=responses(401))
+
+
+def run_out(run: Run) -> RunOut:
+    return RunOut.model_validate(run)
+
+
+def artifact_out(artifact: Artifact) -> ArtifactOut:
+    plural = "policies" if artifact.kind == "policy" else "checkpoints"
+    return ArtifactOut.model_validate(
+        {
+            **{k: getattr(artifact, k) for k in ArtifactOut.model_fields if k != "download"},
+            "download": f"/api/{plural}/{artifact.id}/download",
+        }
+    )
+
+
+def episode_out(row: EpisodeMetric | dict[str, Any]) -> dict[str, Any]:
+    """An episode as the API shows it (success as a rate: a bucket's mean). Serialised with
+    orjson, which writes numbers that are not finite as null."""
+    values = row if isinstance(row, dict) else {k: getattr(row, k) for k in repository.EPISODE_FIELDS}
+    out = {k: values[k] for k in repository.EPISODE_FIELDS}
+    out["success"] = float(out["success"])
+    return out
+
+
+@router.post("", status_code=202, response_model=RunOut, responses=responses(422))
+async def launch_run(body: RunLaunch, runner: Runner) -> RunOut:
+    """Queue a training run; it starts when a job slot is free (``GET /api/jobs``)."""
+    run_id = runner.submit_training(body.job_config(), name=body.name, tags=body.tags)
+    with runner.session() as session:
+        return run_out(repository.get_run(session, run_id))
+
+
+@router.get("", response_model=RunPage, responses=responses(422))
+async def list_runs(
+    session: Registry,
+    status: RunStatus | None = None,
+    kind: RunKind | None = None,
+    tag: Tag | None = None,
+    q: Annotated[str | None, Query(max_length=200, description="Part of the name, any case.")] = None,
+    limit: Annotated[int, Query(ge=1, le=500)] = 50,
+    offset: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
+) -> RunPage:
+    """Newest first."""
+    filters = {"status": status, "kind": kind, "tag": tag, "text": q}
+    items = repository.list_runs(session, limit=limit, offset=offset, **filters)
+    total = repository.count_runs(session, **filters)
+    return RunPage(items=[run_out(r) for r in items], total=total, limit=limit, offset=offset)
+
+
+def run_summary(settings: Settings, run_id: int) -> dict[str, Any] | None:
+    path = run_dir(settings, run_id) / "summary.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+@router.get("/{run_id}", response_model=RunDetail, responses=responses(404))
+async def get_run(run_id: RunId, request: Request, session: Registry, settings: AppSettings) -> Response:
+    cache = request.app.state.run_cache
+    body = cache.get(run_id, "detail")
+    if body is None:
+        run = visible_run(session, run_id)
+        last = repository.last_episode(session, run_id)
+        detail = RunDetail(
+            **run_out(run).model_dump(),
+            config=run.config,
+            package_version=run.package_version,
+            git_commit=run.git_commit,
+            heartbeat_at=run.heartbeat_at,
+            episode_count=0 if last is None else last.index + 1,
+            last_episode=None if last is None else episode_out(last),
+            stages=[StageOut.model_validate(s) for s in run.stages],
+            artifacts=[artifact_out(a) for a in run.artifacts],
+            evaluations=[
+                EvaluationResultOut.model_validate(e) for e in repository.evaluations_of(session, run_id)
+            ],
+            summary=run_summary(settings, run_id),
+        )
+        body = detail.model_dump_json().encode()
+        cache.put(run_id, "detail", run.status, body)
+    return Response(body, media_type="application/json")
+
+
+@router.get("/{run_id}/episodes", response_model=EpisodeSeries, responses=responses(404, 422))
+async def get_episodes(
+    run_id: RunId,
+    request: Request,
+    session: Registry,
+    start: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
+    end: Annotated[int | None, Query(ge=0, le=2**31 - 1, description="One past the last index.")] = None,
+    max_points: Annotated[int, Query(ge=1, le=10_000, description="Average into at most this many.")] = 500,
+) -> Response:
+    """Episode metrics in ``[start, end)``, averaged in equal buckets when there are more than
+    ``max_points`` (a plot of a long run stays small). Poll with ``start`` = the last ``end`` to
+    follow a live run cheaply, or use the events stream."""
+    cache = request.app.state.run_cache
+    key = ("episodes", start, end, max_points)
+    body = cache.get(run_id, key)
+    if body is None:
+        run = visible_run(session, run_id)
+        last = repository.last_episode(session, run_id)
+        total = 0 if last is None else last.index + 1
+        stop = total if end is None else min(end, total)
+        first = min(start, stop)
+        bucket = max(1, math.ceil((stop - first) / max_points))
+        if bucket == 1:
+            rows = repository.episode_rows(session, run_id, first, stop)
+        else:
+            rows = repository.episode_buckets(session, run_id, first, stop, bucket)
+        series = {"run_id": run_id, "total": total, "start": first, "end": stop, "bucket": bucket}
+        series["episodes"] = [episode_out(r) for r in rows]
+        body = orjson.dumps(series)  # built directly: the endpoint a live plot polls
+        cache.put(run_id, key, run.status, body)
+    return Response(body, media_type="application/json")
+
+
+@router.get(
+    "/{run_id}/events",
+    response_class=StreamingResponse,
+    responses={
+        200: {"content": {"text/event-stream": {}}, "description": "episode, status and end events"},
+        **responses(404),
+    },
+)
+async def run_events(
+    run_id: RunId,
+    request: Request,
+    last_event_id: Annotated[str | None, Header(max_length=20)] = None,
+) -> StreamingResponse:
+    """Server-sent events: ``status`` (now and on every change), ``episode`` (each new one; the
+    event id counts episodes, so reconnecting with ``Last-Event-ID`` resumes without gaps or
+    repeats) and ``end`` once the run has finished and every episode was sent."""
+    factory = request.app.state.registry
+    await events.check_visible(factory, run_id)
+    cursor = int(last_event_id) if last_event_id and last_event_id.isdigit() else 0
+    return StreamingResponse(
+        events.stream(request, factory, run_id, cursor),
+        media_type="text/event-stream",
+        headers={"Cache-Control": "no-store", "X-Accel-Buffering": "no"},
+    )
+
+
+@router.post("/{run_id}/cancel", status_code=202, response_model=CancelOut, responses=responses(404, 409))
+async def cancel_run(run_id: RunId, runner: Runner) -> CancelOut:
+    """Queued: cancelled at once. Running: stopped at the next step with a checkpoint."""
+    with runner.session() as session:
+        run = visible_run(session, run_id)
+        if run.status not in ("queued", "running"):
+            raise Conflict(f"run {run_id} is {run.status}; only queued or running runs can be cancelled")
+    try:
+        outcome = runner.cancel(run_id)
+    except ConfigError as error:  # it finished in between
+        raise Conflict(error.message) from None
+    return CancelOut(run_id=run_id, status=outcome)
+
+
+@router.post("/{run_id}/resume", status_code=202, response_model=RunOut, responses=responses(404, 409))
+async def resume_run(run_id: RunId, runner: Runner) -> RunOut:
+    """A new queued run that continues this one from its last checkpoint."""
+    with runner.session() as session:
+        run = visible_run(session, run_id, kind="train")
+        if run.status not in RESUMABLE:
+            raise Conflict(f"run {run_id} is {run.status}; only {', '.join(RESUMABLE)} runs can be resumed")
+    try:
+        new_id = runner.resume(run_id)
+    except ConfigError as error:
+        raise Conflict(error.message) from None
+    with runner.session() as session:
+        return run_out(repository.get_run(session, new_id))
+
+
+@router.delete("/{run_id}", status_code=204, responses=responses(404, 409))
+async def delete_run(run_id: RunId, request: Request, runner: Runner) -> Response:
+    """Hide a finished run from lists (its rows and files stay on disk)."""
+    with runner.session() as session:
+        run = visible_run(session, run_id)
+        if run.status in ("queued", "running"):
+            raise Conflict(f"run {run_id} is {run.status}; cancel it before deleting it")
+        repository.soft_delete_run(session, run_id)
+    request.app.state.run_cache.forget(run_id)
+    return Response(status_code=204)
+
+
+@router.get("/{run_id}/trajectories/{index}", response_model=TrajectoryOut, responses=responses(404))
+async def get_trajectory(run_id: RunId, index: Index, session: Registry) -> TrajectoryOut:
+    """A recorded episode of this run, pose by pose, for replay."""
+    visible_run(session, run_id)
+    return trajectory_out(session, run_id, index)

@@ -1,0 +1,331 @@
+"""Request and response bodies of the REST API (kept apart from the ORM models on purpose:
+the registry can change its tables without changing what clients see)."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints
+
+from lcn_core.rl.config import PRESETS
+from lcn_core.rl.curriculum import CURRICULA
+from lcn_core.sim.targets import SCHEDULE_NAMES
+
+PresetName = Literal[tuple(PRESETS)]  # type: ignore[valid-type]
+CurriculumName = Literal[tuple(CURRICULA)]  # type: ignore[valid-type]
+ScheduleName = Literal[tuple(SCHEDULE_NAMES)]  # type: ignore[valid-type]
+Tag = Annotated[str, StringConstraints(min_length=1, max_length=40, pattern=r"^[A-Za-z0-9_.:-]+$")]
+Seed = Annotated[int, Field(ge=0, le=2**31 - 1)]
+Point = tuple[Annotated[float, Field(ge=-1e4, le=1e4)], Annotated[float, Field(ge=-1e4, le=1e4)]]
+RunStatus = Literal["queued", "running", "succeeded", "failed", "cancelled", "interrupted"]
+RunKind = Literal["train", "evaluate", "deploy", "analysis"]
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+# -- launching ------------------------------------------------------------------------------------
+class StageSpec(Strict):
+    """One curriculum stage, given in full (or, in ``stage_overrides``, just the settings to change)."""
+
+    stage: Literal[1, 2, 3, 4] | None = Field(None, description="Randomness stage (required in a full spec).")
+    name: str | None = Field(None, max_length=100)
+    target: ScheduleName | Point | None = Field(
+        None, description="None (the stage's thesis schedule), a schedule name or an (x, y) target."
+    )
+    reward: Literal["thesis-code", "thesis-text"] | None = None
+    forward_noise: Literal["after", "before"] | None = None
+    max_episode_steps: int | None = Field(None, ge=1, le=10_000)
+    episodes: int | None = Field(None, ge=1, le=10_000_000)
+    env_steps: int | None = Field(None, ge=1, le=1_000_000_000)
+    stop_average_return: float | None = Field(None, ge=-1e9, le=1e9)
+    average_window: int | None = Field(None, ge=1, le=100_000)
+    save_return_threshold: float | None = Field(None, ge=-1e9, le=1e9)
+    keep_replay: bool | None = None
+
+    def settings(self) -> dict[str, Any]:
+        return self.model_dump(exclude_none=True)
+
+
+class CurriculumSpecIn(Strict):
+    name: str = Field("custom", min_length=1, max_length=100)
+    stages: list[StageSpec] = Field(min_length=1, max_length=20)
+
+
+class RunLaunch(Strict):
+    """A training run: a preset's curriculum, a named curriculum, a full spec, or one stage."""
+
+    name: str | None = Field(None, min_length=1, max_length=200)
+    tags: list[Tag] = Field(default_factory=list, max_length=20)
+    preset: PresetName = Field("fast", description="DQN hyper-parameter preset (and default curriculum).")
+    dqn: dict[str, Any] | None = Field(
+        None, description='Hyper-parameters that replace the preset\'s, e.g. {"lr": 0.001}.'
+    )
+    curriculum: CurriculumName | None = Field(None, description="A named curriculum (default: the preset's).")
+    curriculum_spec: CurriculumSpecIn | None = Field(None, description="A full curriculum given inline.")
+    stage: Literal[1, 2, 3, 4] | None = Field(
+        None, description="Train one stage (with episodes and/or steps)."
+    )
+    episodes: int | None = Field(None, ge=1, le=10_000_000)
+    steps: int | None = Field(None, ge=1, le=1_000_000_000)
+    stage_overrides: dict[Annotated[str, StringConstraints(pattern=r"^[0-9]{1,2}$")], StageSpec] | None = (
+        Field(None, description='Settings to change per stage index, e.g. {"0": {"episodes": 100}}.')
+    )
+    seed: Seed = 0
+    eval_every: int = Field(10_000, ge=1, le=1_000_000_000)
+    eval_episodes: int = Field(10_000, ge=1, le=1_000_000)
+    checkpoint_every: int = Field(20_000, ge=1, le=1_000_000_000)
+
+    def job_config(self) -> dict[str, Any]:
+        """The job dict :func:`app.jobs.spec.training_job` takes."""
+        job = self.model_dump(
+            exclude={"name", "tags", "curriculum_spec", "stage_overrides"}, exclude_none=True
+        )
+        if self.curriculum_spec is not None:
+            job["curriculum_spec"] = {
+                "name": self.curriculum_spec.name,
+                "stages": [s.settings() for s in self.curriculum_spec.stages],
+            }
+        if self.stage_overrides:
+            job["stage_overrides"] = {k: v.settings() for k, v in self.stage_overrides.items()}
+        return job
+
+
+class EvaluationLaunch(Strict):
+    """Evaluate a registry policy (``policy_id``) or a baseline (``baseline``)."""
+
+    policy_id: int | None = Field(None, ge=1, le=2**31 - 1, description="A policy artifact's id.")
+    baseline: (
+        Annotated[str, StringConstraints(pattern=r"^(random|oracle|greedy(:[0-9]{1,3}(\.[0-9]+)?)?)$")] | None
+    ) = Field(None, description="random, greedy, greedy:DEGREES or oracle.")
+    stage: Literal[1, 2, 3, 4] = 4
+    schedule: ScheduleName | None = Field(None, description="Target schedule (default: the stage's).")
+    target: Point | None = Field(None, description="One fixed (x, y) target instead of a schedule.")
+    episodes: int = Field(10_000, ge=1, le=2_000_000)
+    max_steps: list[Annotated[int, Field(ge=1, le=10_000)]] = Field([20, 50], min_length=1, max_length=8)
+    seed: Seed = 7
+    forward_noise: Literal["after", "before"] = "after"
+    trajectories: int = Field(3, ge=0, le=50, description="Episodes recorded step by step for replay.")
+    name: str | None = Field(None, min_length=1, max_length=200)
+    tags: list[Tag] = Field(default_factory=list, max_length=20)
+
+
+class Validation(BaseModel):
+    valid: bool
+    kind: str
+    resolved: dict[str, Any]
+
+
+# -- runs -----------------------------------------------------------------------------------------
+class RunOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
+    id: int
+    kind: str
+    name: str
+    tags: list[str]
+    status: str
+    created_at: datetime
+    started_at: datetime | None
+    finished_at: datetime | None
+    error: str | None
+    exit_code: int | None
+    parent_id: int | None
+    resumed_from_id: int | None
+
+
+class RunPage(BaseModel):
+    items: list[RunOut]
+    total: int
+    limit: int
+    offset: int
+
+
+class StageOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
+    index: int
+    name: str
+    stage: int
+    episodes: int
+    env_steps: int
+    reason: str | None
+
+
+class ArtifactOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
+    id: int
+    run_id: int
+    kind: str
+    role: str
+    sha256: str
+    size_bytes: int
+    criterion: str | None
+    metrics: dict[str, Any]
+    created_at: datetime
+    download: str = Field(description="Path of the download endpoint.")
+
+
+class EvaluationResultOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
+    id: int
+    policy_ref: str
+    env_config: dict[str, Any]
+    episodes: int
+    max_steps: int
+    success_rate: float
+    ci_low: float
+    ci_high: float
+    mean_steps_success: float | None
+    mean_return: float
+
+
+class EpisodeOut(BaseModel):
+    """One episode, or the mean of a bucket of them (numbers that are not finite come as null)."""
+
+    index: int
+    stage: int
+    episode_return: float | None
+    length: float | None
+    success: float = Field(description="1/0 per episode; the success rate of a bucket when downsampled.")
+    average_return: float | None
+    q0: float | None
+    epsilon: float | None
+    env_steps: int
+    wall_time: float | None
+
+
+class RunDetail(RunOut):
+    config: dict[str, Any]
+    package_version: str
+    git_commit: str | None
+    heartbeat_at: datetime | None
+    episode_count: int
+    last_episode: EpisodeOut | None
+    stages: list[StageOut]
+    artifacts: list[ArtifactOut]
+    evaluations: list[EvaluationResultOut]
+    summary: dict[str, Any] | None = Field(description="The run's summary.json, once it finished.")
+
+
+class EpisodeSeries(BaseModel):
+    run_id: int
+    total: int = Field(description="Episodes recorded so far.")
+    start: int
+    end: int = Field(description="One past the last index covered.")
+    bucket: int = Field(description="Episodes averaged per point (1: every episode).")
+    episodes: list[EpisodeOut]
+
+
+class CancelOut(BaseModel):
+    run_id: int
+    status: Literal["cancelled", "cancelling"]
+
+
+# -- evaluations ----------------------------------------------------------------------------------
+class TrajectorySummary(BaseModel):
+    index: int
+    stage: int
+    target: tuple[float, float]
+    max_steps: int
+    outcome: str
+    steps: int
+
+
+class TrajectoryStepOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
+    step: int
+    x: float
+    y: float
+    a: float
+    action: int | None
+    reward: float
+    laser_x: float | None
+    laser_y: float | None
+
+
+class TrajectoryOut(TrajectorySummary):
+    poses: list[TrajectoryStepOut]
+
+
+class EvaluationOut(BaseModel):
+    run: RunOut
+    request: dict[str, Any]
+    results: list[EvaluationResultOut]
+    trajectories: list[TrajectorySummary]
+
+
+# -- curricula and presets ------------------------------------------------------------------------
+class PresetOut(BaseModel):
+    name: str
+    config: dict[str, Any]
+
+
+class CurriculumOut(BaseModel):
+    name: str
+    stages: list[dict[str, Any]]
+
+
+# -- rig ------------------------------------------------------------------------------------------
+class RigState(BaseModel):
+    connected: bool
+    kind: str
+    armed: bool
+    firing: bool
+    estopped: bool
+    position_mm: tuple[float, float] | None
+    detail: dict[str, Any] = Field(default_factory=dict)
+
+
+class JogRequest(Strict):
+    dx_mm: float = Field(0.0, ge=-10, le=10, description="Workspace x step in mm.")
+    dy_mm: float = Field(0.0, ge=-10, le=10, description="Workspace y step in mm.")
+
+
+class GotoRequest(Strict):
+    x_mm: float = Field(ge=0, le=100, description="Workspace x in mm.")
+    y_mm: float = Field(ge=0, le=100, description="Workspace y in mm.")
+
+
+class FireRequest(Strict):
+    """The thesis's ``set_k``: 1 left leg, 2 middle, 3 right leg."""
+
+    leg: Literal[1, 2, 3]
+    duration_s: float = Field(1.0, gt=0, le=10, description="Laser on-time in s (the watchdog ends it).")
+
+
+class RigCommandOut(BaseModel):
+    command: str
+    status: str
+    state: RigState
+
+
+# -- session and service --------------------------------------------------------------------------
+class TokenLogin(Strict):
+    token: str = Field(min_length=1, max_length=512)
+
+
+class SessionOut(BaseModel):
+    authenticated: bool
+    via: str
+    csrf_token: str | None = Field(description="Send as X-CSRF-Token with changes made through the cookie.")
+
+
+class VersionOut(BaseModel):
+    version: str
+    git_commit: str | None
+    simulator: str
+    python: str
+    torch: str
+
+
+class JobsOut(BaseModel):
+    running: list[int]
+    queued: list[int]
+    max_parallel_jobs: int
+    run_jobs: bool

@@ -1,0 +1,208 @@
+"""Who may talk to the dashboard: the access token, the session cookie, CSRF and Host checks.
+
+One ASGI middleware guards every request before any route runs:
+
+- the ``Host`` header must name this server (a DNS-rebinding page cannot reach it by another name);
+- every path but ``/health``, the login page and the token exchange needs the token, as
+  ``Authorization: Bearer TOKEN`` or as the HttpOnly, SameSite=Strict session cookie that
+  ``POST /api/session`` (or opening ``/?token=TOKEN``, as Jupyter prints it) sets;
+- a state change made through the cookie also needs the ``X-CSRF-Token`` header (double submit: the
+  value is in the readable ``lcn_csrf`` cookie), and a request carrying a foreign ``Origin`` is refused.
+
+There is no CORS middleware: no other origin is ever allowed to read an answer.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import json
+import logging
+import os
+import secrets
+import stat
+from http.cookies import SimpleCookie
+from pathlib import Path
+from typing import Any
+from urllib.parse import parse_qs, quote, urlencode, urlsplit
+
+from app.config import Settings
+
+log = logging.getLogger("lcn.auth")
+
+TOKEN_FILE = "token"
+SESSION_COOKIE = "lcn_session"
+CSRF_COOKIE = "lcn_csrf"
+CSRF_HEADER = "x-csrf-token"
+PUBLIC_ROUTES = {("GET", "/health"), ("HEAD", "/health"), ("GET", "/login"), ("POST", "/api/session")}
+SAFE_METHODS = {"GET", "HEAD", "OPTIONS"}
+AUTH_SCOPE_KEY = "lcn.auth"  # how the request was authenticated: "bearer" or "cookie"
+
+
+def load_or_create_token(settings: Settings) -> str:
+    """``LCN_TOKEN`` if given, else the token kept in ``DATA_DIR/token`` (made at first start, 0600)."""
+    if settings.token is not None:
+        return settings.token.get_secret_value()
+    path = Path(settings.data_dir) / TOKEN_FILE
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        descriptor = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except FileExistsError:
+        mode = stat.S_IMODE(path.stat().st_mode)
+        if mode & 0o077:
+            log.warning("%s was readable by others (mode %o); set to 0600", path, mode)
+            path.chmod(0o600)
+        token = path.read_text().strip()
+        if len(token) < 16:
+            raise ValueError(f"{path} holds no usable token; delete it to have a new one made") from None
+        return token
+    token = secrets.token_urlsafe(32)
+    with os.fdopen(descriptor, "w") as handle:
+        handle.write(token + "\n")
+    return token
+
+
+class Credentials:
+    """The token and the values derived from it (a new token invalidates every cookie)."""
+
+    def __init__(self, token: str) -> None:
+        self.token = token
+        self.session = self._derive(b"lcn-session-v1")
+        self.csrf = self._derive(b"lcn-csrf-v1")
+
+    def _derive(self, purpose: bytes) -> str:
+        return hmac.new(self.token.encode(), purpose, hashlib.sha256).hexdigest()
+
+    def token_ok(self, candidate: str | None) -> bool:
+        return candidate is not None and hmac.compare_digest(candidate.encode(), self.token.encode())
+
+    def session_ok(self, candidate: str | None) -> bool:
+        return candidate is not None and hmac.compare_digest(candidate.encode(), self.session.encode())
+
+    def csrf_ok(self, candidate: str | None) -> bool:
+        return candidate is not None and hmac.compare_digest(candidate.encode(), self.csrf.encode())
+
+    def cookie_headers(self) -> list[tuple[bytes, bytes]]:
+        session = f"{SESSION_COOKIE}={self.session}; Path=/; HttpOnly; SameSite=Strict"
+        csrf = f"{CSRF_COOKIE}={self.csrf}; Path=/; SameSite=Strict"
+        return [(b"set-cookie", session.encode()), (b"set-cookie", csrf.encode())]
+
+
+def clear_cookie_headers() -> list[tuple[bytes, bytes]]:
+    return [
+        (b"set-cookie", f"{name}=; Path=/; Max-Age=0; SameSite=Strict".encode())
+        for name in (SESSION_COOKIE, CSRF_COOKIE)
+    ]
+
+
+def host_name(value: str) -> str:
+    """``example.org:8000`` -> ``example.org``; ``[::1]:8000`` -> ``::1``."""
+    value = value.strip().lower()
+    if value.startswith("["):
+        return value[1 : value.find("]")] if "]" in value else value
+    return value.rsplit(":", 1)[0] if value.count(":") == 1 else value
+
+
+def error_body(status: int, code: str, message: str) -> bytes:
+    """The service's one error format (see :mod:`app.api.errors`)."""
+    return json.dumps({"status": status, "error": code, "message": message, "fields": []}).encode()
+
+
+class AccessGuard:
+    """The ASGI middleware described in the module docstring."""
+
+    def __init__(self, app: Any, credentials: Credentials, allowed_hosts: set[str]) -> None:
+        self.app = app
+        self.credentials = credentials
+        self.allowed_hosts = allowed_hosts
+
+    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope["headers"]}
+        method, path = scope["method"], scope["path"]
+        host = host_name(headers.get("host", ""))
+        if host not in self.allowed_hosts:
+            await self._reply(send, 400, "bad_host", f"Host {host!r} is not served here (LCN_ALLOWED_HOSTS)")
+            return
+        origin = headers.get("origin")
+        if (
+            origin
+            and method not in SAFE_METHODS
+            and host_name(urlsplit(origin).netloc) not in self.allowed_hosts
+        ):
+            await self._reply(send, 403, "forbidden", f"requests from origin {origin!r} are not accepted")
+            return
+        query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
+        if method == "GET" and not path.startswith("/api/") and "token" in query:
+            await self._token_login(send, path, query)
+            return
+        if (method, path) in PUBLIC_ROUTES:
+            await self.app(scope, receive, send)
+            return
+        authorization = headers.get("authorization", "")
+        scheme, _, bearer = authorization.partition(" ")
+        if scheme.lower() == "bearer" and self.credentials.token_ok(bearer.strip()):
+            scope[AUTH_SCOPE_KEY] = "bearer"
+            await self.app(scope, receive, send)
+            return
+        cookies = SimpleCookie()
+        try:
+            cookies.load(headers.get("cookie", ""))
+        except Exception:  # a malformed Cookie header is the same as none
+            cookies = SimpleCookie()
+        session = cookies.get(SESSION_COOKIE)
+        if session is not None and self.credentials.session_ok(session.value):
+            if method not in SAFE_METHODS and not self.credentials.csrf_ok(headers.get(CSRF_HEADER)):
+                await self._reply(
+                    send,
+                    403,
+                    "csrf",
+                    "a change made through the session cookie needs the X-CSRF-Token header",
+                )
+                return
+            scope[AUTH_SCOPE_KEY] = "cookie"
+            await self.app(scope, receive, send)
+            return
+        if method == "GET" and not path.startswith("/api/") and "text/html" in headers.get("accept", ""):
+            target = "/login?" + urlencode({"next": path})
+            await self._redirect(send, target, [])
+            return
+        message = "wrong token" if authorization or session is not None else "authentication required"
+        await self._reply(
+            send,
+            401,
+            "unauthorized",
+            f"{message}: send 'Authorization: Bearer TOKEN' or log in at /login",
+            [(b"www-authenticate", b'Bearer realm="lcn-lab"')],
+        )
+
+    async def _token_login(self, send: Any, path: str, query: dict[str, list[str]]) -> None:
+        """``/?token=...`` (the URL ``lcn serve`` prints): set the cookie, drop the token from the URL."""
+        if self.credentials.token_ok(query["token"][0]):
+            rest = {k: v for k, v in query.items() if k != "token"}
+            target = path + ("?" + urlencode(rest, doseq=True) if rest else "")
+            await self._redirect(send, target, self.credentials.cookie_headers())
+        else:
+            await self._redirect(send, "/login?error=1&next=" + quote(path), [])
+
+    @staticmethod
+    async def _redirect(send: Any, location: str, extra: list[tuple[bytes, bytes]]) -> None:
+        headers = [(b"location", location.encode()), (b"content-length", b"0"), *extra]
+        headers.append((b"cache-control", b"no-store"))
+        await send({"type": "http.response.start", "status": 303, "headers": headers})
+        await send({"type": "http.response.body", "body": b""})
+
+    @staticmethod
+    async def _reply(
+        send: Any, status: int, code: str, message: str, extra: list[tuple[bytes, bytes]] | None = None
+    ) -> None:
+        body = error_body(status, code, message)
+        headers = [
+            (b"content-type", b"application/json"),
+            (b"content-length", str(len(body)).encode()),
+            *(extra or []),
+        ]
+        await send({"type": "http.response.start", "status": status, "headers": headers})
+        await send({"type": "http.response.body", "body": body})

@@ -1,0 +1,52 @@
+"""Logging in: exchange the token once for the session cookie; the login page."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from fastapi import APIRouter, Request, Response
+from fastapi.responses import FileResponse
+
+from app.api.errors import ApiError, responses
+from app.api.schemas import SessionOut, TokenLogin
+from app.api.security import AUTH_SCOPE_KEY, clear_cookie_headers
+
+router = APIRouter(tags=["session"])
+LOGIN_PAGE = Path(__file__).resolve().parents[2] / "frontend_static" / "login.html"
+
+
+class Unauthorized(ApiError):
+    status = 401
+
+
+@router.get("/login", include_in_schema=False)
+async def login_page() -> FileResponse:
+    return FileResponse(LOGIN_PAGE, headers={"Cache-Control": "no-store"})
+
+
+@router.post("/api/session", status_code=204, responses=responses(401, 422))
+async def log_in(body: TokenLogin, request: Request) -> Response:
+    """Set the HttpOnly session cookie (and the CSRF cookie) for a correct token."""
+    credentials = request.app.state.credentials
+    if not credentials.token_ok(body.token):
+        raise Unauthorized("wrong token (it is printed by `lcn serve` and kept in DATA_DIR/token)")
+    response = Response(status_code=204)
+    for name, value in credentials.cookie_headers():
+        response.raw_headers.append((name, value))
+    return response
+
+
+@router.get("/api/session", response_model=SessionOut, responses=responses(401))
+async def session_info(request: Request) -> SessionOut:
+    """How this request was authenticated, and the CSRF value a cookie session must send."""
+    via = request.scope[AUTH_SCOPE_KEY]
+    csrf = request.app.state.credentials.csrf if via == "cookie" else None
+    return SessionOut(authenticated=True, via=via, csrf_token=csrf)
+
+
+@router.delete("/api/session", status_code=204, responses=responses(401))
+async def log_out() -> Response:
+    """Clear the session cookies."""
+    response = Response(status_code=204)
+    response.raw_headers.extend(clear_cookie_headers())
+    return response
