@@ -11,7 +11,7 @@ from fastapi import FastAPI
 from fastapi.responses import FileResponse
 
 import lcn_core
-from app.api import curricula, evaluations, health, policies, rig, runs, session
+from app.api import curricula, evaluations, health, jobs, policies, rig, runs, session
 from app.api.cache import FinishedRunCache
 from app.api.errors import install_error_handlers
 from app.api.security import AccessGuard, Credentials, load_or_create_token
@@ -58,7 +58,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.run_cache = FinishedRunCache()
     app.state.rig = None  # the rig service (simulated or hardware) plugs in here
     install_error_handlers(app)
-    for module in (health, session, runs, curricula, evaluations, policies, rig):
+    for module in (health, session, runs, jobs, curricula, evaluations, policies, rig):
         app.include_router(module.router)
 
     @app.get("/", include_in_schema=False)

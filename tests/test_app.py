@@ -23,9 +23,10 @@ LCN = [sys.executable, "-m", "app.cli"]
 
 
 def test_health_and_index(tmp_path):
-    with TestClient(create_app(Settings(data_dir=tmp_path))) as client:
+    with TestClient(create_app(Settings(data_dir=tmp_path)), base_url="http://127.0.0.1:8000") as client:
         health = client.get("/health")
-        page = client.get("/")
+        token = client.app.state.credentials.token
+        page = client.get("/", headers={"Authorization": f"Bearer {token}"})
     assert (tmp_path / "registry.sqlite3").is_file()  # the embedded registry is created at start
     assert health.status_code == 200
     assert health.json()["status"] == "ok" and health.json()["simulator"] == "LCNSwimmer-v0"

@@ -12,7 +12,7 @@ from app.jobs.spec import json_safe, training_job
 from lcn_core.rl.config import PRESETS
 from lcn_core.rl.curriculum import CURRICULA
 
-router = APIRouter(tags=["curricula"], responses=responses(401))
+router = APIRouter(tags=["curricula"], responses=responses(401, 422))
 
 
 def curriculum_out(name: str) -> CurriculumOut:

@@ -140,7 +140,12 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(ConfigError)
     async def _config_error(_: Request, error: ConfigError) -> JSONResponse:
-        return error_response(422, str(error), [FieldError(field=error.field, message=error.message)])
+        rule = (
+            error.message.split("; got ")[0].removeprefix("must be ") if "must be" in error.message else None
+        )
+        return error_response(
+            422, str(error), [FieldError(field=error.field, message=error.message, allowed=rule)]
+        )
 
     @app.exception_handler(RequestValidationError)
     async def _validation(_: Request, error: RequestValidationError) -> JSONResponse:
@@ -150,6 +155,9 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(_: Request, error: StarletteHTTPException) -> JSONResponse:
+        if error.status_code == 400:  # FastAPI's "error parsing the body": bad input like any other
+            field = FieldError(field="body", message=str(error.detail), allowed="a JSON document")
+            return error_response(422, f"invalid input: body: {error.detail}", [field])
         response = error_response(error.status_code, str(error.detail))
         response.headers.update(error.headers or {})
         return response

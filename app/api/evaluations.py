@@ -22,7 +22,7 @@ from app.api.trajectories import summaries, trajectory_out
 from app.db import repository
 from app.db.models import Artifact
 
-router = APIRouter(prefix="/api/evaluations", tags=["evaluations"], responses=responses(401))
+router = APIRouter(prefix="/api/evaluations", tags=["evaluations"], responses=responses(401, 422))
 
 
 def policy_file(session, settings: AppSettings, policy_id: int) -> str:

@@ -14,7 +14,7 @@ from app.api.runs import artifact_out
 from app.api.schemas import ArtifactOut
 from app.db import repository
 
-router = APIRouter(tags=["policies"], responses=responses(401))
+router = APIRouter(tags=["policies"], responses=responses(401, 422))
 KINDS = {"policies": "policy", "checkpoints": "checkpoint"}
 PLURAL = {kind: plural for plural, kind in KINDS.items()}
 

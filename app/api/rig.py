@@ -13,7 +13,7 @@ from fastapi import APIRouter, Request
 from app.api.errors import Unavailable, responses
 from app.api.schemas import FireRequest, GotoRequest, JogRequest, RigCommandOut, RigState
 
-router = APIRouter(prefix="/api/rig", tags=["rig"], responses=responses(401, 503))
+router = APIRouter(prefix="/api/rig", tags=["rig"], responses=responses(401, 422, 503))
 NO_RIG = "no rig is connected: start the server with a rig (simulated or hardware) to use these commands"
 
 

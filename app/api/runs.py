@@ -37,7 +37,7 @@ from app.jobs.runner import RESUMABLE
 from app.jobs.worker import run_dir
 from lcn_core.errors import ConfigError
 
-router = APIRouter(prefix="/api/runs", tags=["runs"], responses=responses(401))
+router = APIRouter(prefix="/api/runs", tags=["runs"], responses=responses(401, 422))
 
 
 def run_out(run: Run) -> RunOut:

@@ -3,15 +3,22 @@ the registry can change its tables without changing what clients see)."""
 
 from __future__ import annotations
 
-from datetime import datetime
+from datetime import UTC, datetime
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StringConstraints
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, StringConstraints
 
 from lcn_core.rl.config import PRESETS
 from lcn_core.rl.curriculum import CURRICULA
 from lcn_core.sim.targets import SCHEDULE_NAMES
 
+
+def _utc(moment: datetime) -> datetime:
+    """SQLite gives back naive datetimes for timezone columns; they are UTC."""
+    return moment if moment.tzinfo is not None else moment.replace(tzinfo=UTC)
+
+
+UtcDateTime = Annotated[datetime, AfterValidator(_utc)]
 PresetName = Literal[tuple(PRESETS)]  # type: ignore[valid-type]
 CurriculumName = Literal[tuple(CURRICULA)]  # type: ignore[valid-type]
 ScheduleName = Literal[tuple(SCHEDULE_NAMES)]  # type: ignore[valid-type]
@@ -127,9 +134,9 @@ class RunOut(BaseModel):
     name: str
     tags: list[str]
     status: str
-    created_at: datetime
-    started_at: datetime | None
-    finished_at: datetime | None
+    created_at: UtcDateTime
+    started_at: UtcDateTime | None
+    finished_at: UtcDateTime | None
     error: str | None
     exit_code: int | None
     parent_id: int | None
@@ -165,7 +172,7 @@ class ArtifactOut(BaseModel):
     size_bytes: int
     criterion: str | None
     metrics: dict[str, Any]
-    created_at: datetime
+    created_at: UtcDateTime
     download: str = Field(description="Path of the download endpoint.")
 
 
@@ -203,7 +210,7 @@ class RunDetail(RunOut):
     config: dict[str, Any]
     package_version: str
     git_commit: str | None
-    heartbeat_at: datetime | None
+    heartbeat_at: UtcDateTime | None
     episode_count: int
     last_episode: EpisodeOut | None
     stages: list[StageOut]

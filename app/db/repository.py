@@ -310,6 +310,14 @@ def _run_filters(query, status, kind, tag, text, include_deleted):
     return query
 
 
+def run_ids_with_status(session: Session, status: str) -> list[int]:
+    """Oldest first: for queued runs, the order they will start in."""
+    query = (
+        select(Run.id).where(Run.status == require_choice("status", status, RUN_STATUSES)).order_by(Run.id)
+    )
+    return list(session.scalars(query))
+
+
 def soft_delete_run(session: Session, run_id: int) -> None:
     """Hidden from lists and lookups; its rows and files stay (an audit trail is never lost)."""
     session.execute(update(Run).where(Run.id == run_id).values(deleted_at=utcnow()))
@@ -396,7 +404,12 @@ def episode_buckets(session: Session, run_id: int, start: int, end: int, bucket:
         .group_by(group)
         .order_by(group)
     )
-    return [dict(row._mapping) for row in session.execute(query)]
+    averaged = (*EPISODE_AVERAGES, "success", "wall_time")  # PostgreSQL averages come as Decimal
+    rows = []
+    for row in session.execute(query):
+        values = dict(row._mapping)
+        rows.append({k: (float(v) if k in averaged and v is not None else v) for k, v in values.items()})
+    return rows
 
 
 def artifacts(session: Session, kind: str | None = None, run_id: int | None = None) -> list[Artifact]:

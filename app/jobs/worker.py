@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import sys
 import traceback
+from pathlib import Path
 
 from app.config import Settings
 from app.db import repository
@@ -43,7 +44,7 @@ class ParentWatch(Callback):
         return None
 
 
-def run_evaluation(factory, run_id: int, job_config: dict) -> int:
+def run_evaluation(factory, run_id: int, job_config: dict, data_dir: Path) -> int:
     """An evaluation job: one registry evaluation per step limit."""
     from lcn_core.rl.evaluation import evaluate
     from lcn_core.rl.policies import resolve_policy
@@ -59,7 +60,12 @@ def run_evaluation(factory, run_id: int, job_config: dict) -> int:
             ]
             with session_scope(factory) as session:
                 repository.add_evaluation(
-                    session, result, job["policy"], {**env, "target": target}, run_id, job["policy_id"]
+                    session,
+                    result,
+                    policy_reference(job, data_dir),
+                    {**env, "target": target},
+                    run_id,
+                    job["policy_id"],
                 )
                 repository.heartbeat(session, run_id)
         record_replays(factory, run_id, job, env)
@@ -73,6 +79,16 @@ def run_evaluation(factory, run_id: int, job_config: dict) -> int:
     with session_scope(factory) as session:
         repository.finish_run(session, run_id, "succeeded", exit_code=0)
     return 0
+
+
+def policy_reference(job: dict, data_dir: Path) -> str:
+    """A baseline's name, or a policy file's path inside the data directory (not the server's
+    absolute path, which API clients have no use for)."""
+    path = Path(job["policy"])
+    try:
+        return str(path.resolve().relative_to(Path(data_dir).resolve()))
+    except ValueError:
+        return job["policy"]
 
 
 def record_replays(factory, run_id: int, job: dict, env: dict) -> None:
@@ -112,7 +128,7 @@ def main(argv: list[str]) -> int:
         job_config = dict(run.config)
         repository.mark_running(session, run_id, f"pid:{os.getpid()}")
     if job_config.get("job") == "evaluate":
-        return run_evaluation(factory, run_id, job_config)
+        return run_evaluation(factory, run_id, job_config, settings.data_dir)
     recorded = RecordedTraining.attach(factory, run_id, heartbeat_seconds=1.0)
     stop = StopRequest()
     watch = ParentWatch(stop)
