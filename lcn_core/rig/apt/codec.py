@@ -1,0 +1,318 @@
+"""The Thorlabs APT frame codec, both directions, shared by the KDC101 driver and its emulator.
+
+A frame is 6 header bytes, little-endian: message id (u16), then either two parameter bytes
+(a *short* frame) or the data length (u16) with ``0x80`` or-ed into the destination byte (a *long*
+frame, the data follows). The host is endpoint 0x01, a K-Cube 0x50. Message layouts follow
+``../shared/reference/apt-protocol.md`` section 3.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+
+HOST = 0x01
+DEVICE = 0x50
+LONG_FLAG = 0x80
+CHANNEL = 0x01
+
+
+class MsgId:
+    """The message ids a KDC101 needs."""
+
+    HW_DISCONNECT = 0x0002
+    HW_REQ_INFO = 0x0005
+    HW_GET_INFO = 0x0006
+    HW_START_UPDATEMSGS = 0x0011
+    HW_STOP_UPDATEMSGS = 0x0012
+    HW_NO_FLASH_PROGRAMMING = 0x0018
+    HW_RESPONSE = 0x0080
+    HW_RICHRESPONSE = 0x0081
+    MOD_SET_CHANENABLESTATE = 0x0210
+    MOD_REQ_CHANENABLESTATE = 0x0211
+    MOD_GET_CHANENABLESTATE = 0x0212
+    MOD_IDENTIFY = 0x0223
+    MOT_SET_POSCOUNTER = 0x0410
+    MOT_REQ_POSCOUNTER = 0x0411
+    MOT_GET_POSCOUNTER = 0x0412
+    MOT_SET_VELPARAMS = 0x0413
+    MOT_REQ_VELPARAMS = 0x0414
+    MOT_GET_VELPARAMS = 0x0415
+    MOT_SET_JOGPARAMS = 0x0416
+    MOT_REQ_JOGPARAMS = 0x0417
+    MOT_GET_JOGPARAMS = 0x0418
+    MOT_REQ_STATUSBITS = 0x0429
+    MOT_GET_STATUSBITS = 0x042A
+    MOT_SET_HOMEPARAMS = 0x0440
+    MOT_REQ_HOMEPARAMS = 0x0441
+    MOT_GET_HOMEPARAMS = 0x0442
+    MOT_MOVE_HOME = 0x0443
+    MOT_MOVE_HOMED = 0x0444
+    MOT_MOVE_RELATIVE = 0x0448
+    MOT_MOVE_ABSOLUTE = 0x0453
+    MOT_MOVE_COMPLETED = 0x0464
+    MOT_MOVE_STOP = 0x0465
+    MOT_MOVE_STOPPED = 0x0466
+    MOT_MOVE_JOG = 0x046A
+    MOT_REQ_DCSTATUSUPDATE = 0x0490
+    MOT_GET_DCSTATUSUPDATE = 0x0491
+    MOT_ACK_DCSTATUSUPDATE = 0x0492
+
+
+NAMES = {value: name for name, value in vars(MsgId).items() if name.isupper()}
+
+
+class Status:
+    """Status bits of GET_DCSTATUSUPDATE, MOVE_COMPLETED, MOVE_STOPPED and GET_STATUSBITS."""
+
+    FWD_HW_LIMIT = 0x00000001
+    REV_HW_LIMIT = 0x00000002
+    MOVING_FWD = 0x00000010
+    MOVING_REV = 0x00000020
+    JOGGING_FWD = 0x00000040
+    JOGGING_REV = 0x00000080
+    MOTOR_CONNECTED = 0x00000100
+    HOMING = 0x00000200
+    HOMED = 0x00000400
+    SETTLED = 0x00002000
+    MOTION_ERROR = 0x00004000
+    POWER_OK = 0x10000000
+    ACTIVE = 0x20000000
+    ERROR = 0x40000000
+    ENABLED = 0x80000000
+    MOVING = MOVING_FWD | MOVING_REV | JOGGING_FWD | JOGGING_REV | HOMING
+
+
+class CodecError(ValueError):
+    """Bytes that are not an APT frame (a desynchronised stream, a garbled reply)."""
+
+
+@dataclass(frozen=True)
+class Frame:
+    msg_id: int
+    param1: int = 0
+    param2: int = 0
+    data: bytes | None = None  # None: a short frame
+    dest: int = DEVICE
+    source: int = HOST
+
+    @property
+    def name(self) -> str:
+        return NAMES.get(self.msg_id, f"0x{self.msg_id:04X}")
+
+    def encode(self) -> bytes:
+        if self.data is None:
+            return struct.pack("<HBBBB", self.msg_id, self.param1, self.param2, self.dest, self.source)
+        return (
+            struct.pack("<HHBB", self.msg_id, len(self.data), self.dest | LONG_FLAG, self.source) + self.data
+        )
+
+    def reply(self, msg_id: int, param1: int = 0, param2: int = 0, data: bytes | None = None) -> Frame:
+        """A frame going back the way this one came."""
+        return Frame(msg_id, param1, param2, data, dest=self.source, source=self.dest)
+
+
+def short(msg_id: int, param1: int = 0, param2: int = 0, to_device: bool = True) -> Frame:
+    return Frame(msg_id, param1, param2, None, *(_route(to_device)))
+
+
+def long(msg_id: int, data: bytes, to_device: bool = True) -> Frame:
+    return Frame(msg_id, 0, 0, data, *(_route(to_device)))
+
+
+def _route(to_device: bool) -> tuple[int, int]:
+    return (DEVICE, HOST) if to_device else (HOST, DEVICE)
+
+
+class FrameReader:
+    """Splits a byte stream into frames; keeps an incomplete frame's bytes for the next feed."""
+
+    MAX_DATA = 255  # "currently no datapacket exceeds 255 bytes"
+
+    def __init__(self) -> None:
+        self._buffer = bytearray()
+
+    def feed(self, chunk: bytes) -> list[Frame]:
+        self._buffer += chunk
+        frames = []
+        while len(self._buffer) >= 6:
+            msg_id, length_or_params, dest, source = struct.unpack_from("<HHBB", self._buffer)
+            if dest & LONG_FLAG:
+                if length_or_params > self.MAX_DATA:
+                    bad = bytes(self._buffer[:6])
+                    self._buffer.clear()
+                    raise CodecError(f"frame header {bad.hex(' ')} announces {length_or_params} data bytes")
+                if len(self._buffer) < 6 + length_or_params:
+                    break
+                data = bytes(self._buffer[6 : 6 + length_or_params])
+                frames.append(Frame(msg_id, 0, 0, data, dest & ~LONG_FLAG, source))
+                del self._buffer[: 6 + length_or_params]
+            else:
+                frames.append(Frame(msg_id, self._buffer[2], self._buffer[3], None, dest, source))
+                del self._buffer[:6]
+        return frames
+
+
+# -- data packets -------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class DcStatus:
+    """GET_DCSTATUSUPDATE / MOVE_COMPLETED / MOVE_STOPPED payload (14 bytes)."""
+
+    position: int
+    velocity: int
+    bits: int
+    channel: int = CHANNEL
+
+    def pack(self) -> bytes:
+        return struct.pack("<HihHI", self.channel, self.position, self.velocity, 0, self.bits)
+
+    @classmethod
+    def unpack(cls, data: bytes) -> DcStatus:
+        channel, position, velocity, _, bits = struct.unpack("<HihHI", data[:14])
+        return cls(position, velocity, bits, channel)
+
+    def has(self, bit: int) -> bool:
+        return bool(self.bits & bit)
+
+
+@dataclass(frozen=True)
+class HardwareInfo:
+    """HW_GET_INFO payload (84 bytes)."""
+
+    serial: int
+    model: str = "KDC101"
+    hw_type: int = 16
+    firmware: tuple[int, int, int] = (3, 0, 10)
+    notes: str = ""
+    stage_id: int = 10  # Z812 (bytes 76-77, undocumented; see the reference note)
+    hw_version: int = 1
+    mod_state: int = 0
+    channels: int = 1
+
+    def pack(self) -> bytes:
+        minor, interim, major = self.firmware
+        head = struct.pack(
+            "<I8sH4B48s",
+            self.serial,
+            self.model.encode(),
+            self.hw_type,
+            minor,
+            interim,
+            major,
+            0,
+            self.notes.encode()[:48],
+        )
+        reserved = bytes(10) + struct.pack("<H", self.stage_id)
+        return head + reserved + struct.pack("<HHH", self.hw_version, self.mod_state, self.channels)
+
+    @classmethod
+    def unpack(cls, data: bytes) -> HardwareInfo:
+        serial, model, hw_type, minor, interim, major, _, notes = struct.unpack_from("<I8sH4B48s", data)
+        (stage_id,) = struct.unpack_from("<H", data, 76)
+        hw_version, mod_state, channels = struct.unpack_from("<HHH", data, 78)
+        return cls(
+            serial,
+            model.rstrip(b"\0").decode(errors="replace"),
+            hw_type,
+            (minor, interim, major),
+            notes.rstrip(b"\0").decode(errors="replace"),
+            stage_id,
+            hw_version,
+            mod_state,
+            channels,
+        )
+
+
+@dataclass(frozen=True)
+class VelocityParams:
+    """MOT_SET/GET_VELPARAMS payload (14 bytes), APT units."""
+
+    min_velocity: int
+    acceleration: int
+    max_velocity: int
+    channel: int = CHANNEL
+
+    def pack(self) -> bytes:
+        return struct.pack("<Hiii", self.channel, self.min_velocity, self.acceleration, self.max_velocity)
+
+    @classmethod
+    def unpack(cls, data: bytes) -> VelocityParams:
+        channel, low, acceleration, high = struct.unpack("<Hiii", data[:14])
+        return cls(low, acceleration, high, channel)
+
+
+@dataclass(frozen=True)
+class HomeParams:
+    """MOT_SET/GET_HOMEPARAMS payload (14 bytes)."""
+
+    direction: int
+    limit_switch: int
+    velocity: int
+    offset: int
+    channel: int = CHANNEL
+
+    def pack(self) -> bytes:
+        return struct.pack(
+            "<HHHii", self.channel, self.direction, self.limit_switch, self.velocity, self.offset
+        )
+
+    @classmethod
+    def unpack(cls, data: bytes) -> HomeParams:
+        channel, direction, limit_switch, velocity, offset = struct.unpack("<HHHii", data[:14])
+        return cls(direction, limit_switch, velocity, offset, channel)
+
+
+@dataclass(frozen=True)
+class JogParams:
+    """MOT_SET/GET_JOGPARAMS payload (22 bytes)."""
+
+    mode: int  # 1 continuous, 2 single step
+    step: int
+    min_velocity: int
+    acceleration: int
+    max_velocity: int
+    stop_mode: int  # 1 immediate, 2 profiled
+    channel: int = CHANNEL
+
+    def pack(self) -> bytes:
+        return struct.pack(
+            "<HHiiiiH",
+            self.channel,
+            self.mode,
+            self.step,
+            self.min_velocity,
+            self.acceleration,
+            self.max_velocity,
+            self.stop_mode,
+        )
+
+    @classmethod
+    def unpack(cls, data: bytes) -> JogParams:
+        channel, mode, step, low, acceleration, high, stop_mode = struct.unpack("<HHiiiiH", data[:22])
+        return cls(mode, step, low, acceleration, high, stop_mode, channel)
+
+
+@dataclass(frozen=True)
+class RichResponse:
+    """HW_RICHRESPONSE payload (68 bytes): a device error with the offending message id."""
+
+    msg_ident: int
+    code: int
+    text: str
+
+    def pack(self) -> bytes:
+        return struct.pack("<HH64s", self.msg_ident, self.code, self.text.encode()[:64])
+
+    @classmethod
+    def unpack(cls, data: bytes) -> RichResponse:
+        msg_ident, code, text = struct.unpack("<HH64s", data[:68])
+        return cls(msg_ident, code, text.rstrip(b"\0").decode(errors="replace"))
+
+
+def channel_and_int(value: int, channel: int = CHANNEL) -> bytes:
+    """The 6-byte (chan, s32) payload of moves, position counters and move parameters."""
+    return struct.pack("<Hi", channel, value)
+
+
+def unpack_channel_and_int(data: bytes) -> tuple[int, int]:
+    return struct.unpack("<Hi", data[:6])

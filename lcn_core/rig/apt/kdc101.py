@@ -1,0 +1,434 @@
+"""A Thorlabs KDC101 K-Cube (with a Z812 actuator) over pyserial, in mm.
+
+One reader thread owns the port's reads: it routes replies to the request waiting for them and
+unsolicited end-of-move frames to the move in progress, and turns HW_RICHRESPONSE into a
+:class:`DeviceError` with the device's code and text. Writes are serialised and paced (3 ms). A
+keepalive (ACK_DCSTATUSUPDATE) goes out once a second. Every wait has a timeout; a move that times
+out is stopped and raised. Soft travel limits are checked before anything is sent. A port error
+marks the device disconnected and fails every waiter with :class:`Disconnected`.
+
+Start-up follows the reference note (section 1): purge, RTS, HW_NO_FLASH_PROGRAMMING,
+HW_STOP_UPDATEMSGS, HW_REQ_INFO (model and serial number checked), then status. It never homes
+on its own.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import serial
+
+from lcn_core.errors import ConfigError
+from lcn_core.rig.apt import codec
+from lcn_core.rig.apt.codec import DcStatus, Frame, FrameReader, MsgId, Status
+from lcn_core.rig.apt.units import Z812_MAX_ACCELERATION, Z812_MAX_VELOCITY, Z812_TRAVEL_MM, AxisScale
+
+THORLABS_VID = 0x0403
+THORLABS_KCUBE_PID = 0xFAF0
+PACE_S = 0.003
+
+
+class RigError(RuntimeError):
+    """A hardware problem: the message says which axis and what happened."""
+
+
+class DeviceError(RigError):
+    """The controller reported an error (HW_RICHRESPONSE / HW_RESPONSE)."""
+
+    def __init__(self, axis: str, code: int, text: str, msg_ident: int | None = None) -> None:
+        about = f" (answering {codec.NAMES.get(msg_ident, hex(msg_ident))})" if msg_ident else ""
+        super().__init__(f"{axis}: device error {code}: {text}{about}")
+        self.code, self.text, self.msg_ident = code, text, msg_ident
+
+
+class RigTimeout(RigError):
+    pass
+
+
+class Disconnected(RigError):
+    pass
+
+
+@dataclass(frozen=True)
+class AxisStatus:
+    position_mm: float
+    homed: bool
+    moving: bool
+    enabled: bool
+    forward_limit: bool
+    reverse_limit: bool
+    error: bool
+    bits: int
+
+
+def find_port(serial_number: str) -> str:
+    """The device path of the KDC101 whose USB serial string is ``serial_number``."""
+    from serial.tools import list_ports
+
+    cubes = [p for p in list_ports.comports() if p.vid == THORLABS_VID and p.pid == THORLABS_KCUBE_PID]
+    for port in cubes:
+        if port.serial_number == str(serial_number):
+            return port.device
+    found = ", ".join(f"{p.serial_number} at {p.device}" for p in cubes) or "none"
+    raise RigError(
+        f"no KDC101 with serial number {serial_number} is connected (Thorlabs K-Cubes found: {found})"
+    )
+
+
+class Motion:
+    """A move, jog or home in progress: ``wait(timeout)`` returns the final position in mm."""
+
+    def __init__(self, driver: Kdc101, kind: str, target_mm: float | None) -> None:
+        self.driver, self.kind, self.target_mm = driver, kind, target_mm
+        self._done = threading.Event()
+        self.error: BaseException | None = None
+        self.final: DcStatus | None = None
+        self.stopped = False
+
+    def _finish(
+        self, final: DcStatus | None = None, error: BaseException | None = None, stopped: bool = False
+    ):
+        self.final, self.error, self.stopped = final, error, stopped
+        self._done.set()
+
+    @property
+    def done(self) -> bool:
+        return self._done.is_set()
+
+    def wait(self, timeout: float | None = None) -> float:
+        timeout = self.driver.move_timeout_s if timeout is None else timeout
+        if not self._done.wait(timeout):
+            try:
+                self.driver.stop(immediate=True)
+            finally:
+                what = f"{self.kind} to {self.target_mm:.4f} mm" if self.target_mm is not None else self.kind
+                raise RigTimeout(
+                    f"{self.driver.name}: {what} did not complete within {timeout:g} s; axis stopped"
+                )
+        if self.error is not None:
+            raise self.error
+        if self.stopped and self.kind != "stop":
+            raise RigError(f"{self.driver.name}: {self.kind} ended early (stopped or at a limit switch)")
+        return self.driver.scale.mm(self.final.position) if self.final else self.driver.status().position_mm
+
+
+class Kdc101:
+    def __init__(
+        self,
+        port: str | Any,
+        *,
+        name: str = "axis",
+        expected_serial: int | None = None,
+        scale: AxisScale | None = None,
+        travel_mm: tuple[float, float] = (0.0, Z812_TRAVEL_MM),
+        timeout_s: float = 2.0,
+        move_timeout_s: float = 30.0,
+        keepalive_s: float = 1.0,
+    ) -> None:
+        self.name = name
+        self.expected_serial = expected_serial
+        self.scale = scale or AxisScale()
+        self.travel_mm = travel_mm
+        self.timeout_s = timeout_s
+        self.move_timeout_s = move_timeout_s
+        self.keepalive_s = keepalive_s
+        self._port_spec = port
+        self.port: Any = None
+        self.info: codec.HardwareInfo | None = None
+        self.last_status: DcStatus | None = None
+        self.disconnected: BaseException | None = None
+        self.round_trips = 0
+        self._write_lock = threading.Lock()
+        self._request_lock = threading.Lock()
+        self._waiting: tuple[int, threading.Event, list] | None = None
+        self._motion: Motion | None = None
+        self._stopping = threading.Event()
+        self._last_write = 0.0
+        self._threads: list[threading.Thread] = []
+
+    # -- connection -------------------------------------------------------------------------
+    def connect(self) -> Kdc101:
+        spec = self._port_spec
+        if isinstance(spec, str):
+            url = spec if "://" in spec or spec.startswith("/") else find_port(spec)
+            self.port = serial.serial_for_url(
+                url,
+                baudrate=115200,
+                bytesize=8,
+                parity="N",
+                stopbits=1,
+                rtscts=True,
+                timeout=0.05,
+                exclusive=True if "://" not in url else None,
+            )
+        else:
+            self.port = spec
+        time.sleep(0.05)
+        self.port.reset_input_buffer()
+        self.port.reset_output_buffer()
+        time.sleep(0.05)
+        with contextlib.suppress(OSError, AttributeError, ValueError):  # a pty or a socket has no RTS line
+            self.port.rts = True
+        self._start_thread(self._read_loop, "reader")
+        self.send(codec.short(MsgId.HW_NO_FLASH_PROGRAMMING))
+        self.send(codec.short(MsgId.HW_STOP_UPDATEMSGS))
+        self.info = codec.HardwareInfo.unpack(
+            self.request(codec.short(MsgId.HW_REQ_INFO), MsgId.HW_GET_INFO).data
+        )
+        if self.info.model != "KDC101":
+            self.close()
+            raise RigError(f"{self.name}: the device is a {self.info.model!r}, not a KDC101")
+        if self.expected_serial is not None and self.info.serial != self.expected_serial:
+            self.close()
+            raise RigError(
+                f"{self.name}: expected the KDC101 with serial {self.expected_serial}, "
+                f"found {self.info.serial} (are the X and Y cables swapped?)"
+            )
+        self.status()
+        self._start_thread(self._keepalive_loop, "keepalive")
+        return self
+
+    def _start_thread(self, target: Any, role: str) -> None:
+        thread = threading.Thread(target=target, name=f"kdc101-{self.name}-{role}", daemon=True)
+        thread.start()
+        self._threads.append(thread)
+
+    def close(self) -> None:
+        self._stopping.set()
+        for thread in self._threads:
+            if thread is not threading.current_thread():
+                thread.join(timeout=2)
+        if self.port is not None:
+            with contextlib.suppress(OSError, serial.SerialException):
+                self.port.close()
+
+    def __enter__(self) -> Kdc101:
+        return self.connect()
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    # -- wire -------------------------------------------------------------------------------
+    def send(self, frame: Frame) -> None:
+        self._check_connected()
+        with self._write_lock:
+            gap = PACE_S - (time.monotonic() - self._last_write)
+            if gap > 0:
+                time.sleep(gap)
+            try:
+                self.port.write(frame.encode())
+            except (OSError, serial.SerialException) as error:
+                self._lost(error)
+                raise Disconnected(f"{self.name}: the serial port failed: {error}") from None
+            self._last_write = time.monotonic()
+
+    def request(self, frame: Frame, reply_id: int, timeout: float | None = None) -> Frame:
+        """Send ``frame`` and wait for the frame ``reply_id`` (or a device error)."""
+        timeout = self.timeout_s if timeout is None else timeout
+        with self._request_lock:
+            event, box = threading.Event(), []
+            self._waiting = (reply_id, event, box)
+            try:
+                self.send(frame)
+                if not event.wait(timeout):
+                    self._check_connected()
+                    raise RigTimeout(
+                        f"{self.name}: no {codec.NAMES.get(reply_id)} within {timeout:g} s after {frame.name}"
+                    )
+            finally:
+                self._waiting = None
+        result = box[0]
+        if isinstance(result, BaseException):
+            raise result
+        self.round_trips += 1
+        return result
+
+    def _check_connected(self) -> None:
+        if self.disconnected is not None:
+            raise Disconnected(f"{self.name}: disconnected ({self.disconnected})")
+
+    def _lost(self, error: BaseException) -> None:
+        if self.disconnected is None:
+            self.disconnected = error
+        failure = Disconnected(f"{self.name}: disconnected ({error})")
+        waiting = self._waiting
+        if waiting is not None:
+            waiting[2].append(failure)
+            waiting[1].set()
+        motion = self._motion
+        if motion is not None and not motion.done:
+            motion._finish(error=failure)
+
+    def _read_loop(self) -> None:
+        reader = FrameReader()
+        while not self._stopping.is_set():
+            try:
+                chunk = self.port.read(1)  # returns at the first byte (a larger read waits out the timeout)
+                if chunk and self.port.in_waiting:
+                    chunk += self.port.read(self.port.in_waiting)
+            except (OSError, serial.SerialException, TypeError, AttributeError) as error:
+                if not self._stopping.is_set():
+                    self._lost(error)
+                return
+            if not chunk:
+                continue
+            try:
+                frames = reader.feed(chunk)
+            except codec.CodecError:
+                reader = FrameReader()  # resynchronise on the next frame
+                continue
+            for frame in frames:
+                self._route(frame)
+
+    def _route(self, frame: Frame) -> None:
+        waiting, motion = self._waiting, self._motion
+        if frame.msg_id in (MsgId.HW_RICHRESPONSE, MsgId.HW_RESPONSE):
+            if frame.data:
+                rich = codec.RichResponse.unpack(frame.data)
+                error = DeviceError(self.name, rich.code, rich.text, rich.msg_ident)
+            else:
+                error = DeviceError(self.name, frame.param1, "fault needing operator attention")
+            if waiting is not None:
+                waiting[2].append(error)
+                waiting[1].set()
+            elif motion is not None and not motion.done:
+                motion._finish(error=error)
+            return
+        if frame.msg_id in (MsgId.MOT_GET_DCSTATUSUPDATE, MsgId.MOT_MOVE_COMPLETED, MsgId.MOT_MOVE_STOPPED):
+            self.last_status = DcStatus.unpack(frame.data)
+        if motion is not None and not motion.done:
+            if frame.msg_id == MsgId.MOT_MOVE_COMPLETED and motion.kind in ("move", "jog"):
+                motion._finish(final=self.last_status)
+            elif frame.msg_id == MsgId.MOT_MOVE_HOMED and motion.kind == "home":
+                motion._finish()
+            elif frame.msg_id == MsgId.MOT_MOVE_STOPPED:
+                motion._finish(final=self.last_status, stopped=True)
+        if waiting is not None and frame.msg_id == waiting[0]:
+            waiting[2].append(frame)
+            waiting[1].set()
+
+    def _keepalive_loop(self) -> None:
+        while not self._stopping.wait(self.keepalive_s):
+            if self.disconnected is not None:
+                return
+            try:
+                self.send(codec.short(MsgId.MOT_ACK_DCSTATUSUPDATE, 0, 0))
+            except RigError:
+                return
+
+    # -- commands ---------------------------------------------------------------------------
+    def identify(self) -> None:
+        """Flash the cube's front-panel LED (which cube is this axis?)."""
+        self.send(codec.short(MsgId.MOD_IDENTIFY, 0, 0))
+
+    def enable(self, on: bool = True) -> None:
+        self.send(codec.short(MsgId.MOD_SET_CHANENABLESTATE, codec.CHANNEL, 0x01 if on else 0x02))
+
+    def is_enabled(self) -> bool:
+        reply = self.request(
+            codec.short(MsgId.MOD_REQ_CHANENABLESTATE, codec.CHANNEL), MsgId.MOD_GET_CHANENABLESTATE
+        )
+        return reply.param2 == 0x01
+
+    def status(self) -> AxisStatus:
+        reply = self.request(
+            codec.short(MsgId.MOT_REQ_DCSTATUSUPDATE, codec.CHANNEL), MsgId.MOT_GET_DCSTATUSUPDATE
+        )
+        status = DcStatus.unpack(reply.data)
+        self.last_status = status
+        return AxisStatus(
+            position_mm=self.scale.mm(status.position),
+            homed=status.has(Status.HOMED),
+            moving=bool(status.bits & Status.MOVING),
+            enabled=status.has(Status.ENABLED),
+            forward_limit=status.has(Status.FWD_HW_LIMIT),
+            reverse_limit=status.has(Status.REV_HW_LIMIT),
+            error=bool(status.bits & (Status.ERROR | Status.MOTION_ERROR)),
+            bits=status.bits,
+        )
+
+    def velocity_params(self) -> tuple[float, float]:
+        """(maximum velocity mm/s, acceleration mm/s^2)."""
+        reply = self.request(codec.short(MsgId.MOT_REQ_VELPARAMS, codec.CHANNEL), MsgId.MOT_GET_VELPARAMS)
+        params = codec.VelocityParams.unpack(reply.data)
+        return self.scale.velocity_mm_s(params.max_velocity), self.scale.acceleration_mm_s2(
+            params.acceleration
+        )
+
+    def set_velocity_params(self, max_velocity_mm_s: float, acceleration_mm_s2: float) -> None:
+        if not 0 < max_velocity_mm_s <= Z812_MAX_VELOCITY:
+            raise ConfigError(
+                "max_velocity_mm_s", f"must be in (0, {Z812_MAX_VELOCITY}]; got {max_velocity_mm_s}"
+            )
+        if not 0 < acceleration_mm_s2 <= Z812_MAX_ACCELERATION:
+            raise ConfigError(
+                "acceleration_mm_s2", f"must be in (0, {Z812_MAX_ACCELERATION}]; got {acceleration_mm_s2}"
+            )
+        params = codec.VelocityParams(
+            0, self.scale.acceleration_units(acceleration_mm_s2), self.scale.velocity_units(max_velocity_mm_s)
+        )
+        self.send(codec.long(MsgId.MOT_SET_VELPARAMS, params.pack()))
+
+    def home_params(self) -> codec.HomeParams:
+        reply = self.request(codec.short(MsgId.MOT_REQ_HOMEPARAMS, codec.CHANNEL), MsgId.MOT_GET_HOMEPARAMS)
+        return codec.HomeParams.unpack(reply.data)
+
+    def home(self, velocity_mm_s: float = 1.0) -> Motion:
+        """Home the axis. The home parameters are read, only the velocity changed, and written
+        back (zeros elsewhere send some stages the wrong way)."""
+        current = self.home_params()
+        wanted = self.scale.velocity_units(velocity_mm_s)
+        if current.velocity != wanted:
+            updated = codec.HomeParams(current.direction, current.limit_switch, wanted, current.offset)
+            self.send(codec.long(MsgId.MOT_SET_HOMEPARAMS, updated.pack()))
+        return self._begin("home", None, codec.short(MsgId.MOT_MOVE_HOME, codec.CHANNEL))
+
+    def check_travel(self, target_mm: float) -> None:
+        low, high = self.travel_mm
+        if not (low <= target_mm <= high):
+            raise ConfigError(f"{self.name}_mm", f"must be in [{low:g}, {high:g}] mm; got {target_mm:.4f}")
+
+    def move_to(self, position_mm: float) -> Motion:
+        self.check_travel(position_mm)
+        data = codec.channel_and_int(self.scale.counts(position_mm))
+        return self._begin("move", position_mm, codec.long(MsgId.MOT_MOVE_ABSOLUTE, data))
+
+    def move_by(self, distance_mm: float) -> Motion:
+        start = self.status().position_mm
+        self.check_travel(start + distance_mm)
+        data = codec.channel_and_int(self.scale.counts(distance_mm))
+        return self._begin("move", start + distance_mm, codec.long(MsgId.MOT_MOVE_RELATIVE, data))
+
+    def jog(self, forward: bool, step_mm: float = 0.1) -> Motion:
+        """One jog step (single-step mode) of ``step_mm``."""
+        start = self.status().position_mm
+        self.check_travel(start + (step_mm if forward else -step_mm))
+        params = codec.JogParams(2, self.scale.counts(step_mm), 0, 0, 0, 2)
+        current = codec.JogParams.unpack(
+            self.request(codec.short(MsgId.MOT_REQ_JOGPARAMS, codec.CHANNEL), MsgId.MOT_GET_JOGPARAMS).data
+        )
+        params = codec.JogParams(
+            2, params.step, current.min_velocity, current.acceleration, current.max_velocity, 2
+        )
+        self.send(codec.long(MsgId.MOT_SET_JOGPARAMS, params.pack()))
+        target = start + (step_mm if forward else -step_mm)
+        return self._begin("jog", target, codec.short(MsgId.MOT_MOVE_JOG, codec.CHANNEL, 1 if forward else 2))
+
+    def _begin(self, kind: str, target_mm: float | None, frame: Frame) -> Motion:
+        motion = Motion(self, kind, target_mm)
+        previous, self._motion = self._motion, motion
+        if previous is not None and not previous.done:
+            previous._finish(stopped=True)  # superseded
+        self.send(frame)
+        return motion
+
+    def stop(self, immediate: bool = True) -> None:
+        """Stop the axis (always tried, even mid-fault); waits for MOVE_STOPPED briefly."""
+        reply = self.request(
+            codec.short(MsgId.MOT_MOVE_STOP, codec.CHANNEL, 1 if immediate else 2), MsgId.MOT_MOVE_STOPPED
+        )
+        self.last_status = DcStatus.unpack(reply.data)
