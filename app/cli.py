@@ -7,6 +7,7 @@ same for a :class:`~lcn_core.errors.ConfigError` raised by the library).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -209,6 +210,46 @@ def _db(args: argparse.Namespace) -> int:
     return 0
 
 
+def _console(args: argparse.Namespace) -> int:
+    from app.config import Settings
+    from app.console import run_console
+    from lcn_core.errors import require_range
+
+    settings = Settings()
+    token = args.token or (settings.token.get_secret_value() if settings.token else None)
+    if token is None:
+        path = settings.data_dir / "token"
+        if not path.is_file():
+            raise ConfigError(
+                "token", f"give --token, set LCN_TOKEN, or start the server once so {path} exists"
+            )
+        token = path.read_text().strip()
+    require_range("duration", args.duration, 0, 10, low_open=True)
+    require_range("jog", args.jog, 0, 10, low_open=True)
+    url = args.url or f"http://127.0.0.1:{settings.port}"
+    return run_console(url, token, args.holder, args.duration, args.jog)
+
+
+def _emulator(args: argparse.Namespace) -> int:
+    import time
+
+    from lcn_core.errors import require_int
+    from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model, Kdc101TcpServer
+
+    require_int("serial", args.serial, low=27_000_000, high=27_999_999)
+    require_int("port", args.port, low=0, high=65535)
+    server = Kdc101TcpServer(Kdc101Model(Kdc101Config(serial=args.serial)), args.host, args.port).start()
+    print(f"KDC101 emulator (serial {args.serial}) at {server.url}; Ctrl-C stops it", flush=True)
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.close()
+    return 0
+
+
 def _runs(args: argparse.Namespace) -> int:
     from app.config import Settings
     from app.db import repository
@@ -332,6 +373,27 @@ def build_parser() -> argparse.ArgumentParser:
     orc.add_argument("--forward-noise", default="after", choices=("after", "before"))
     orc.add_argument("--out", help="write the oracle policy to this file")
     orc.set_defaults(run=_oracle)
+
+    console = sub.add_parser(
+        "console", help="fire legs by hand from the terminal (keys 1, 2, 3; space = e-stop)"
+    )
+    console.add_argument("--url", help="the dashboard (default http://127.0.0.1:LCN_PORT)")
+    console.add_argument("--token", help="access token (default LCN_TOKEN or DATA_DIR/token)")
+    console.add_argument(
+        "--holder", default=f"console@{os.uname().nodename}", help="name shown with the lease"
+    )
+    console.add_argument("--duration", type=float, default=1.0, help="laser on-time per fire, s (default 1)")
+    console.add_argument("--jog", type=float, default=0.5, help="jog step, mm (default 0.5)")
+    console.set_defaults(run=_console)
+
+    emulator = sub.add_parser("emulator", help="run a device emulator as a TCP server (kdc101)")
+    emulator.add_argument("device", choices=("kdc101",))
+    emulator.add_argument("--serial", type=int, default=27000001, help="the serial number it reports")
+    emulator.add_argument("--host", default="127.0.0.1")
+    emulator.add_argument(
+        "--port", type=int, default=4101, help="TCP port; the driver opens socket://HOST:PORT"
+    )
+    emulator.set_defaults(run=_emulator)
 
     db = sub.add_parser("db", help="the registry database: upgrade (apply migrations), current, downgrade")
     db.add_argument("action", choices=("upgrade", "current", "downgrade"))

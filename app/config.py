@@ -11,7 +11,7 @@ from __future__ import annotations
 import ipaddress
 import os
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import (
@@ -56,6 +56,20 @@ class Settings(BaseSettings):
         default_factory=list,
         description="Comma-separated extra Host names the server answers to (a DNS-rebinding guard); "
         "localhost, 127.0.0.1, ::1 and HOST itself are always allowed.",
+    )
+
+    rig: Literal["simulated", "hardware", "none"] = Field(
+        "simulated", description="The rig the server owns: the digital twin, real KDC101s and laser, or none."
+    )
+    rig_stage: int = Field(1, ge=1, le=4, description="Randomness stage of the simulated robot (1 = none).")
+    rig_x_port: str | None = Field(
+        None, description="x-axis KDC101: a device path, a pyserial URL or its serial number (27...)."
+    )
+    rig_y_port: str | None = Field(None, description="y-axis KDC101, as rig_x_port.")
+    laser_port: str | None = Field(None, description="The laser/shutter controller's serial port or URL.")
+    rig_max_on_s: float = Field(10.0, gt=0, le=60, description="Longest a laser fire may last (watchdog), s.")
+    rig_lease_s: float = Field(
+        30.0, gt=0, le=3600, description="A controller lease lapses this long after its use."
     )
 
     max_parallel_jobs: int = Field(

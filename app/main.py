@@ -20,6 +20,9 @@ from app.db import repository
 from app.db.engine import session_scope
 from app.db.session import open_registry
 from app.jobs.runner import JobRunner
+from app.rig_service import RigService, open_rig
+from lcn_core.errors import ConfigError
+from lcn_core.rig.apt.kdc101 import RigError
 
 FRONTEND_DIR = Path(__file__).resolve().parent.parent / "frontend_static"
 log = logging.getLogger("lcn.app")
@@ -30,6 +33,18 @@ Every endpoint but `/health` and the login page needs the access token (`lcn ser
 `Authorization: Bearer TOKEN`, or the session cookie `POST /api/session` sets, with the
 `X-CSRF-Token` header on changes. Errors share one format: `status`, `error`, `message`, `fields`.
 """
+
+
+def open_rig_service(settings: Settings, factory) -> tuple[RigService | None, str | None]:
+    """The rig service, or None and why (the server still starts: runs and data stay reachable)."""
+    try:
+        rig = open_rig(settings)
+    except (RigError, ConfigError, OSError) as error:
+        log.error("the rig could not be opened: %s", error)
+        return None, f"the rig could not be opened: {error}"
+    if rig is None:
+        return None, "no rig is configured (LCN_RIG=none)"
+    return RigService(rig, factory, lease_s=settings.rig_lease_s), None
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -48,7 +63,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.registry = factory
         app.state.jobs = JobRunner(settings, factory)
         app.state.jobs.start()
+        app.state.rig, app.state.rig_error = open_rig_service(settings, factory)
         yield
+        if app.state.rig is not None:
+            app.state.rig.close()
         app.state.jobs.stop()
         engine.dispose()
 
@@ -56,7 +74,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.credentials = credentials
     app.state.run_cache = FinishedRunCache()
-    app.state.rig = None  # the rig service (simulated or hardware) plugs in here
+    app.state.rig, app.state.rig_error = None, "the rig is not started yet"
     install_error_handlers(app)
     for module in (health, session, runs, jobs, curricula, evaluations, policies, rig):
         app.include_router(module.router)

@@ -1,80 +1,160 @@
-"""The rig: state, arm, disarm, jog, goto, fire leg k (the thesis's ``set_k``), home, stop, e-stop.
+"""The rig: state, the controller lease, arm, disarm, jog, goto, fire leg k (the thesis's
+``set_k``), home, stop, e-stop, reset.
 
-Bodies are validated before anything else (bad input is a 422 and never reaches a motor); with no
-rig connected every command answers 503 and says so.
+Bodies are validated first (bad input is a 422 and never reaches a motor). Controlling commands
+need the lease (``X-Rig-Lease``); disarm, stop and e-stop never do. A command the rig's state does
+not allow (fire while disarmed, anything while e-stopped, no lease) is a 409; a hardware fault or a
+missing rig a 503. Commands run on the rig's worker thread: the event loop only waits for them.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from dataclasses import asdict
+from typing import Annotated, Any
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter, Header, Request, Response
+from starlette.concurrency import run_in_threadpool
 
-from app.api.errors import Unavailable, responses
-from app.api.schemas import FireRequest, GotoRequest, JogRequest, RigCommandOut, RigState
+from app.api.errors import Conflict, Unavailable, responses
+from app.api.schemas import (
+    FireOut,
+    FireRequest,
+    GotoRequest,
+    JogRequest,
+    LeaseOut,
+    LeaseRequest,
+    RigCommandOut,
+    RigState,
+)
+from app.api.security import AUTH_SCOPE_KEY
+from app.rig_service import RigService
+from lcn_core.rig.apt.kdc101 import RigError
+from lcn_core.rig.laser import RigRefused
 
-router = APIRouter(prefix="/api/rig", tags=["rig"], responses=responses(401, 422, 503))
-NO_RIG = "no rig is connected: start the server with a rig (simulated or hardware) to use these commands"
+router = APIRouter(prefix="/api/rig", tags=["rig"], responses=responses(401, 409, 422, 503))
+LeaseHeader = Annotated[str | None, Header(alias="X-Rig-Lease", max_length=64)]
 
 
-def connected_rig(request: Request) -> Any:
-    rig = getattr(request.app.state, "rig", None)
-    if rig is None:
-        raise Unavailable(NO_RIG)
-    return rig
+def rig_service(request: Request) -> RigService:
+    service = request.app.state.rig
+    if service is None:
+        raise Unavailable(f"no rig is connected: {request.app.state.rig_error}")
+    return service
 
 
-def command(request: Request, name: str, **arguments: Any) -> RigCommandOut:
-    rig = connected_rig(request)
-    status = rig.command(name, **arguments)
-    return RigCommandOut(command=name, status=status, state=rig.state())
+def state_out(service: RigService) -> RigState:
+    state = service.state()
+    lease = service.lease
+    live = lease is not None and lease.expires_in() > 0
+    return RigState(
+        connected=True,
+        kind=state.kind,
+        interlock=state.interlock,
+        reason=state.reason,
+        armed=state.armed,
+        spot_mm=state.spot_mm,
+        motor_mm=state.motor_mm,
+        homed=state.homed,
+        pose=None if state.pose is None else state.pose.to_dict(),
+        fires=state.fires,
+        watchdog_trips=state.watchdog_trips,
+        last_error=state.last_error,
+        events=state.events,
+        lease_holder=lease.holder if live else None,
+        lease_expires_in_s=lease.expires_in() if live else None,
+    )
+
+
+async def command(request: Request, name: str, lease_id: str | None, **arguments: Any) -> RigCommandOut:
+    service = rig_service(request)
+    actor = f"api ({request.scope.get(AUTH_SCOPE_KEY, '?')})"
+    try:
+        result = await run_in_threadpool(service.run, name, lease_id, actor, **arguments)
+    except RigRefused as error:
+        raise Conflict(str(error)) from None
+    except RigError as error:
+        raise Unavailable(f"rig fault: {error}") from None
+    fire = FireOut(**asdict(result)) if name == "fire" else None
+    return RigCommandOut(command=name, status="ok", fire=fire, state=state_out(service))
 
 
 @router.get("", response_model=RigState)
 async def rig_state(request: Request) -> RigState:
-    return connected_rig(request).state()
+    """The interlock state, where the laser points, the robot's pose, the lease and recent events."""
+    return state_out(rig_service(request))
+
+
+@router.post("/lease", response_model=LeaseOut)
+async def take_lease(body: LeaseRequest, request: Request, lease_id: LeaseHeader = None) -> LeaseOut:
+    """Take control of the rig (or renew your lease: send its X-Rig-Lease)."""
+    service = rig_service(request)
+    try:
+        lease = service.acquire(body.holder, lease_id)
+    except RigRefused as error:
+        raise Conflict(str(error)) from None
+    return LeaseOut(lease_id=lease.lease_id, holder=lease.holder, expires_in_s=lease.expires_in())
+
+
+@router.delete("/lease", status_code=204)
+async def release_lease(request: Request, lease_id: LeaseHeader = None) -> Response:
+    rig_service(request).release(lease_id)
+    return Response(status_code=204)
 
 
 @router.post("/arm", response_model=RigCommandOut)
-async def arm(request: Request) -> RigCommandOut:
-    return command(request, "arm")
+async def arm(request: Request, lease_id: LeaseHeader = None) -> RigCommandOut:
+    return await command(request, "arm", lease_id)
 
 
 @router.post("/disarm", response_model=RigCommandOut)
-async def disarm(request: Request) -> RigCommandOut:
-    return command(request, "disarm")
+async def disarm(request: Request, lease_id: LeaseHeader = None) -> RigCommandOut:
+    """Laser output off and disarmed (no lease needed)."""
+    return await command(request, "disarm", lease_id)
 
 
-@router.post("/jog", response_model=RigCommandOut, responses=responses(422))
-async def jog(body: JogRequest, request: Request) -> RigCommandOut:
+@router.post("/jog", response_model=RigCommandOut)
+async def jog(body: JogRequest, request: Request, lease_id: LeaseHeader = None) -> RigCommandOut:
     """Move the laser spot by (dx, dy) mm in the workspace."""
-    return command(request, "jog", **body.model_dump())
+    return await command(request, "jog", lease_id, **body.model_dump())
 
 
-@router.post("/goto", response_model=RigCommandOut, responses=responses(422))
-async def goto(body: GotoRequest, request: Request) -> RigCommandOut:
+@router.post("/goto", response_model=RigCommandOut)
+async def goto(body: GotoRequest, request: Request, lease_id: LeaseHeader = None) -> RigCommandOut:
     """Aim the laser spot at (x, y) mm in the workspace."""
-    return command(request, "goto", **body.model_dump())
+    return await command(request, "goto", lease_id, **body.model_dump())
 
 
-@router.post("/fire", response_model=RigCommandOut, responses=responses(409, 422))
-async def fire(body: FireRequest, request: Request) -> RigCommandOut:
-    """Fire leg k (1 left, 2 middle, 3 right) for ``duration_s``: needs an armed rig."""
-    return command(request, "fire", **body.model_dump())
+@router.post("/fire", response_model=RigCommandOut)
+async def fire(body: FireRequest, request: Request, lease_id: LeaseHeader = None) -> RigCommandOut:
+    """Fire leg k (1 left, 2 middle, 3 right) for ``duration_s``: aims at the leg, waits for the
+    mirror to settle, then opens the laser. Needs an armed rig."""
+    return await command(request, "fire", lease_id, **body.model_dump())
 
 
 @router.post("/home", response_model=RigCommandOut)
-async def home(request: Request) -> RigCommandOut:
-    return command(request, "home")
+async def home(request: Request, lease_id: LeaseHeader = None) -> RigCommandOut:
+    return await command(request, "home", lease_id)
 
 
 @router.post("/stop", response_model=RigCommandOut)
-async def stop(request: Request) -> RigCommandOut:
-    """Stop both axes and close the shutter (the rig stays armed)."""
-    return command(request, "stop")
+async def stop(request: Request, lease_id: LeaseHeader = None) -> RigCommandOut:
+    """Stop both axes and turn the laser off (the rig stays armed; no lease needed)."""
+    return await command(request, "stop", lease_id)
 
 
 @router.post("/estop", response_model=RigCommandOut)
-async def estop(request: Request) -> RigCommandOut:
-    """Emergency stop: shutter closed, axes stopped, disarmed; latched until reset."""
-    return command(request, "estop")
+async def estop(request: Request, lease_id: LeaseHeader = None) -> RigCommandOut:
+    """Emergency stop: laser off, axes stopped, disarmed; latched until reset (no lease needed)."""
+    return await command(request, "estop", lease_id)
+
+
+@router.post("/reset", response_model=RigCommandOut)
+async def reset(request: Request, lease_id: LeaseHeader = None) -> RigCommandOut:
+    """Clear a latched e-stop or fault; the rig comes back disarmed."""
+    return await command(request, "reset", lease_id)
+
+
+@router.post("/robot/reset", response_model=RigCommandOut)
+async def reset_robot(request: Request, lease_id: LeaseHeader = None) -> RigCommandOut:
+    """Simulated rig only: put the robot back at its start pose."""
+    return await command(request, "reset_robot", lease_id)

@@ -279,14 +279,34 @@ class CurriculumOut(BaseModel):
 
 
 # -- rig ------------------------------------------------------------------------------------------
+class PoseOut(BaseModel):
+    """The robot as the rig sees it, in workspace mm."""
+
+    left: tuple[float, float]
+    middle: tuple[float, float]
+    right: tuple[float, float]
+    angle_deg: float
+    target: tuple[float, float] | None
+    timestamp: float
+    score: float
+
+
 class RigState(BaseModel):
     connected: bool
     kind: str
+    interlock: Literal["disarmed", "armed", "firing", "estopped", "fault"]
+    reason: str | None = Field(description="Why the rig is e-stopped or faulted.")
     armed: bool
-    firing: bool
-    estopped: bool
-    position_mm: tuple[float, float] | None
-    detail: dict[str, Any] = Field(default_factory=dict)
+    spot_mm: tuple[float, float] | None = Field(description="Where the mirror aims the laser (workspace mm).")
+    motor_mm: tuple[float, float] | None
+    homed: bool
+    pose: PoseOut | None
+    fires: int
+    watchdog_trips: int
+    last_error: str | None
+    events: list[str]
+    lease_holder: str | None
+    lease_expires_in_s: float | None
 
 
 class JogRequest(Strict):
@@ -306,10 +326,33 @@ class FireRequest(Strict):
     duration_s: float = Field(1.0, gt=0, le=10, description="Laser on-time in s (the watchdog ends it).")
 
 
+class FireOut(BaseModel):
+    leg: int
+    hit: str | None = Field(description="The leg the spot landed on; null: it missed and nothing moved.")
+    spot_mm: tuple[float, float]
+    settle_ms: float
+    pose_before: PoseOut | None
+    pose_after: PoseOut | None
+    settled_at: float = Field(
+        description="The server's performance-counter time when the mirror had settled."
+    )
+
+
 class RigCommandOut(BaseModel):
     command: str
-    status: str
+    status: Literal["ok"]
+    fire: FireOut | None = None
     state: RigState
+
+
+class LeaseRequest(Strict):
+    holder: str = Field(min_length=1, max_length=80, description="Who takes control (shown to others).")
+
+
+class LeaseOut(BaseModel):
+    lease_id: str = Field(description="Send as X-Rig-Lease with every controlling command.")
+    holder: str
+    expires_in_s: float
 
 
 # -- session and service --------------------------------------------------------------------------

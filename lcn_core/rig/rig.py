@@ -1,0 +1,423 @@
+"""The ``Rig`` interface: state, observe, fire leg k, goto, jog, home, stop, e-stop.
+
+Every action returns a :class:`RigStatus` to wait on with a timeout (Bluesky/ophyd style); the
+actions run one at a time, in order, on the rig's own worker thread. ``stop()`` and ``estop()``
+do not queue: they act at once from the caller's thread, whatever is running.
+
+A fire aims the mirror at the leg's position (through the steering model), waits for both axes
+to settle, then opens the laser for the duration under the interlock's watchdog. Any hardware
+error during a command puts the rig in the ``fault`` state with the laser off.
+
+:class:`SimulatedRig` is the digital twin: the swimmer simulator, two emulated KDC101s driven
+through the real driver, and the steering model. The swimmer reacts to where the spot actually
+lands (computed from the actuators' real positions through the twin's *true* steering, which may
+differ from the controller's calibration): on a leg it fires that leg; anywhere else nothing.
+:class:`HardwareRig` is two real KDC101s, a laser source and a pose source (the camera tracker).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import TimeoutError as FutureTimeout
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from lcn_core.errors import ConfigError
+from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model, register_emulator
+from lcn_core.rig.apt.kdc101 import Kdc101, RigError, RigTimeout
+from lcn_core.rig.laser import Interlock, RigRefused, SimulatedLaser
+from lcn_core.rig.steering import Area, LinearSteering
+from lcn_core.sim.params import LEG_NAMES, from_thesis_k
+
+LEGS = {1: "left", 2: "middle", 3: "right"}
+
+
+@dataclass(frozen=True)
+class RobotPose:
+    """The robot as seen from above, in workspace mm (the thesis's vision link sends this)."""
+
+    left: tuple[float, float]
+    middle: tuple[float, float]
+    right: tuple[float, float]
+    angle_deg: float
+    target: tuple[float, float] | None
+    timestamp: float
+    score: float = 1.0
+
+    def leg(self, k: int) -> tuple[float, float]:
+        return (self.left, self.middle, self.right)[k - 1]
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class FireResult:
+    leg: int
+    hit: str | None  # the leg the spot actually landed on (None: a miss)
+    spot_mm: tuple[float, float]
+    settle_ms: float
+    pose_before: RobotPose | None
+    pose_after: RobotPose | None
+    settled_at: float = 0.0  # time.perf_counter() when the mirror had settled
+
+
+@dataclass(frozen=True)
+class RigState:
+    kind: str
+    interlock: str
+    reason: str | None
+    spot_mm: tuple[float, float] | None
+    motor_mm: tuple[float, float] | None
+    homed: bool
+    pose: RobotPose | None
+    fires: int
+    watchdog_trips: int
+    last_error: str | None
+    events: list[str] = field(default_factory=list)
+
+    @property
+    def armed(self) -> bool:
+        return self.interlock in ("armed", "firing")
+
+
+class RigStatus:
+    """A command in progress; ``wait(timeout)`` gives its result or raises its error."""
+
+    def __init__(self, name: str, future: Future) -> None:
+        self.name, self.future = name, future
+
+    @property
+    def done(self) -> bool:
+        return self.future.done()
+
+    def wait(self, timeout: float | None = 30.0) -> Any:
+        try:
+            return self.future.result(timeout)
+        except FutureTimeout:
+            raise RigTimeout(f"{self.name} did not finish within {timeout:g} s") from None
+
+
+def completed_status(name: str, value: Any = None) -> RigStatus:
+    future: Future = Future()
+    future.set_result(value)
+    return RigStatus(name, future)
+
+
+class Rig:
+    kind = "rig"
+
+    def __init__(
+        self,
+        axes: tuple[Kdc101, Kdc101],
+        steering: Any,
+        laser: Any,
+        max_on_s: float = 10.0,
+        settle_tolerance_mm: float = 0.002,
+        move_timeout_s: float = 30.0,
+    ) -> None:
+        self.axes = axes
+        self.steering = steering
+        self.settle_tolerance_mm = settle_tolerance_mm
+        self.move_timeout_s = move_timeout_s
+        self.events: list[str] = []
+        self.interlock = Interlock(laser, max_on_s=max_on_s, on_event=self._event)
+        self.last_error: str | None = None
+        self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix=f"{self.kind}-commands")
+        self._lock = threading.Lock()
+
+    # -- bookkeeping --------------------------------------------------------------------------
+    def _event(self, text: str) -> None:
+        self.events.append(f"{time.strftime('%H:%M:%S')} {text}")
+        del self.events[:-50]
+
+    def _submit(self, name: str, action: Callable[[], Any]) -> RigStatus:
+        def run() -> Any:
+            try:
+                return action()
+            except (RigRefused, ConfigError):
+                raise
+            except RigError as error:  # hardware trouble: the laser goes off, the rig shows why
+                self.last_error = str(error)
+                self.interlock.fault(str(error))
+                raise
+
+        return RigStatus(name, self._executor.submit(run))
+
+    def close(self) -> None:
+        self.estop("rig closed")
+        self._executor.shutdown(wait=True, cancel_futures=True)
+        for axis in self.axes:
+            axis.close()
+
+    # -- state --------------------------------------------------------------------------------
+    def observe(self) -> RobotPose | None:
+        raise NotImplementedError
+
+    def state(self) -> RigState:
+        """From the last known axis statuses: no device traffic, safe to call often."""
+        statuses = [axis.last_status for axis in self.axes]
+        motor = spot = None
+        homed = False
+        if all(s is not None for s in statuses):
+            motor = tuple(axis.scale.mm(s.position) for axis, s in zip(self.axes, statuses, strict=True))
+            spot = self.steering.to_workspace(*motor)
+            homed = all(s.bits & 0x400 for s in statuses)
+        return RigState(
+            kind=self.kind,
+            interlock=self.interlock.state,
+            reason=self.interlock.reason,
+            spot_mm=spot,
+            motor_mm=motor,
+            homed=homed,
+            pose=self.observe(),
+            fires=self.interlock.fires,
+            watchdog_trips=self.interlock.watchdog_trips,
+            last_error=self.last_error,
+            events=list(self.events[-10:]),
+        )
+
+    # -- commands -----------------------------------------------------------------------------
+    def arm(self) -> RigStatus:
+        return self._submit("arm", self.interlock.arm)
+
+    def disarm(self) -> RigStatus:
+        self.interlock.disarm()  # never waits behind a queued command
+        return completed_status("disarm")
+
+    def reset(self) -> RigStatus:
+        """Clear a latched e-stop or fault (the rig comes back disarmed)."""
+        self.last_error = None
+        return self._submit("reset", self.interlock.reset)
+
+    def goto(self, x_mm: float, y_mm: float) -> RigStatus:
+        self._refuse_if_latched()
+        motor = self.steering.to_motor(x_mm, y_mm)  # bad targets are refused before queueing
+        return self._submit("goto", lambda: self._aim(motor))
+
+    def jog(self, dx_mm: float, dy_mm: float) -> RigStatus:
+        self._refuse_if_latched()
+
+        def run() -> Any:
+            here = self.state().spot_mm or self.steering.to_workspace(
+                *(a.status().position_mm for a in self.axes)
+            )
+            return self._aim(self.steering.to_motor(here[0] + dx_mm, here[1] + dy_mm))
+
+        return self._submit("jog", run)
+
+    def home(self) -> RigStatus:
+        self._refuse_if_latched()
+
+        def run() -> Any:
+            if self.interlock.state == "firing":
+                raise RigRefused("cannot home while firing")
+            motions = [axis.home() for axis in self.axes]
+            for motion in motions:
+                motion.wait(self.move_timeout_s * 4)
+            return [axis.status().position_mm for axis in self.axes]
+
+        return self._submit("home", run)
+
+    def fire(self, leg: int, duration_s: float = 1.0) -> RigStatus:
+        """Fire leg ``leg`` (1 left, 2 middle, 3 right, the thesis's ``set_k``) for ``duration_s``."""
+        if leg not in LEGS:
+            raise ConfigError("leg", f"must be 1 (left), 2 (middle) or 3 (right); got {leg!r}")
+        if not 0 < duration_s <= self.interlock.max_on_s:
+            raise ConfigError(
+                "duration_s", f"must be in (0, {self.interlock.max_on_s:g}] s; got {duration_s}"
+            )
+        self._refuse_unless_armed()
+        return self._submit("fire", lambda: self._fire(leg, duration_s))
+
+    def stop(self) -> RigStatus:
+        """Laser off and both axes stopped, now; the rig stays armed."""
+        self.interlock.end_fire()
+        self._stop_axes()
+        return completed_status("stop")
+
+    def estop(self, reason: str = "e-stop pressed") -> RigStatus:
+        """Laser off, axes stopped, disarmed; latched until ``reset()``."""
+        self.interlock.estop(reason)
+        self._stop_axes()
+        return completed_status("estop")
+
+    # -- internals ----------------------------------------------------------------------------
+    def _refuse_if_latched(self) -> None:
+        if self.interlock.state in ("estopped", "fault"):
+            raise RigRefused(f"the rig is {self.interlock.state} ({self.interlock.reason}); reset it first")
+
+    def _refuse_unless_armed(self) -> None:
+        self._refuse_if_latched()
+        if self.interlock.state == "disarmed":
+            raise RigRefused("cannot fire: the rig is disarmed (arm it first)")
+
+    def _stop_axes(self) -> None:
+        for axis in self.axes:
+            try:
+                axis.stop(immediate=True)
+            except RigError as error:
+                self.last_error = str(error)
+
+    def _aim(self, motor: tuple[float, float]) -> float:
+        """Move both axes (x without waiting, then y) and wait until both settled; returns ms."""
+        for axis, position in zip(self.axes, motor, strict=True):
+            axis.check_travel(position)
+        started = time.perf_counter()
+        motions = [axis.move_to(position) for axis, position in zip(self.axes, motor, strict=True)]
+        for motion in motions:
+            motion.wait(self.move_timeout_s)
+        for axis, position in zip(self.axes, motor, strict=True):
+            reached = axis.status().position_mm
+            if abs(reached - position) > self.settle_tolerance_mm:
+                raise RigError(f"{axis.name}: settled at {reached:.4f} mm, not {position:.4f} mm")
+        return (time.perf_counter() - started) * 1000
+
+    def _fire(self, leg: int, duration_s: float) -> FireResult:
+        self._refuse_unless_armed()
+        before = self.observe()
+        if before is None:
+            raise RigRefused("cannot fire: no robot pose (is the camera tracking the robot?)")
+        settle_ms = self._aim(self.steering.to_motor(*before.leg(leg)))
+        settled_at = time.perf_counter()
+        spot = self._landing_spot()
+        self.interlock.begin_fire(duration_s)
+        try:
+            hit = self._light(spot, duration_s)
+        finally:
+            self.interlock.end_fire()
+        after = self.observe()
+        self._event(f"fire leg {leg} ({LEGS[leg]}): {'hit ' + hit if hit else 'missed'}")
+        return FireResult(leg, hit, spot, settle_ms, before, after, settled_at)
+
+    def _landing_spot(self) -> tuple[float, float]:
+        return self.steering.to_workspace(*(axis.status().position_mm for axis in self.axes))
+
+    def _light(self, spot: tuple[float, float], duration_s: float) -> str | None:
+        """The laser is on: wait out the pulse (the hardware robot reacts by itself)."""
+        time.sleep(duration_s)
+        return None
+
+
+_twin_ids = itertools.count(1)
+
+
+class SimulatedRig(Rig):
+    """The digital twin (see the module docstring)."""
+
+    kind = "simulated"
+
+    def __init__(
+        self,
+        stage: int = 1,
+        seed: int = 0,
+        target: Any = None,
+        steering: Any = None,
+        true_steering: Any = None,
+        mm_per_unit: float = 0.1,
+        origin_mm: tuple[float, float] = (20.0, 10.0),
+        hit_radius_mm: float = 0.5,
+        axis_urls: tuple[str, str] | None = None,
+        max_on_s: float = 10.0,
+    ) -> None:
+        from lcn_core.sim.env import SwimmerEnv
+
+        self.mm_per_unit, self.origin_mm, self.hit_radius_mm = mm_per_unit, origin_mm, hit_radius_mm
+        steering = steering or LinearSteering()
+        self.true_steering = true_steering or steering
+        self.models: list[Kdc101Model] = []
+        if axis_urls is None:  # in-process emulators, placed where the workspace centre needs them
+            twin = next(_twin_ids)
+            centre = steering.to_motor(*self.to_mm(250.0, 250.0))
+            urls = []
+            for name, serial, start in (("x", 27000001, centre[0]), ("y", 27000002, centre[1])):
+                model = Kdc101Model(Kdc101Config(serial=serial, start_mm=start))
+                self.models.append(model)
+                urls.append(register_emulator(f"twin{twin}-{name}", model))
+            axis_urls = tuple(urls)
+        axes = tuple(
+            Kdc101(url, name=name).connect() for url, name in zip(axis_urls, ("x", "y"), strict=True)
+        )
+        for axis in axes:
+            axis.enable()
+        super().__init__(axes, steering, SimulatedLaser(), max_on_s=max_on_s)
+        self.env = SwimmerEnv(stage=stage, target=target)
+        self.seed = seed
+        self.env.reset(seed=seed)
+        self.outcome: str | None = None
+        self._lock_env = threading.Lock()
+
+    def to_mm(self, x: float, y: float) -> tuple[float, float]:
+        return self.origin_mm[0] + x * self.mm_per_unit, self.origin_mm[1] + y * self.mm_per_unit
+
+    def observe(self) -> RobotPose:
+        with self._lock_env:
+            x, y, a = self.env.pose
+            target = self.env.target
+        half = self.env.config.params.body.half_width
+        c, s = math.cos(math.radians(a)), math.sin(math.radians(a))
+        left, right = (x - c * half, y - s * half), (x + c * half, y + s * half)
+        return RobotPose(
+            left=self.to_mm(*left),
+            middle=self.to_mm(x, y),
+            right=self.to_mm(*right),
+            angle_deg=a,
+            target=None if target is None else self.to_mm(*target),
+            timestamp=time.time(),
+        )
+
+    def _landing_spot(self) -> tuple[float, float]:
+        return self.true_steering.to_workspace(*(axis.status().position_mm for axis in self.axes))
+
+    def _light(self, spot: tuple[float, float], duration_s: float) -> str | None:
+        pose = self.observe()
+        distances = {k: math.dist(spot, pose.leg(k)) for k in LEGS}
+        k = min(distances, key=distances.get)
+        time.sleep(duration_s)
+        if distances[k] > self.hit_radius_mm:
+            return None
+        with self._lock_env:
+            if self.outcome is None:
+                _, _, terminated, _, info = self.env.step(int(from_thesis_k(k)))
+                if terminated:
+                    self.outcome = info["termination"]
+                    self._event(f"robot: {self.outcome}")
+        return LEG_NAMES[from_thesis_k(k)]
+
+    def reset_robot(self, seed: int | None = None) -> RobotPose:
+        """Put the simulated robot back at its start pose (a new episode)."""
+        with self._lock_env:
+            self.env.reset(seed=self.seed if seed is None else seed)
+            self.outcome = None
+        return self.observe()
+
+
+class HardwareRig(Rig):
+    """Two real KDC101s, a laser source and a pose source."""
+
+    kind = "hardware"
+
+    def __init__(
+        self,
+        x_port: str,
+        y_port: str,
+        laser: Any,
+        pose_source: Callable[[], RobotPose | None],
+        steering: Any = None,
+        area: Area | None = None,
+        **options: Any,
+    ) -> None:
+        axes = (Kdc101(x_port, name="x").connect(), Kdc101(y_port, name="y").connect())
+        for axis in axes:
+            axis.enable()
+        steering = steering or (LinearSteering(area=area) if area else LinearSteering())
+        super().__init__(axes, steering, laser, **options)
+        self.pose_source = pose_source
+
+    def observe(self) -> RobotPose | None:
+        return self.pose_source()

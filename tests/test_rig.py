@@ -1,0 +1,387 @@
+"""The rig: APT codec against golden frames, the KDC101 driver against the project's emulator
+(in process and over TCP), faults, steering, the laser interlock and the simulated rig."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import socket
+import threading
+import time
+
+import pytest
+
+from lcn_core.errors import ConfigError
+from lcn_core.rig.apt import codec
+from lcn_core.rig.apt.codec import FrameReader, MsgId
+from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model, Kdc101TcpServer, register_emulator
+from lcn_core.rig.apt.kdc101 import DeviceError, Disconnected, Kdc101, RigError, RigTimeout
+from lcn_core.rig.apt.units import AxisScale
+from lcn_core.rig.laser import Interlock, RigRefused, SerialLaser, SimulatedLaser
+from lcn_core.rig.rig import SimulatedRig
+from lcn_core.rig.steering import FittedSteering, LinearSteering
+
+GOLDEN = [
+    (codec.short(MsgId.MOD_IDENTIFY), "23 02 00 00 50 01"),
+    (codec.short(MsgId.MOD_SET_CHANENABLESTATE, 1, 1), "10 02 01 01 50 01"),
+    (codec.short(MsgId.MOT_MOVE_HOME, 1), "43 04 01 00 50 01"),
+    (
+        codec.long(MsgId.MOT_MOVE_ABSOLUTE, codec.channel_and_int(34555)),
+        "53 04 06 00 d0 01 01 00 fb 86 00 00",
+    ),
+    (codec.short(MsgId.MOT_MOVE_ABSOLUTE, 1), "53 04 01 00 50 01"),
+    (
+        codec.long(MsgId.MOT_MOVE_RELATIVE, codec.channel_and_int(-1000)),
+        "48 04 06 00 d0 01 01 00 18 fc ff ff",
+    ),
+    (codec.short(MsgId.MOT_MOVE_STOP, 1, 2), "65 04 01 02 50 01"),
+    (codec.short(MsgId.MOT_REQ_DCSTATUSUPDATE, 1), "90 04 01 00 50 01"),
+    (codec.short(MsgId.MOT_ACK_DCSTATUSUPDATE), "92 04 00 00 50 01"),
+    (codec.short(MsgId.HW_REQ_INFO), "05 00 00 00 50 01"),
+    (codec.short(MsgId.HW_NO_FLASH_PROGRAMMING), "18 00 00 00 50 01"),
+    (codec.short(MsgId.HW_START_UPDATEMSGS), "11 00 00 00 50 01"),
+    (codec.short(MsgId.HW_STOP_UPDATEMSGS), "12 00 00 00 50 01"),
+    (
+        codec.long(MsgId.MOT_SET_VELPARAMS, codec.VelocityParams(0, 396, 1777857).pack()),
+        "13 04 0e 00 d0 01 01 00 00 00 00 00 8c 01 00 00 c1 20 1b 00",
+    ),
+]
+_names = itertools.count()
+
+
+@pytest.mark.parametrize(("frame", "golden"), GOLDEN, ids=[f.name for f, _ in GOLDEN])
+def test_codec_matches_the_golden_frames_both_ways(frame, golden):
+    encoded = frame.encode()
+    assert encoded.hex(" ") == golden
+    assert FrameReader().feed(encoded) == [frame]
+
+
+def test_reader_reassembles_split_frames_and_rejects_garbage():
+    status = codec.long(
+        MsgId.MOT_GET_DCSTATUSUPDATE, codec.DcStatus(-12345, 7, 0x80000400).pack(), to_device=False
+    )
+    stream = status.encode() + codec.short(MsgId.MOT_MOVE_HOMED, 1, to_device=False).encode()
+    reader = FrameReader()
+    frames = [f for i in range(0, len(stream), 5) for f in reader.feed(stream[i : i + 5])]
+    assert [f.msg_id for f in frames] == [MsgId.MOT_GET_DCSTATUSUPDATE, MsgId.MOT_MOVE_HOMED]
+    decoded = codec.DcStatus.unpack(frames[0].data)
+    assert (decoded.position, decoded.velocity, decoded.bits) == (-12345, 7, 0x80000400)
+    info = codec.HardwareInfo(27253885, notes="x axis")
+    assert codec.HardwareInfo.unpack(info.pack()) == info and len(info.pack()) == 84
+    rich = codec.RichResponse(0x0453, 0x2B, "motor channel is disabled")
+    assert codec.RichResponse.unpack(rich.pack()) == rich
+    with pytest.raises(codec.CodecError, match="announces 65535 data bytes"):
+        FrameReader().feed(bytes.fromhex("53 04 ff ff d0 01"))
+
+
+def test_z812_units():
+    scale = AxisScale()
+    assert scale.counts(1.0) == 34555 and scale.velocity_units(2.3) == 1777857
+    assert scale.acceleration_units(1.5) == 396 and abs(scale.velocity_units(1.0) - 772981) <= 1
+    assert scale.mm(scale.counts(6.0)) == pytest.approx(6.0, abs=1e-4)
+    assert AxisScale(34304).counts(6.0) == 205824  # the older figure, kept configurable
+
+
+# -- the driver against the in-process emulator ---------------------------------------------------
+@pytest.fixture
+def cube():
+    model = Kdc101Model(Kdc101Config(serial=27253885))
+    url = register_emulator(f"test{next(_names)}", model)
+    driver = Kdc101(url, name="x", expected_serial=27253885, timeout_s=1.0).connect()
+    yield model, driver
+    driver.close()
+
+
+def test_connect_runs_the_start_up_sequence_and_checks_the_device(cube):
+    model, driver = cube
+    assert [f.msg_id for f in model.received[:3]] == [
+        MsgId.HW_NO_FLASH_PROGRAMMING,
+        MsgId.HW_STOP_UPDATEMSGS,
+        MsgId.HW_REQ_INFO,
+    ]
+    assert driver.info.model == "KDC101" and driver.info.serial == 27253885 and driver.info.stage_id == 10
+    assert not any(f.msg_id == MsgId.MOT_MOVE_HOME for f in model.received)  # never homes by itself
+    other = register_emulator(f"test{next(_names)}", Kdc101Model(Kdc101Config(serial=27000099)))
+    with pytest.raises(RigError, match="expected the KDC101 with serial 27253885, found 27000099"):
+        Kdc101(other, name="y", expected_serial=27253885).connect()
+
+
+def test_every_command(cube):
+    model, driver = cube
+    driver.identify()
+    assert not driver.is_enabled()
+    driver.enable()
+    assert driver.is_enabled() and driver.status().enabled
+    driver.set_velocity_params(2.0, 3.0)
+    velocity, acceleration = driver.velocity_params()
+    assert velocity == pytest.approx(2.0, abs=1e-5) and acceleration == pytest.approx(3.0, abs=0.01)
+
+    model.home = codec.HomeParams(
+        direction=2, limit_switch=1, velocity=0, offset=123
+    )  # a cube out of the box
+    assert driver.home(velocity_mm_s=2.0).wait(10) == pytest.approx(0.0)
+    written = codec.HomeParams.unpack(
+        next(f for f in model.received if f.msg_id == MsgId.MOT_SET_HOMEPARAMS).data
+    )
+    assert (written.direction, written.limit_switch, written.offset) == (2, 1, 123)  # read, modify, write
+    assert written.velocity == AxisScale().velocity_units(2.0)
+    assert driver.status().homed
+
+    assert driver.move_to(1.5).wait(10) == pytest.approx(1.5, abs=1e-4)
+    assert driver.move_by(-0.5).wait(10) == pytest.approx(1.0, abs=1e-4)
+    assert driver.jog(forward=True, step_mm=0.25).wait(10) == pytest.approx(1.25, abs=1e-4)
+    status = driver.status()
+    assert not status.moving and status.position_mm == pytest.approx(1.25, abs=1e-4)
+
+    motion = driver.move_to(11.0)
+    time.sleep(0.3)
+    driver.stop(immediate=True)
+    with pytest.raises(RigError, match="ended early"):
+        motion.wait(5)
+    stopped_at = driver.status().position_mm
+    assert 1.25 < stopped_at < 11.0 and not driver.status().moving
+    assert model.identified == 1
+    time.sleep(1.2)
+    assert any(f.msg_id == MsgId.MOT_ACK_DCSTATUSUPDATE for f in model.received)  # the keepalive
+
+
+def test_out_of_range_moves_are_refused_before_anything_is_sent(cube):
+    model, driver = cube
+    driver.enable()
+    sent = len(model.received)
+    for bad in (-0.1, 12.5, math.inf):
+        with pytest.raises(ConfigError, match=r"x_mm: must be in \[0, 12\] mm"):
+            driver.move_to(bad)
+    assert len(model.received) == sent
+
+
+def test_an_error_reply_surfaces_its_code_and_text(cube):
+    model, driver = cube
+    model.error_on(MsgId.MOT_REQ_VELPARAMS, 0x25, "EEPROM checksum")
+    with pytest.raises(DeviceError, match="device error 37: EEPROM checksum") as raised:
+        driver.velocity_params()
+    assert raised.value.code == 0x25 and raised.value.msg_ident == MsgId.MOT_REQ_VELPARAMS
+    with pytest.raises(DeviceError, match="motor channel is disabled"):  # moving a disabled channel
+        driver.move_to(2.0).wait(5)
+
+
+def test_silence_times_out_and_a_stalled_move_is_stopped(cube):
+    model, driver = cube
+    driver.enable()
+    model.stall = True
+    with pytest.raises(RigTimeout, match=r"move to 2\.0000 mm did not complete within 0\.5 s; axis stopped"):
+        driver.move_to(2.0).wait(0.5)
+    assert model.received[-1].msg_id == MsgId.MOT_MOVE_STOP
+    model.silent = True
+    with pytest.raises(RigTimeout, match="no MOT_GET_DCSTATUSUPDATE within 1 s"):
+        driver.status()
+
+
+def test_a_disconnect_mid_move_fails_the_move(cube):
+    model, driver = cube
+    driver.enable()
+    motion = driver.move_to(10.0)
+    time.sleep(0.2)
+    model.disconnect()
+    with pytest.raises(Disconnected, match="x: disconnected"):
+        motion.wait(5)
+    with pytest.raises(Disconnected):
+        driver.status()
+
+
+def test_the_driver_over_tcp_and_the_emulator_command(tmp_path):
+    import subprocess
+    import sys
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    process = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "emulator", "kdc101", "--serial", "27253885", "--port", str(port)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert f"socket://127.0.0.1:{port}" in process.stdout.readline()
+        with Kdc101(f"socket://127.0.0.1:{port}", name="y", expected_serial=27253885) as driver:
+            driver.enable()
+            assert driver.move_to(0.5).wait(10) == pytest.approx(0.5, abs=1e-4)
+            assert driver.status().position_mm == pytest.approx(0.5, abs=1e-4)
+    finally:
+        process.terminate()
+        process.wait(10)
+    server = Kdc101TcpServer(Kdc101Model(Kdc101Config(serial=27000007))).start()
+    try:
+        driver = Kdc101(server.url, name="x").connect()
+        server.model.disconnect()
+        with pytest.raises(Disconnected):
+            for _ in range(50):
+                driver.status()
+                time.sleep(0.02)
+        driver.close()
+    finally:
+        server.close()
+
+
+# -- steering ----------------------------------------------------------------------------------------
+def test_thesis_steering_and_its_reachable_range():
+    steering = LinearSteering()
+    x, y = steering.to_motor(0.0, 0.0)
+    assert (x, y) == pytest.approx((7.40389 + 0.0534 + 0.0029, 9.42645 - 0.0670))
+    assert steering.to_motor(93.05264, 74.442112) == pytest.approx((5.34398 + 0.0563, 6.99811 - 0.0670))
+    for point in [(10.0, 20.0), (50.5, 60.25)]:
+        assert steering.to_workspace(*steering.to_motor(*point)) == pytest.approx(point)
+    with pytest.raises(ConfigError, match=r"x_mm: must be in \[0, 93.0526\] mm \(the reachable workspace\)"):
+        steering.to_motor(120.0, 10.0)
+
+
+def test_fitted_steering_reports_its_residuals():
+    truth = LinearSteering()
+    spots = [(x, y) for x in (10.0, 40.0, 70.0) for y in (10.0, 35.0, 60.0)]
+    motors = [truth.to_motor(*s) for s in spots]
+    affine = FittedSteering.fit(motors, spots)
+    assert affine.rms_residual_mm < 1e-9  # the thesis map is affine
+    assert affine.to_motor(25.0, 25.0) == pytest.approx(truth.to_motor(25.0, 25.0))
+    noisy = [(m[0] + 0.001 * (i % 3 - 1), m[1]) for i, m in enumerate(motors)]
+    rough = FittedSteering.fit(noisy, spots, model="homography")
+    assert 0 < rough.rms_residual_mm <= rough.max_residual_mm < 0.2
+    with pytest.raises(ConfigError, match="needs at least 4 pairs"):
+        FittedSteering.fit(motors[:3], spots[:3], model="homography")
+
+
+# -- laser and interlock -------------------------------------------------------------------------------
+def test_interlock_watchdog_and_latching_estop():
+    laser = SimulatedLaser()
+    interlock = Interlock(laser, max_on_s=0.5)
+    with pytest.raises(RigRefused, match="disarmed"):
+        interlock.begin_fire(0.1)
+    assert not laser.on
+    interlock.arm()
+    with pytest.raises(ConfigError, match=r"duration_s: must be in \(0, 0.5\] s"):
+        interlock.begin_fire(2.0)
+    interlock.begin_fire(0.1)  # and nobody ends it: the watchdog must
+    assert laser.on and interlock.state == "firing"
+    time.sleep(0.4)
+    assert not laser.on and interlock.watchdog_trips == 1 and interlock.state == "armed"
+    on, off = laser.pulses[-1]
+    assert off - on < 0.3
+
+    interlock.estop("test")
+    assert interlock.state == "estopped" and not laser.armed
+    with pytest.raises(RigRefused, match="reset it before arming"):
+        interlock.arm()
+    interlock.reset()
+    interlock.arm()
+    assert interlock.state == "armed"
+
+
+class LineLaser(threading.Thread):
+    """A TTL shutter controller speaking the documented line protocol, on a real TCP socket."""
+
+    def __init__(self) -> None:
+        super().__init__(daemon=True)
+        self.server = socket.create_server(("127.0.0.1", 0))
+        self.url = f"socket://127.0.0.1:{self.server.getsockname()[1]}"
+        self.armed = self.on = False
+        self.lines: list[str] = []
+
+    def run(self) -> None:
+        connection, _ = self.server.accept()
+        with connection, connection.makefile("rw", newline="\n") as stream:
+            for line in stream:
+                command = line.strip()
+                self.lines.append(command)
+                if command == "ON" and not self.armed:
+                    reply = "ERR not armed"
+                elif command in ("ARM", "DISARM", "ON", "OFF") or command.startswith("POWER"):
+                    self.armed = {"ARM": True, "DISARM": False}.get(command, self.armed)
+                    self.on = {"ON": True, "OFF": False, "DISARM": False}.get(command, self.on)
+                    reply = "OK"
+                elif command == "STATE?":
+                    reply = f"STATE {int(self.armed)} {int(self.on)} 1.000"
+                else:
+                    reply = "ERR unknown command"
+                stream.write(reply + "\n")
+                stream.flush()
+
+
+def test_serial_laser_speaks_the_line_protocol():
+    device = LineLaser()
+    device.start()
+    laser = SerialLaser(device.url)
+    with pytest.raises(RigError, match="'ON' refused: not armed"):
+        laser.output(True)
+    laser.arm()
+    laser.set_power(1.0)
+    laser.output(True)
+    assert laser.state() == (True, True, 1.0)
+    laser.output(False)
+    with pytest.raises(ConfigError, match=r"power_w: must be in \[0, 2.5\] W"):
+        laser.set_power(3.0)
+    assert device.lines == ["ON", "ARM", "POWER 1.000", "ON", "STATE?", "OFF"]
+    laser.close()
+
+
+# -- the simulated rig ---------------------------------------------------------------------------------
+@pytest.fixture
+def twin():
+    rig = SimulatedRig(stage=1)
+    yield rig
+    rig.close()
+
+
+def test_firing_each_leg_moves_the_robot_as_the_leg_implies(twin):
+    with pytest.raises(RigRefused, match="disarmed"):
+        twin.fire(2, 0.05)
+    twin.arm().wait()
+    start = twin.observe()
+    forward = twin.fire(2, 0.05).wait()
+    assert forward.hit == "middle" and forward.settle_ms > 0
+    moved = math.dist(forward.pose_after.middle, start.middle)
+    assert moved == pytest.approx(20.0 * twin.mm_per_unit)  # one step forward, no turn
+    assert forward.pose_after.angle_deg == start.angle_deg
+    left = twin.fire(1, 0.05).wait()
+    assert left.hit == "left" and left.pose_after.angle_deg == pytest.approx(start.angle_deg - 25.0)
+    right = twin.fire(3, 0.05).wait()
+    assert right.hit == "right" and right.pose_after.angle_deg == pytest.approx(start.angle_deg)
+    assert math.dist(right.spot_mm, left.pose_after.right) < 0.01  # the mirror really went there
+    assert len(twin.interlock.laser.pulses) == 3 and not twin.interlock.laser.on
+
+
+def test_a_miscalibrated_mirror_misses_and_nothing_moves():
+    true = LinearSteering(x={**LinearSteering().x, "offset": LinearSteering().x["offset"] + 0.05})
+    rig = SimulatedRig(stage=1, true_steering=true)
+    try:
+        rig.arm().wait()
+        before = rig.observe()
+        result = rig.fire(2, 0.05).wait()
+        assert result.hit is None and rig.observe().middle == before.middle
+    finally:
+        rig.close()
+
+
+def test_a_disconnect_puts_the_rig_in_fault_with_the_laser_off(twin):
+    twin.arm().wait()
+    status = twin.goto(80.0, 70.0)  # a long move ...
+    time.sleep(0.2)
+    twin.models[0].disconnect()  # ... and the x cable comes out
+    with pytest.raises(Disconnected):
+        status.wait(10)
+    state = twin.state()
+    assert state.interlock == "fault" and "disconnected" in state.last_error
+    assert not twin.interlock.laser.on
+    with pytest.raises(RigRefused, match="fault"):
+        twin.fire(2, 0.05)
+
+
+def test_estop_latches_until_reset(twin):
+    twin.arm().wait()
+    twin.estop().wait()
+    for action in (lambda: twin.fire(1, 0.05), lambda: twin.goto(30, 30)):
+        with pytest.raises(RigRefused, match="estopped"):
+            action()
+    with pytest.raises(RigRefused):
+        twin.arm().wait()
+    twin.reset().wait()
+    twin.arm().wait()
+    assert twin.fire(2, 0.05).wait().hit == "middle"
