@@ -307,11 +307,12 @@ def test_unknown_ids_conflicts_and_missing_parts_share_one_format(queue_only):
     assert api.get("/api/runs/0").status_code == 422  # ids start at 1
     unknown_policy = api.post("/api/evaluations", json={"policy_id": 5})
     assert unknown_policy.status_code == 404 and "no policy 5" in unknown_policy.json()["message"]
-    for command in ["arm", "disarm", "home", "stop", "estop"]:
+    for command in ["arm", "home", "reset"]:  # controlling the rig needs its lease
         response = api.post(f"/api/rig/{command}")
-        assert response.status_code == 503 and "no rig is connected" in response.json()["message"]
-    assert api.get("/api/rig").status_code == 503
-    assert api.post("/api/rig/fire", json={"leg": 2}).status_code == 503  # valid, but nothing to fire
+        assert response.status_code == 409 and "take the rig lease first" in response.json()["message"]
+    assert api.post("/api/rig/fire", json={"leg": 2}).status_code == 409  # valid, but not allowed
+    for command in ["disarm", "stop", "estop"]:  # making it safe never does
+        assert api.post(f"/api/rig/{command}").status_code == 200
 
 
 # -- authentication, cookies, CSRF, Host and CORS ---------------------------------------------------------

@@ -14,7 +14,13 @@ import pytest
 from lcn_core.errors import ConfigError
 from lcn_core.rig.apt import codec
 from lcn_core.rig.apt.codec import FrameReader, MsgId
-from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model, Kdc101TcpServer, register_emulator
+from lcn_core.rig.apt.emulator import (
+    Kdc101Config,
+    Kdc101Model,
+    Kdc101TcpServer,
+    profile_duration,
+    register_emulator,
+)
 from lcn_core.rig.apt.kdc101 import DeviceError, Disconnected, Kdc101, RigError, RigTimeout
 from lcn_core.rig.apt.units import AxisScale
 from lcn_core.rig.laser import Interlock, RigRefused, SerialLaser, SimulatedLaser
@@ -385,3 +391,113 @@ def test_estop_latches_until_reset(twin):
     twin.reset().wait()
     twin.arm().wait()
     assert twin.fire(2, 0.05).wait().hit == "middle"
+
+
+# -- the emulator's own model, on an injected clock ----------------------------------------------------
+class FakeClock:
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def test_emulated_motion_follows_the_trapezoid_on_an_injected_clock():
+    clock = FakeClock()
+    model = Kdc101Model(Kdc101Config(start_mm=0.0), clock=clock)
+    model.handle(codec.short(MsgId.MOD_SET_CHANENABLESTATE, 1, 1))
+    model.handle(codec.long(MsgId.MOT_MOVE_ABSOLUTE, codec.channel_and_int(AxisScale().counts(6.0))))
+    duration, peak = profile_duration(6.0, 2.3, 1.5)  # mm, mm/s, mm/s^2: ramps of 1.76 mm each way
+    assert duration == pytest.approx(2 * 2.3 / 1.5 + (6.0 - 2.3**2 / 1.5) / 2.3) and peak == 2.3
+    short_move = profile_duration(2.0, 2.3, 1.5)  # too short to reach 2.3 mm/s: a triangle
+    assert short_move == pytest.approx((2 * math.sqrt(2.0 * 1.5) / 1.5, math.sqrt(2.0 * 1.5)))
+    assert model.motion.duration == pytest.approx(duration, rel=1e-3)  # APT units round the 1.5 mm/s^2
+    clock.now += model.motion.duration / 2
+    assert model.advance() == [] and model.position_mm() == pytest.approx(3.0, abs=1e-5)  # symmetric
+    status = codec.DcStatus.unpack(model.handle(codec.short(MsgId.MOT_REQ_DCSTATUSUPDATE, 1))[0].data)
+    assert status.has(codec.Status.MOVING_FWD) and not status.has(codec.Status.SETTLED)
+    clock.now = model.motion.start_time + model.motion.duration + 1e-6
+    [done] = model.advance()
+    assert done.msg_id == MsgId.MOT_MOVE_COMPLETED and codec.DcStatus.unpack(done.data).has(
+        codec.Status.SETTLED
+    )
+
+
+def test_status_updates_stop_after_fifty_without_a_keepalive():
+    clock = FakeClock()
+    model = Kdc101Model(clock=clock)
+    model.handle(codec.short(MsgId.HW_START_UPDATEMSGS))
+    sent = 0
+    for _ in range(80):
+        clock.now += 0.1
+        sent += len(model.advance())
+    assert sent == 50
+    model.handle(codec.short(MsgId.MOT_ACK_DCSTATUSUPDATE))
+    clock.now += 0.1
+    assert len(model.advance()) == 1
+
+
+def test_a_limit_switch_ends_a_move_early(tmp_path):
+    model = Kdc101Model(Kdc101Config(travel_mm=5.0, start_mm=4.0))  # shorter than the driver's soft limit
+    driver = Kdc101(register_emulator(f"test{next(_names)}", model), name="x").connect()
+    try:
+        driver.enable()
+        with pytest.raises(RigError, match="ended early"):
+            driver.move_to(6.0).wait(10)
+        status = driver.status()
+        assert status.forward_limit and not status.reverse_limit
+        assert status.position_mm == pytest.approx(5.0, abs=1e-4)
+    finally:
+        driver.close()
+
+
+def test_ports_are_found_by_serial_number(monkeypatch):
+    from serial.tools import list_ports, list_ports_common
+
+    from lcn_core.rig.apt import kdc101
+
+    def port(device: str, serial_number: str, pid: int = 0xFAF0):
+        info = list_ports_common.ListPortInfo(device, skip_link_detection=True)
+        info.vid, info.pid, info.serial_number = 0x0403, pid, serial_number
+        return info
+
+    found = [
+        port("/dev/ttyUSB0", "27000001"),
+        port("/dev/ttyUSB1", "27253885"),
+        port("/dev/ttyUSB2", "27253885", 0x6001),
+    ]
+    monkeypatch.setattr(list_ports, "comports", lambda: found)
+    assert kdc101.find_port("27253885") == "/dev/ttyUSB1"
+    with pytest.raises(RigError, match=r"no KDC101 with serial number 27999999 .*27000001 at /dev/ttyUSB0"):
+        kdc101.find_port("27999999")
+
+
+def test_a_fire_while_disarmed_moves_nothing(twin):
+    sent = [len(m.received) for m in twin.models]
+    with pytest.raises(RigRefused):
+        twin.fire(1, 0.05)
+    assert [len(m.received) for m in twin.models] == sent and not twin.interlock.laser.pulses
+
+
+def test_the_hardware_rig_composes_real_drivers_laser_and_pose_source():
+    from lcn_core.rig.rig import HardwareRig, RobotPose
+
+    servers = [
+        Kdc101TcpServer(Kdc101Model(Kdc101Config(serial=s, start_mm=6.0))).start()
+        for s in (27000001, 27000002)
+    ]
+    device = LineLaser()
+    device.start()
+    pose = RobotPose((30.0, 30.0), (31.0, 30.0), (32.0, 30.0), 0.0, None, time.time(), 0.9)
+    rig = HardwareRig(servers[0].url, servers[1].url, SerialLaser(device.url), pose_source=lambda: pose)
+    try:
+        with pytest.raises(RigRefused):
+            rig.fire(2, 0.05)
+        rig.arm().wait()
+        result = rig.fire(3, 0.05).wait()
+        assert math.dist(result.spot_mm, (32.0, 30.0)) < 0.01
+        assert device.lines == ["ARM", "ON", "OFF"] and not device.on
+    finally:
+        rig.close()
+        for server in servers:
+            server.close()

@@ -346,7 +346,7 @@ class Kdc101Model:
                 out.append(
                     self._unsolicited(codec.long(MsgId.MOT_MOVE_COMPLETED, status.pack(), to_device=False))
                 )
-        if self.updates and now - self.last_update >= UPDATE_PERIOD_S:
+        if self.updates and now - self.last_update >= UPDATE_PERIOD_S - 1e-9:
             self.last_update = now
             out.append(
                 self._unsolicited(
