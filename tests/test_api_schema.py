@@ -9,12 +9,6 @@ left out (a queued run's stream stays open by design; ``test_api`` follows it to
 from __future__ import annotations
 
 import itertools
-import os
-import socket
-import subprocess
-import sys
-import time
-import urllib.request
 from pathlib import Path
 
 import pytest
@@ -22,6 +16,7 @@ import schemathesis
 from hypothesis import HealthCheck, given, settings
 from hypothesis.errors import Unsatisfiable
 from schemathesis.checks import not_a_server_error
+from serving import lcn_serve
 
 REPO = Path(__file__).resolve().parent.parent
 TOKEN = "schema-token-0123456789abcdef"
@@ -31,32 +26,8 @@ EXAMPLES = 40  # per operation
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
-    data = tmp_path_factory.mktemp("schema-data")
-    env = {**os.environ, "LCN_DATA_DIR": str(data), "LCN_TOKEN": TOKEN, "LCN_RUN_JOBS": "false"}
-    log = (data / "server.log").open("w")
-    process = subprocess.Popen(
-        [sys.executable, "-m", "app.cli", "serve", "--port", str(port)],
-        cwd=REPO,
-        env=env,
-        stdout=log,
-        stderr=log,
-    )
-    base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
-    while True:
-        try:
-            urllib.request.urlopen(f"{base}/health", timeout=2).close()
-            break
-        except OSError:
-            assert process.poll() is None and time.monotonic() < deadline, (data / "server.log").read_text()
-            time.sleep(0.2)
-    yield base
-    process.terminate()
-    process.wait(timeout=30)
-    log.close()
+    with lcn_serve(tmp_path_factory.mktemp("schema-data"), token=TOKEN, run_jobs="false") as base:
+        yield base
 
 
 @pytest.fixture(scope="module")

@@ -8,15 +8,14 @@ import os
 import pty
 import re
 import select
-import socket
 import subprocess
 import sys
 import time
-import urllib.request
 from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
+from serving import lcn_serve
 from sqlalchemy import select as sql_select
 
 from app.config import Settings
@@ -97,27 +96,8 @@ def test_without_a_rig_the_endpoints_say_so(tmp_path):
 
 @pytest.mark.slow
 def test_lcn_console_in_a_terminal(tmp_path):
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
     env = {**os.environ, "LCN_DATA_DIR": str(tmp_path), "LCN_TOKEN": TOKEN, "LCN_RUN_JOBS": "false"}
-    server = subprocess.Popen(
-        [sys.executable, "-m", "app.cli", "serve", "--port", str(port)],
-        cwd=REPO,
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    base = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                urllib.request.urlopen(f"{base}/health", timeout=2).close()
-                break
-            except OSError:
-                assert time.monotonic() < deadline
-                time.sleep(0.2)
+    with lcn_serve(tmp_path, token=TOKEN, run_jobs="false") as base:
         leader, follower = pty.openpty()
         console = subprocess.Popen(
             [
@@ -160,9 +140,6 @@ def test_lcn_console_in_a_terminal(tmp_path):
         screen.drain()
         assert "console closed" in screen.text
         os.close(leader)
-    finally:
-        server.terminate()
-        server.wait(30)
 
 
 class Screen:
