@@ -16,7 +16,8 @@ import schemathesis
 from hypothesis import HealthCheck, given, settings
 from hypothesis.errors import Unsatisfiable
 from schemathesis.checks import not_a_server_error
-from serving import lcn_serve
+
+from tests.serving import lcn_serve
 
 REPO = Path(__file__).resolve().parent.parent
 TOKEN = "schema-token-0123456789abcdef"

@@ -15,12 +15,12 @@ from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
-from serving import lcn_serve
 from sqlalchemy import select as sql_select
 
 from app.config import Settings
 from app.db.models import AuditEntry
 from app.main import create_app
+from tests.serving import lcn_serve
 
 REPO = Path(__file__).resolve().parent.parent
 TOKEN = "rig-token-0123456789abcdef"
