@@ -224,8 +224,10 @@ class Rig:
 
         return self._submit("home", run)
 
-    def fire(self, leg: int, duration_s: float = 1.0) -> RigStatus:
-        """Fire leg ``leg`` (1 left, 2 middle, 3 right, the thesis's ``set_k``) for ``duration_s``."""
+    def fire(self, leg: int, duration_s: float = 1.0, pose: RobotPose | None = None) -> RigStatus:
+        """Fire leg ``leg`` (1 left, 2 middle, 3 right, the thesis's ``set_k``) for ``duration_s``,
+        aiming at the leg in ``pose`` (a closed loop passes the pose it decided on) or, without
+        one, in a fresh observation."""
         if leg not in LEGS:
             raise ConfigError("leg", f"must be 1 (left), 2 (middle) or 3 (right); got {leg!r}")
         if not 0 < duration_s <= self.interlock.max_on_s:
@@ -233,7 +235,7 @@ class Rig:
                 "duration_s", f"must be in (0, {self.interlock.max_on_s:g}] s; got {duration_s}"
             )
         self._refuse_unless_armed()
-        return self._submit("fire", lambda: self._fire(leg, duration_s))
+        return self._submit("fire", lambda: self._fire(leg, duration_s, pose))
 
     def stop(self) -> RigStatus:
         """Laser off and both axes stopped, now; the rig stays armed."""
@@ -278,9 +280,9 @@ class Rig:
                 raise RigError(f"{axis.name}: settled at {reached:.4f} mm, not {position:.4f} mm")
         return (time.perf_counter() - started) * 1000
 
-    def _fire(self, leg: int, duration_s: float) -> FireResult:
+    def _fire(self, leg: int, duration_s: float, pose: RobotPose | None = None) -> FireResult:
         self._refuse_unless_armed()
-        before = self.observe()
+        before = pose if pose is not None else self.observe()
         if before is None:
             raise RigRefused("cannot fire: no robot pose (is the camera tracking the robot?)")
         settle_ms = self._aim(self.steering.to_motor(*before.leg(leg)))
@@ -291,12 +293,15 @@ class Rig:
             hit = self._light(spot, duration_s)
         finally:
             self.interlock.end_fire()
-        after = self.observe()
+        after = self._pose_after()
         self._event(f"fire leg {leg} ({LEGS[leg]}): {'hit ' + hit if hit else 'missed'}")
         return FireResult(leg, hit, spot, settle_ms, before, after, settled_at)
 
     def _landing_spot(self) -> tuple[float, float]:
         return self.steering.to_workspace(*(axis.status().position_mm for axis in self.axes))
+
+    def _pose_after(self) -> RobotPose | None:
+        return self.observe()
 
     def _light(self, spot: tuple[float, float], duration_s: float) -> str | None:
         """The laser is on: wait out the pulse (the hardware robot reacts by itself)."""
@@ -324,7 +329,13 @@ class SimulatedRig(Rig):
         hit_radius_mm: float = 0.5,
         axis_urls: tuple[str, str] | None = None,
         max_on_s: float = 10.0,
+        camera: Any = None,
+        time_scale: float = 1.0,
     ) -> None:
+        """``camera`` (a :class:`~lcn_core.vision.synthetic.SyntheticCamera`): the pose comes from
+        its frames through the real tracking pipeline instead of the simulator's state.
+        ``time_scale`` > 1 runs the emulated actuators that much faster than real time (for
+        long closed-loop tests; the motion profiles stay the same)."""
         from lcn_core.sim.env import SwimmerEnv
 
         self.mm_per_unit, self.origin_mm, self.hit_radius_mm = mm_per_unit, origin_mm, hit_radius_mm
@@ -336,7 +347,8 @@ class SimulatedRig(Rig):
             centre = steering.to_motor(*self.to_mm(250.0, 250.0))
             urls = []
             for name, serial, start in (("x", 27000001, centre[0]), ("y", 27000002, centre[1])):
-                model = Kdc101Model(Kdc101Config(serial=serial, start_mm=start))
+                clock = time.monotonic if time_scale == 1.0 else (lambda: time.monotonic() * time_scale)
+                model = Kdc101Model(Kdc101Config(serial=serial, start_mm=start), clock=clock)
                 self.models.append(model)
                 urls.append(register_emulator(f"twin{twin}-{name}", model))
             axis_urls = tuple(urls)
@@ -351,31 +363,52 @@ class SimulatedRig(Rig):
         self.env.reset(seed=seed)
         self.outcome: str | None = None
         self._lock_env = threading.Lock()
+        from lcn_core.vision.synthetic import RobotShape
+
+        self.shape = camera.shape if camera is not None else RobotShape()  # where the legs are, in mm
+        self.camera, self.tracker, self.last_track = camera, None, None
+        if camera is not None:
+            from lcn_core.vision.calibration import calibrate
+            from lcn_core.vision.tracking import Tracker
+
+            grid, dots = camera.render_grid()
+            self.tracker = Tracker(calibrate([grid], origin_mm=tuple(dots[-6])), shape=camera.shape)
 
     def to_mm(self, x: float, y: float) -> tuple[float, float]:
         return self.origin_mm[0] + x * self.mm_per_unit, self.origin_mm[1] + y * self.mm_per_unit
 
-    def observe(self) -> RobotPose:
+    def observe(self) -> RobotPose | None:
+        """The pose as the controller sees it: the simulator's state, or the camera's frame
+        through the tracker (None when the tracker reports FAIL)."""
+        if self.camera is None:
+            return self.true_pose()
+        truth = self.true_pose()
+        frame = self.camera.render((*truth.middle, truth.angle_deg), truth.target)
+        self.last_track = self.tracker.track(frame, timestamp=time.time())
+        return self.last_track.pose
+
+    def true_pose(self) -> RobotPose:
         with self._lock_env:
             x, y, a = self.env.pose
             target = self.env.target
-        half = self.env.config.params.body.half_width
-        c, s = math.cos(math.radians(a)), math.sin(math.radians(a))
-        left, right = (x - c * half, y - s * half), (x + c * half, y + s * half)
+        left, middle, right = self.shape.legs(*self.to_mm(x, y), a)
         return RobotPose(
-            left=self.to_mm(*left),
-            middle=self.to_mm(x, y),
-            right=self.to_mm(*right),
+            left=tuple(map(float, left)),
+            middle=tuple(map(float, middle)),
+            right=tuple(map(float, right)),
             angle_deg=a,
             target=None if target is None else self.to_mm(*target),
             timestamp=time.time(),
         )
 
+    def _pose_after(self) -> RobotPose:
+        return self.true_pose()  # for the report only: no need to film it
+
     def _landing_spot(self) -> tuple[float, float]:
         return self.true_steering.to_workspace(*(axis.status().position_mm for axis in self.axes))
 
     def _light(self, spot: tuple[float, float], duration_s: float) -> str | None:
-        pose = self.observe()
+        pose = self.true_pose()  # physics acts on the real robot, not on what the camera saw
         distances = {k: math.dist(spot, pose.leg(k)) for k in LEGS}
         k = min(distances, key=distances.get)
         time.sleep(duration_s)

@@ -175,5 +175,5 @@ class VisionLinkPeer:
                 buffer = buffer.split(REQUEST, 1)[1]
                 pose = self.pose_of()
                 if pose is not None:  # a FAIL sends nothing: the controller keeps its last pose
-                    connection.sendall(encode_pose(pose))
                     self.answered += 1
+                    connection.sendall(encode_pose(pose))

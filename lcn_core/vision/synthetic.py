@@ -108,6 +108,11 @@ class SyntheticCamera:
 
     # -- rendering -------------------------------------------------------------------------------
     def _background(self) -> np.ndarray:
+        if getattr(self, "_background_cache", None) is None:
+            self._background_cache = self._draw_background()
+        return self._background_cache.copy()
+
+    def _draw_background(self) -> np.ndarray:
         ramp = np.linspace(-self.gradient / 2, self.gradient / 2, self.width, dtype=np.float32)
         vertical = np.linspace(-self.gradient / 4, self.gradient / 4, self.height, dtype=np.float32)[:, None]
         return self.water_level + ramp[None, :] + vertical
@@ -133,8 +138,20 @@ class SyntheticCamera:
             map_u, map_v = self._distortion_maps()
             scene = cv2.remap(scene, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         if self.noise_sigma > 0:
-            scene = scene + self.rng.normal(0, self.noise_sigma, scene.shape).astype(np.float32)
+            scene = scene + self._noise(scene.shape)
         return np.clip(scene, 0, 255).astype(np.uint8)
+
+    def _noise(self, shape: tuple[int, int]) -> np.ndarray:
+        """Sensor noise: one of eight pre-drawn Gaussian fields, shifted at random (drawing 1.3
+        million normals per frame would cost more than tracking it)."""
+        if getattr(self, "_noise_bank", None) is None or self._noise_bank[0].shape != shape:
+            self._noise_bank = [
+                self.rng.normal(0, self.noise_sigma, shape).astype(np.float32) for _ in range(8)
+            ]
+        field = self._noise_bank[int(self.rng.integers(8))]
+        return np.roll(
+            field, (int(self.rng.integers(shape[0])), int(self.rng.integers(shape[1]))), axis=(0, 1)
+        )
 
     def render(
         self, pose: tuple[float, float, float] | None, target_mm: tuple[float, float] | None = None

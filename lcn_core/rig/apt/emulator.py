@@ -406,7 +406,7 @@ class EmulatedPort:
                     return chunk
             if time.monotonic() >= deadline:
                 return b""
-            time.sleep(0.0005)
+            time.sleep(0.001)  # the device's own pace: fine enough, and leaves the CPU to others
 
     @property
     def in_waiting(self) -> int:

@@ -1,0 +1,168 @@
+"""The closed loop on a rig: observe -> observation -> action -> fire that leg -> settle -> observe.
+
+The policy sees exactly the simulator's 7-value observation ``[d, angle, x, y, a, xt, yt]``:
+the rig's pose in mm is mapped to the simulator's workspace by :class:`WorkspaceTransform`
+(``unit = (mm - origin_mm) / mm_per_unit``, same axes; the simulated rig places its robot with the
+same transform) and the distance and signed angle are computed as the simulator computes them.
+An episode ends at the target, at the boundary, at the step limit, on a stale frame (older than
+two frame periods), on a lost robot or a tracking score below threshold, or on a rig fault:
+always with the laser off.
+
+:class:`EdgeRule` is the film swimmer's Algorithm 1 as a controller: irradiate the edge farther
+from the destination (the lit edge heats and the film moves away from the spot).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from lcn_core.rig.apt.kdc101 import RigError
+from lcn_core.rig.rig import RobotPose
+from lcn_core.sim import dynamics
+from lcn_core.sim.config import SwimmerConfig, make_config
+from lcn_core.sim.params import thesis_k
+
+
+@dataclass(frozen=True)
+class WorkspaceTransform:
+    origin_mm: tuple[float, float] = (20.0, 10.0)
+    mm_per_unit: float = 0.1
+
+    def to_sim(self, x_mm: float, y_mm: float) -> tuple[float, float]:
+        return (x_mm - self.origin_mm[0]) / self.mm_per_unit, (y_mm - self.origin_mm[1]) / self.mm_per_unit
+
+    def to_mm(self, x: float, y: float) -> tuple[float, float]:
+        return self.origin_mm[0] + x * self.mm_per_unit, self.origin_mm[1] + y * self.mm_per_unit
+
+
+def observation(pose: RobotPose, target_mm: tuple[float, float], transform: WorkspaceTransform) -> np.ndarray:
+    """The simulator's observation for a rig pose."""
+    x, y = transform.to_sim(*pose.middle)
+    xt, yt = transform.to_sim(*target_mm)
+    a = pose.angle_deg
+    hx, hy = dynamics.heading(a)
+    d, angle, _ = dynamics.measure(x, y, hx, hy, xt, yt)
+    return np.array([d, angle, x, y, dynamics.wrap_angle(a), xt, yt], dtype=np.float32)
+
+
+@dataclass
+class StepRecord:
+    step: int
+    x: float
+    y: float
+    a: float
+    action: int | None
+    reward: float
+    laser_x: float | None
+    laser_y: float | None
+    frame_to_command_ms: float | None
+
+
+@dataclass
+class LoopOutcome:
+    outcome: str  # target | boundary | step limit | stale frame | lost | fault | stopped
+    steps: int
+    target_mm: tuple[float, float]
+    records: list[StepRecord] = field(default_factory=list)
+    detail: str = ""
+
+    @property
+    def success(self) -> bool:
+        return self.outcome == "target"
+
+    def rows(self) -> list[dict[str, Any]]:
+        """For the registry's trajectory table (``repository.add_trajectory``)."""
+        rows = [r.__dict__.copy() for r in self.records]
+        if rows:
+            rows[-1]["termination"] = self.outcome
+        return rows
+
+
+class EdgeRule:
+    """Algorithm 1 of the film swimmer, acting through the three aim points: fire the leg (edge)
+    farthest from the destination, so the robot is pushed towards it."""
+
+    def act_on_pose(self, pose: RobotPose, target_mm: tuple[float, float]) -> int:
+        distances = [math.dist(pose.leg(k), target_mm) for k in (1, 2, 3)]
+        return int(np.argmax(distances))  # 0-based action, as the policies
+
+
+class ClosedLoop:
+    def __init__(
+        self,
+        rig: Any,
+        policy: Any,
+        observe: Callable[[], RobotPose | None] | None = None,
+        transform: WorkspaceTransform | None = None,
+        config: SwimmerConfig | None = None,
+        fire_duration_s: float = 0.5,
+        frame_period_s: float = 0.04,
+        min_score: float = 0.6,
+        clock: Callable[[], float] = time.time,
+        should_stop: Callable[[], bool] = lambda: False,
+    ) -> None:
+        self.rig, self.policy = rig, policy
+        self.observe = observe or rig.observe
+        self.transform = transform or WorkspaceTransform()
+        self.config = config or make_config(stage=1)
+        self.fire_duration_s = fire_duration_s
+        self.frame_period_s = frame_period_s
+        self.min_score = min_score
+        self.clock = clock
+        self.should_stop = should_stop
+
+    def _check(self, pose: RobotPose | None) -> str | None:
+        if pose is None:
+            return "lost"
+        if self.clock() - pose.timestamp > 2 * self.frame_period_s:
+            return "stale frame"
+        if pose.score < self.min_score:
+            return "lost"
+        return None
+
+    def run_episode(self, target_mm: tuple[float, float], max_steps: int = 20) -> LoopOutcome:
+        result = LoopOutcome("step limit", 0, target_mm)
+        previous_d = None
+        try:
+            for step in range(max_steps + 1):
+                pose = self.observe()
+                problem = self._check(pose)
+                if problem:
+                    result.outcome, result.detail = problem, f"at step {step}"
+                    return result
+                obs = observation(pose, target_mm, self.transform)
+                d, x, y = float(obs[0]), float(obs[2]), float(obs[3])
+                reward = 0.0 if previous_d is None else float(previous_d - d)
+                record = StepRecord(step, x, y, pose.angle_deg, None, reward, None, None, None)
+                result.records.append(record)
+                code = dynamics.outcome(x, y, d, self.config)
+                if code != dynamics.OUTCOME_NONE:
+                    result.outcome, result.steps = dynamics.OUTCOME_NAMES[code], step
+                    return result
+                if step == max_steps or self.should_stop():
+                    result.outcome = "step limit" if step == max_steps else "stopped"
+                    result.steps = step
+                    return result
+                if isinstance(self.policy, EdgeRule):
+                    action = self.policy.act_on_pose(pose, target_mm)
+                else:
+                    act_at = getattr(self.policy, "act_at", None)
+                    batch = obs[None, :]
+                    action = int((act_at(batch, step) if act_at else self.policy.act(batch))[0])
+                record.action = action
+                record.frame_to_command_ms = (self.clock() - pose.timestamp) * 1000
+                fired = self.rig.fire(thesis_k(action), self.fire_duration_s, pose=pose).wait(60)
+                record.laser_x, record.laser_y = self.transform.to_sim(*fired.spot_mm)
+                previous_d = d
+        except RigError as error:
+            result.outcome, result.detail = "fault", str(error)
+            return result
+        finally:
+            self.rig.stop()  # whatever happened, the laser is off
+        return result

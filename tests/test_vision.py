@@ -1,0 +1,231 @@
+"""Vision on synthetic frames with ground truth: calibration, tracking at any angle, with noise
+and distortion, FAIL without a robot; the vision link over real TCP; the closed loop."""
+
+from __future__ import annotations
+
+import math
+import socket
+import struct
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from lcn_core.errors import ConfigError
+from lcn_core.rig.closed_loop import ClosedLoop, EdgeRule, WorkspaceTransform, observation
+from lcn_core.rig.rig import RobotPose, SimulatedRig
+from lcn_core.rig.vision_link import REPLY, VisionLinkController, VisionLinkPeer, encode_pose
+from lcn_core.vision.calibration import Calibration, CalibrationError, calibrate
+from lcn_core.vision.synthetic import SyntheticCamera
+from lcn_core.vision.tracking import Tracker, overlay
+
+
+def calibrated(camera: SyntheticCamera, **grid) -> Calibration:
+    image, dots = camera.render_grid(**grid)
+    return calibrate([image], origin_mm=tuple(dots[-6]))  # the bottom-left dot at its true position
+
+
+@pytest.mark.parametrize(("k1", "bright"), [(0.0, False), (-0.08, False), (-0.08, True)])
+def test_calibration_reprojects_within_half_a_pixel(k1, bright, tmp_path):
+    camera = SyntheticCamera(k1=k1, noise_sigma=3.0)
+    calibration = calibrated(camera, bright_on_dark=bright, dot_diameter_mm=4.0)  # large dots
+    assert calibration.reprojection_error_px < 0.5
+    probe = np.array([[20.0, 15.0], [45.0, 35.0], [72.0, 58.0]])  # corners and centre of the view
+    assert np.abs(calibration.px_to_mm(camera.mm_to_px(probe)) - probe).max() < 0.05  # 1 px = 0.05 mm
+    assert np.abs(calibration.mm_to_px(probe) - camera.mm_to_px(probe)).max() < 1.0
+    path = calibration.save(tmp_path / "calibration.json")
+    assert Calibration.load(path) == calibration
+    (tmp_path / "other.json").write_text('{"format": "something else"}')
+    with pytest.raises(CalibrationError, match="not an lcn-lab calibration file"):
+        Calibration.load(tmp_path / "other.json")
+
+
+def test_calibration_without_a_grid_is_a_clear_error():
+    blank = SyntheticCamera().render(None)
+    with pytest.raises(ConfigError, match="no 6 x 5 dot grid found"):
+        calibrate([blank])
+
+
+@pytest.mark.parametrize(
+    ("k1", "noise", "position_mm", "angle_deg"),
+    [(0.0, 2.0, 0.1, 2.0), (-0.08, 10.0, 0.3, 5.0)],
+    ids=["clean", "noisy"],
+)
+def test_pose_error_at_any_angle(k1, noise, position_mm, angle_deg):
+    camera = SyntheticCamera(k1=k1, noise_sigma=noise, seed=3)
+    tracker = Tracker(calibrated(camera), shape=camera.shape)
+    rng = np.random.default_rng(1)
+    worst_position = worst_angle = 0.0
+    for angle in np.linspace(-180, 180, 37)[:-1]:
+        x, y = rng.uniform(20, 70), rng.uniform(12, 58)
+        tracker.last = None
+        result = tracker.track(camera.render((x, y, angle), target_mm=(35.0, 50.0)))
+        assert result.verdict == "PASS", (x, y, angle, result.reason)
+        pose = result.pose
+        truth = camera.shape.legs(x, y, angle)
+        found = np.array([pose.left, pose.middle, pose.right])
+        worst_position = max(worst_position, float(np.linalg.norm(found - truth, axis=1).max()))
+        worst_angle = max(worst_angle, abs((pose.angle_deg - angle + 180) % 360 - 180))
+        assert math.dist(pose.target, (35.0, 50.0)) < position_mm
+    assert worst_position <= position_mm and worst_angle <= angle_deg
+
+
+def test_tracking_mode_follows_and_a_frame_without_a_robot_fails():
+    camera = SyntheticCamera(noise_sigma=4.0)
+    tracker = Tracker(calibrated(camera), shape=camera.shape)
+    first = tracker.track(camera.render((40.0, 30.0, 0.0)))
+    assert first.verdict == "PASS" and first.mode == "full"
+    for step in range(1, 15):
+        result = tracker.track(camera.render((40.0 + 0.3 * step, 30.0, 11.0 * step)))
+        assert result.verdict == "PASS" and result.mode == "track"
+        assert result.search_px[2] < 400  # a region around the last pose, not the frame
+    jumped = tracker.track(camera.render((65.0, 55.0, 90.0)))  # lost from the region: full search
+    assert jumped.verdict == "PASS" and jumped.mode == "full"
+    empty = tracker.track(camera.render(None))
+    assert empty.verdict == "FAIL" and empty.pose is None and tracker.last is None
+    view = overlay(camera.render((40.0, 30.0, 0.0)), first)
+    assert view.shape == (1024, 1280, 3)
+
+
+# -- the vision link ----------------------------------------------------------------------------------
+POSE = RobotPose((10.5, 20.0), (11.0, 20.5), (11.5, 21.0), 42.0, None, 0.0)
+
+
+def test_our_two_peers_talk():
+    controller = VisionLinkController(port=0, timeout_s=5)
+    peer = VisionLinkPeer(lambda: POSE, port=controller.port).start()
+    try:
+        for _ in range(3):
+            pose = controller.request()
+            assert pose.left == POSE.left and pose.right == POSE.right and pose.angle_deg == 42.0
+        assert controller.stats.accepted == 3 and peer.answered == 3
+    finally:
+        peer.close()
+        controller.close()
+
+
+def fake_vision(port: int, replies: list[bytes | None]) -> threading.Thread:
+    """A vision program that answers each ``send`` with the next canned reply (None: silence)."""
+
+    def run() -> None:
+        for reply in replies:
+            with socket.create_connection(("127.0.0.1", port)) as connection:
+                assert connection.recv(4) == b"send"
+                if reply is not None:
+                    connection.sendall(reply)
+                    time.sleep(0.05)
+                else:
+                    time.sleep(0.6)
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    return thread
+
+
+def test_the_controller_rejects_bad_replies_and_keeps_the_last_pose():
+    controller = VisionLinkController(port=0, timeout_s=0.4)
+    good = encode_pose(POSE)
+    wrong_check = REPLY.pack(*POSE.left, *POSE.middle, *POSE.right, 42.0, 98.0)
+    garbage = struct.pack(">8d", *[float("nan")] * 8)
+    fake_vision(controller.port, [good, good[:20], wrong_check, garbage, None, good])
+    try:
+        assert controller.request().middle == POSE.middle
+        for kind in ("short", "wrong_check", "corrupt", "timeouts"):
+            assert controller.request() is None
+            assert getattr(controller.stats, kind) == 1, (kind, controller.stats)
+        assert controller.last_pose.middle == POSE.middle  # kept through the bad ones
+        assert controller.request().middle == POSE.middle  # and the link recovers
+        assert controller.request(0.2) is None and controller.stats.timeouts == 2  # nobody connects
+    finally:
+        controller.close()
+
+
+def test_our_peer_against_a_controller_that_misbehaves():
+    with socket.create_server(("127.0.0.1", 0)) as server:
+        port = server.getsockname()[1]
+        peer = VisionLinkPeer(lambda: POSE, port=port).start()
+        try:
+            connection, _ = server.accept()
+            connection.sendall(b"garbage")  # not a request: no answer
+            connection.settimeout(0.3)
+            with pytest.raises(TimeoutError):
+                connection.recv(64)
+            connection.sendall(b"send")
+            data = b""
+            while len(data) < 64:
+                data += connection.recv(64)
+            assert REPLY.unpack(data)[7] == 99.0
+            connection.close()  # as the MATLAB controller does after each pose
+            again, _ = server.accept()  # the peer reconnects
+            again.sendall(b"send")
+            again.settimeout(2)
+            assert len(again.recv(64)) > 0
+            again.close()
+        finally:
+            peer.close()
+
+
+# -- the closed loop ----------------------------------------------------------------------------------
+def test_observation_matches_the_simulator():
+    from lcn_core.sim.env import SwimmerEnv
+
+    rig = SimulatedRig(stage=1)
+    try:
+        env = SwimmerEnv(stage=1)
+        expected, _ = env.reset(seed=0)
+        pose = rig.true_pose()
+        assert np.allclose(observation(pose, pose.target, WorkspaceTransform()), expected, atol=1e-3)
+    finally:
+        rig.close()
+
+
+def test_the_edge_rule_pushes_the_robot_towards_the_target():
+    rig = SimulatedRig(stage=1, time_scale=20.0)
+    try:
+        rig.arm().wait()
+        loop = ClosedLoop(rig, EdgeRule(), fire_duration_s=0.001, frame_period_s=1.0)
+        start = rig.true_pose()
+        outcome = loop.run_episode(start.target, max_steps=6)
+        assert len(outcome.records) >= 2 and not rig.interlock.laser.on
+    finally:
+        rig.close()
+
+
+@pytest.mark.slow
+def test_closed_loop_with_camera_and_tracker_matches_pure_simulation():
+    from lcn_core.rl import PRESETS, StopCriteria, Trainer
+    from lcn_core.sim.config import make_config
+    from lcn_core.sim.env import SwimmerEnv
+
+    trainer = Trainer(PRESETS["fast"], make_config(stage=4, target="random"), seed=0)
+    trainer.train(StopCriteria(max_env_steps=80_000, save_return_threshold=None))
+    policy = trainer.policy()
+    camera = SyntheticCamera(noise_sigma=4.0, k1=-0.05, seed=2)
+    rig = SimulatedRig(stage=4, target="random", camera=camera, time_scale=50.0)
+    episodes = 150
+    try:
+        rig.arm().wait()
+        loop = ClosedLoop(rig, policy, config=make_config(stage=4), fire_duration_s=0.001, frame_period_s=1.0)
+        on_rig = []
+        for episode in range(episodes):
+            rig.reset_robot(seed=1000 + episode)
+            on_rig.append(loop.run_episode(rig.true_pose().target, max_steps=20).success)
+    finally:
+        rig.close()
+    env = SwimmerEnv(stage=4, target="random")
+    in_sim = []
+    for episode in range(episodes):
+        obs, _ = env.reset(seed=1000 + episode)
+        info = {"is_success": False}
+        for _ in range(20):
+            obs, _, terminated, _, info = env.step(int(policy.act(obs[None])[0]))
+            if terminated:
+                break
+        in_sim.append(bool(info["is_success"]))
+    rig_rate, sim_rate = np.mean(on_rig), np.mean(in_sim)
+    gained = sum(r and not s for r, s in zip(on_rig, in_sim, strict=True))
+    lost = sum(s and not r for r, s in zip(on_rig, in_sim, strict=True))
+    se = math.sqrt(gained + lost - (gained - lost) ** 2 / episodes) / episodes  # paired difference
+    assert sim_rate > 0.6  # a policy that has learnt something
+    assert abs(rig_rate - sim_rate) + 1.96 * se <= 0.03, (rig_rate, sim_rate, gained, lost)
