@@ -250,6 +250,38 @@ def _emulator(args: argparse.Namespace) -> int:
     return 0
 
 
+def _vision(args: argparse.Namespace) -> int:
+    import cv2
+
+    from lcn_core.vision.calibration import calibrate
+    from lcn_core.vision.sources import OpenCVSource, grab
+
+    if args.camera is not None:
+        source = OpenCVSource(int(args.camera) if args.camera.isdigit() else args.camera)
+        try:
+            images = grab(source, args.frames)
+        finally:
+            source.close()
+    else:
+        images = []
+        for path in args.images:
+            image = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
+            if image is None:
+                raise ConfigError("images", f"{path} is not an image OpenCV can read")
+            images.append(image)
+    if not images:
+        raise ConfigError("images", "give --images FILE ... or --camera INDEX")
+    calibration = calibrate(images, (args.columns, args.rows), args.pitch, origin_mm=tuple(args.origin))
+    calibration.save(args.out)
+    print(
+        f"calibrated from {len(images)} image(s): "
+        f"reprojection error {calibration.reprojection_error_px:.3f} px, "
+        f"{calibration.px_per_mm():.3f} px/mm at the centre, radial k1 {calibration.distortion[0]:+.4f}"
+    )
+    print(f"saved to {args.out}")
+    return 0
+
+
 def _runs(args: argparse.Namespace) -> int:
     from app.config import Settings
     from app.db import repository
@@ -394,6 +426,25 @@ def build_parser() -> argparse.ArgumentParser:
         "--port", type=int, default=4101, help="TCP port; the driver opens socket://HOST:PORT"
     )
     emulator.set_defaults(run=_emulator)
+
+    vision = sub.add_parser("vision", help="camera calibration from the dot grid (images or a live camera)")
+    vision.add_argument("action", choices=("calibrate",))
+    vision.add_argument("--images", nargs="*", default=[], help="image files of the dot grid")
+    vision.add_argument("--camera", help="a camera index or device to grab frames from instead")
+    vision.add_argument("--frames", type=int, default=5, help="frames to grab from --camera")
+    vision.add_argument("--columns", type=int, default=6, help="dots per row of the grid")
+    vision.add_argument("--rows", type=int, default=5, help="rows of dots")
+    vision.add_argument("--pitch", type=float, default=9.3053, help="dot spacing, mm")
+    vision.add_argument(
+        "--origin",
+        type=float,
+        nargs=2,
+        default=(0.0, 0.0),
+        metavar=("X", "Y"),
+        help="workspace mm of the bottom-left dot",
+    )
+    vision.add_argument("--out", default="calibration.json", help="where to save the calibration (JSON)")
+    vision.set_defaults(run=_vision)
 
     db = sub.add_parser("db", help="the registry database: upgrade (apply migrations), current, downgrade")
     db.add_argument("action", choices=("upgrade", "current", "downgrade"))

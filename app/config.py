@@ -67,6 +67,15 @@ class Settings(BaseSettings):
     )
     rig_y_port: str | None = Field(None, description="y-axis KDC101, as rig_x_port.")
     laser_port: str | None = Field(None, description="The laser/shutter controller's serial port or URL.")
+    rig_time_scale: float = Field(
+        1.0,
+        ge=1,
+        le=1000,
+        description="Simulated rig: run the emulated actuators this much faster (demos, tests).",
+    )
+    rig_camera: bool = Field(
+        False, description="Simulated rig: see the robot through the synthetic camera and the tracker."
+    )
     rig_max_on_s: float = Field(10.0, gt=0, le=60, description="Longest a laser fire may last (watchdog), s.")
     rig_lease_s: float = Field(
         30.0, gt=0, le=3600, description="A controller lease lapses this long after its use."

@@ -53,7 +53,18 @@ def open_rig(settings: Settings) -> Any:
             if settings.rig_x_port and settings.rig_y_port
             else None
         )
-        return SimulatedRig(stage=settings.rig_stage, axis_urls=urls, max_on_s=settings.rig_max_on_s)
+        camera = None
+        if settings.rig_camera:
+            from lcn_core.vision.synthetic import SyntheticCamera
+
+            camera = SyntheticCamera(noise_sigma=4.0)
+        return SimulatedRig(
+            stage=settings.rig_stage,
+            axis_urls=urls,
+            max_on_s=settings.rig_max_on_s,
+            camera=camera,
+            time_scale=settings.rig_time_scale,
+        )
     from lcn_core.rig.laser import SerialLaser
     from lcn_core.rig.rig import HardwareRig
 
@@ -76,6 +87,9 @@ class RigService:
         self.lease_s = lease_s
         self.lease: Lease | None = None
         self._lock = threading.Lock()
+        self._deploy: threading.Thread | None = None
+        self._deploy_run: int | None = None
+        self._deploy_stop = threading.Event()
 
     # -- the lease ----------------------------------------------------------------------------
     def acquire(self, holder: str, lease_id: str | None = None) -> Lease:
@@ -109,6 +123,10 @@ class RigService:
             if lease.lease_id != lease_id:
                 raise LeaseConflict(
                     f"{lease.holder!r} controls the rig; send your X-Rig-Lease or wait for it"
+                )
+            if self.deploying():
+                raise LeaseConflict(
+                    f"deploy run {self._deploy_run} is using the rig (cancel it to take over)"
                 )
             lease.expires_at = time.monotonic() + self.lease_s
             return lease.holder
@@ -151,8 +169,120 @@ class RigService:
         with session_scope(self.factory) as session:
             repository.append_audit(session, actor, command, arguments, result)
 
+    # -- closed-loop runs ("deploy" jobs) ------------------------------------------------------
+    def deploying(self) -> bool:
+        return self._deploy is not None and self._deploy.is_alive()
+
+    def deploy_holder(self, lease_id: str | None) -> str:
+        """The lease holder who may start a deploy run now (or a LeaseConflict)."""
+        return self._holder(lease_id)
+
+    def start_deploy(self, run_id: int, job: dict[str, Any], policy: Any, holder: str) -> None:
+        """Run ``job`` (episodes of the closed loop) on the rig, in a thread of this server: the
+        rig service owns the hardware, so deploy runs never go to a worker process."""
+        self._deploy_stop = threading.Event()
+        self._deploy_run = run_id
+        self._audit(holder, "deploy", {"run_id": run_id, **job}, "started")
+        self._deploy = threading.Thread(
+            target=self._deploy_loop, args=(run_id, job, policy, holder), name=f"deploy-{run_id}", daemon=True
+        )
+        self._deploy.start()
+
+    def cancel_deploy(self, run_id: int) -> bool:
+        if self._deploy_run == run_id and self._deploy is not None and self._deploy.is_alive():
+            self._deploy_stop.set()
+            return True
+        return False
+
+    def _deploy_loop(self, run_id: int, job: dict[str, Any], policy: Any, holder: str) -> None:
+        from lcn_core.rig.closed_loop import ClosedLoop, WorkspaceTransform
+        from lcn_core.rl.evaluation import EvalResult, wilson_interval
+        from lcn_core.sim.config import make_config
+
+        rig, stop = self.rig, self._deploy_stop
+        transform = WorkspaceTransform(
+            *(getattr(rig, "origin_mm", (20.0, 10.0)), getattr(rig, "mm_per_unit", 0.1))
+        )
+        stage = getattr(getattr(rig, "env", None), "config", make_config(stage=1)).stage
+        loop = ClosedLoop(
+            rig,
+            policy,
+            transform=transform,
+            config=make_config(stage=stage),
+            fire_duration_s=job["fire_duration_s"],
+            frame_period_s=job["frame_period_s"],
+            should_stop=stop.is_set,
+        )
+        outcomes = []
+        try:
+            with session_scope(self.factory) as session:
+                repository.mark_running(session, run_id, f"rig-service:{threading.get_ident()}")
+            if rig.interlock.state == "disarmed":
+                rig.arm().wait()
+            targets = job["targets"] or []
+            for episode in range(job["episodes"]):
+                if stop.is_set():
+                    break
+                target = tuple(targets[episode % len(targets)]) if targets else None
+                if hasattr(rig, "reset_robot"):
+                    rig.reset_robot(job["seed"] + episode, target_mm=target)
+                pose = rig.observe()
+                target = target or (pose.target if pose is not None else None)
+                if target is None:
+                    raise RigRefused("no target: give targets, or show a target marker to the camera")
+                outcome = loop.run_episode(target, job["max_steps"])
+                outcomes.append(outcome)
+                with session_scope(self.factory) as session:
+                    if outcome.records:
+                        repository.add_trajectory(
+                            session,
+                            outcome.rows(),
+                            transform.to_sim(*target),
+                            stage,
+                            job["max_steps"],
+                            run_id=run_id,
+                        )
+                    for record in outcome.records:
+                        if record.action is not None:
+                            fired = {"episode": episode, "step": record.step, "leg": record.action + 1}
+                            repository.append_audit(session, holder, "fire", fired, f"deploy run {run_id}")
+                    repository.heartbeat(session, run_id)
+                if outcome.outcome == "fault":
+                    raise RigError(outcome.detail)
+            successes = sum(o.success for o in outcomes)
+            if outcomes:
+                low, high = wilson_interval(successes, len(outcomes))
+                steps = [o.steps for o in outcomes if o.success]
+                result = EvalResult(
+                    job["max_steps"],
+                    len(outcomes),
+                    successes / len(outcomes),
+                    low,
+                    high,
+                    sum(steps) / len(steps) if steps else float("nan"),
+                    0.0,
+                    sum(o.outcome == "boundary" for o in outcomes) / len(outcomes),
+                    sum(o.outcome == "step limit" for o in outcomes) / len(outcomes),
+                )
+                with session_scope(self.factory) as session:
+                    repository.add_evaluation(
+                        session, result, job["policy"], {"rig": rig.kind}, run_id, job["policy_id"]
+                    )
+            status = "cancelled" if stop.is_set() else "succeeded"
+            with session_scope(self.factory) as session:
+                repository.finish_run(session, run_id, status, exit_code=0)
+        except Exception as error:  # the run records why; the laser is already off (ClosedLoop)
+            rig.stop()
+            with session_scope(self.factory) as session:
+                repository.finish_run(session, run_id, "failed", error=f"{type(error).__name__}: {error}")
+        finally:
+            self._audit(holder, "deploy", {"run_id": run_id}, f"ended after {len(outcomes)} episodes")
+
     def state(self) -> Any:
         return self.rig.state()
 
     def close(self) -> None:
+        self._deploy_stop.set()
+        if self._deploy is not None:
+            self._deploy.join(timeout=30)
         self.rig.close()

@@ -176,3 +176,53 @@ class Screen:
     def body(self) -> str:
         found = re.search(r"robot: body \(([^)]*)\)", self.last_frame())
         return found.group(1) if found else ""
+
+
+@pytest.mark.slow
+def test_a_deploy_run_is_recorded_cancellable_and_replayable(tmp_path):
+    settings = Settings(
+        data_dir=tmp_path, token=TOKEN, run_jobs=False, rig_stage=4, rig_time_scale=20.0, rig_camera=True
+    )
+    with TestClient(create_app(settings), base_url="http://127.0.0.1:8000") as api:
+        api.headers["Authorization"] = f"Bearer {TOKEN}"
+        launch = {
+            "baseline": "greedy",
+            "episodes": 3,
+            "fire_duration_s": 0.01,
+            "frame_period_s": 5.0,
+            "seed": 4,
+        }
+        assert api.post("/api/rig/runs", json=launch).status_code == 409  # no lease
+        api.headers["X-Rig-Lease"] = api.post("/api/rig/lease", json={"holder": "deployer"}).json()[
+            "lease_id"
+        ]
+        assert api.post("/api/rig/runs", json={**launch, "policy_id": 3}).status_code == 422  # not both
+        started = api.post("/api/rig/runs", json=launch)
+        assert started.status_code == 202, started.text
+        run = started.json()
+        assert run["kind"] == "deploy" and run["status"] == "running"
+        busy = api.post("/api/rig/fire", json={"leg": 1, "duration_s": 0.01})
+        assert busy.status_code == 409 and "is using the rig" in busy.json()["message"]
+        deadline = time.monotonic() + 120
+        while (detail := api.get(f"/api/runs/{run['id']}").json())["status"] == "running":
+            assert time.monotonic() < deadline
+            time.sleep(0.3)
+        assert detail["status"] == "succeeded", detail["error"]
+        [result] = detail["evaluations"]
+        assert result["episodes"] == 3 and 0 <= result["success_rate"] <= 1
+        replay = api.get(f"/api/runs/{run['id']}/trajectories/0").json()
+        assert replay["steps"] >= 2 and replay["poses"][1]["action"] in (0, 1, 2)
+        assert replay["poses"][1]["laser_x"] is not None
+        fires = [e for e in audit(api) if e[1] == "fire" and e[2].startswith("deploy run")]
+        replays = [api.get(f"/api/runs/{run['id']}/trajectories/{i}").json() for i in range(3)]
+        assert len(fires) == sum(1 for r in replays for pose in r["poses"] if pose["action"] is not None)
+        assert all(actor == "deployer" for actor, _, _ in fires)
+
+        long = api.post("/api/rig/runs", json={**launch, "episodes": 200})
+        time.sleep(1.0)
+        cancel = api.post(f"/api/runs/{long.json()['id']}/cancel")
+        assert cancel.status_code == 202 and cancel.json()["status"] == "cancelling"
+        while (stopped := api.get(f"/api/runs/{long.json()['id']}").json())["status"] == "running":
+            time.sleep(0.2)
+        assert stopped["status"] == "cancelled"
+        assert api.get("/api/rig").json()["interlock"] in ("armed", "disarmed")  # laser off, rig usable

@@ -229,3 +229,72 @@ def test_closed_loop_with_camera_and_tracker_matches_pure_simulation():
     se = math.sqrt(gained + lost - (gained - lost) ** 2 / episodes) / episodes  # paired difference
     assert sim_rate > 0.6  # a policy that has learnt something
     assert abs(rig_rate - sim_rate) + 1.96 * se <= 0.03, (rig_rate, sim_rate, gained, lost)
+
+
+# -- frame sources and the calibrate command ---------------------------------------------------------------
+def test_video_and_folder_sources_deliver_the_latest_frames(tmp_path):
+    import cv2
+
+    from lcn_core.vision.sources import ImageFolderSource, OpenCVSource
+
+    camera = SyntheticCamera(width=320, height=256, px_per_mm=5.0, noise_sigma=0.0)
+    frames = [camera.render((30.0 + i, 30.0, 10.0 * i)) for i in range(20)]
+    video = tmp_path / "robot.avi"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 100.0, (320, 256), isColor=False)
+    for frame in frames:
+        writer.write(frame)
+    writer.release()
+    source = OpenCVSource(str(video))  # played at its 100 frames/s
+    try:
+        first = source.latest()
+        time.sleep(0.1)  # a slow consumer ...
+        later = source.latest()
+        assert later.index > first.index + 1 and source.dropped >= 1  # ... skips the stale frames
+        assert later.timestamp > first.timestamp and later.image.shape == (256, 320)
+        with pytest.raises(EOFError):
+            while True:
+                source.latest(timeout=2)
+    finally:
+        source.close()
+    for i, frame in enumerate(frames[:3]):
+        cv2.imwrite(str(tmp_path / f"frame{i:02d}.png"), frame)
+    folder = ImageFolderSource(tmp_path)
+    assert [folder.latest().index for _ in range(3)] == [1, 2, 3]
+    assert np.array_equal(cv2.imread(str(tmp_path / "frame00.png"), cv2.IMREAD_GRAYSCALE), frames[0])
+    with pytest.raises(EOFError):
+        folder.latest()
+    with pytest.raises(ConfigError, match="OpenCV cannot open"):
+        OpenCVSource(str(tmp_path / "missing.avi"))
+
+
+def test_lcn_vision_calibrate_from_image_files(tmp_path, capsys):
+    import cv2
+
+    from app.cli import main
+
+    camera = SyntheticCamera(k1=-0.05)
+    image, dots = camera.render_grid()
+    cv2.imwrite(str(tmp_path / "grid.png"), image)
+    out = tmp_path / "calibration.json"
+    origin = [f"{dots[-6][0]:.4f}", f"{dots[-6][1]:.4f}"]
+    assert (
+        main(
+            [
+                "vision",
+                "calibrate",
+                "--images",
+                str(tmp_path / "grid.png"),
+                "--origin",
+                *origin,
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    assert "reprojection error" in capsys.readouterr().out
+    calibration = Calibration.load(out)
+    assert np.abs(calibration.px_to_mm(camera.mm_to_px(dots)) - dots).max() < 0.02
+    with pytest.raises(SystemExit) as refused:
+        main(["vision", "calibrate", "--out", str(out)])
+    assert refused.value.code == 2

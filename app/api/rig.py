@@ -15,8 +15,9 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Header, Request, Response
 from starlette.concurrency import run_in_threadpool
 
-from app.api.errors import Conflict, Unavailable, responses
+from app.api.errors import Conflict, Invalid, Unavailable, responses
 from app.api.schemas import (
+    DeployLaunch,
     FireOut,
     FireRequest,
     GotoRequest,
@@ -25,6 +26,7 @@ from app.api.schemas import (
     LeaseRequest,
     RigCommandOut,
     RigState,
+    RunOut,
 )
 from app.api.security import AUTH_SCOPE_KEY
 from app.rig_service import RigService
@@ -158,3 +160,47 @@ async def reset(request: Request, lease_id: LeaseHeader = None) -> RigCommandOut
 async def reset_robot(request: Request, lease_id: LeaseHeader = None) -> RigCommandOut:
     """Simulated rig only: put the robot back at its start pose."""
     return await command(request, "reset_robot", lease_id)
+
+
+@router.post("/runs", status_code=202, response_model=RunOut, responses=responses(404))
+async def launch_deploy(body: DeployLaunch, request: Request, lease_id: LeaseHeader = None) -> RunOut:
+    """A closed-loop run (a "deploy" run in the registry, with its trajectories and audit entries):
+    observe -> the policy's action -> fire that leg -> settle, episode after episode. Needs the
+    lease; ``POST /api/runs/ID/cancel`` stops it (laser off)."""
+    from app.api.evaluations import policy_file
+    from app.api.runs import run_out
+    from app.db import repository
+    from app.db.engine import session_scope
+    from lcn_core.rig.closed_loop import EdgeRule
+    from lcn_core.rl.policies import resolve_policy
+
+    service = rig_service(request)
+    if (body.policy_id is None) == (body.baseline is None):
+        raise Invalid("give exactly one of policy_id (a registry policy) or baseline")
+    try:
+        holder = service.deploy_holder(lease_id)
+    except RigRefused as error:
+        raise Conflict(str(error)) from None
+    factory = request.app.state.registry
+    with session_scope(factory) as session:
+        reference = body.baseline or policy_file(session, request.app.state.settings, body.policy_id)
+    if body.baseline == "edge":
+        policy = EdgeRule()
+    else:
+        config = getattr(getattr(service.rig, "env", None), "config", None)
+        stage = config.stage if config is not None else 4
+        policy = await run_in_threadpool(resolve_policy, reference, stage, body.max_steps)
+    job = {
+        "job": "deploy",
+        **body.model_dump(exclude={"name", "tags"}),
+        "policy": reference,
+        "targets": [list(t) for t in body.targets] if body.targets else None,
+    }
+    what = body.baseline or f"policy {body.policy_id}"
+    name = body.name or f"deploy {what} on the {service.rig.kind} rig"
+    with session_scope(factory) as session:
+        # created running: the job runner only starts queued runs, and this one is the rig service's
+        run_id = repository.create_run(session, "deploy", name, job, tags=body.tags, status="running").id
+    service.start_deploy(run_id, job, policy, holder)
+    with session_scope(factory) as session:
+        return run_out(repository.get_run(session, run_id))

@@ -183,12 +183,18 @@ async def run_events(
 
 
 @router.post("/{run_id}/cancel", status_code=202, response_model=CancelOut, responses=responses(404, 409))
-async def cancel_run(run_id: RunId, runner: Runner) -> CancelOut:
+async def cancel_run(run_id: RunId, request: Request, runner: Runner) -> CancelOut:
     """Queued: cancelled at once. Running: stopped at the next step with a checkpoint."""
     with runner.session() as session:
         run = visible_run(session, run_id)
         if run.status not in ("queued", "running"):
             raise Conflict(f"run {run_id} is {run.status}; only queued or running runs can be cancelled")
+        kind = run.kind
+    if kind == "deploy":  # closed-loop runs live in the rig service, not in a worker process
+        service = request.app.state.rig
+        if service is None or not service.cancel_deploy(run_id):
+            raise Conflict(f"deploy run {run_id} is not running on this server's rig")
+        return CancelOut(run_id=run_id, status="cancelling")
     try:
         outcome = runner.cancel(run_id)
     except ConfigError as error:  # it finished in between

@@ -345,6 +345,29 @@ class RigCommandOut(BaseModel):
     state: RigState
 
 
+class DeployLaunch(Strict):
+    """A closed-loop run on the rig: a policy (or a controller) fires the legs it chooses."""
+
+    policy_id: int | None = Field(None, ge=1, le=2**31 - 1, description="A policy artifact's id.")
+    baseline: Literal["greedy", "random", "oracle", "edge"] | None = Field(
+        None,
+        description="A controller instead of a policy: the greedy turn rule, random, the oracle, "
+        "or the film swimmer's edge rule (Algorithm 1).",
+    )
+    episodes: int = Field(5, ge=1, le=500)
+    max_steps: int = Field(20, ge=1, le=500)
+    fire_duration_s: float = Field(0.5, gt=0, le=10)
+    frame_period_s: float = Field(
+        0.04, gt=0, le=10, description="A pose older than two periods stops the run."
+    )
+    targets: list[Point] | None = Field(
+        None, max_length=100, description="Targets in mm, in turn (default: the marker)."
+    )
+    seed: Seed = 0
+    name: str | None = Field(None, min_length=1, max_length=200)
+    tags: list[Tag] = Field(default_factory=list, max_length=20)
+
+
 class LeaseRequest(Strict):
     holder: str = Field(min_length=1, max_length=80, description="Who takes control (shown to others).")
 

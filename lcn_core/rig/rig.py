@@ -422,12 +422,22 @@ class SimulatedRig(Rig):
                     self._event(f"robot: {self.outcome}")
         return LEG_NAMES[from_thesis_k(k)]
 
-    def reset_robot(self, seed: int | None = None) -> RobotPose:
-        """Put the simulated robot back at its start pose (a new episode)."""
+    def reset_robot(self, seed: int | None = None, target_mm: tuple[float, float] | None = None) -> RobotPose:
+        """Put the simulated robot back at its start pose (a new episode), optionally with a
+        given target instead of the stage's schedule."""
+        options = None
+        if target_mm is not None:
+            x_mm, y_mm = target_mm
+            options = {
+                "target": (
+                    (x_mm - self.origin_mm[0]) / self.mm_per_unit,
+                    (y_mm - self.origin_mm[1]) / self.mm_per_unit,
+                )
+            }
         with self._lock_env:
-            self.env.reset(seed=self.seed if seed is None else seed)
+            self.env.reset(seed=self.seed if seed is None else seed, options=options)
             self.outcome = None
-        return self.observe()
+        return self.true_pose()
 
 
 class HardwareRig(Rig):

@@ -1,0 +1,109 @@
+"""Frame sources with latest-frame semantics: a camera or video file through OpenCV, an image
+folder, and the synthetic camera (:class:`lcn_core.vision.synthetic.SyntheticSource`).
+
+A live source runs a reader thread that keeps only the newest frame: a slow consumer skips the
+stale ones (counted in ``dropped``) instead of falling behind, and every frame carries the
+``time.monotonic()`` at which it was grabbed, so a pose can say how old it is.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from lcn_core.errors import ConfigError
+from lcn_core.vision.synthetic import Frame, SyntheticSource
+
+__all__ = ["Frame", "ImageFolderSource", "OpenCVSource", "SyntheticSource"]
+
+
+class OpenCVSource:
+    """A camera (an index or a device path) or a video file, read on its own thread.
+
+    A file is played at its recorded frame rate (``realtime``) or as fast as it decodes."""
+
+    def __init__(self, source: int | str, realtime: bool = True) -> None:
+        self.capture = cv2.VideoCapture(source)
+        if not self.capture.isOpened():
+            raise ConfigError(
+                "source", f"OpenCV cannot open {source!r} (a camera index, device or video file)"
+            )
+        self.is_file = isinstance(source, str) and Path(source).is_file()
+        fps = self.capture.get(cv2.CAP_PROP_FPS) or 25.0
+        self.period_s = 1.0 / fps if self.is_file and realtime else 0.0
+        self.dropped = 0
+        self.ended = False
+        self._latest: Frame | None = None
+        self._taken = 0
+        self._condition = threading.Condition()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._read, name="opencv-source", daemon=True)
+        self._thread.start()
+
+    def _read(self) -> None:
+        index = 0
+        while not self._stop.is_set():
+            started = time.monotonic()
+            ok, image = self.capture.read()
+            if not ok:
+                with self._condition:
+                    self.ended = True
+                    self._condition.notify_all()
+                return
+            if image.ndim == 3:
+                image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+            index += 1
+            with self._condition:
+                if self._latest is not None and self._latest.index > self._taken:
+                    self.dropped += 1  # never consumed: stale now
+                self._latest = Frame(image, time.monotonic(), index)
+                self._condition.notify_all()
+            if self.period_s:
+                self._stop.wait(max(0.0, self.period_s - (time.monotonic() - started)))
+
+    def latest(self, timeout: float = 2.0) -> Frame:
+        """The newest frame not returned before (waits up to ``timeout`` for one)."""
+        with self._condition:
+            ready = self._condition.wait_for(
+                lambda: (self._latest is not None and self._latest.index > self._taken) or self.ended, timeout
+            )
+            if not ready:
+                raise TimeoutError(f"no new frame within {timeout:g} s")
+            if self._latest is None or self._latest.index <= self._taken:
+                raise EOFError("the video has ended")
+            self._taken = self._latest.index
+            return self._latest
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2)
+        self.capture.release()
+
+
+class ImageFolderSource:
+    """The images of a folder in name order, one per call (grey scale)."""
+
+    def __init__(self, folder: str | Path, pattern: str = "*.png") -> None:
+        self.paths = sorted(Path(folder).glob(pattern))
+        if not self.paths:
+            raise ConfigError("folder", f"no {pattern} images in {folder}")
+        self.position = 0
+
+    def latest(self, timeout: float = 0.0) -> Frame:
+        if self.position >= len(self.paths):
+            raise EOFError(f"all {len(self.paths)} images were read")
+        path = self.paths[self.position]
+        self.position += 1
+        image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        if image is None:
+            raise ConfigError("folder", f"{path} is not an image OpenCV can read")
+        return Frame(image, time.monotonic(), self.position)
+
+
+def grab(source: object, count: int) -> list[np.ndarray]:
+    """``count`` frames from any source (e.g. to calibrate from a live camera)."""
+    return [source.latest().image for _ in range(count)]
