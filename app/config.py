@@ -76,6 +76,14 @@ class Settings(BaseSettings):
     rig_camera: bool = Field(
         False, description="Simulated rig: see the robot through the synthetic camera and the tracker."
     )
+    rig_pose: Literal["camera", "link", "none"] = Field(
+        "camera",
+        description="Hardware rig: the robot's pose from our tracker on a camera, from an external vision "
+        "program over the thesis's TCP link, or none (no firing).",
+    )
+    camera: str = Field("0", description="Hardware rig: the camera (an index or a device) or a video file.")
+    calibration_file: Path | None = Field(None, description="Hardware rig: the camera calibration (JSON).")
+    vision_port: int = Field(4000, ge=1, le=65535, description="The vision link's port (rig_pose = link).")
     rig_max_on_s: float = Field(10.0, gt=0, le=60, description="Longest a laser fire may last (watchdog), s.")
     rig_lease_s: float = Field(
         30.0, gt=0, le=3600, description="A controller lease lapses this long after its use."

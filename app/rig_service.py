@@ -75,9 +75,29 @@ def open_rig(settings: Settings) -> Any:
         settings.rig_x_port,
         settings.rig_y_port,
         laser,
-        pose_source=lambda: None,
+        pose_source=hardware_pose_source(settings),
         max_on_s=settings.rig_max_on_s,
     )
+
+
+def hardware_pose_source(settings: Settings) -> Any:
+    """Where a hardware rig sees the robot: our tracker on a camera, or the thesis's vision link."""
+    if settings.rig_pose == "none":
+        return lambda: None
+    if settings.rig_pose == "link":
+        from lcn_core.rig.vision_link import VisionLinkController
+
+        return VisionLinkController(port=settings.vision_port).pose_source()
+    from lcn_core.vision.calibration import Calibration
+    from lcn_core.vision.sources import OpenCVSource
+    from lcn_core.vision.tracking import Tracker, tracked_pose_source
+
+    if settings.calibration_file is None:
+        raise ConfigError(
+            "calibration_file", "a camera pose source needs LCN_CALIBRATION_FILE (lcn vision calibrate)"
+        )
+    camera = int(settings.camera) if settings.camera.isdigit() else settings.camera
+    return tracked_pose_source(OpenCVSource(camera), Tracker(Calibration.load(settings.calibration_file)))
 
 
 class RigService:

@@ -298,3 +298,37 @@ def test_lcn_vision_calibrate_from_image_files(tmp_path, capsys):
     with pytest.raises(SystemExit) as refused:
         main(["vision", "calibrate", "--out", str(out)])
     assert refused.value.code == 2
+
+
+def test_the_loop_stops_on_a_stale_frame_or_a_lost_robot_with_the_laser_off():
+    rig = SimulatedRig(stage=1, time_scale=20.0)
+    try:
+        rig.arm().wait()
+        fresh = rig.true_pose()
+        old = RobotPose(
+            fresh.left, fresh.middle, fresh.right, fresh.angle_deg, fresh.target, time.time() - 1.0
+        )
+        doubtful = RobotPose(
+            fresh.left, fresh.middle, fresh.right, fresh.angle_deg, fresh.target, time.time(), 0.2
+        )
+        for pose, outcome in [(old, "stale frame"), (doubtful, "lost"), (None, "lost")]:
+            loop = ClosedLoop(rig, EdgeRule(), observe=lambda p=pose: p, frame_period_s=0.04)
+            assert loop.run_episode(fresh.target).outcome == outcome
+            assert not rig.interlock.laser.on and rig.interlock.fires == 0
+    finally:
+        rig.close()
+
+
+def test_a_tracked_pose_source_stamps_the_frame_time(tmp_path):
+    import cv2
+
+    from lcn_core.vision.sources import ImageFolderSource
+    from lcn_core.vision.tracking import tracked_pose_source
+
+    camera = SyntheticCamera(noise_sigma=2.0)
+    cv2.imwrite(str(tmp_path / "a.png"), camera.render((40.0, 30.0, 25.0)))
+    cv2.imwrite(str(tmp_path / "b.png"), camera.render(None))
+    source = tracked_pose_source(ImageFolderSource(tmp_path), Tracker(calibrated(camera), shape=camera.shape))
+    pose = source()
+    assert math.dist(pose.middle, (40.0, 30.0)) < 0.1 and abs(time.time() - pose.timestamp) < 1.0
+    assert source() is None  # the frame without a robot: FAIL, no pose

@@ -247,3 +247,16 @@ def overlay(image: np.ndarray, result: TrackResult) -> np.ndarray:
     )
     cv2.putText(view, text, (10, 30), cv2.FONT_HERSHEY_SIMPLEX, 0.8, colour, 2)
     return view
+
+
+def tracked_pose_source(source: object, tracker: Tracker, timeout_s: float = 1.0):
+    """A rig's pose source from a frame source and the tracker: the newest frame's pose, or
+    None on a FAIL. The pose is stamped with its frame's exposure time (wall clock), so the closed
+    loop can refuse a stale one."""
+
+    def pose() -> RobotPose | None:
+        frame = source.latest(timeout_s)
+        exposed = time.time() - (time.monotonic() - frame.timestamp)
+        return tracker.track(frame.image, timestamp=exposed).pose
+
+    return pose
