@@ -159,6 +159,11 @@ class Rig:
     def observe(self) -> RobotPose | None:
         raise NotImplementedError
 
+    def known_pose(self) -> RobotPose | None:
+        """The pose to show in :meth:`state` without asking the camera or the link again
+        (a state read must stay cheap: the dashboard polls it)."""
+        return getattr(self, "last_pose", None)
+
     def state(self) -> RigState:
         """From the last known axis statuses: no device traffic, safe to call often."""
         statuses = [axis.last_status for axis in self.axes]
@@ -175,7 +180,7 @@ class Rig:
             spot_mm=spot,
             motor_mm=motor,
             homed=homed,
-            pose=self.observe(),
+            pose=self.known_pose(),
             fires=self.interlock.fires,
             watchdog_trips=self.interlock.watchdog_trips,
             last_error=self.last_error,
@@ -387,6 +392,9 @@ class SimulatedRig(Rig):
         self.last_track = self.tracker.track(frame, timestamp=time.time())
         return self.last_track.pose
 
+    def known_pose(self) -> RobotPose:
+        return self.true_pose()  # the twin knows its robot
+
     def true_pose(self) -> RobotPose:
         with self._lock_env:
             x, y, a = self.env.pose
@@ -463,4 +471,5 @@ class HardwareRig(Rig):
         self.pose_source = pose_source
 
     def observe(self) -> RobotPose | None:
-        return self.pose_source()
+        self.last_pose = self.pose_source()
+        return self.last_pose
