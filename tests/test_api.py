@@ -6,7 +6,6 @@ import hashlib
 import json
 import os
 import re
-import socket
 import stat
 import subprocess
 import sys
@@ -24,6 +23,7 @@ from app.db import migrate
 from app.db.engine import make_engine
 from app.main import create_app
 from lcn_core.rl import load_policy
+from tests.serving import free_port
 
 REPO = Path(__file__).resolve().parent.parent
 TOKEN = "test-token-0123456789abcdef"
@@ -431,12 +431,6 @@ def test_serve_refuses_other_interfaces_without_a_chosen_token(tmp_path, monkeyp
 
 
 # -- the real server ------------------------------------------------------------------------------------
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
 @pytest.mark.slow
 def test_lcn_serve_prints_a_login_url_and_serves_the_api(tmp_path):
     port = free_port()

@@ -26,6 +26,7 @@ from lcn_core.rig.apt.units import AxisScale
 from lcn_core.rig.laser import Interlock, RigRefused, SerialLaser, SimulatedLaser
 from lcn_core.rig.rig import SimulatedRig
 from lcn_core.rig.steering import FittedSteering, LinearSteering
+from tests.serving import free_port
 
 GOLDEN = [
     (codec.short(MsgId.MOD_IDENTIFY), "23 02 00 00 50 01"),
@@ -199,9 +200,7 @@ def test_the_driver_over_tcp_and_the_emulator_command(tmp_path):
     import subprocess
     import sys
 
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
+    port = free_port()
     process = subprocess.Popen(
         [sys.executable, "-m", "app.cli", "emulator", "kdc101", "--serial", "27253885", "--port", str(port)],
         stdout=subprocess.PIPE,
