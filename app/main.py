@@ -12,7 +12,7 @@ from fastapi.responses import FileResponse
 
 import lcn_core
 from app.api import curricula, evaluations, health, jobs, policies, rig, runs, session
-from app.api.cache import FinishedRunCache
+from app.api.cache import RunAnswerCache
 from app.api.errors import install_error_handlers
 from app.api.security import AccessGuard, Credentials, load_or_create_token
 from app.config import Settings
@@ -73,7 +73,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app = FastAPI(title="lcn-lab", version=lcn_core.__version__, description=DESCRIPTION, lifespan=lifespan)
     app.state.settings = settings
     app.state.credentials = credentials
-    app.state.run_cache = FinishedRunCache()
+    app.state.run_cache = RunAnswerCache()
     app.state.rig, app.state.rig_error = None, "the rig is not started yet"
     install_error_handlers(app)
     for module in (health, session, runs, jobs, curricula, evaluations, policies, rig):

@@ -8,9 +8,9 @@ alternating ``GET /api/runs/{id}`` and ``GET /api/runs/{id}/episodes``: first wi
 are a small asyncio HTTP/1.1 client in this process (a full HTTP library would take CPU the server
 needs on a 2-core machine and so measure itself).
 
-A finished run's answers are served from the server's cache of finished runs, as they would be
-for any client; a third phase, for information, puts the same load on the running job itself,
-whose every answer is a fresh registry query.
+A finished run's answers are served from the server's answer cache, as they would be for any
+client; a third phase, for information, puts the same load on the running job itself, whose
+answers are recomputed from the registry at most every 0.5 s (the cache's lifetime for live runs).
 
 Prints the phases and a final JSON line
 ``{"idle": {"p50_ms": .., "p99_ms": .., "rps": ..}, "with_job": {...}, "p99_ratio": ..}``.
@@ -154,10 +154,10 @@ def main() -> None:
         still = run_status(port, job_id)
         assert still["status"] == "running", f"the job ended during the measurement: {still['status']}"
         print(f"with job  {line(busy)}   (job {job_id}: {still['episode_count']} episodes recorded so far)")
-        live = load(port, job_id, args.clients, args.seconds)  # not cached: it is still running
+        live = load(port, job_id, args.clients, args.seconds)  # a live run: answers at most 0.5 s old
         print(
             f"live run  {line(live)}"
-            "   (reading the running job itself: fresh registry queries every time; no goal)"
+            "   (reading the running job itself, answers recomputed every 0.5 s; no goal)"
         )
         call(port, "POST", f"/api/runs/{job_id}/cancel")
         ratio = round(busy["p99_ms"] / idle["p99_ms"], 3)

@@ -491,3 +491,21 @@ def test_settings_come_from_a_toml_file_below_the_environment(tmp_path, monkeypa
     monkeypatch.delenv("LCN_PORT")
     monkeypatch.setenv("LCN_CONFIG_FILE", str(other))
     assert Settings().port == 7000
+
+
+def test_answers_about_live_runs_expire_and_finished_ones_stay():
+    import time as clock
+
+    from app.api.cache import RunAnswerCache
+
+    cache = RunAnswerCache(max_entries=3, live_ttl_s=0.05)
+    cache.put(1, "detail", "running", b"live")
+    cache.put(2, "detail", "succeeded", b"final")
+    assert cache.get(1, "detail") == b"live" and cache.get(2, "detail") == b"final"
+    clock.sleep(0.08)
+    assert cache.get(1, "detail") is None and cache.get(2, "detail") == b"final"
+    for run_id in (3, 4, 5):
+        cache.put(run_id, "detail", "failed", b"x")
+    assert cache.get(2, "detail") is None  # the least recently used went first
+    cache.forget(5)
+    assert cache.get(5, "detail") is None and cache.get(4, "detail") == b"x"

@@ -199,6 +199,7 @@ async def cancel_run(run_id: RunId, request: Request, runner: Runner) -> CancelO
         outcome = runner.cancel(run_id)
     except ConfigError as error:  # it finished in between
         raise Conflict(error.message) from None
+    request.app.state.run_cache.forget(run_id)
     return CancelOut(run_id=run_id, status=outcome)
 
 
