@@ -208,6 +208,8 @@ def test_a_deploy_run_is_recorded_cancellable_and_replayable(tmp_path):
             assert time.monotonic() < deadline
             time.sleep(0.3)
         assert detail["status"] == "succeeded", detail["error"]
+        resume = api.post(f"/api/runs/{run['id']}/resume")
+        assert resume.status_code == 409 and "only training runs resume" in resume.json()["message"]
         [result] = detail["evaluations"]
         assert result["episodes"] == 3 and 0 <= result["success_rate"] <= 1
         replay = api.get(f"/api/runs/{run['id']}/trajectories/0").json()

@@ -207,7 +207,9 @@ async def cancel_run(run_id: RunId, request: Request, runner: Runner) -> CancelO
 async def resume_run(run_id: RunId, runner: Runner) -> RunOut:
     """A new queued run that continues this one from its last checkpoint."""
     with runner.session() as session:
-        run = visible_run(session, run_id, kind="train")
+        run = visible_run(session, run_id)
+        if run.kind != "train":
+            raise Conflict(f"run {run_id} is a {run.kind} run; only training runs resume from a checkpoint")
         if run.status not in RESUMABLE:
             raise Conflict(f"run {run_id} is {run.status}; only {', '.join(RESUMABLE)} runs can be resumed")
     try:
