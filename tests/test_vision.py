@@ -332,3 +332,28 @@ def test_a_tracked_pose_source_stamps_the_frame_time(tmp_path):
     pose = source()
     assert math.dist(pose.middle, (40.0, 30.0)) < 0.1 and abs(time.time() - pose.timestamp) < 1.0
     assert source() is None  # the frame without a robot: FAIL, no pose
+
+
+def test_a_hardware_rig_can_see_through_the_vision_link():
+    from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model, Kdc101TcpServer
+    from lcn_core.rig.laser import SimulatedLaser
+    from lcn_core.rig.rig import HardwareRig
+
+    servers = [
+        Kdc101TcpServer(Kdc101Model(Kdc101Config(serial=s, start_mm=6.0))).start()
+        for s in (27000001, 27000002)
+    ]
+    controller = VisionLinkController(port=0, timeout_s=2.0)
+    external = VisionLinkPeer(lambda: POSE, port=controller.port).start()  # "NI Vision Builder"
+    rig = HardwareRig(servers[0].url, servers[1].url, SimulatedLaser(), pose_source=controller.pose_source())
+    try:
+        rig.arm().wait()
+        fired = rig.fire(1, 0.01).wait()
+        assert math.dist(fired.spot_mm, POSE.left) < 0.01 and controller.stats.accepted >= 1
+        assert rig.state().pose.left == POSE.left  # the last pose the link gave
+    finally:
+        rig.close()
+        external.close()
+        controller.close()
+        for server in servers:
+            server.close()
