@@ -203,7 +203,7 @@ def test_closed_loop_with_camera_and_tracker_matches_pure_simulation():
     policy = trainer.policy()
     camera = SyntheticCamera(noise_sigma=4.0, k1=-0.05, seed=2)
     rig = SimulatedRig(stage=4, target="random", camera=camera, time_scale=50.0)
-    episodes = 150
+    episodes = 200
     try:
         rig.arm().wait()
         loop = ClosedLoop(rig, policy, config=make_config(stage=4), fire_duration_s=0.001, frame_period_s=1.0)
