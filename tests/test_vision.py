@@ -333,6 +333,14 @@ def test_a_tracked_pose_source_stamps_the_frame_time(tmp_path):
     assert math.dist(pose.middle, (40.0, 30.0)) < 0.1 and abs(time.time() - pose.timestamp) < 1.0
     assert source() is None  # the frame without a robot: FAIL, no pose
 
+    from lcn_core.vision.sources import SyntheticSource
+
+    synthetic = SyntheticSource(camera, pose_of=lambda: (50.0, 40.0, -30.0))
+    frames = [synthetic.latest() for _ in range(2)]
+    assert [f.index for f in frames] == [1, 2] and frames[1].timestamp >= frames[0].timestamp
+    live = tracked_pose_source(synthetic, Tracker(calibrated(camera), shape=camera.shape))()
+    assert math.dist(live.middle, (50.0, 40.0)) < 0.1 and abs(live.angle_deg + 30.0) < 2.0
+
 
 def test_a_hardware_rig_can_see_through_the_vision_link():
     from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model, Kdc101TcpServer

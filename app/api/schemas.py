@@ -8,6 +8,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, StringConstraints
 
+from lcn_core.rig.laser import STATES as INTERLOCK_STATES
 from lcn_core.rl.config import PRESETS
 from lcn_core.rl.curriculum import CURRICULA
 from lcn_core.sim.targets import SCHEDULE_NAMES
@@ -25,6 +26,7 @@ ScheduleName = Literal[tuple(SCHEDULE_NAMES)]  # type: ignore[valid-type]
 Tag = Annotated[str, StringConstraints(min_length=1, max_length=40, pattern=r"^[A-Za-z0-9_.:-]+$")]
 Seed = Annotated[int, Field(ge=0, le=2**31 - 1)]
 Point = tuple[Annotated[float, Field(ge=-1e4, le=1e4)], Annotated[float, Field(ge=-1e4, le=1e4)]]
+InterlockState = Literal[INTERLOCK_STATES]  # type: ignore[valid-type]
 RunStatus = Literal["queued", "running", "succeeded", "failed", "cancelled", "interrupted"]
 RunKind = Literal["train", "evaluate", "deploy", "analysis"]
 
@@ -294,7 +296,7 @@ class PoseOut(BaseModel):
 class RigState(BaseModel):
     connected: bool
     kind: str
-    interlock: Literal["disarmed", "armed", "firing", "estopped", "fault"]
+    interlock: InterlockState
     reason: str | None = Field(description="Why the rig is e-stopped or faulted.")
     armed: bool
     spot_mm: tuple[float, float] | None = Field(description="Where the mirror aims the laser (workspace mm).")

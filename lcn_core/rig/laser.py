@@ -25,7 +25,7 @@ from typing import Any, Protocol
 from lcn_core.errors import ConfigError
 from lcn_core.rig.apt.kdc101 import RigError
 
-STATES = ("disarmed", "armed", "firing", "estopped", "fault")
+STATES = ("disarmed", "armed", "firing", "estopped", "fault")  # the Interlock's states, as the API shows them
 
 
 class RigRefused(RigError):

@@ -211,7 +211,8 @@ class SyntheticSource:
         self.camera, self.pose_of, self.target_of = camera, pose_of, target_of or (lambda: None)
         self.index = 0
 
-    def latest(self) -> Frame:
+    def latest(self, timeout: float = 0.0) -> Frame:
+        """A frame of the scene as it is now (rendered on demand: never stale)."""
         pose = self.pose_of()
         image = self.camera.render(pose, self.target_of())
         self.index += 1

@@ -141,7 +141,6 @@ class Kdc101:
         self.info: codec.HardwareInfo | None = None
         self.last_status: DcStatus | None = None
         self.disconnected: BaseException | None = None
-        self.round_trips = 0
         self._write_lock = threading.Lock()
         self._request_lock = threading.Lock()
         self._waiting: tuple[int, threading.Event, list] | None = None
@@ -244,7 +243,6 @@ class Kdc101:
         result = box[0]
         if isinstance(result, BaseException):
             raise result
-        self.round_trips += 1
         return result
 
     def _check_connected(self) -> None:
