@@ -88,6 +88,9 @@ class Settings(BaseSettings):
     rig_lease_s: float = Field(
         30.0, gt=0, le=3600, description="A controller lease lapses this long after its use."
     )
+    viser: bool = Field(
+        True, description="Serve the viser scene at /viser/ (its own server listens on 127.0.0.1 only)."
+    )
 
     max_parallel_jobs: int = Field(
         1, ge=1, le=64, description="Background jobs running at once (1 on 2 cores)."

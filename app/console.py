@@ -57,8 +57,19 @@ class RigClient:
         except OSError as error:
             raise ApiError(f"cannot reach {self.url}: {error}") from None
 
-    def take_lease(self, holder: str) -> None:
-        self.lease = self.call("POST", "/api/rig/lease", {"holder": holder})["lease_id"]
+    def take_lease(self, holder: str, join: bool = False) -> None:
+        self.lease = self.call("POST", "/api/rig/lease", {"holder": holder, "join": join})["lease_id"]
+
+    def wait_run(self, run_id: int, timeout: float = 300.0) -> dict:
+        """The run once it is no longer queued or running (scripts that launch and wait)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            run = self.call("GET", f"/api/runs/{run_id}")
+            if run["status"] not in ("queued", "running"):
+                return run
+            if time.monotonic() > deadline:
+                raise ApiError(f"run {run_id} is still {run['status']} after {timeout:.0f} s")
+            time.sleep(0.5)
 
 
 def render(state: dict | None, log: list[str], jog_mm: float) -> str:

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import asyncio
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
+from typing import Any
 
 from fastapi import FastAPI
 from fastapi.responses import FileResponse
+from fastapi.staticfiles import StaticFiles
 
 import lcn_core
 from app.api import curricula, evaluations, health, jobs, policies, rig, runs, session
@@ -21,6 +24,7 @@ from app.db.engine import session_scope
 from app.db.session import open_registry
 from app.jobs.runner import JobRunner
 from app.rig_service import RigService, open_rig
+from app.viz import proxy
 from lcn_core.errors import ConfigError
 from lcn_core.rig.apt.kdc101 import RigError
 
@@ -47,6 +51,20 @@ def open_rig_service(settings: Settings, factory) -> tuple[RigService | None, st
     return RigService(rig, factory, lease_s=settings.rig_lease_s), None
 
 
+async def start_viz(app: FastAPI, settings: Settings, factory) -> tuple[Any, str | None]:
+    """The viser scene, or None and why (the API works without it)."""
+    if not settings.viser:
+        return None, "it is switched off (LCN_VISER=false)"
+    from app.viz.service import DashboardViz
+
+    try:
+        viz = DashboardViz(factory, lambda: app.state.rig, app.state.jobs.submit_training)
+        return await asyncio.to_thread(viz.start), None
+    except OSError as error:
+        log.error("the viser scene could not start: %s", error)
+        return None, f"it could not start: {error}"
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The dashboard service for ``settings`` (defaults from ``LCN_*`` variables)."""
     settings = settings or Settings()
@@ -64,7 +82,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.jobs = JobRunner(settings, factory)
         app.state.jobs.start()
         app.state.rig, app.state.rig_error = open_rig_service(settings, factory)
+        app.state.viz, app.state.viz_error = await start_viz(app, settings, factory)
         yield
+        if app.state.viz is not None:
+            await asyncio.to_thread(app.state.viz.stop)
         if app.state.rig is not None:
             app.state.rig.close()
         app.state.jobs.stop()
@@ -75,13 +96,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.credentials = credentials
     app.state.run_cache = RunAnswerCache()
     app.state.rig, app.state.rig_error = None, "the rig is not started yet"
+    app.state.viz, app.state.viz_error = None, "it is not started yet"
     install_error_handlers(app)
-    for module in (health, session, runs, jobs, curricula, evaluations, policies, rig):
+    for module in (health, session, runs, jobs, curricula, evaluations, policies, rig, proxy):
         app.include_router(module.router)
+    app.mount("/static", StaticFiles(directory=FRONTEND_DIR), name="static")
 
     @app.get("/", include_in_schema=False)
     def index() -> FileResponse:
-        return FileResponse(FRONTEND_DIR / "index.html")
+        return FileResponse(FRONTEND_DIR / "index.html", headers={"Cache-Control": "no-cache"})
 
     app.add_middleware(AccessGuard, credentials=credentials, allowed_hosts=settings.host_allow_list())
     return app

@@ -24,6 +24,7 @@ from lcn_core.rig.apt.kdc101 import RigError
 from lcn_core.rig.laser import RigRefused
 
 NEEDS_LEASE = {"arm", "goto", "jog", "fire", "home", "reset", "reset_robot"}
+DASHBOARD_HOLDER = "dashboard"  # the browser panel's tabs and its viser scene: one operator
 COMMANDS = NEEDS_LEASE | {"disarm", "stop", "estop"}
 
 
@@ -112,11 +113,15 @@ class RigService:
         self._deploy_stop = threading.Event()
 
     # -- the lease ----------------------------------------------------------------------------
-    def acquire(self, holder: str, lease_id: str | None = None) -> Lease:
-        """Take the free (or expired) lease, or renew your own; another holder's is a conflict."""
+    def acquire(self, holder: str, lease_id: str | None = None, join: bool = False) -> Lease:
+        """Take the free (or expired) lease, or renew your own; another holder's is a conflict.
+        ``join``: a live lease of the same holder is shared rather than refused (the dashboard's
+        panel tabs and viser scene are one operator at one screen)."""
         with self._lock:
             now = time.monotonic()
             current = self.lease
+            if join and current is not None and current.expires_at > now and current.holder == holder:
+                lease_id = current.lease_id
             if current is not None and current.expires_at > now and current.lease_id != lease_id:
                 raise LeaseConflict(
                     f"{current.holder!r} controls the rig for {current.expires_in():.0f} s more "

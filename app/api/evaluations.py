@@ -9,7 +9,7 @@ from fastapi import APIRouter, Query
 
 from app.api.deps import AppSettings, Index, Registry, RunId, Runner, visible_run
 from app.api.errors import FieldError, Invalid, NotFound, responses
-from app.api.runs import run_out
+from app.api.runs import run_out, run_page
 from app.api.schemas import (
     EvaluationLaunch,
     EvaluationOut,
@@ -75,9 +75,7 @@ async def list_evaluations(
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
     offset: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
 ) -> RunPage:
-    items = repository.list_runs(session, limit=limit, offset=offset, kind="evaluate")
-    total = repository.count_runs(session, kind="evaluate")
-    return RunPage(items=[run_out(r) for r in items], total=total, limit=limit, offset=offset)
+    return run_page(session, limit, offset, kind="evaluate")
 
 
 @router.get("/{run_id}", response_model=EvaluationOut, responses=responses(404))

@@ -62,6 +62,8 @@ async def stream(
     while not await request.is_disconnected():
         status, rows = _poll(factory, run_id, cursor)  # in the loop: see app.api.deps
         if status != last_status:
+            if last_status is not None:  # a cached answer from before the change is stale now
+                request.app.state.run_cache.forget(run_id)
             last_status = status
             yield format_event("status", {**status, "episodes": cursor}, cursor)
         for row in rows:

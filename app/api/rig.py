@@ -12,11 +12,12 @@ from __future__ import annotations
 from dataclasses import asdict
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Header, Request, Response
+from fastapi import APIRouter, Header, Query, Request, Response
 from starlette.concurrency import run_in_threadpool
 
 from app.api.errors import Conflict, Invalid, Unavailable, responses
 from app.api.schemas import (
+    AuditOut,
     DeployLaunch,
     FireOut,
     FireRequest,
@@ -29,6 +30,8 @@ from app.api.schemas import (
     RunOut,
 )
 from app.api.security import AUTH_SCOPE_KEY
+from app.db import repository
+from app.db.engine import session_scope
 from app.rig_service import RigService
 from lcn_core.rig.apt.kdc101 import RigError
 from lcn_core.rig.laser import RigRefused
@@ -86,12 +89,23 @@ async def rig_state(request: Request) -> RigState:
     return state_out(rig_service(request))
 
 
+@router.get("/audit", response_model=list[AuditOut])
+async def audit_log(
+    request: Request,
+    limit: Annotated[int, Query(ge=1, le=500)] = 50,
+    before_id: Annotated[int | None, Query(ge=1, le=2**62)] = None,
+) -> list[AuditOut]:
+    """Every rig command, refused ones included, newest first (``before_id`` pages back)."""
+    with session_scope(request.app.state.registry) as session:
+        return [AuditOut.model_validate(e) for e in repository.audit_entries(session, limit, before_id)]
+
+
 @router.post("/lease", response_model=LeaseOut)
 async def take_lease(body: LeaseRequest, request: Request, lease_id: LeaseHeader = None) -> LeaseOut:
     """Take control of the rig (or renew your lease: send its X-Rig-Lease)."""
     service = rig_service(request)
     try:
-        lease = service.acquire(body.holder, lease_id)
+        lease = service.acquire(body.holder, lease_id, join=body.join)
     except RigRefused as error:
         raise Conflict(str(error)) from None
     return LeaseOut(lease_id=lease.lease_id, holder=lease.holder, expires_in_s=lease.expires_in())
@@ -169,8 +183,6 @@ async def launch_deploy(body: DeployLaunch, request: Request, lease_id: LeaseHea
     lease; ``POST /api/runs/ID/cancel`` stops it (laser off)."""
     from app.api.evaluations import policy_file
     from app.api.runs import run_out
-    from app.db import repository
-    from app.db.engine import session_scope
     from lcn_core.rig.closed_loop import EdgeRule
     from lcn_core.rl.policies import resolve_policy
 

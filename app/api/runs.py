@@ -22,6 +22,7 @@ from app.api.schemas import (
     RunDetail,
     RunKind,
     RunLaunch,
+    RunListItem,
     RunOut,
     RunPage,
     RunStatus,
@@ -29,7 +30,7 @@ from app.api.schemas import (
     Tag,
     TrajectoryOut,
 )
-from app.api.trajectories import trajectory_out
+from app.api.trajectories import summaries, trajectory_out
 from app.config import Settings
 from app.db import repository
 from app.db.models import Artifact, EpisodeMetric, Run
@@ -82,10 +83,22 @@ async def list_runs(
     offset: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
 ) -> RunPage:
     """Newest first."""
-    filters = {"status": status, "kind": kind, "tag": tag, "text": q}
+    return run_page(session, limit, offset, status=status, kind=kind, tag=tag, text=q)
+
+
+def run_page(session: Any, limit: int, offset: int, **filters: Any) -> RunPage:
+    """One page of runs with the figures run tables show (stage, success)."""
     items = repository.list_runs(session, limit=limit, offset=offset, **filters)
     total = repository.count_runs(session, **filters)
-    return RunPage(items=[run_out(r) for r in items], total=total, limit=limit, offset=offset)
+    figures = repository.run_figures(session, [r.id for r in items])
+    rows = [list_item(r, *figures.get(r.id, (None, None))) for r in items]
+    return RunPage(items=rows, total=total, limit=limit, offset=offset)
+
+
+def list_item(run: Run, stage: int | None, success_rate: float | None) -> RunListItem:
+    if stage is None and isinstance(run.config.get("stage"), int):
+        stage = run.config["stage"]
+    return RunListItem(**run_out(run).model_dump(), stage=stage, success_rate=success_rate)
 
 
 def run_summary(settings: Settings, run_id: int) -> dict[str, Any] | None:
@@ -117,6 +130,7 @@ async def get_run(run_id: RunId, request: Request, session: Registry, settings: 
                 EvaluationResultOut.model_validate(e) for e in repository.evaluations_of(session, run_id)
             ],
             summary=run_summary(settings, run_id),
+            trajectories=summaries(session, run_id),
         )
         body = detail.model_dump_json().encode()
         cache.put(run_id, "detail", run.status, body)
@@ -168,13 +182,17 @@ async def run_events(
     run_id: RunId,
     request: Request,
     last_event_id: Annotated[str | None, Header(max_length=20)] = None,
+    since: Annotated[
+        int, Query(ge=0, le=2**31 - 1, description="Start after this many episodes (a plot has them).")
+    ] = 0,
 ) -> StreamingResponse:
     """Server-sent events: ``status`` (now and on every change), ``episode`` (each new one; the
     event id counts episodes, so reconnecting with ``Last-Event-ID`` resumes without gaps or
-    repeats) and ``end`` once the run has finished and every episode was sent."""
+    repeats) and ``end`` once the run has finished and every episode was sent. ``since`` is the
+    first connection's ``Last-Event-ID`` (a browser's EventSource cannot set the header)."""
     factory = request.app.state.registry
     await events.check_visible(factory, run_id)
-    cursor = int(last_event_id) if last_event_id and last_event_id.isdigit() else 0
+    cursor = int(last_event_id) if last_event_id and last_event_id.isdigit() else since
     return StreamingResponse(
         events.stream(request, factory, run_id, cursor),
         media_type="text/event-stream",

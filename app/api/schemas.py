@@ -145,8 +145,15 @@ class RunOut(BaseModel):
     resumed_from_id: int | None
 
 
+class RunListItem(RunOut):
+    stage: int | None = Field(None, description="The stage of the last episode (an evaluation's stage).")
+    success_rate: float | None = Field(
+        None, description="First evaluation's success rate (a training run's final policy)."
+    )
+
+
 class RunPage(BaseModel):
-    items: list[RunOut]
+    items: list[RunListItem]
     total: int
     limit: int
     offset: int
@@ -208,6 +215,15 @@ class EpisodeOut(BaseModel):
     wall_time: float | None
 
 
+class TrajectorySummary(BaseModel):
+    index: int
+    stage: int
+    target: tuple[float, float]
+    max_steps: int
+    outcome: str
+    steps: int
+
+
 class RunDetail(RunOut):
     config: dict[str, Any]
     package_version: str
@@ -219,6 +235,9 @@ class RunDetail(RunOut):
     artifacts: list[ArtifactOut]
     evaluations: list[EvaluationResultOut]
     summary: dict[str, Any] | None = Field(description="The run's summary.json, once it finished.")
+    trajectories: list[TrajectorySummary] = Field(
+        default_factory=list, description="Recorded episodes (GET .../trajectories/INDEX replays one)."
+    )
 
 
 class EpisodeSeries(BaseModel):
@@ -236,15 +255,6 @@ class CancelOut(BaseModel):
 
 
 # -- evaluations ----------------------------------------------------------------------------------
-class TrajectorySummary(BaseModel):
-    index: int
-    stage: int
-    target: tuple[float, float]
-    max_steps: int
-    outcome: str
-    steps: int
-
-
 class TrajectoryStepOut(BaseModel):
     model_config = ConfigDict(from_attributes=True)
 
@@ -372,6 +382,20 @@ class DeployLaunch(Strict):
 
 class LeaseRequest(Strict):
     holder: str = Field(min_length=1, max_length=80, description="Who takes control (shown to others).")
+    join: bool = Field(
+        False, description="Share a live lease of the same holder instead of refusing (the dashboard's tabs)."
+    )
+
+
+class AuditOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
+    id: int
+    at: UtcDateTime
+    actor: str
+    command: str
+    arguments: dict[str, Any]
+    result: str
 
 
 class LeaseOut(BaseModel):

@@ -103,6 +103,16 @@ def host_name(value: str) -> str:
     return value.rsplit(":", 1)[0] if value.count(":") == 1 else value
 
 
+def session_cookie(headers: dict[str, str]) -> Any:
+    """The session cookie's morsel, or None (a malformed Cookie header is the same as none)."""
+    cookies = SimpleCookie()
+    try:
+        cookies.load(headers.get("cookie", ""))
+    except Exception:
+        return None
+    return cookies.get(SESSION_COOKIE)
+
+
 def error_body(status: int, code: str, message: str) -> bytes:
     """The service's one error format (see :mod:`app.api.errors`)."""
     return json.dumps({"status": status, "error": code, "message": message, "fields": []}).encode()
@@ -117,6 +127,9 @@ class AccessGuard:
         self.allowed_hosts = allowed_hosts
 
     async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+        if scope["type"] == "websocket":
+            await self._websocket(scope, receive, send)
+            return
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
@@ -147,12 +160,7 @@ class AccessGuard:
             scope[AUTH_SCOPE_KEY] = "bearer"
             await self.app(scope, receive, send)
             return
-        cookies = SimpleCookie()
-        try:
-            cookies.load(headers.get("cookie", ""))
-        except Exception:  # a malformed Cookie header is the same as none
-            cookies = SimpleCookie()
-        session = cookies.get(SESSION_COOKIE)
+        session = session_cookie(headers)
         if session is not None and self.credentials.session_ok(session.value):
             if method not in SAFE_METHODS and not self.credentials.csrf_ok(headers.get(CSRF_HEADER)):
                 await self._reply(
@@ -177,6 +185,29 @@ class AccessGuard:
             f"{message}: send 'Authorization: Bearer TOKEN' or log in at /login",
             [(b"www-authenticate", b'Bearer realm="lcn-lab"')],
         )
+
+    async def _websocket(self, scope: dict, receive: Any, send: Any) -> None:
+        """A websocket (the viser scene's) needs this Host, no foreign Origin (browsers always
+        send one), and the token or the session cookie; a refusal closes before the handshake,
+        which the browser sees as HTTP 403."""
+        headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope["headers"]}
+        origin = headers.get("origin")
+        allowed = host_name(headers.get("host", "")) in self.allowed_hosts and (
+            not origin or host_name(urlsplit(origin).netloc) in self.allowed_hosts
+        )
+        scheme, _, bearer = headers.get("authorization", "").partition(" ")
+        session = session_cookie(headers)
+        if allowed and scheme.lower() == "bearer" and self.credentials.token_ok(bearer.strip()):
+            scope[AUTH_SCOPE_KEY] = "bearer"
+        elif allowed and session is not None and self.credentials.session_ok(session.value):
+            scope[AUTH_SCOPE_KEY] = "cookie"
+        else:
+            log.warning("websocket %s refused (host, origin or credentials)", scope.get("path"))
+            message = await receive()
+            if message["type"] == "websocket.connect":
+                await send({"type": "websocket.close", "code": 1008})
+            return
+        await self.app(scope, receive, send)
 
     async def _token_login(self, send: Any, path: str, query: dict[str, list[str]]) -> None:
         """``/?token=...`` (the URL ``lcn serve`` prints): set the cookie, drop the token from the URL."""

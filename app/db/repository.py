@@ -443,3 +443,52 @@ def trajectory_step_counts(session: Session, trajectory_ids: Sequence[int]) -> d
         .group_by(TrajectoryStep.trajectory_id)
     )
     return dict(session.execute(query).all())
+
+
+def runs_with_trajectories(session: Session, limit: int = 50) -> list[tuple[Run, int]]:
+    """The newest visible runs that recorded episodes for replay, with how many."""
+    counts = (
+        select(Trajectory.run_id, func.count().label("count"))
+        .where(Trajectory.run_id.is_not(None))
+        .group_by(Trajectory.run_id)
+        .subquery()
+    )
+    query = (
+        select(Run, counts.c.count)
+        .join(counts, counts.c.run_id == Run.id)
+        .where(Run.deleted_at.is_(None))
+        .order_by(Run.id.desc())
+        .limit(limit)
+    )
+    return [(run, int(count)) for run, count in session.execute(query)]
+
+
+def audit_entries(session: Session, limit: int = 50, before_id: int | None = None) -> list[AuditEntry]:
+    """The audit log, newest first (``before_id`` pages further back)."""
+    query = select(AuditEntry).order_by(AuditEntry.id.desc()).limit(limit)
+    if before_id is not None:
+        query = query.where(AuditEntry.id < before_id)
+    return list(session.scalars(query))
+
+
+def run_figures(session: Session, run_ids: Sequence[int]) -> dict[int, tuple[int | None, float | None]]:
+    """Per run: the stage of its last episode and its first evaluation's success rate (a
+    training run's final policy; an evaluation's first step limit), for run tables."""
+    if not run_ids:
+        return {}
+    last_stage = (
+        select(EpisodeMetric.stage)
+        .where(EpisodeMetric.run_id == Run.id)
+        .order_by(EpisodeMetric.index.desc())
+        .limit(1)
+        .scalar_subquery()
+    )
+    first_success = (
+        select(Evaluation.success_rate)
+        .where(Evaluation.run_id == Run.id)
+        .order_by(Evaluation.id)
+        .limit(1)
+        .scalar_subquery()
+    )
+    query = select(Run.id, last_stage, first_success).where(Run.id.in_(run_ids))
+    return {run_id: (stage, success) for run_id, stage, success in session.execute(query)}

@@ -395,6 +395,13 @@ class SimulatedRig(Rig):
     def known_pose(self) -> RobotPose:
         return self.true_pose()  # the twin knows its robot
 
+    def camera_view(self) -> tuple[Any, Any] | None:
+        """A frame of the robot now and the calibration that maps it to mm (None: no camera)."""
+        if self.camera is None:
+            return None
+        truth = self.true_pose()
+        return self.camera.render((*truth.middle, truth.angle_deg), truth.target), self.tracker.calibration
+
     def true_pose(self) -> RobotPose:
         with self._lock_env:
             x, y, a = self.env.pose

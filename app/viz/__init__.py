@@ -1,0 +1,1 @@
+"""The viser scene of the dashboard and its authenticated relay."""

@@ -1,0 +1,105 @@
+"""The viser page on the API's own port: ``/viser/`` serves the installed viser client, and the
+websocket at ``/viser`` is relayed to the loopback-only viser server.
+
+The relay is where viser gets its security: :class:`~app.api.security.AccessGuard` has already
+checked the Host, the Origin and the token or session cookie before a socket reaches it. The
+client offers the ``viser-v<version>`` subprotocol; it is forwarded, or viser closes with 1002.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import functools
+from pathlib import Path
+from typing import Any
+
+import viser
+import websockets
+from fastapi import APIRouter, Request, WebSocket, WebSocketDisconnect
+from fastapi.responses import HTMLResponse, RedirectResponse
+
+from app.api.errors import Unavailable, responses
+
+router = APIRouter(tags=["scene"])
+
+
+@functools.cache
+def client_page() -> str:
+    """The installed viser's own client (page and server must be the same version)."""
+    return (Path(viser.__file__).parent / "client" / "build" / "index.html").read_text()
+
+
+def dashboard_viz(request_or_socket: Any) -> Any:
+    viz = getattr(request_or_socket.app.state, "viz", None)
+    if viz is None:
+        raise Unavailable(f"the viser scene is not running: {request_or_socket.app.state.viz_error}")
+    return viz
+
+
+@router.get("/viser", include_in_schema=False)
+async def viser_redirect() -> RedirectResponse:
+    return RedirectResponse("/viser/", status_code=307)
+
+
+@router.get("/viser/", include_in_schema=False)
+async def viser_page(request: Request) -> HTMLResponse:
+    dashboard_viz(request)
+    return HTMLResponse(client_page(), headers={"Cache-Control": "no-store"})
+
+
+@router.get("/api/viz/scene", responses=responses(401, 503))
+async def scene_state(request: Request) -> dict[str, Any]:
+    """What the viser scene shows now: the robot's pose and legs, the target, the laser spot,
+    the trail, the replay step, and how many browsers are connected."""
+    return await asyncio.to_thread(dashboard_viz(request).state)
+
+
+async def _pump_to_upstream(socket: WebSocket, upstream: Any) -> None:
+    while True:
+        message = await socket.receive()
+        if message["type"] == "websocket.disconnect":
+            return
+        data = message.get("bytes")
+        await upstream.send(data if data is not None else message.get("text", ""))
+
+
+async def _pump_to_browser(socket: WebSocket, upstream: Any) -> None:
+    async for data in upstream:
+        if isinstance(data, bytes):
+            await socket.send_bytes(data)
+        else:
+            await socket.send_text(data)
+
+
+@router.websocket("/viser")
+@router.websocket("/viser/")
+async def viser_socket(socket: WebSocket) -> None:
+    viz = getattr(socket.app.state, "viz", None)
+    if viz is None:
+        await socket.close(code=1011, reason="the viser scene is not running")
+        return
+    offered = list(socket.scope.get("subprotocols", []))
+    try:
+        upstream = await websockets.connect(
+            f"ws://127.0.0.1:{viz.port}", subprotocols=offered or None, max_size=None, compression=None
+        )
+    except (OSError, websockets.InvalidHandshake) as error:
+        await socket.close(code=1011, reason=f"viser refused: {error}"[:120])
+        return
+    async with upstream:
+        await socket.accept(subprotocol=upstream.subprotocol)
+        tasks = [
+            asyncio.create_task(_pump_to_upstream(socket, upstream)),
+            asyncio.create_task(_pump_to_browser(socket, upstream)),
+        ]
+        done, pending = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+        for task in pending:
+            task.cancel()
+        for task in (*done, *pending):
+            with contextlib.suppress(
+                asyncio.CancelledError, WebSocketDisconnect, websockets.ConnectionClosed, RuntimeError
+            ):
+                await task
+    with contextlib.suppress(RuntimeError):
+        await socket.close()

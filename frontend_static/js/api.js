@@ -1,0 +1,66 @@
+// The documented HTTP API, as the panel uses it: the session cookie, the CSRF header on
+// changes, and errors turned into words (the service's one format: status, error, message, fields).
+
+export class ApiError extends Error {
+  constructor(status, body) {
+    super(describeBody(status, body));
+    this.status = status;
+    this.body = body;
+  }
+}
+
+function describeBody(status, body) {
+  const fields = (body && body.fields) || [];
+  if (fields.length) {
+    const details = fields.map((f) => `${f.field}: ${f.message}${f.allowed ? ` (allowed: ${f.allowed})` : ""}`);
+    return `Not accepted: ${details.join("; ")}`;
+  }
+  return body && body.message ? body.message : `the server answered HTTP ${status}`;
+}
+
+export function csrfToken() {
+  const match = document.cookie.match(/(?:^|;\s*)lcn_csrf=([^;]+)/);
+  return match ? decodeURIComponent(match[1]) : "";
+}
+
+export function loginUrl() {
+  const here = location.pathname + location.search + location.hash;
+  return "/login?next=" + encodeURIComponent(here);
+}
+
+export async function api(method, path, body = undefined, extraHeaders = {}) {
+  const headers = { Accept: "application/json", ...extraHeaders };
+  if (method !== "GET") headers["X-CSRF-Token"] = csrfToken();
+  if (body !== undefined) headers["Content-Type"] = "application/json";
+  let reply;
+  try {
+    reply = await fetch(path, {
+      method, headers, credentials: "same-origin",
+      body: body === undefined ? undefined : JSON.stringify(body),
+    });
+  } catch (error) {
+    throw new ApiError(0, { message: `the server cannot be reached (${error.message})` });
+  }
+  if (reply.status === 401) {
+    location.assign(loginUrl());
+    throw new ApiError(401, { message: "not logged in" });
+  }
+  if (reply.status === 204) return null;
+  const text = await reply.text();
+  let data = null;
+  try { data = text ? JSON.parse(text) : null; } catch { data = { message: text.slice(0, 300) }; }
+  if (!reply.ok) throw new ApiError(reply.status, data);
+  return data;
+}
+
+export const get = (path) => api("GET", path);
+export const post = (path, body, headers) => api("POST", path, body === undefined ? {} : body, headers);
+
+export function query(params) {
+  const search = new URLSearchParams();
+  for (const [key, value] of Object.entries(params)) {
+    if (value !== undefined && value !== null && value !== "") search.set(key, value);
+  }
+  const text = search.toString();
+  return text ? `?${text}` : "";
+}

@@ -1,0 +1,255 @@
+"""The control panel and the viser scene in a real browser: Debian's Chromium driven by
+Playwright against a real ``lcn serve`` (simulated rig, SQLite registry, job workers)."""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+import re
+import time
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from app.console import RigClient
+from app.viz.chromium import launch, missing_reason
+from tests.serving import lcn_serve
+
+pytestmark = pytest.mark.slow
+TOKEN = "browser-token-0123456789abcdef"
+SHORT = {"preset": "fast", "stage": 1, "eval_every": 100_000, "eval_episodes": 100}
+
+_missing = missing_reason()
+if _missing:
+    if os.environ.get("LCN_REQUIRE_BROWSER") == "1":
+        raise RuntimeError(_missing + " (LCN_REQUIRE_BROWSER=1)")
+    pytest.skip(_missing, allow_module_level=True)
+
+from playwright.sync_api import expect, sync_playwright  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    with lcn_serve(tmp_path_factory.mktemp("browser"), token=TOKEN, rig_time_scale="4") as base:
+        yield base
+
+
+@pytest.fixture(scope="module")
+def rest(server):
+    return RigClient(server, TOKEN)
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with sync_playwright() as playwright:
+        chromium = launch(playwright)
+        yield chromium
+        chromium.close()
+
+
+@pytest.fixture
+def page(browser, server):
+    """A logged-in tab (the token URL that ``lcn serve`` prints); its console errors fail the test."""
+    context = browser.new_context(viewport={"width": 1280, "height": 800})
+    tab = context.new_page()
+    errors: list[str] = []
+    tab.on("pageerror", lambda error: errors.append(str(error)))
+    tab.goto(f"{server}/?token={TOKEN}")
+    expect(tab.get_by_role("heading", name="Runs")).to_be_visible()
+    yield tab
+    context.close()
+    assert not errors, f"the page raised: {errors}"
+
+
+def test_without_the_token_the_panel_shows_the_login_page(browser, server):
+    context = browser.new_context(viewport={"width": 1280, "height": 800})
+    tab = context.new_page()
+    tab.goto(f"{server}/#/rig")
+    expect(tab.get_by_label("Access token")).to_be_visible()
+    assert "/login" in tab.url
+    refused = tab.evaluate("fetch('/api/runs').then(r => r.status)")
+    assert refused == 401
+    assert tab.evaluate("fetch('/viser/').then(r => r.status)") == 401
+    tab.get_by_label("Access token").fill("not-the-token-at-all")
+    tab.get_by_role("button", name="Log in").click()
+    expect(tab.get_by_role("alert")).to_contain_text("wrong token")
+    tab.get_by_label("Access token").fill(TOKEN)
+    tab.get_by_role("button", name="Log in").click()
+    expect(tab.get_by_role("heading", name="Runs")).to_be_visible()
+    assert tab.evaluate("fetch('/api/runs').then(r => r.status)") == 200
+    context.close()
+
+
+def test_launch_a_short_curriculum_and_watch_it_live(page, rest):
+    page.goto(page.url.split("#")[0] + "#/launch")
+    form = page.locator("#launch-form")
+    form.locator("select[name=stage]").select_option("1")
+    form.locator("input[name=seed]").fill("-3")
+    form.get_by_role("button", name="Launch").click()
+    expect(page.locator(".notice[data-kind=error]")).to_contain_text("Seed: must be ≥ 0")
+    assert rest.call("GET", "/api/runs?kind=train")["total"] == 0  # refused in the browser: nothing sent
+
+    form.locator("input[name=seed]").fill("11")
+    form.locator("input[name=episodes]").fill("20000")
+    page.locator("summary", has_text="Advanced").click()
+    form.locator("input[name=eval_episodes]").fill("100")
+    form.get_by_role("button", name="Check").click()
+    expect(page.locator("#resolved")).to_contain_text('"episodes": 20000')
+    form.get_by_role("button", name="Launch").click()
+    page.wait_for_url(re.compile(r"#/run/\d+$"))
+    run_id = int(page.url.rsplit("/", 1)[1])
+    # episodes arrive over server-sent events while the run trains: the counter says "(live)"
+    expect(page.locator("#live-count")).to_contain_text("(live)", timeout=90_000)
+    expect(page.locator("#episodes tbody tr").first).to_be_visible()
+    assert page.locator("#curves canvas").count() >= 1
+    first = int(page.locator("#live-count").inner_text().split()[0])
+    page.wait_for_function(
+        f"parseInt(document.querySelector('#live-count').textContent) > {first}", timeout=60_000
+    )
+    assert rest.call("GET", f"/api/runs/{run_id}")["status"] == "running"
+    page.get_by_role("button", name="Cancel").click()
+    expect(page.locator("h1 .badge")).to_have_text(re.compile("cancel"), timeout=60_000)
+    final = rest.wait_run(run_id)
+    assert final["status"] in ("cancelled", "interrupted") and final["episode_count"] > first
+    expect(page.get_by_role("button", name="Resume from checkpoint")).to_be_visible()
+
+
+def scene_pixels(page) -> np.ndarray:
+    """The viser scene's canvas (the iframe's left part, without its side panel), as RGB."""
+    box = page.locator("#viser-frame").bounding_box()
+    clip = {
+        "x": box["x"] + 10,
+        "y": box["y"] + 10,
+        "width": box["width"] * 0.55,
+        "height": box["height"] - 20,
+    }
+    time.sleep(1.0)  # software WebGL: let the last frame draw
+    return np.asarray(Image.open(io.BytesIO(page.screenshot(clip=clip))).convert("RGB"))
+
+
+def scene_state(rest: RigClient) -> dict:
+    return rest.call("GET", "/api/viz/scene")
+
+
+def wait_scene(rest: RigClient, condition, timeout: float = 10) -> dict:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        state = scene_state(rest)
+        if condition(state):
+            return state
+        time.sleep(0.1)
+    raise AssertionError(f"the scene never got there: {state}")
+
+
+def test_rig_page_fires_legs_by_button_and_key_and_space_latches_the_estop(page, rest):
+    page.goto(page.url.split("#")[0] + "#/rig")
+    viser = page.frame_locator("#viser-frame")
+    expect(viser.get_by_role("button", name="Fire middle")).to_be_visible(timeout=30_000)
+    page.locator("#on-time").fill("0.1")
+    page.locator("#arm").click()
+    expect(page.locator("#rig-state")).to_contain_text("ARMED")
+
+    scene_before = scene_pixels(page)
+    for how in ("button", "key"):
+        for leg, name in ((2, "middle"), (1, "left"), (3, "right")):
+            before = scene_state(rest)
+            if how == "button":
+                page.locator(f"#fire-{leg}").click()
+            else:
+                page.locator("h2", has_text="Fire a leg").click()  # the focus on the page, not in a field
+                page.keyboard.press(str(leg))
+            said = f"Fired leg {leg} ({name}): the spot hit the {name} leg"
+            expect(page.locator("#rig-message")).to_contain_text(said)
+            after = wait_scene(rest, lambda s, before=before: s["pose_updates"] > before["pose_updates"])
+            if leg == 2:  # forward 2 mm, same heading
+                assert math.dist(after["robot_mm"], before["robot_mm"]) == pytest.approx(2.0, abs=1e-6)
+                assert after["robot_angle_deg"] == before["robot_angle_deg"]
+            else:  # a 25 degree turn on the spot
+                assert abs(after["robot_angle_deg"] - before["robot_angle_deg"]) == pytest.approx(25.0)
+            x, y = after["robot_mm"]  # the viser scene's own status line shows the same pose
+            expect(viser.get_by_text(f"robot at ({x:.2f}, {y:.2f}) mm")).to_be_visible()
+    assert rest.call("GET", "/api/rig")["fires"] == 6
+    changed = np.abs(scene_pixels(page).astype(int) - scene_before.astype(int)).max(axis=2) > 40
+    assert changed.sum() > 200, "the robot did not move on the scene's canvas"
+
+    page.locator("#jog-step").click()  # typing in a field: the keys are the field's
+    page.keyboard.press("2")
+    page.keyboard.press("ArrowUp")
+    time.sleep(1.0)
+    assert rest.call("GET", "/api/rig")["fires"] == 6
+    assert page.locator("#jog-step").input_value() == "12"  # the field took the key
+    page.locator("h2", has_text="Laser").click()
+    page.keyboard.press("ArrowRight")  # a 12 mm jog: refused, in words, and nothing moves
+    expect(page.locator("#rig-message")).to_contain_text("Not accepted: dx_mm")
+    expect(page.locator("#rig-message")).to_contain_text("allowed: <= 10")
+    page.locator("#jog-step").fill("1")
+
+    spot = rest.call("GET", "/api/rig")["spot_mm"]
+    page.locator("h2", has_text="Laser").click()
+    page.keyboard.press("ArrowRight")
+    expect(page.locator("#rig-message")).to_contain_text("Laser at")
+    jogged = rest.call("GET", "/api/rig")["spot_mm"]
+    assert jogged[0] - spot[0] == pytest.approx(1.0, abs=0.01) and jogged[1] == pytest.approx(
+        spot[1], abs=0.01
+    )
+    wait_scene(rest, lambda s: s["spot_mm"] == pytest.approx(jogged, abs=1e-6))
+
+    viser.get_by_role("button", name="Fire right").click()  # the viser scene's own button
+    wait_scene(rest, lambda s: "fire ok: hit right" in s["last_message"])
+    assert rest.call("GET", "/api/rig")["fires"] == 7
+
+    page.keyboard.press("Space")
+    expect(page.locator("#rig-state")).to_contain_text("ESTOPPED")
+    expect(page.locator("#rig-badge")).to_contain_text("ESTOPPED")
+    page.locator("#fire-2").click()
+    expect(page.locator("#rig-message")).to_contain_text("estopped")  # refused, in words
+    assert rest.call("GET", "/api/rig")["interlock"] == "estopped"
+    assert rest.call("GET", "/api/rig")["fires"] == 7
+    page.locator("#reset").click()
+    expect(page.locator("#rig-state")).to_contain_text("DISARMED")
+    expect(page.locator("#audit-rows")).to_contain_text("estop")
+
+
+def test_replay_an_evaluation_trajectory_step_by_step(page, rest):
+    body = {"baseline": "greedy", "stage": 4, "episodes": 200, "max_steps": [20], "trajectories": 2}
+    run_id = rest.call("POST", "/api/evaluations", body)["id"]
+    assert rest.wait_run(run_id)["status"] == "succeeded"
+    recorded = rest.call("GET", f"/api/runs/{run_id}/trajectories/1")
+    page.goto(page.url.split("#")[0] + f"#/replay?run={run_id}&index=1")
+    last = len(recorded["poses"]) - 1
+    expect(page.locator("#replay-step-label")).to_have_text(f"step 0 of {last}")
+    page.locator("#replay-next").click()
+    page.locator("#replay-next").click()
+    expect(page.locator("#replay-step-label")).to_have_text(f"step 2 of {last}")
+    pose = recorded["poses"][2]
+    expect(page.locator("#replay-step-info")).to_contain_text(f"x {pose['x']:.1f}, y {pose['y']:.1f}")
+    page.locator("#replay-prev").click()
+    expect(page.locator("#replay-step-label")).to_have_text(f"step 1 of {last}")
+    page.locator("#replay-play").click()
+    expect(page.locator("#replay-step-label")).to_have_text(f"step {last} of {last}", timeout=30_000)
+    expect(page.locator("#replay-play")).to_have_text("Play")
+
+
+def test_compare_two_runs(page, rest):
+    ids = [
+        rest.call("POST", "/api/runs", {**SHORT, "episodes": 30, "seed": seed, "name": f"compare {seed}"})[
+            "id"
+        ]
+        for seed in (3, 4)
+    ]
+    for run_id in ids:
+        assert rest.wait_run(run_id)["status"] == "succeeded"
+    page.goto(page.url.split("#")[0] + "#/runs?kind=train")
+    for run_id in ids:
+        page.get_by_label(f"select run {run_id}").check()
+    page.get_by_role("button", name="Compare selected").click()
+    page.wait_for_url(re.compile(r"#/compare\?ids="))
+    diff = page.locator("#compare-diff")
+    expect(diff).to_contain_text("seed")
+    rows = diff.locator("tbody tr").all_inner_texts()
+    assert any(row.startswith("seed") and "3" in row and "4" in row for row in rows)
+    assert not any("gamma" in row for row in rows)  # the same in both: not shown
+    assert page.locator("#compare-chart canvas").count() >= 1
+    expect(page.locator("#compare-summary")).to_contain_text("compare 3")

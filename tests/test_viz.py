@@ -1,0 +1,209 @@
+"""The viser scene and its controls, without a browser: the scene follows the rig, the viser
+controls share the dashboard's lease, replay and launch work, and the websocket relay lets in
+only an authenticated, same-origin client (real viser server, real sockets)."""
+
+from __future__ import annotations
+
+import math
+import time
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+from starlette.websockets import WebSocketDisconnect
+
+from app.config import Settings
+from app.db import repository
+from app.db.engine import session_scope
+from app.main import create_app
+from app.viz.geometry import SceneFrame, ray_hits_floor
+from app.viz.panel import running_mean
+from lcn_core.rl.trainer import EpisodeRecord
+
+TOKEN = "viz-token-0123456789abcdef"
+PROTOCOL = "viser-v1.1.1"
+SOCKET = "ws://127.0.0.1:8000/viser"  # the Host the server allows (TestClient would say "testserver")
+
+
+@pytest.fixture
+def api(tmp_path):
+    settings = Settings(data_dir=tmp_path, token=TOKEN, run_jobs=False)
+    with TestClient(create_app(settings), base_url="http://127.0.0.1:8000") as client:
+        client.headers["Authorization"] = f"Bearer {TOKEN}"
+        yield client
+
+
+def wait_for(condition, timeout=5.0, what="the condition"):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = condition()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"{what} did not happen within {timeout} s")
+
+
+def dashboard_lease(api) -> dict[str, str]:
+    lease = api.post("/api/rig/lease", json={"holder": "dashboard", "join": True}).json()
+    return {"X-Rig-Lease": lease["lease_id"]}
+
+
+def test_scene_frame_round_trips_and_clicks_land_on_the_floor():
+    frame = SceneFrame()
+    assert frame.centre_mm == (45.0, 35.0) and frame.radius_mm == 25.0
+    assert frame.to_scene(45.0, 35.0) == (0.0, 0.0, 0.0)
+    assert frame.to_mm(*frame.to_scene(51.5, 20.25)[:2]) == pytest.approx((51.5, 20.25))
+    assert frame.sim_to_scene(250.0, 250.0) == pytest.approx((0.0, 0.0, 0.0))
+    assert ray_hits_floor((0.5, -0.5, 4.0), (0.0, 0.0, -1.0)) == (0.5, -0.5)
+    assert ray_hits_floor((0.0, 0.0, 4.0), (0.0, 0.0, 1.0)) is None  # looking up: no floor
+    assert running_mean(np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0]), 5).tolist() == pytest.approx(
+        [1.0, 1.5, 2.0, 2.5, 3.0, 4.0]
+    )
+
+
+def test_the_scene_follows_the_rig(api):
+    scene = api.get("/api/viz/scene").json()
+    start = api.get("/api/rig").json()
+    assert scene["robot_mm"] == pytest.approx(start["pose"]["middle"])
+    assert scene["target_mm"] == pytest.approx(start["pose"]["target"])
+    headers = dashboard_lease(api)
+    api.post("/api/rig/arm", headers=headers)
+    fired = api.post("/api/rig/fire", json={"leg": 2, "duration_s": 0.05}, headers=headers).json()
+    assert fired["fire"]["hit"] == "middle"
+    after = fired["state"]["pose"]["middle"]
+    moved = wait_for(
+        lambda: (s := api.get("/api/viz/scene").json())["robot_mm"] == pytest.approx(after) and s,
+        what="the scene showing the new pose",
+    )
+    assert math.dist(moved["robot_mm"], start["pose"]["middle"]) == pytest.approx(2.0)
+    assert moved["trail_points"] == 2 and moved["legs_mm"][1] == pytest.approx(after)
+    assert moved["spot_mm"] == pytest.approx(fired["state"]["spot_mm"], abs=1e-6)
+    assert "ARMED" in moved["status"] and "fires 1" in wait_for(
+        lambda: "fires 1" in (t := api.get("/api/viz/scene").json()["status"]) and t
+    )
+
+
+def test_viser_controls_share_the_dashboard_lease_and_refuse_in_words(api):
+    panel = api.app.state.viz.panel
+    headers = dashboard_lease(api)  # the panel page holds the lease ...
+    assert panel.command(None, "arm")  # ... and the viser scene joins it
+    assert panel.command(None, "fire", leg=1, duration_s=0.05)
+    assert panel.last_message == "fire ok: hit left"
+    assert api.get("/api/rig").json()["lease_holder"] == "dashboard"
+    assert api.post("/api/rig/fire", json={"leg": 2, "duration_s": 0.05}, headers=headers).status_code == 200
+
+    api.delete("/api/rig/lease", headers=headers)
+    api.post("/api/rig/lease", json={"holder": "alice"})  # somebody else takes control
+    assert not panel.command(None, "fire", leg=2, duration_s=0.05)
+    assert panel.last_message.startswith("fire refused: 'alice' controls the rig")
+    assert api.get("/api/rig").json()["fires"] == 2  # nothing fired
+    assert panel.command(None, "estop")  # making the rig safe needs no lease
+    assert api.get("/api/rig").json()["interlock"] == "estopped"
+
+
+def test_a_click_on_the_scene_aims_the_laser(api):
+    panel = api.app.state.viz.panel
+    click = SimpleNamespace(ray_origin=(0.3, -0.2, 5.0), ray_direction=(0.0, 0.0, -1.0), client=None)
+    panel._on_scene_click(click)
+    spot = api.get("/api/rig").json()["spot_mm"]
+    assert spot == pytest.approx((48.0, 33.0), abs=0.01)  # 0.1 scene unit = 1 mm from the centre
+    assert wait_for(lambda: api.get("/api/viz/scene").json()["spot_mm"] == pytest.approx(spot, abs=1e-6))
+
+
+def test_replay_steps_the_ghost_through_a_recorded_episode(api):
+    factory = api.app.state.registry
+    rows = [
+        {"step": i, "x": 250.0 + 10 * i, "y": 250.0, "a": -90.0, "action": 1, "reward": -1.0}
+        for i in range(6)
+    ]
+    rows[0]["action"], rows[-1]["termination"] = None, "target"
+    with session_scope(factory) as session:
+        run_id = repository.create_run(session, "evaluate", "replay me", {}, status="succeeded").id
+        repository.add_trajectory(session, rows, (320.0, 250.0), 1, 20, run_id=run_id)
+    panel = api.app.state.viz.panel
+    panel.refresh_lists(force=True)
+    label = next(o for o in panel.replay_run.options if o.startswith(f"{run_id} "))
+    panel.replay_run.value = label
+    replay = api.get("/api/viz/scene").json()["replay"]
+    assert replay["run_id"] == run_id and replay["step"] == 0 and replay["steps"] == 6
+    panel.replay_step.value = 3
+    replay = api.get("/api/viz/scene").json()["replay"]
+    assert replay["step"] == 3 and replay["x"] == 280.0 and replay["action"] == 1
+    assert "step 3 of 5" in panel.replay_info.content and "leg middle" in panel.replay_info.content
+    panel.replay_play.value = True
+    wait_for(lambda: api.get("/api/viz/scene").json()["replay"]["step"] == 5, what="Play reaching the end")
+    wait_for(lambda: not panel.replay_play.value, what="Play stopping at the end")
+
+
+def test_launch_a_curriculum_from_the_viser_panel(api):
+    panel = api.app.state.viz.panel
+    panel.episodes.value = 30
+    panel.seed.value = 5
+    panel._on_launch(None)
+    assert panel.launch_result.content.startswith("Queued run")
+    run = api.get("/api/runs?kind=train").json()["items"][0]
+    detail = api.get(f"/api/runs/{run['id']}").json()
+    assert detail["status"] == "queued" and "viser" in detail["tags"]
+    assert detail["config"]["stage_overrides"] == {"0": {"episodes": 30}} and detail["config"]["seed"] == 5
+    assert panel.curves_run.value.startswith(f"{run['id']} ")
+
+    panel.overrides.value = '{"0": {"episodes": 0}}'
+    panel._on_launch(None)
+    assert "Not launched" in panel.launch_result.content and "episodes" in panel.launch_result.content
+    panel.overrides.value = "{not json"
+    panel._on_launch(None)
+    assert "stage overrides: must be JSON" in panel.launch_result.content
+    assert api.get("/api/runs?kind=train").json()["total"] == 1  # the refused launches queued nothing
+
+
+def test_the_curves_show_reward_its_average_and_q0(api):
+    factory = api.app.state.registry
+    episodes = [
+        EpisodeRecord(i, 1, float(i), 5, False, "truncated", float(i), 0.5 * i, 0.1, 5 * (i + 1), 0.1 * i)
+        for i in range(12)
+    ]
+    with session_scope(factory) as session:
+        run_id = repository.create_run(session, "train", "curves", {}, status="succeeded").id
+        repository.add_episodes(session, run_id, episodes)
+    panel = api.app.state.viz.panel
+    panel.refresh_lists(force=True)
+    panel.curves_run.value = next(o for o in panel.curves_run.options if o.startswith(f"{run_id} "))
+    index, reward, average, q0 = panel.curves.data
+    assert index.tolist() == list(range(12)) and reward[-1] == 11.0 and q0[-1] == 5.5
+    assert average[-1] == pytest.approx(np.mean([7, 8, 9, 10, 11]))
+
+
+def test_the_viser_socket_needs_the_token_and_this_origin(api):
+    bearer = {"Authorization": f"Bearer {TOKEN}"}
+    with api.websocket_connect(SOCKET, subprotocols=[PROTOCOL], headers=bearer) as socket:
+        assert socket.accepted_subprotocol == PROTOCOL
+        assert len(socket.receive_bytes()) > 0  # the scene's first messages, through the relay
+
+    anonymous = TestClient(api.app, base_url="http://127.0.0.1:8000")
+    with (
+        pytest.raises(WebSocketDisconnect) as refused,
+        anonymous.websocket_connect(SOCKET, subprotocols=[PROTOCOL]),
+    ):
+        pass
+    assert refused.value.code == 1008
+
+    cookie = api.app.state.credentials.session
+    with (
+        pytest.raises(WebSocketDisconnect),
+        anonymous.websocket_connect(
+            SOCKET,
+            subprotocols=[PROTOCOL],
+            headers={"Cookie": f"lcn_session={cookie}", "Origin": "http://evil.example"},
+        ),
+    ):
+        pass
+    with anonymous.websocket_connect(
+        SOCKET,
+        subprotocols=[PROTOCOL],
+        headers={"Cookie": f"lcn_session={cookie}", "Origin": "http://127.0.0.1:8000"},
+    ) as socket:
+        assert socket.accepted_subprotocol == PROTOCOL
+    assert anonymous.get("/viser/").status_code == 401
+    page = api.get("/viser/")
+    assert page.status_code == 200 and "<html" in page.text.lower()
