@@ -19,7 +19,10 @@ from app.db.engine import session_scope
 from app.main import create_app
 from app.viz.geometry import SceneFrame, ray_hits_floor
 from app.viz.panel import running_mean
+from app.viz.scene import CAMERA_PX_PER_MM, top_down_view
+from lcn_core.rig.rig import SimulatedRig
 from lcn_core.rl.trainer import EpisodeRecord
+from lcn_core.vision.synthetic import SyntheticCamera
 
 TOKEN = "viz-token-0123456789abcdef"
 PROTOCOL = "viser-v1.1.1"
@@ -60,6 +63,26 @@ def test_scene_frame_round_trips_and_clicks_land_on_the_floor():
     assert running_mean(np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0]), 5).tolist() == pytest.approx(
         [1.0, 1.5, 2.0, 2.5, 3.0, 4.0]
     )
+
+
+def test_the_camera_frame_lines_up_with_the_drawn_workspace():
+    """The background plane is the camera frame warped through its calibration: the robot's leg
+    pads in it sit where the scene draws the legs (rows run up in workspace y)."""
+    rig = SimulatedRig(camera=SyntheticCamera(noise_sigma=0.0))
+    try:
+        rig.reset_robot(seed=3, target_mm=(40.0, 45.0))
+        frame, calibration = rig.camera_view()
+        view, half = top_down_view(frame, calibration, SceneFrame())
+        pose = rig.true_pose()
+    finally:
+        rig.close()
+    rows, columns = np.nonzero(view[..., 0] < 50)  # the three dark leg pads
+    centre = SceneFrame().centre_mm
+    seen = (
+        centre[0] - half + columns.mean() / CAMERA_PX_PER_MM,
+        centre[1] - half + rows.mean() / CAMERA_PX_PER_MM,
+    )
+    assert math.dist(seen, pose.middle) < 0.2  # mm; the middle pad is the pads' centre
 
 
 def test_the_scene_follows_the_rig(api):

@@ -77,8 +77,8 @@ class RunLaunch(Strict):
     stage: Literal[1, 2, 3, 4] | None = Field(
         None, description="Train one stage (with episodes and/or steps)."
     )
-    episodes: int | None = Field(None, ge=1, le=10_000_000)
-    steps: int | None = Field(None, ge=1, le=1_000_000_000)
+    episodes: int | None = Field(None, ge=1, le=10_000_000, description="With stage: episodes to train.")
+    steps: int | None = Field(None, ge=1, le=1_000_000_000, description="With stage: env steps to train.")
     stage_overrides: dict[Annotated[str, StringConstraints(pattern=r"^[0-9]{1,2}$")], StageSpec] | None = (
         Field(None, description='Settings to change per stage index, e.g. {"0": {"episodes": 100}}.')
     )

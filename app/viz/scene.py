@@ -47,6 +47,25 @@ class SceneState:
     legs_mm: list[tuple[float, float]] = field(default_factory=list)
 
 
+def top_down_view(frame: np.ndarray, calibration: Any, scene_frame: SceneFrame) -> tuple[np.ndarray, float]:
+    """The camera frame warped through its calibration onto the workspace around the circle
+    (RGB, CAMERA_PX_PER_MM), and the half-width in mm it covers. Output pixel (u, v) shows
+    workspace mm (cx - half + u / s, cy - half + v / s): viser draws an image's first row at the
+    plane's -y edge, so rows run up in workspace y."""
+    cx, cy = scene_frame.centre_mm
+    half = scene_frame.radius_mm * 1.3
+    size = int(2 * half * CAMERA_PX_PER_MM)
+    scale = CAMERA_PX_PER_MM
+    mm_from_out = np.array([[1 / scale, 0, cx - half], [0, 1 / scale, cy - half], [0, 0, 1]])
+    warp = np.linalg.inv(np.asarray(calibration.homography)) @ mm_from_out
+    top_down = cv2.warpPerspective(
+        frame, warp, (size, size), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderValue=255
+    )
+    if top_down.ndim == 2:
+        top_down = cv2.cvtColor(top_down, cv2.COLOR_GRAY2RGB)
+    return top_down, half
+
+
 class WorkspaceScene:
     """The drawing half of the dashboard scene; :mod:`app.viz.panel` holds the controls."""
 
@@ -58,7 +77,7 @@ class WorkspaceScene:
         scene = server.scene
         scene.set_up_direction("+z")
         radius = frame.radius_mm * SCENE_PER_MM
-        server.initial_camera.position = (0.0, -0.001, radius * 2.3)
+        server.initial_camera.position = (0.0, -0.001, radius * 2.0)
         server.initial_camera.look_at = (0.0, 0.0, 0.0)
         scene.add_grid(
             "/grid",
@@ -80,6 +99,7 @@ class WorkspaceScene:
             thickness_units="screen",
         )
         self.target = scene.add_icosphere("/target", radius=0.06, color=TARGET_COLOUR, visible=False)
+        scene.add_label("/target/label", "target", position=(0.0, 0.12, 0.0), font_screen_scale=0.8)
         self.robot = scene.add_frame("/robot", show_axes=False, visible=False)
         vertices, faces = body_mesh()
         scene.add_mesh_simple("/robot/body", vertices, faces, color=ROBOT_COLOUR, side="double")
@@ -163,19 +183,7 @@ class WorkspaceScene:
     def show_camera(self, frame: np.ndarray, calibration: Any) -> None:
         """The camera frame, warped through its calibration onto the workspace plane (so it
         lines up with the drawn circle and robot), as a background image under everything."""
-        cx, cy = self.frame.centre_mm
-        half = self.frame.radius_mm * 1.3
-        size = int(2 * half * CAMERA_PX_PER_MM)
-        scale = CAMERA_PX_PER_MM
-        # output pixel (u, v) <- workspace mm (cx - half + u / s, cy + half - v / s): rows run down in y
-        mm_from_out = np.array([[1 / scale, 0, cx - half], [0, -1 / scale, cy + half], [0, 0, 1]])
-        px_from_mm = np.linalg.inv(np.asarray(calibration.homography))
-        warp = px_from_mm @ mm_from_out
-        top_down = cv2.warpPerspective(
-            frame, warp, (size, size), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderValue=255
-        )
-        if top_down.ndim == 2:
-            top_down = cv2.cvtColor(top_down, cv2.COLOR_GRAY2RGB)
+        top_down, half = top_down_view(frame, calibration, self.frame)
         extent = 2 * half * SCENE_PER_MM
         with self._lock:
             if self.camera_plane is None:
@@ -191,11 +199,6 @@ class WorkspaceScene:
             else:
                 self.camera_plane.image = top_down
             self.state.camera_frames += 1
-
-    def hide_camera(self) -> None:
-        with self._lock:
-            if self.camera_plane is not None:
-                self.camera_plane.visible = False
 
     # -- replay -------------------------------------------------------------------------------
     def show_replay(self, trajectory: dict[str, Any] | None, step: int = 0) -> None:
