@@ -81,8 +81,8 @@ class WorkspaceScene:
         server.initial_camera.look_at = (0.0, 0.0, 0.0)
         scene.add_grid(
             "/grid",
-            width=10.0,
-            height=10.0,
+            width=24.0,
+            height=24.0,
             plane="xy",
             cell_size=0.5,
             section_size=2.5,
