@@ -43,7 +43,6 @@ class DashboardViz:
         self.rig = rig
         self.scene = WorkspaceScene(self.server, scene_frame(rig()))
         self.panel = ControlPanel(self.server, self.scene, factory, rig, submit_training)
-        self.show_camera = True
         self.ticks = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="viser-clock", daemon=True)
@@ -91,7 +90,7 @@ class DashboardViz:
     def follow_camera(self) -> None:
         service = self.rig()
         view = getattr(getattr(service, "rig", None), "camera_view", None)
-        if view is None or not self.show_camera:
+        if view is None:
             return
         frame = view()
         if frame is not None and self.server.get_clients():
