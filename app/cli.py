@@ -282,6 +282,45 @@ def _vision(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bend(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    from lcn_core.vision import bending
+
+    source = Path(args.source)
+    if source.suffix.lower() == ".csv":
+        series = bending.AngleSeries.read_csv(source)
+    else:
+        if args.base is None:
+            raise ConfigError("base", "give the strip's fixed base point: --base X Y (pixels)")
+        frames, video_fps = bending.read_frames(source)
+        fps = args.fps or video_fps
+        if fps is None:
+            raise ConfigError("fps", "images carry no frame rate: give --fps")
+        series = bending.measure_angles(frames, tuple(args.base), args.axis, fps)
+        series.write_csv(args.csv)
+        print(f"{len(series.found)} frames, strip found in {int(series.found.sum())}; angles in {args.csv}")
+    figures = bending.analyse(series, args.light_on, args.light_off)
+    report = {"figures": figures.to_dict()}
+    fit = None
+    if args.fit:
+        fit = bending.fit_model(series, [(figures.light_on_s, figures.light_off_s)], contact=args.contact)
+        report["model"] = fit.to_dict()
+        if args.predict:
+            on, off = args.predict
+            times = series.time_s
+            predicted = fit.model.angle(times, [(on, off)])
+            report["prediction"] = {
+                "schedule": [on, off],
+                "peak_deg": float(predicted.max() - fit.model.start_deg),
+            }
+    bending.plot_png(series, args.plot, figures, fit)
+    print(json.dumps(report, indent=2))
+    print(f"plot in {args.plot}")
+    return 0
+
+
 def _runs(args: argparse.Namespace) -> int:
     from app.config import Settings
     from app.db import repository
@@ -445,6 +484,31 @@ def build_parser() -> argparse.ArgumentParser:
     )
     vision.add_argument("--out", default="calibration.json", help="where to save the calibration (JSON)")
     vision.set_defaults(run=_vision)
+
+    bend = sub.add_parser(
+        "bend",
+        help="bending-strip analysis: the angle per frame of a video (or a CSV), its figures, a model fit",
+    )
+    bend.add_argument("source", help="a video file, a folder of images, or an angle CSV from an earlier run")
+    bend.add_argument(
+        "--base", type=float, nargs=2, metavar=("X", "Y"), help="the strip's fixed base, pixels"
+    )
+    bend.add_argument("--axis", type=float, default=90.0, help="the fixed axis, degrees (0 right, 90 up)")
+    bend.add_argument("--fps", type=float, help="frame rate (default: the video's own)")
+    bend.add_argument("--light-on", type=float, help="light on, s (default: found from the curve)")
+    bend.add_argument("--light-off", type=float, help="light off, s (default: found from the curve)")
+    bend.add_argument("--fit", action="store_true", help="fit the photothermal strip model")
+    bend.add_argument("--contact", action="store_true", help="the model may touch the substrate")
+    bend.add_argument(
+        "--predict",
+        type=float,
+        nargs=2,
+        metavar=("ON", "OFF"),
+        help="with --fit: the bend for this light period",
+    )
+    bend.add_argument("--csv", default="bending.csv", help="where to write the angles")
+    bend.add_argument("--plot", default="bending.png", help="where to draw the curve")
+    bend.set_defaults(run=_bend)
 
     db = sub.add_parser("db", help="the registry database: upgrade (apply migrations), current, downgrade")
     db.add_argument("action", choices=("upgrade", "current", "downgrade"))

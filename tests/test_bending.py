@@ -1,0 +1,151 @@
+"""The bending-strip tool against ground truth: synthetic strips (clean, noisy, past 180 degrees,
+through a real video file), the thesis's described curve, the model fit, and ``lcn bend``."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from lcn_core.errors import ConfigError
+from lcn_core.vision.bending import (
+    AngleSeries,
+    StripGeometry,
+    StripModel,
+    analyse,
+    fit_model,
+    measure_angles,
+    read_frames,
+    render_strip,
+    strip_angle,
+    thesis_curve,
+    write_video,
+)
+
+GEOMETRY = StripGeometry(base=(240.0, 260.0), axis_deg=90.0)
+# a bend out past 180 degrees and back, through a frame with no strip in it
+TRUTH = np.concatenate([np.linspace(0.0, 300.0, 50), np.linspace(300.0, 20.0, 30)])
+
+
+def frames_of(angles, noise_sigma=0.0, geometry=GEOMETRY):
+    rng = np.random.default_rng(5)
+    return [render_strip(a, geometry, noise_sigma=noise_sigma, rng=rng) for a in angles]
+
+
+@pytest.mark.parametrize(("noise_sigma", "limit_deg"), [(0.0, 1.0), (18.0, 2.0)])
+def test_angles_of_synthetic_strips_past_180_degrees(noise_sigma, limit_deg):
+    series = measure_angles(frames_of(TRUTH, noise_sigma), GEOMETRY.base, GEOMETRY.axis_deg, fps=25.0)
+    assert series.found.all()
+    errors = np.abs(series.angle_deg - TRUTH)
+    assert errors.max() <= limit_deg, f"worst frame {errors.argmax()}: {errors.max():.2f} degrees"
+    assert series.angle_deg.max() > 290  # unwrapped: no jump back to 0 after 180 or 360
+    assert series.time_s[25] == pytest.approx(1.0)
+
+
+def test_another_axis_and_base():
+    geometry = StripGeometry(base=(200.0, 250.0), axis_deg=0.0, length_px=150)
+    for angle in (10.0, 95.0, 200.0, 340.0):
+        measured = strip_angle(render_strip(angle, geometry), geometry.base, geometry.axis_deg)
+        assert measured == pytest.approx(angle, abs=1.0)
+    # a strip that runs out of the picture has no tip to see: not found rather than a wrong angle
+    cut = StripGeometry(base=(100.0, 200.0), axis_deg=0.0, length_px=150)
+    assert strip_angle(render_strip(200.0, cut), cut.base, cut.axis_deg) is None
+
+
+def test_frames_without_a_strip_are_marked_not_guessed():
+    frames = frames_of([0.0, 30.0, 60.0])
+    frames.insert(2, np.full_like(frames[0], 215))  # an empty frame: the strip left the picture
+    series = measure_angles(frames, GEOMETRY.base, GEOMETRY.axis_deg, fps=10.0)
+    assert series.found.tolist() == [True, True, False, True]
+    assert np.isnan(series.angle_deg[2]) and series.angle_deg[3] == pytest.approx(60.0, abs=1.0)
+
+
+def test_bad_input_is_named():
+    frame = frames_of([0.0])[0]
+    with pytest.raises(ConfigError, match="base: must lie inside the 480 x 480 frame"):
+        strip_angle(frame, (600.0, 10.0), 90.0)
+    with pytest.raises(ConfigError, match="fps"):
+        measure_angles([frame], GEOMETRY.base, 90.0, fps=0.0)
+    with pytest.raises(ConfigError, match="needs at least"):
+        analyse(AngleSeries(np.arange(5.0), np.zeros(5), np.ones(5, bool)))
+
+
+def test_unreadable_video(tmp_path):
+    broken = tmp_path / "broken.avi"
+    broken.write_bytes(b"this is not a video")
+    with pytest.raises(ConfigError, match="cannot read"):
+        read_frames(broken)
+    with pytest.raises(ConfigError, match="no file or folder"):
+        read_frames(tmp_path / "missing.avi")
+
+
+def test_the_thesis_curve_analysed_and_fitted():
+    """Light on at 1.5 s, 137 deg/s to 242 degrees, off at 5.0 s, 8 deg/s back (thesis 5.1)."""
+    t = np.arange(0.0, 40.0, 1 / 25)
+    noisy = thesis_curve(t) + np.random.default_rng(0).normal(0.0, 0.5, len(t))
+    series = AngleSeries(t, noisy, np.ones(len(t), bool))
+    figures = analyse(series)  # light on and off found from the curve
+    assert figures.light_on_s == pytest.approx(1.5, abs=0.1)
+    assert figures.light_off_s == pytest.approx(5.0, abs=0.2)
+    assert figures.total_bend_deg == pytest.approx(242.0, rel=0.02)
+    assert figures.lit_rate_deg_s == pytest.approx(137.0, rel=0.10)
+    assert figures.relax_rate_deg_s == pytest.approx(8.0, rel=0.10)
+    assert figures.time_to_relax_s == pytest.approx((242.0 - 5.0) / 8.0, rel=0.05)
+
+    fit = fit_model(series, [(figures.light_on_s, figures.light_off_s)])
+    assert fit.rms_deg < 0.05 * figures.total_bend_deg
+    assert set(fit.uncertainty) >= {"tau_heat_s", "tau_cool_s", "amplitude_deg"}
+    assert all(np.isfinite(v) and v > 0 for v in fit.uncertainty.values())
+    # another light schedule: a shorter flash bends less, and the strip still relaxes
+    short = fit.model.angle(t, [(1.5, 2.0)])
+    assert short.max() - fit.model.start_deg < 0.8 * figures.total_bend_deg
+    assert abs(short[-1] - fit.model.start_deg) < 10.0
+
+
+def test_the_fit_recovers_a_models_own_parameters():
+    truth = StripModel(
+        start_deg=3.0, amplitude_deg=200.0, half_heat=0.4, steepness=2.5, tau_heat_s=1.2, tau_cool_s=8.0
+    )
+    t = np.arange(0.0, 30.0, 0.05)
+    schedule = [(1.0, 4.0)]
+    angles = truth.angle(t, schedule) + np.random.default_rng(1).normal(0.0, 1.0, len(t))
+    fit = fit_model(AngleSeries(t, angles, np.ones(len(t), bool)), schedule)
+    assert fit.rms_deg == pytest.approx(1.0, rel=0.15)  # down to the noise
+    for name in ("tau_heat_s", "tau_cool_s", "amplitude_deg"):
+        value, error = getattr(fit.model, name), fit.uncertainty[name]
+        assert abs(value - getattr(truth, name)) < 4 * error + 0.05 * getattr(truth, name), name
+
+
+def test_lcn_bend_on_a_video_file(tmp_path):
+    t = np.arange(0.0, 16.0, 1 / 10)
+    angles = np.clip(137.0 * (t - 1.5), 0.0, 200.0)
+    angles = np.where(t > 4.0, np.clip(200.0 - 20.0 * (t - 4.0), 0.0, 200.0), angles)
+    video = write_video(frames_of(angles, noise_sigma=6.0), tmp_path / "strip.avi", fps=10.0)
+    out_csv, out_png = tmp_path / "angles.csv", tmp_path / "curve.png"
+    command = [sys.executable, "-m", "app.cli", "bend", str(video), "--base", "240", "260", "--fit"]
+    done = subprocess.run(
+        [*command, "--csv", str(out_csv), "--plot", str(out_png)], capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    assert '"lit_rate_deg_s"' in done.stdout and '"rms_deg"' in done.stdout
+    rows = list(csv.DictReader(out_csv.open()))
+    assert len(rows) == len(t) and rows[0].keys() == {"frame", "time_s", "angle_deg", "found"}
+    measured = np.array([float(r["angle_deg"]) for r in rows])
+    assert np.abs(measured - angles).max() <= 2.0  # through MJPG compression and noise
+    assert out_png.stat().st_size > 5_000
+
+    again = subprocess.run(
+        [sys.executable, "-m", "app.cli", "bend", str(out_csv), "--plot", str(tmp_path / "again.png")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert again.returncode == 0, again.stderr  # a CSV from an earlier run is analysed again
+
+    outside = subprocess.run(
+        [*command[:-1], "--base", "900", "10"], capture_output=True, text=True, timeout=120
+    )
+    assert outside.returncode == 2 and "base: must lie inside" in outside.stderr
