@@ -4,6 +4,7 @@ through a real video file), the thesis's described curve, the model fit, and ``l
 from __future__ import annotations
 
 import csv
+import json
 import subprocess
 import sys
 
@@ -126,11 +127,13 @@ def test_lcn_bend_on_a_video_file(tmp_path):
     video = write_video(frames_of(angles, noise_sigma=6.0), tmp_path / "strip.avi", fps=10.0)
     out_csv, out_png = tmp_path / "angles.csv", tmp_path / "curve.png"
     command = [sys.executable, "-m", "app.cli", "bend", str(video), "--base", "240", "260", "--fit"]
-    done = subprocess.run(
-        [*command, "--csv", str(out_csv), "--plot", str(out_png)], capture_output=True, text=True, timeout=120
-    )
+    files = ["--csv", str(out_csv), "--plot", str(out_png), "--predict", "1.5", "2.0"]
+    done = subprocess.run([*command, *files], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
-    assert '"lit_rate_deg_s"' in done.stdout and '"rms_deg"' in done.stdout
+    report = json.loads(done.stdout[done.stdout.index("{") : done.stdout.rindex("}") + 1])
+    assert report["figures"]["lit_rate_deg_s"] == pytest.approx(137.0, rel=0.15)
+    assert report["model"]["rms_deg"] < 10.0
+    assert 0 < report["prediction"]["peak_deg"] < report["figures"]["total_bend_deg"]  # a shorter flash
     rows = list(csv.DictReader(out_csv.open()))
     assert len(rows) == len(t) and rows[0].keys() == {"frame", "time_s", "angle_deg", "found"}
     measured = np.array([float(r["angle_deg"]) for r in rows])
