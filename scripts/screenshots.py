@@ -12,8 +12,11 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import sys
+import tempfile
 import time
+import urllib.request
 from pathlib import Path
 
 from app.console import RigClient
@@ -31,14 +34,37 @@ def prepare(api: RigClient) -> dict[str, int]:
         "/api/evaluations",
         {"baseline": "greedy", "stage": 4, "episodes": 300, "max_steps": [20, 50], "trajectories": 4},
     )["id"]
-    for run_id in (first, second, evaluation):
+    analysis = prepare_analysis(api)
+    for run_id in (first, second, evaluation, analysis):
         api.wait_run(run_id)
     api.take_lease("dashboard", join=True)
     api.call("POST", "/api/rig/reset", {})
     api.call("POST", "/api/rig/arm", {})
     for leg in (2, 1, 2):
         api.call("POST", "/api/rig/fire", {"leg": leg, "duration_s": 0.3})
-    return {"first": first, "second": second, "evaluation": evaluation}
+    return {"first": first, "second": second, "evaluation": evaluation, "analysis": analysis}
+
+
+def prepare_analysis(api: RigClient) -> int:
+    """A synthetic bending-strip video (the thesis's curve, shortened), uploaded and analysed."""
+    import numpy as np
+
+    from lcn_core.vision.bending import StripGeometry, render_strip, thesis_curve, write_video
+
+    geometry = StripGeometry(base=(240.0, 240.0))
+    times = np.arange(0.0, 36.0, 1 / 10)
+    with tempfile.TemporaryDirectory() as folder:
+        frames = (render_strip(a, geometry, noise_sigma=6.0) for a in thesis_curve(times))
+        video = write_video(frames, Path(folder) / "strip.avi", fps=10.0)
+        request = urllib.request.Request(
+            f"{api.url}/api/analyses/uploads?filename=strip.avi", data=video.read_bytes(), method="POST"
+        )
+        request.add_header("Authorization", f"Bearer {api.token}")
+        request.add_header("Content-Type", "application/octet-stream")
+        with urllib.request.urlopen(request, timeout=60) as reply:
+            upload_id = json.loads(reply.read())["upload_id"]
+    body = {"upload_id": upload_id, "base": [240, 240], "name": "thesis strip (synthetic)"}
+    return api.call("POST", "/api/analyses", body)["id"]
 
 
 def pages(ids: dict[str, int] | None, api: RigClient) -> list[tuple[str, str, str]]:
@@ -51,6 +77,8 @@ def pages(ids: dict[str, int] | None, api: RigClient) -> list[tuple[str, str, st
             "second": runs[0]["id"] if runs else 2,
             "evaluation": evaluations[0]["id"] if evaluations else 1,
         }
+        analyses = api.call("GET", "/api/runs?kind=analysis&limit=1")["items"]
+        ids["analysis"] = analyses[0]["id"] if analyses else 1
     return [
         ("01-runs.png", "#/runs", "#runs-table tbody tr"),
         ("02-run-detail.png", f"#/run/{ids['first']}", "#curves canvas"),
@@ -60,6 +88,7 @@ def pages(ids: dict[str, int] | None, api: RigClient) -> list[tuple[str, str, st
         ("06-rig.png", "#/rig", "#rig-state[data-state]"),
         ("07-replay.png", f"#/replay?run={ids['evaluation']}&index=0", "#replay-step-info:not(:empty)"),
         ("08-viser.png", "/viser/", "text=Fire middle"),
+        ("09-bending.png", f"#/analyse/{ids['analysis']}", "#analysis-chart canvas"),
     ]
 
 

@@ -8,9 +8,11 @@ import json
 import subprocess
 import sys
 
+import cv2
 import numpy as np
 import pytest
 
+from app.config import Settings
 from lcn_core.errors import ConfigError
 from lcn_core.vision.bending import (
     AngleSeries,
@@ -25,6 +27,7 @@ from lcn_core.vision.bending import (
     thesis_curve,
     write_video,
 )
+from tests.test_api import TOKEN, client_for, wait_status
 
 GEOMETRY = StripGeometry(base=(240.0, 260.0), axis_deg=90.0)
 # a bend out past 180 degrees and back, through a frame with no strip in it
@@ -152,3 +155,74 @@ def test_lcn_bend_on_a_video_file(tmp_path):
         [*command[:-1], "--base", "900", "10"], capture_output=True, text=True, timeout=120
     )
     assert outside.returncode == 2 and "base: must lie inside" in outside.stderr
+
+
+# -- the analysis job through the API -------------------------------------------------------------
+@pytest.fixture
+def api(tmp_path):
+    with client_for(Settings(data_dir=tmp_path / "data", token=TOKEN)) as client:
+        yield client
+
+
+def upload(api, name: str, content: bytes):
+    return api.post(
+        f"/api/analyses/uploads?filename={name}",
+        content=content,
+        headers={"Content-Type": "application/octet-stream"},
+    )
+
+
+def test_analyse_an_uploaded_video_through_the_api(api, tmp_path):
+    t = np.arange(0.0, 12.0, 1 / 10)
+    angles = np.where(
+        t < 4.0, np.clip(120.0 * (t - 1.0), 0.0, 220.0), np.clip(220.0 - 25.0 * (t - 4.0), 0, 220)
+    )
+    video = write_video(frames_of(angles), tmp_path / "strip.avi", fps=10.0)
+    stored = upload(api, "strip.avi", video.read_bytes())
+    assert stored.status_code == 201, stored.text
+    meta = stored.json()
+    assert meta["kind"] == "video" and (meta["width"], meta["height"]) == (480, 480) and meta["fps"] == 10.0
+    first = api.get(f"/api/analyses/uploads/{meta['upload_id']}/first-frame.png")
+    assert first.status_code == 200 and first.headers["content-type"] == "image/png"
+    assert cv2.imdecode(np.frombuffer(first.content, np.uint8), cv2.IMREAD_GRAYSCALE).shape == (480, 480)
+
+    outside = api.post("/api/analyses", json={"upload_id": meta["upload_id"], "base": [900, 10]})
+    assert (
+        outside.status_code == 422
+        and "base: must lie inside the 480 x 480 frame" in outside.json()["message"]
+    )
+    assert api.post("/api/analyses", json={"upload_id": meta["upload_id"]}).status_code == 422  # no base
+    assert api.post("/api/analyses", json={"upload_id": "nosuchupload", "base": [1, 1]}).status_code == 404
+    assert api.get("/api/runs?kind=analysis").json()["total"] == 0  # nothing was queued
+
+    launched = api.post(
+        "/api/analyses", json={"upload_id": meta["upload_id"], "base": [240, 260], "name": "strip"}
+    )
+    assert launched.status_code == 202, launched.text
+    run = wait_status(api, launched.json()["id"], ("succeeded", "failed"))
+    assert run["status"] == "succeeded", run["error"]
+    result = api.get(f"/api/analyses/{run['id']}").json()
+    assert result["frames"] == len(t) and result["found"] == len(t)
+    assert result["figures"]["lit_rate_deg_s"] == pytest.approx(120.0, rel=0.1)
+    assert result["figures"]["relax_rate_deg_s"] == pytest.approx(25.0, rel=0.1)
+    assert result["model"]["rms_deg"] < 0.05 * result["figures"]["total_bend_deg"]
+    assert len(result["series"]["angle_deg"]) == len(result["model_curve"]) == len(t)
+    assert np.abs(np.array(result["series"]["angle_deg"]) - angles).max() <= 1.5
+    detail = api.get(f"/api/runs/{run['id']}").json()
+    downloads = {a["role"]: a["download"] for a in detail["artifacts"]}
+    plot = api.get(downloads["plot"])
+    assert plot.status_code == 200 and plot.content[:4] == b"\x89PNG"
+    assert api.get(downloads["angles"]).text.startswith("frame,time_s,angle_deg,found")
+
+
+def test_bad_uploads_are_refused_and_a_short_series_fails_in_words(api):
+    garbage = upload(api, "broken.avi", b"not a video at all")
+    assert garbage.status_code == 422 and "OpenCV cannot read" in garbage.json()["message"]
+    assert upload(api, "strip.exe", b"x").status_code == 422  # not a video or CSV name
+    assert upload(api, "empty.avi", b"").status_code == 422
+    rows = "frame,time_s,angle_deg,found\n" + "".join(f"{i},{i / 10},{i * 10},1\n" for i in range(5))
+    short = upload(api, "short.csv", rows.encode()).json()
+    assert short["kind"] == "csv" and short["frames"] == 5
+    run_id = api.post("/api/analyses", json={"upload_id": short["upload_id"]}).json()["id"]
+    run = wait_status(api, run_id, ("succeeded", "failed"))
+    assert run["status"] == "failed" and "series: needs at least 10 frames" in run["error"]

@@ -253,3 +253,32 @@ def test_compare_two_runs(page, rest):
     assert not any("gamma" in row for row in rows)  # the same in both: not shown
     assert page.locator("#compare-chart canvas").count() >= 1
     expect(page.locator("#compare-summary")).to_contain_text("compare 3")
+
+
+def test_analyse_a_bending_strip_video_with_two_clicks(page, tmp_path):
+    from lcn_core.vision.bending import StripGeometry, render_strip, write_video
+
+    geometry = StripGeometry(base=(240.0, 260.0), axis_deg=90.0)
+    t = np.arange(0.0, 10.0, 1 / 10)
+    angles = np.where(
+        t < 3.0, np.clip(150.0 * (t - 1.0), 0.0, 200.0), np.clip(200.0 - 40.0 * (t - 3.0), 0, 200)
+    )
+    video = write_video([render_strip(a, geometry) for a in angles], tmp_path / "strip.avi", fps=10.0)
+    page.goto(page.url.split("#")[0] + "#/analyse")
+    page.locator("#bend-file").set_input_files(str(video))
+    canvas = page.locator("#bend-frame")
+    expect(canvas).to_be_visible()
+    expect(page.locator("#bend-frame-hint")).to_contain_text("Click the strip's fixed base")
+    canvas.click(position={"x": 240, "y": 260})  # the base ...
+    canvas.click(position={"x": 240, "y": 100})  # ... and straight up along the fixed axis
+    # the canvas's 1 px border: a click lands within a pixel of where it was aimed
+    assert abs(float(page.locator("#bend-base-x").input_value()) - 240) <= 1
+    assert abs(float(page.locator("#bend-base-y").input_value()) - 260) <= 1
+    assert float(page.locator("#bend-axis").input_value()) == pytest.approx(90.0, abs=0.5)
+    page.get_by_role("button", name="Analyse").click()
+    figures = page.locator("#analysis-figures")
+    expect(figures).to_be_visible(timeout=90_000)
+    lit = float(figures.locator("[data-key=lit_rate_deg_s]").inner_text().split()[0])
+    assert lit == pytest.approx(150.0, rel=0.1)
+    expect(page.locator("#analysis-rms")).to_be_visible()
+    assert page.locator("#analysis-chart canvas").count() >= 1

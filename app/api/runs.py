@@ -46,13 +46,13 @@ def run_out(run: Run) -> RunOut:
 
 
 def artifact_out(artifact: Artifact) -> ArtifactOut:
-    plural = "policies" if artifact.kind == "policy" else "checkpoints"
-    return ArtifactOut.model_validate(
-        {
-            **{k: getattr(artifact, k) for k in ArtifactOut.model_fields if k != "download"},
-            "download": f"/api/{plural}/{artifact.id}/download",
-        }
-    )
+    if artifact.kind == "analysis":
+        download = f"/api/analyses/{artifact.run_id}/files/{artifact.role}"
+    else:
+        plural = "policies" if artifact.kind == "policy" else "checkpoints"
+        download = f"/api/{plural}/{artifact.id}/download"
+    fields = {k: getattr(artifact, k) for k in ArtifactOut.model_fields if k != "download"}
+    return ArtifactOut.model_validate({**fields, "download": download})
 
 
 def episode_out(row: EpisodeMetric | dict[str, Any]) -> dict[str, Any]:

@@ -404,6 +404,47 @@ class LeaseOut(BaseModel):
     expires_in_s: float
 
 
+# -- bending-strip analyses ------------------------------------------------------------------------
+class UploadOut(BaseModel):
+    upload_id: str
+    filename: str
+    size_bytes: int
+    kind: Literal["video", "csv"]
+    frames: int | None = Field(description="Rows of a CSV (a video's count is known once measured).")
+    fps: float | None = Field(description="The video's frame rate, when it records one.")
+    width: int | None
+    height: int | None
+
+
+class AnalysisLaunch(Strict):
+    """Analyse an upload: the strip's fixed base and axis (videos), the light period (found from
+    the curve when not given) and whether to fit the photothermal model."""
+
+    upload_id: str = Field(pattern=r"^[A-Za-z0-9_-]{8,40}$", description="From POST /api/analyses/uploads.")
+    base: tuple[Annotated[float, Field(ge=0, le=20_000)], Annotated[float, Field(ge=0, le=20_000)]] | None = (
+        Field(None, description="The strip's fixed base, pixels [x, y] (videos).")
+    )
+    axis_deg: float = Field(90.0, ge=0, lt=360, description="The fixed axis: 0 = image right, 90 = up.")
+    fps: float | None = Field(None, gt=0, le=10_000, description="Frame rate (default: the video's).")
+    light_on_s: float | None = Field(None, ge=0, le=1e6)
+    light_off_s: float | None = Field(None, ge=0, le=1e6)
+    fit: bool = True
+    contact: bool = Field(False, description="The model may touch the substrate.")
+    name: str | None = Field(None, min_length=1, max_length=200)
+    tags: list[Tag] = Field(default_factory=list, max_length=20)
+
+
+class AnalysisOut(BaseModel):
+    run: RunOut
+    request: dict[str, Any]
+    frames: int | None
+    found: int | None = Field(description="Frames where the strip was found.")
+    figures: dict[str, Any] | None = Field(description="Light on/off, total bend, rates, times.")
+    model: dict[str, Any] | None = Field(description="Fitted parameters, their standard errors, RMS.")
+    series: dict[str, list[Any]] | None = Field(description="time_s, angle_deg (null: not found), found.")
+    model_curve: list[float] | None = Field(description="The fitted model at each time_s.")
+
+
 # -- session and service --------------------------------------------------------------------------
 class TokenLogin(Strict):
     token: str = Field(min_length=1, max_length=512)

@@ -97,8 +97,8 @@ class Artifact(Base):
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"), index=True)
-    kind: Mapped[str] = mapped_column(String(16))  # checkpoint | policy
-    role: Mapped[str] = mapped_column(String(16))  # final | best | saved | checkpoint
+    kind: Mapped[str] = mapped_column(String(16))  # checkpoint | policy | analysis
+    role: Mapped[str] = mapped_column(String(16))  # final | best | saved | checkpoint | angles | plot
     path: Mapped[str] = mapped_column(String(500))
     sha256: Mapped[str] = mapped_column(String(64))
     size_bytes: Mapped[int] = mapped_column(BigInteger)

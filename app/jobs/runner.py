@@ -12,6 +12,7 @@ import threading
 import time
 from collections.abc import Sequence
 from datetime import UTC, datetime, timedelta
+from pathlib import Path
 from typing import Any
 
 from sqlalchemy import select
@@ -61,7 +62,12 @@ class JobRunner:
         ConfigError and queues nothing."""
         kind, job = validate_job(config)
         if name is None:
-            name = training_job(job)[1].name if kind == "train" else f"evaluate {job['policy']}"
+            if kind == "train":
+                name = training_job(job)[1].name
+            elif kind == "analysis":
+                name = f"bend {Path(job['source']).name}"
+            else:
+                name = f"evaluate {job['policy']}"
         with session_scope(self.factory) as session:
             return repository.create_run(session, kind, name, job, tags=tags, status="queued", **links).id
 

@@ -231,8 +231,40 @@ def evaluation_job(config: dict[str, Any]) -> dict[str, Any]:
     return job
 
 
+ANALYSIS_KEYS = {"job", "source", "base", "axis_deg", "fps", "light_on_s", "light_off_s", "fit", "contact"}
+
+
+def analysis_job(config: dict[str, Any]) -> dict[str, Any]:
+    """A bending-strip analysis: ``source`` (a video, an image folder or an angle CSV, as a path
+    the worker can open), the strip's ``base`` pixel and fixed axis, and what to fit."""
+    unknown = sorted(set(config) - ANALYSIS_KEYS)
+    if unknown:
+        raise ConfigError(
+            unknown[0], f"is not an analysis setting; known: {', '.join(sorted(ANALYSIS_KEYS))}"
+        )
+    job = {
+        "job": "analysis",
+        "source": None,
+        "base": None,
+        "axis_deg": 90.0,
+        "fps": None,
+        "light_on_s": None,
+        "light_off_s": None,
+        "fit": True,
+        "contact": False,
+        **config,
+    }
+    if not isinstance(job["source"], str) or not job["source"]:
+        raise ConfigError("source", "must name the uploaded video, image folder or angle CSV")
+    if not job["source"].lower().endswith(".csv") and job["base"] is None:
+        raise ConfigError("base", "a video needs the strip's fixed base point (x, y) in pixels")
+    return job
+
+
 def validate_job(config: dict[str, Any]) -> tuple[str, dict[str, Any]]:
-    """(kind, normalised config) for a training or an evaluation job."""
+    """(kind, normalised config) for a training, an evaluation or an analysis job."""
     if config.get("job", "train") == "evaluate":
         return "evaluate", evaluation_job(config)
+    if config.get("job") == "analysis":
+        return "analysis", analysis_job(config)
     return "train", training_job(config)[2]

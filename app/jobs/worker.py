@@ -20,6 +20,7 @@ from app.db.engine import session_scope
 from app.db.session import open_registry
 from app.jobs.spec import evaluation_job, training_job
 from app.runs import RecordedTraining
+from lcn_core.errors import ConfigError
 from lcn_core.rl.callbacks import StopRequest
 from lcn_core.rl.trainer import Callback, Trainer
 from lcn_core.rl.training_run import run_training
@@ -81,6 +82,54 @@ def run_evaluation(factory, run_id: int, job_config: dict, data_dir: Path) -> in
     return 0
 
 
+def run_analysis(factory, run_id: int, job: dict, out_dir: Path, data_dir: Path) -> int:
+    """A bending-strip analysis: angles.csv, curve.png and summary.json (the figures and the
+    model fit) in the run's folder, the files in the registry."""
+    import json
+
+    from lcn_core.vision import bending
+
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        source = data_dir / job["source"]
+        if source.suffix.lower() == ".csv":
+            series = bending.AngleSeries.read_csv(source)
+        else:
+            frames, video_fps = bending.read_frames(source)
+            fps = job["fps"] or video_fps
+            if fps is None:
+                raise ConfigError("fps", "images carry no frame rate: give fps")
+            series = bending.measure_angles(frames, tuple(job["base"]), job["axis_deg"], fps)
+        series.write_csv(out_dir / "angles.csv")
+        figures = bending.analyse(series, job["light_on_s"], job["light_off_s"])
+        fit = None
+        if job["fit"]:
+            schedule = [(figures.light_on_s, figures.light_off_s)]
+            fit = bending.fit_model(series, schedule, contact=job["contact"])
+        bending.plot_png(series, out_dir / "curve.png", figures, fit)
+        summary = {
+            "analysis": {
+                "frames": len(series.found),
+                "found": int(series.found.sum()),
+                "figures": figures.to_dict(),
+                "model": None if fit is None else fit.to_dict(),
+            }
+        }
+        (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+        with session_scope(factory) as session:
+            for role, name in (("angles", "angles.csv"), ("plot", "curve.png")):
+                repository.add_artifact(session, run_id, "analysis", role, out_dir / name, data_dir)
+            repository.finish_run(session, run_id, "succeeded", exit_code=0)
+    except Exception as error:  # recorded on the run; the traceback goes to the log
+        traceback.print_exc()
+        with session_scope(factory) as session:
+            repository.finish_run(
+                session, run_id, "failed", error=f"{type(error).__name__}: {error}", exit_code=1
+            )
+        return 1
+    return 0
+
+
 def policy_reference(job: dict, data_dir: Path) -> str:
     """A baseline's name, or a policy file's path inside the data directory (not the server's
     absolute path, which API clients have no use for)."""
@@ -129,6 +178,8 @@ def main(argv: list[str]) -> int:
         repository.mark_running(session, run_id, f"pid:{os.getpid()}")
     if job_config.get("job") == "evaluate":
         return run_evaluation(factory, run_id, job_config, settings.data_dir)
+    if job_config.get("job") == "analysis":
+        return run_analysis(factory, run_id, job_config, run_dir(settings, run_id), settings.data_dir)
     recorded = RecordedTraining.attach(factory, run_id, heartbeat_seconds=1.0)
     stop = StopRequest()
     watch = ParentWatch(stop)

@@ -10,8 +10,9 @@ import * as launch from "./pages/launch.js";
 import * as evaluate from "./pages/evaluate.js";
 import * as rig from "./pages/rig.js";
 import * as replay from "./pages/replay.js";
+import * as analyse from "./pages/analyse.js";
 
-const PAGES = { runs, run, compare, launch, evaluate, rig, replay };
+const PAGES = { runs, run, compare, launch, evaluate, rig, replay, analyse };
 const view = document.getElementById("view");
 const banner = document.getElementById("error");
 let cleanup = null;

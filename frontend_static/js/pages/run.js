@@ -72,7 +72,8 @@ export async function render(root, args) {
     return el("div", { class: "toolbar" },
       LIVE.has(run.status) ? cancel : null,
       run.kind === "train" && RESUMABLE.has(run.status) ? resume : null,
-      run.kind !== "train" ? el("a", { href: `#/replay?run=${runId}` }, "Replay its episodes") : null);
+      run.kind === "evaluate" || run.kind === "deploy" ? el("a", { href: `#/replay?run=${runId}` }, "Replay its episodes") : null,
+      run.kind === "analysis" ? el("a", { href: `#/analyse/${runId}` }, "The angle curve and the model fit") : null);
   };
   const refresh = async () => {
     run = await get(`/api/runs/${runId}`);
