@@ -210,6 +210,8 @@ def test_analyse_an_uploaded_video_through_the_api(api, tmp_path):
     assert np.abs(np.array(result["series"]["angle_deg"]) - angles).max() <= 1.5
     detail = api.get(f"/api/runs/{run['id']}").json()
     downloads = {a["role"]: a["download"] for a in detail["artifacts"]}
+    kept = next(a for a in detail["artifacts"] if a["role"] == "angles")["metrics"]
+    assert kept["figures"] == result["figures"] and kept["model"]["rms_deg"] == result["model"]["rms_deg"]
     plot = api.get(downloads["plot"])
     assert plot.status_code == 200 and plot.content[:4] == b"\x89PNG"
     assert api.get(downloads["angles"]).text.startswith("frame,time_s,angle_deg,found")

@@ -118,7 +118,11 @@ def run_analysis(factory, run_id: int, job: dict, out_dir: Path, data_dir: Path)
         (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
         with session_scope(factory) as session:
             for role, name in (("angles", "angles.csv"), ("plot", "curve.png")):
-                repository.add_artifact(session, run_id, "analysis", role, out_dir / name, data_dir)
+                # the figures and the fit ride on the angles' registry row, not only in summary.json
+                metrics = summary["analysis"] if role == "angles" else {}
+                repository.add_artifact(
+                    session, run_id, "analysis", role, out_dir / name, data_dir, metrics=metrics
+                )
             repository.finish_run(session, run_id, "succeeded", exit_code=0)
     except Exception as error:  # recorded on the run; the traceback goes to the log
         traceback.print_exc()
