@@ -33,13 +33,16 @@ TRAINING_KEYS = {
 STAGE_FIELDS = {f for f in CurriculumStage.__dataclass_fields__}
 
 
+def reject_unknown(data: dict[str, Any], known: set[str], what: str, prefix: str = "") -> None:
+    """A ConfigError naming the first key of ``data`` that is not in ``known`` (and the known ones)."""
+    unknown = sorted(set(data) - set(known))
+    if unknown:
+        raise ConfigError(f"{prefix}{unknown[0]}", f"is not {what}; known: {', '.join(sorted(known))}")
+
+
 def training_job(config: dict[str, Any]) -> tuple[DQNConfig, CurriculumSpec, dict[str, Any]]:
     """The DQN config, the curriculum and the normalised job dict, or a ConfigError naming the field."""
-    unknown = sorted(set(config) - TRAINING_KEYS)
-    if unknown:
-        raise ConfigError(
-            unknown[0], f"is not a training job setting; known: {', '.join(sorted(TRAINING_KEYS))}"
-        )
+    reject_unknown(config, TRAINING_KEYS, "a training job setting")
     job = {
         "job": "train",
         "preset": "fast",
@@ -106,11 +109,7 @@ def with_dqn_overrides(dqn: DQNConfig, overrides: Any) -> DQNConfig:
 def _stage(data: Any, where: str) -> CurriculumStage:
     if not isinstance(data, dict):
         raise ConfigError(where, f"must be an object of stage settings; got {data!r}")
-    unknown = sorted(set(data) - STAGE_FIELDS)
-    if unknown:
-        raise ConfigError(
-            f"{where}.{unknown[0]}", f"is not a stage setting; known: {', '.join(sorted(STAGE_FIELDS))}"
-        )
+    reject_unknown(data, STAGE_FIELDS, "a stage setting", f"{where}.")
     if "stage" not in data:
         raise ConfigError(f"{where}.stage", "is required (1, 2, 3 or 4)")
     values = dict(data)
@@ -127,9 +126,7 @@ def curriculum_from_dict(data: Any) -> CurriculumSpec:
     """A full curriculum given inline: ``{"name": ..., "stages": [{"stage": 1, "episodes": 500}, ...]}``."""
     if not isinstance(data, dict) or not isinstance(data.get("stages"), list):
         raise ConfigError("curriculum_spec", "must be an object with a list of stages")
-    unknown = sorted(set(data) - {"name", "stages"})
-    if unknown:
-        raise ConfigError(f"curriculum_spec.{unknown[0]}", "is not a curriculum setting; known: name, stages")
+    reject_unknown(data, {"name", "stages"}, "a curriculum setting", "curriculum_spec.")
     stages = tuple(_stage(s, f"curriculum_spec.stages[{i}]") for i, s in enumerate(data["stages"]))
     try:
         return CurriculumSpec(str(data.get("name") or "custom"), stages)
@@ -196,11 +193,7 @@ def evaluation_job(config: dict[str, Any]) -> dict[str, Any]:
     from lcn_core.rl.policies import resolve_policy
     from lcn_core.sim.config import make_config
 
-    unknown = sorted(set(config) - EVALUATION_KEYS)
-    if unknown:
-        raise ConfigError(
-            unknown[0], f"is not an evaluation job setting; known: {', '.join(sorted(EVALUATION_KEYS))}"
-        )
+    reject_unknown(config, EVALUATION_KEYS, "an evaluation job setting")
     job = {
         "job": "evaluate",
         "policy": None,
@@ -237,11 +230,7 @@ ANALYSIS_KEYS = {"job", "source", "base", "axis_deg", "fps", "light_on_s", "ligh
 def analysis_job(config: dict[str, Any]) -> dict[str, Any]:
     """A bending-strip analysis: ``source`` (a video, an image folder or an angle CSV, as a path
     the worker can open), the strip's ``base`` pixel and fixed axis, and what to fit."""
-    unknown = sorted(set(config) - ANALYSIS_KEYS)
-    if unknown:
-        raise ConfigError(
-            unknown[0], f"is not an analysis setting; known: {', '.join(sorted(ANALYSIS_KEYS))}"
-        )
+    reject_unknown(config, ANALYSIS_KEYS, "an analysis setting")
     job = {
         "job": "analysis",
         "source": None,
