@@ -45,6 +45,15 @@ class ParentWatch(Callback):
         return None
 
 
+def fail_run(factory, run_id: int, error: Exception) -> int:
+    """Record why a job failed on its run (the traceback goes to the worker's log); exit code 1."""
+    traceback.print_exc()
+    with session_scope(factory) as session:
+        why = f"{type(error).__name__}: {error}"
+        repository.finish_run(session, run_id, "failed", error=why, exit_code=1)
+    return 1
+
+
 def run_evaluation(factory, run_id: int, job_config: dict, data_dir: Path) -> int:
     """An evaluation job: one registry evaluation per step limit."""
     from lcn_core.rl.evaluation import evaluate
@@ -71,12 +80,7 @@ def run_evaluation(factory, run_id: int, job_config: dict, data_dir: Path) -> in
                 repository.heartbeat(session, run_id)
         record_replays(factory, run_id, job, env)
     except Exception as error:  # recorded on the run; the traceback goes to the log
-        traceback.print_exc()
-        with session_scope(factory) as session:
-            repository.finish_run(
-                session, run_id, "failed", error=f"{type(error).__name__}: {error}", exit_code=1
-            )
-        return 1
+        return fail_run(factory, run_id, error)
     with session_scope(factory) as session:
         repository.finish_run(session, run_id, "succeeded", exit_code=0)
     return 0
@@ -125,12 +129,7 @@ def run_analysis(factory, run_id: int, job: dict, out_dir: Path, data_dir: Path)
                 )
             repository.finish_run(session, run_id, "succeeded", exit_code=0)
     except Exception as error:  # recorded on the run; the traceback goes to the log
-        traceback.print_exc()
-        with session_scope(factory) as session:
-            repository.finish_run(
-                session, run_id, "failed", error=f"{type(error).__name__}: {error}", exit_code=1
-            )
-        return 1
+        return fail_run(factory, run_id, error)
     return 0
 
 
