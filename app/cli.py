@@ -321,6 +321,62 @@ def _bend(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    import time
+
+    from app.config import Settings
+    from app.db import repository
+    from app.db.engine import session_scope
+    from app.db.session import open_registry
+    from app.jobs.runner import JobRunner
+    from app.jobs.sweep import load_spec, plan_sweep, queue_sweep, summarise, table
+    from lcn_core.errors import require_int
+
+    spec = load_spec(args.spec)
+    plan_sweep(spec)  # every child checked before anything connects or queues
+    overrides = {"executor": args.executor, "ray_address": args.ray_address}
+    if args.parallel is not None:
+        overrides["max_parallel_jobs"] = require_int("--parallel", args.parallel, low=1, high=4096)
+    settings = Settings(**{k: v for k, v in overrides.items() if v is not None})
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    _, factory = open_registry(settings)
+    sweep_id = queue_sweep(factory, spec, tags=args.tag or ())
+    with session_scope(factory) as session:
+        count = len(repository.children_of(session, sweep_id))
+    print(f"sweep {sweep_id}: {count} children queued (registry {settings.resolved_database_url()})")
+    if args.queue:
+        print("a running dashboard starts them; follow with: lcn runs show", sweep_id)
+        return 0
+    runner = JobRunner(settings, factory, only_parent=sweep_id)
+    started, shown, status = time.monotonic(), None, "running"
+    try:
+        while status == "running":
+            runner.tick()
+            with session_scope(factory) as session:
+                status = repository.get_run(session, sweep_id).status
+                counts = summarise(session, repository.get_run(session, sweep_id))["counts"]
+            line = ", ".join(f"{n} {state}" for state, n in counts.items() if n)
+            if line != shown:
+                print(f"[{time.monotonic() - started:7.1f} s] {line}", flush=True)
+                shown = line
+            time.sleep(runner.poll_interval)
+    except KeyboardInterrupt:
+        print("stopping: the sweep and its running children are cancelled", file=sys.stderr)
+        runner.cancel(sweep_id)
+        while runner.executor.active():
+            runner.tick()
+            time.sleep(runner.poll_interval)
+        runner.tick()
+        runner.executor.close()
+        return 130
+    runner.executor.close()
+    with session_scope(factory) as session:
+        sweep = repository.get_run(session, sweep_id)
+        print(table(summarise(session, sweep)))
+        print(f"sweep {sweep_id} {sweep.status}{': ' + sweep.error if sweep.error else ''}")
+        return 0 if sweep.status == "succeeded" else 1
+
+
 def _runs(args: argparse.Namespace) -> int:
     from app.config import Settings
     from app.db import repository
@@ -509,6 +565,20 @@ def build_parser() -> argparse.ArgumentParser:
     bend.add_argument("--csv", default="bending.csv", help="where to write the angles")
     bend.add_argument("--plot", default="bending.png", help="where to draw the curve")
     bend.set_defaults(run=_bend)
+
+    sweep = sub.add_parser(
+        "sweep",
+        help="run a sweep (a JSON or TOML spec: base, grid, points) and print its ranked children",
+    )
+    sweep.add_argument("spec", help="the sweep spec file (.json or .toml)")
+    sweep.add_argument("--executor", choices=("local", "ray"), help="where the children run (LCN_EXECUTOR)")
+    sweep.add_argument("--ray-address", help="the Ray cluster (LCN_RAY_ADDRESS; default a private one)")
+    sweep.add_argument("--parallel", type=int, help="children at once (LCN_MAX_PARALLEL_JOBS)")
+    sweep.add_argument("--tag", action="append", help="a tag on the sweep and its children (repeatable)")
+    sweep.add_argument(
+        "--queue", action="store_true", help="only queue the children, for a running dashboard to start"
+    )
+    sweep.set_defaults(run=_sweep)
 
     db = sub.add_parser("db", help="the registry database: upgrade (apply migrations), current, downgrade")
     db.add_argument("action", choices=("upgrade", "current", "downgrade"))

@@ -93,8 +93,26 @@ class Settings(BaseSettings):
     )
 
     max_parallel_jobs: int = Field(
-        1, ge=1, le=64, description="Background jobs running at once (1 on 2 cores)."
+        1,
+        ge=1,
+        le=4096,
+        description="Background jobs running at once (1 on 2 cores); executor = ray: default the "
+        "cluster's CPUs over ray_job_cpus.",
     )
+    executor: Literal["local", "ray"] = Field(
+        "local",
+        description="Where jobs run: worker processes on this computer, or tasks on a Ray cluster "
+        "(the ray extra: pip install 'lcn-lab[ray]').",
+    )
+    ray_address: str | None = Field(
+        None,
+        description="executor = ray: the cluster to join (auto, HOST:6379 or ray://HOST:10001); "
+        "default: a private Ray instance on this computer.",
+    )
+    ray_num_cpus: int | None = Field(
+        None, ge=1, le=4096, description="executor = ray: CPUs of the private instance (default: all)."
+    )
+    ray_job_cpus: float = Field(1.0, gt=0, le=256, description="executor = ray: CPUs each job reserves.")
     run_jobs: bool = Field(
         True, description="Start queued jobs; false keeps them queued (maintenance, a read-only dashboard)."
     )

@@ -14,7 +14,7 @@ from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
 import lcn_core
-from app.api import analyses, curricula, evaluations, health, jobs, policies, rig, runs, session
+from app.api import analyses, curricula, evaluations, health, jobs, policies, rig, runs, session, sweeps
 from app.api.cache import RunAnswerCache
 from app.api.errors import install_error_handlers
 from app.api.security import AccessGuard, Credentials, load_or_create_token
@@ -98,7 +98,19 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.rig, app.state.rig_error = None, "the rig is not started yet"
     app.state.viz, app.state.viz_error = None, "it is not started yet"
     install_error_handlers(app)
-    for module in (health, session, runs, jobs, curricula, evaluations, policies, rig, analyses, proxy):
+    for module in (
+        health,
+        session,
+        runs,
+        sweeps,
+        jobs,
+        curricula,
+        evaluations,
+        policies,
+        rig,
+        analyses,
+        proxy,
+    ):
         app.include_router(module.router)
     app.mount("/static", StaticFiles(directory=FRONTEND_DIR), name="static")
 

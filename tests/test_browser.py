@@ -255,6 +255,36 @@ def test_compare_two_runs(page, rest):
     expect(page.locator("#compare-summary")).to_contain_text("compare 3")
 
 
+def test_launch_a_sweep_and_rank_its_children(page, rest):
+    page.goto(page.url.split("#")[0] + "#/launch")
+    form = page.locator("#launch-form")
+    form.locator("select[name=stage]").select_option("1")
+    form.locator("input[name=episodes]").fill("12")
+    page.locator("summary", has_text="Advanced").click()
+    form.locator("input[name=eval_episodes]").fill("100")
+    form.locator("input[name=final_eval_episodes]").fill("2000")
+    page.locator("#sweep-grid").fill('{"seed": [0, 1')
+    page.get_by_role("button", name="Launch sweep").click()
+    expect(page.locator(".notice[data-kind=error]")).to_contain_text("grid: not JSON")
+    page.locator("#sweep-grid").fill('{"seed": [0, -1]}')
+    page.get_by_role("button", name="Launch sweep").click()
+    expect(page.locator(".notice[data-kind=error]")).to_contain_text("grid.seed")
+    assert rest.call("GET", "/api/sweeps")["total"] == 0
+
+    page.locator("#sweep-grid").fill('{"seed": [0, 1]}')
+    page.get_by_role("button", name="Launch sweep").click()
+    page.wait_for_url(re.compile(r"#/sweep/\d+$"))
+    expect(page.locator("#sweep-children tbody tr")).to_have_count(2)
+    expect(page.locator("h1 .badge")).to_have_text("succeeded", timeout=120_000)
+    ranks = page.locator("#sweep-children tbody tr td:first-child").all_inner_texts()
+    assert ranks == ["1", "2"]
+    expect(page.locator("#sweep-children")).to_contain_text("seed=0")
+    assert page.locator("#sweep-children .ci-dot").count() == 2
+    page.get_by_role("link", name="Compare the children's curves").click()
+    page.wait_for_url(re.compile(r"#/compare\?ids="))
+    expect(page.locator("#compare-diff")).to_contain_text("seed")
+
+
 def test_analyse_a_bending_strip_video_with_two_clicks(page, tmp_path):
     from lcn_core.vision.bending import StripGeometry, render_strip, write_video
 

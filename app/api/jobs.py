@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from app.api.deps import AppSettings, Registry
+from app.api.deps import AppSettings, Registry, Runner
 from app.api.errors import responses
 from app.api.schemas import JobsOut
 from app.db import repository
@@ -13,11 +13,12 @@ router = APIRouter(tags=["jobs"], responses=responses(401))
 
 
 @router.get("/api/jobs", response_model=JobsOut)
-async def jobs(session: Registry, settings: AppSettings) -> JobsOut:
+async def jobs(session: Registry, settings: AppSettings, runner: Runner) -> JobsOut:
     """Which runs hold a job slot and which wait for one, in the order they will start."""
     return JobsOut(
         running=repository.run_ids_with_status(session, "running"),
         queued=repository.run_ids_with_status(session, "queued"),
-        max_parallel_jobs=settings.max_parallel_jobs,
+        max_parallel_jobs=runner.executor.capacity(),
+        executor=settings.executor,
         run_jobs=settings.run_jobs,
     )

@@ -28,7 +28,7 @@ Seed = Annotated[int, Field(ge=0, le=2**31 - 1)]
 Point = tuple[Annotated[float, Field(ge=-1e4, le=1e4)], Annotated[float, Field(ge=-1e4, le=1e4)]]
 InterlockState = Literal[INTERLOCK_STATES]  # type: ignore[valid-type]
 RunStatus = Literal["queued", "running", "succeeded", "failed", "cancelled", "interrupted"]
-RunKind = Literal["train", "evaluate", "deploy", "analysis"]
+RunKind = Literal["train", "evaluate", "deploy", "analysis", "sweep"]
 
 
 class Strict(BaseModel):
@@ -83,8 +83,14 @@ class RunLaunch(Strict):
         Field(None, description='Settings to change per stage index, e.g. {"0": {"episodes": 100}}.')
     )
     seed: Seed = 0
+    reward: Literal["thesis-code", "thesis-text"] | None = Field(
+        None, description="One reward variant for every stage (default: each stage's own)."
+    )
     eval_every: int = Field(10_000, ge=1, le=1_000_000_000)
     eval_episodes: int = Field(10_000, ge=1, le=1_000_000)
+    final_eval_episodes: int = Field(
+        100_000, ge=1, le=2_000_000, description="Episodes of the final policy's evaluation."
+    )
     checkpoint_every: int = Field(20_000, ge=1, le=1_000_000_000)
 
     def job_config(self) -> dict[str, Any]:
@@ -119,6 +125,31 @@ class EvaluationLaunch(Strict):
     trajectories: int = Field(3, ge=0, le=50, description="Episodes recorded step by step for replay.")
     name: str | None = Field(None, min_length=1, max_length=200)
     tags: list[Tag] = Field(default_factory=list, max_length=20)
+
+
+SweepKey = Annotated[
+    str, StringConstraints(max_length=100, pattern=r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z0-9_]+)*$")
+]
+
+
+class SweepLaunch(Strict):
+    """A base training run and what to vary: every point crossed with every grid combination."""
+
+    name: str | None = Field(None, min_length=1, max_length=200)
+    tags: list[Tag] = Field(default_factory=list, max_length=20)
+    base: RunLaunch = Field(default_factory=RunLaunch, description="The training run each child starts from.")
+    grid: dict[SweepKey, Annotated[list[Any], Field(min_length=1, max_length=1000)]] = Field(
+        default_factory=dict,
+        max_length=10,
+        description='Settings and their values, all combinations: {"seed": [0, 1], "dqn.lr": [0.01, 0.001]}.',
+    )
+    points: list[dict[SweepKey, Any]] | None = Field(
+        None, max_length=1000, description="Settings for one child each (crossed with the grid)."
+    )
+
+    def spec(self) -> dict[str, Any]:
+        """The sweep spec :func:`app.jobs.sweep.plan_sweep` takes."""
+        return {"name": self.name, "base": self.base.job_config(), "grid": self.grid, "points": self.points}
 
 
 class Validation(BaseModel):
@@ -247,6 +278,42 @@ class EpisodeSeries(BaseModel):
     end: int = Field(description="One past the last index covered.")
     bucket: int = Field(description="Episodes averaged per point (1: every episode).")
     episodes: list[EpisodeOut]
+
+
+class SweepChild(BaseModel):
+    id: int
+    label: str = Field(description="What this child varied, e.g. seed=1 reward=thesis-text.")
+    overrides: dict[str, Any]
+    status: RunStatus
+    error: str | None
+    env_steps: int
+    wall_s: float | None
+    episodes_evaluated: int | None = Field(description="Episodes of the final policy's evaluation.")
+    max_steps: int | None
+    success_rate: float | None
+    ci_low: float | None = Field(description="95 % interval of the success rate (Wilson).")
+    ci_high: float | None
+    mean_steps_success: float | None
+    rank: int | None = Field(description="1 = the best success; None until evaluated.")
+    tied_with_best: bool = Field(description="Its interval overlaps the best child's.")
+
+
+class SweepGroup(BaseModel):
+    label: str
+    overrides: dict[str, Any]
+    runs: list[int]
+    evaluated: int
+    mean_success: float | None = Field(description="Mean success over the seeds evaluated.")
+    ci_low: float | None = Field(description="95 % t interval across seeds (needs 2 or more).")
+    ci_high: float | None
+
+
+class SweepDetail(BaseModel):
+    run: RunOut
+    spec: dict[str, Any]
+    counts: dict[str, int]
+    children: list[SweepChild] = Field(description="Best first.")
+    groups: list[SweepGroup] = Field(description="Children that differ only in their seed, pooled.")
 
 
 class CancelOut(BaseModel):
@@ -467,5 +534,6 @@ class VersionOut(BaseModel):
 class JobsOut(BaseModel):
     running: list[int]
     queued: list[int]
-    max_parallel_jobs: int
+    max_parallel_jobs: int = Field(description="Jobs that run at once (on Ray: the cluster's job slots).")
+    executor: Literal["local", "ray"]
     run_jobs: bool

@@ -97,8 +97,9 @@ def finish_run(
 
 
 def mark_interrupted(session: Session) -> list[int]:
-    """Runs left ``running`` by a server that died: now ``interrupted``; returns their ids."""
-    ids = list(session.scalars(select(Run.id).where(Run.status == "running")))
+    """Runs left ``running`` by a server that died: now ``interrupted``; returns their ids. A
+    sweep stays running: its queued children start again and it ends with the last of them."""
+    ids = list(session.scalars(select(Run.id).where(Run.status == "running", Run.kind != "sweep")))
     if ids:
         session.execute(
             update(Run)
@@ -316,6 +317,36 @@ def run_ids_with_status(session: Session, status: str) -> list[int]:
         select(Run.id).where(Run.status == require_choice("status", status, RUN_STATUSES)).order_by(Run.id)
     )
     return list(session.scalars(query))
+
+
+def children_of(session: Session, parent_id: int) -> list[Run]:
+    """A sweep's child runs, in the order they were queued."""
+    return list(session.scalars(select(Run).where(Run.parent_id == parent_id).order_by(Run.id)))
+
+
+def first_evaluations(session: Session, run_ids: Sequence[int]) -> dict[int, Evaluation]:
+    """Per run, its first evaluation: a training run's final policy at 20 steps."""
+    first = (
+        select(func.min(Evaluation.id))
+        .where(Evaluation.run_id.in_(run_ids))
+        .group_by(Evaluation.run_id)
+        .scalar_subquery()
+    )
+    return {e.run_id: e for e in session.scalars(select(Evaluation).where(Evaluation.id.in_(first)))}
+
+
+def env_steps_of(session: Session, run_ids: Sequence[int]) -> dict[int, int]:
+    """Per run, the env steps of its recorded episodes (the last episode's running count)."""
+    query = (
+        select(EpisodeMetric.run_id, func.max(EpisodeMetric.env_steps))
+        .where(EpisodeMetric.run_id.in_(run_ids))
+        .group_by(EpisodeMetric.run_id)
+    )
+    return {run_id: int(steps) for run_id, steps in session.execute(query)}
+
+
+def running_sweeps(session: Session) -> list[Run]:
+    return list(session.scalars(select(Run).where(Run.kind == "sweep", Run.status == "running")))
 
 
 def soft_delete_run(session: Session, run_id: int) -> None:

@@ -1,4 +1,6 @@
-"""Executors start, poll and stop job processes; the local one runs them on this machine."""
+"""Executors start, poll and stop jobs; the local one runs them as processes on this machine,
+the Ray one (:mod:`app.jobs.ray_executor`) as tasks on a Ray cluster. Both run the same worker
+code (:func:`app.jobs.worker.run_job`), so progress, heartbeats and failures read the same."""
 
 from __future__ import annotations
 
@@ -28,6 +30,25 @@ class Executor(Protocol):
     def tracked(self) -> list[int]: ...
 
     def forget(self, run_id: int) -> None: ...
+
+    def capacity(self) -> int: ...
+
+    def describe(self, run_id: int, code: int) -> str: ...
+
+    def close(self) -> None: ...
+
+
+def describe_exit(code: int) -> str:
+    return f"killed by signal {-code}" if code < 0 else f"exited with code {code}"
+
+
+def make_executor(settings: Settings) -> Executor:
+    """The executor ``settings.executor`` names (Ray is imported only when chosen)."""
+    if settings.executor == "ray":
+        from app.jobs.ray_executor import RayExecutor
+
+        return RayExecutor(settings)
+    return LocalExecutor(settings)
 
 
 class LocalExecutor:
@@ -83,3 +104,12 @@ class LocalExecutor:
 
     def forget(self, run_id: int) -> None:
         self.processes.pop(run_id, None)
+
+    def capacity(self) -> int:
+        return self.settings.max_parallel_jobs
+
+    def describe(self, run_id: int, code: int) -> str:
+        return f"the worker {describe_exit(code)}"
+
+    def close(self) -> None:
+        """Workers outlive the server on purpose: they see it gone, checkpoint and stop."""

@@ -1,6 +1,8 @@
-"""The job runner: a FIFO queue persisted in the registry, at most ``max_parallel_jobs`` at once.
+"""The job runner: a FIFO queue persisted in the registry, as many at once as the executor has
+room for (``max_parallel_jobs`` locally).
 
-Queued runs start in the order they were submitted. Each tick the runner reaps finished workers
+Queued runs start in the order they were submitted; a sweep queues its children in one go and
+ends (succeeded, failed, ...) when the last of them has. Each tick the runner reaps finished workers
 (a worker that exited without ending its run is marked ``failed`` with its exit code), fails
 workers whose heartbeat went silent, escalates cancels from SIGTERM to SIGKILL after the grace
 period, and starts queued runs while there is room.
@@ -22,15 +24,12 @@ from app.config import Settings
 from app.db import repository
 from app.db.engine import session_scope
 from app.db.models import Run, utcnow
-from app.jobs.executor import Executor, LocalExecutor
+from app.jobs.executor import Executor, make_executor
 from app.jobs.spec import training_job, validate_job
+from app.jobs.sweep import queue_sweep, settled_status
 from lcn_core.errors import ConfigError
 
 RESUMABLE = ("failed", "cancelled", "interrupted")
-
-
-def describe_exit(code: int) -> str:
-    return f"killed by signal {-code}" if code < 0 else f"exited with code {code}"
 
 
 class JobRunner:
@@ -40,11 +39,14 @@ class JobRunner:
         factory: sessionmaker[Session],
         executor: Executor | None = None,
         poll_interval: float = 0.5,
+        only_parent: int | None = None,
     ) -> None:
+        """``only_parent``: start only that sweep's children (``lcn sweep`` beside a dashboard)."""
         self.settings = settings
         self.factory = factory
-        self.executor = executor or LocalExecutor(settings)
+        self.executor = executor or make_executor(settings)
         self.poll_interval = poll_interval
+        self.only_parent = only_parent
         self._cancel_deadlines: dict[int, float] = {}
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
@@ -76,20 +78,34 @@ class JobRunner:
     ) -> int:
         return self.submit({**config, "job": "train"}, name, tags, **links)
 
+    def submit_sweep(self, spec: dict[str, Any], tags: Sequence[str] = ()) -> int:
+        """Validate every child of a sweep spec, then queue them under one parent run."""
+        return queue_sweep(self.factory, spec, tags)
+
     def cancel(self, run_id: int) -> str:
-        """Queued: cancelled at once. Running: SIGTERM now, SIGKILL after the grace period."""
+        """Queued: cancelled at once. Running: SIGTERM now, SIGKILL after the grace period. A
+        sweep: cancelled at once, and each of its children that has not ended."""
         with self._lock, session_scope(self.factory) as session:
             run = repository.get_run(session, run_id)
             if run is None:
                 raise ConfigError("run_id", f"no run {run_id}")
-            if run.status == "queued":
+            if run.kind == "sweep" and run.status == "running":
+                repository.finish_run(session, run_id, "cancelled")
+                children = [c.id for c in repository.children_of(session, run_id) if c.status == "queued"]
+                running = [c.id for c in repository.children_of(session, run_id) if c.status == "running"]
+                for child_id in children:
+                    repository.finish_run(session, child_id, "cancelled")
+            elif run.status == "queued":
                 repository.finish_run(session, run_id, "cancelled")
                 return "cancelled"
-            if run.status != "running":
+            elif run.status != "running":
                 raise ConfigError("run_id", f"run {run_id} is {run.status}, not queued or running")
-        self._cancel_deadlines[run_id] = time.monotonic() + self.settings.cancel_grace_s
-        self.executor.terminate(run_id)
-        return "cancelling"
+            else:
+                running = [run_id]
+        for stopping in running:
+            self._cancel_deadlines[stopping] = time.monotonic() + self.settings.cancel_grace_s
+            self.executor.terminate(stopping)
+        return "cancelling" if running else "cancelled"
 
     def resume(self, run_id: int) -> int:
         """A new queued run that continues ``run_id`` from its last checkpoint."""
@@ -116,12 +132,14 @@ class JobRunner:
             self._escalate_cancels()
             self._check_heartbeats()
             self._start_queued()
+            self._settle_sweeps()
 
     def _reap(self) -> None:
         for run_id in self.executor.tracked():
             code = self.executor.poll(run_id)
             if code is None:
                 continue
+            why = self.executor.describe(run_id, code)
             self.executor.forget(run_id)
             cancelled = self._cancel_deadlines.pop(run_id, None) is not None
             with session_scope(self.factory) as session:
@@ -134,7 +152,7 @@ class JobRunner:
                             session,
                             run_id,
                             "failed",
-                            error=f"the worker {describe_exit(code)}",
+                            error=why,
                             exit_code=code,
                         )
 
@@ -161,16 +179,26 @@ class JobRunner:
     def _start_queued(self) -> None:
         if not self.settings.run_jobs:
             return
-        room = self.settings.max_parallel_jobs - len(self.executor.active())
+        room = self.executor.capacity() - len(self.executor.active())
         if room <= 0:
             return
         with session_scope(self.factory) as session:
-            queued = list(
-                session.scalars(select(Run).where(Run.status == "queued").order_by(Run.id).limit(room))
-            )
+            query = select(Run).where(Run.status == "queued").order_by(Run.id).limit(room)
+            if self.only_parent is not None:
+                query = query.where(Run.parent_id == self.only_parent)
+            queued = list(session.scalars(query))
             for run in queued:
                 handle = self.executor.submit(run.id)
                 repository.mark_running(session, run.id, handle)
+
+    def _settle_sweeps(self) -> None:
+        with session_scope(self.factory) as session:
+            for sweep in repository.running_sweeps(session):
+                if self.only_parent is not None and sweep.id != self.only_parent:
+                    continue
+                settled = settled_status([c.status for c in repository.children_of(session, sweep.id)])
+                if settled is not None:
+                    repository.finish_run(session, sweep.id, settled[0], error=settled[1])
 
     # -- background thread -------------------------------------------------------------------
     def start(self) -> None:
@@ -182,6 +210,7 @@ class JobRunner:
         self._stopping.set()
         if self._thread is not None:
             self._thread.join(timeout=10)
+        self.executor.close()
 
     def _loop(self) -> None:
         while not self._stopping.is_set():

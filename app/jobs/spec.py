@@ -12,6 +12,7 @@ from lcn_core.rl.curriculum import (
     resolve_curriculum,
     single_stage,
 )
+from lcn_core.sim.rewards import REWARD_PRESETS
 
 TRAINING_KEYS = {
     "job",
@@ -29,6 +30,8 @@ TRAINING_KEYS = {
     "dqn",
     "curriculum_spec",
     "stage_overrides",
+    "reward",
+    "final_eval_episodes",
 }
 STAGE_FIELDS = {f for f in CurriculumStage.__dataclass_fields__}
 
@@ -58,6 +61,8 @@ def training_job(config: dict[str, Any]) -> tuple[DQNConfig, CurriculumSpec, dic
         "dqn": None,
         "curriculum_spec": None,
         "stage_overrides": None,
+        "reward": None,
+        "final_eval_episodes": 100_000,
         **config,
     }
     require_choice("job", job["job"], ("train",))
@@ -66,6 +71,7 @@ def training_job(config: dict[str, Any]) -> tuple[DQNConfig, CurriculumSpec, dic
     require_int("eval_every", job["eval_every"], low=1)
     require_int("eval_episodes", job["eval_episodes"], low=1)
     require_int("checkpoint_every", job["checkpoint_every"], low=1)
+    require_int("final_eval_episodes", job["final_eval_episodes"], low=1, high=2_000_000)
     chosen = [key for key in ("stage", "curriculum", "curriculum_spec") if job[key] is not None]
     if len(chosen) > 1:
         raise ConfigError(chosen[1], f"give one of stage, curriculum or curriculum_spec; got {chosen}")
@@ -81,6 +87,10 @@ def training_job(config: dict[str, Any]) -> tuple[DQNConfig, CurriculumSpec, dic
         if job["episodes"] is not None or job["steps"] is not None:
             raise ConfigError("budget", "episodes/steps go with stage; a curriculum sets its own budgets")
         curriculum = resolve_curriculum(job["curriculum"] or job["preset"])
+    if job["reward"] is not None:  # one reward variant for every stage (a sweep's usual axis)
+        require_choice("reward", job["reward"], REWARD_PRESETS)
+        every = {str(i): {"reward": job["reward"]} for i in range(len(curriculum.stages))}
+        curriculum = with_stage_overrides(curriculum, every)
     curriculum = with_stage_overrides(curriculum, job["stage_overrides"])
     for stage in curriculum.stages:
         stage.criteria()  # budgets validated now, not in the worker

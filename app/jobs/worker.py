@@ -9,6 +9,7 @@ server start marks the run ``interrupted``. Any error ends the run as ``failed``
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import traceback
@@ -167,18 +168,28 @@ def run_dir(settings: Settings, run_id: int):
     return settings.data_dir / "runs" / f"run-{run_id}"
 
 
-def main(argv: list[str]) -> int:
-    run_id = int(argv[0])
-    settings = Settings()
-    os.nice(settings.worker_nice)  # the dashboard's requests come before a training step
-    _, factory = open_registry(settings)
+def set_niceness(niceness: int) -> None:
+    """The worker's absolute niceness (``os.nice`` adds up in a Ray worker that runs many jobs)."""
+    with contextlib.suppress(OSError, AttributeError):  # not allowed, or not on this platform
+        os.setpriority(os.PRIO_PROCESS, 0, max(niceness, os.getpriority(os.PRIO_PROCESS, 0)))
+
+
+def run_job(run_id: int, settings: Settings, factory=None) -> int:
+    """Run one queued job to its end; the exit code (0 also when a cancel stopped it).
+
+    The local executor calls this in a fresh process; the Ray executor calls it in a Ray worker
+    that keeps ``factory`` (the registry's sessions) from one job to the next.
+    """
+    set_niceness(settings.worker_nice)  # the dashboard's requests come before a training step
+    if factory is None:
+        _, factory = open_registry(settings)
     with session_scope(factory) as session:
         run = repository.get_run(session, run_id)
         if run is None:
             print(f"no run {run_id}", file=sys.stderr)
             return 2
         job_config = dict(run.config)
-        repository.mark_running(session, run_id, f"pid:{os.getpid()}")
+        repository.mark_running(session, run_id, run.executor_handle or f"pid:{os.getpid()}")
     if job_config.get("job") == "evaluate":
         return run_evaluation(factory, run_id, job_config, settings.data_dir)
     if job_config.get("job") == "analysis":
@@ -199,6 +210,7 @@ def main(argv: list[str]) -> int:
             resume=resume,
             eval_every=job["eval_every"],
             eval_episodes=job["eval_episodes"],
+            final_eval_episodes=job["final_eval_episodes"],
             progress=False,
             extra_callbacks=[recorded.recorder, watch],
             checkpoint_every=job["checkpoint_every"],
@@ -213,6 +225,10 @@ def main(argv: list[str]) -> int:
         return 0
     recorded.finish(summary, settings.data_dir, stopped_status="cancelled", exit_code=0)
     return 0
+
+
+def main(argv: list[str]) -> int:
+    return run_job(int(argv[0]), Settings())
 
 
 if __name__ == "__main__":

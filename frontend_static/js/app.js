@@ -11,8 +11,9 @@ import * as evaluate from "./pages/evaluate.js";
 import * as rig from "./pages/rig.js";
 import * as replay from "./pages/replay.js";
 import * as analyse from "./pages/analyse.js";
+import * as sweep from "./pages/sweep.js";
 
-const PAGES = { runs, run, compare, launch, evaluate, rig, replay, analyse };
+const PAGES = { runs, run, sweep, compare, launch, evaluate, rig, replay, analyse };
 const view = document.getElementById("view");
 const banner = document.getElementById("error");
 let cleanup = null;
@@ -36,7 +37,7 @@ async function route() {
   clearError();
   const { name, args, params } = parseRoute();
   for (const link of document.querySelectorAll("nav a")) {
-    link.classList.toggle("active", link.dataset.page === name || (name === "run" && link.dataset.page === "runs"));
+    link.classList.toggle("active", link.dataset.page === name || ((name === "run" || name === "sweep") && link.dataset.page === "runs"));
   }
   document.body.dataset.page = name;
   clear(view, el("p", { class: "muted" }, "Loading…"));

@@ -8,7 +8,7 @@ import { schemaForm } from "../schema_form.js";
 export async function render(root) {
   const [schema, curricula] = await Promise.all([get("/api/curricula/schema"), get("/api/curricula")]);
   const form = schemaForm(schema, {
-    advanced: ["dqn", "curriculum_spec", "eval_every", "eval_episodes", "checkpoint_every", "steps"],
+    advanced: ["dqn", "curriculum_spec", "eval_every", "eval_episodes", "final_eval_episodes", "checkpoint_every", "steps"],
     overrides: ["stage_overrides"],
   });
   const info = notice();
@@ -34,6 +34,19 @@ export async function render(root) {
       location.hash = `#/run/${run.id}`;
     } catch (error) { info.error(error); }
   };
+  // a sweep: the form above as its base, and the settings to vary (every combination)
+  const grid = el("textarea", { id: "sweep-grid", class: "grid-spec", name: "grid", spellcheck: "false",
+    placeholder: '{"seed": [0, 1, 2], "reward": ["thesis-code", "thesis-text"]}' });
+  const sweep = async () => {
+    const body = read(); if (!body) return;
+    let values;
+    try { values = JSON.parse(grid.value || "{}"); } catch (error) { info.show(`Not sent: grid: not JSON (${error.message})`, "error"); return; }
+    const { name, tags, ...base } = body;
+    try {
+      const reply = await post("/api/sweeps", { name, tags, base, grid: values });
+      location.hash = `#/sweep/${reply.run.id}`;
+    } catch (error) { info.error(error); }
+  };
   root.replaceChildren(
     el("h1", {}, "Launch a curriculum"),
     el("p", { class: "muted" }, "Empty fields take the preset's values. A preset's curriculum runs its stages in turn; "
@@ -42,6 +55,11 @@ export async function render(root) {
       el("div", { class: "toolbar" }, el("button", { type: "button", onclick: check }, "Check"),
         el("button", { type: "submit", class: "primary" }, "Launch"))),
     info, resolved,
+    el("h2", {}, "Or a sweep of it"),
+    el("p", { class: "muted" }, "One child run per combination of the values below, each from the settings above; "
+      + "dots reach inside a setting (dqn.lr, stage_overrides.0.episodes). The sweep page ranks the children."),
+    el("label", {}, "Grid (JSON)", grid),
+    el("div", { class: "toolbar" }, el("button", { type: "button", onclick: sweep }, "Launch sweep")),
     el("h2", {}, "Curricula"),
     el("table", {}, el("tbody", {}, curricula.map((c) => el("tr", {}, el("td", {}, c.name),
       el("td", {}, c.stages.map((s, i) => `${i}: ${s.name || `stage ${s.stage}`} (${s.episodes ? `${s.episodes} episodes` : `${s.env_steps} steps`})`).join(" · ")))))));

@@ -15,6 +15,7 @@ function facts(run) {
     ["Started", fmtTime(run.started_at)], ["Finished", fmtTime(run.finished_at)],
     ["Episodes", run.episode_count], ["Version", `${run.package_version}${run.git_commit ? ` (${run.git_commit.slice(0, 8)})` : ""}`],
   ];
+  if (run.parent_id) rows.push(["Sweep", el("a", { href: `#/sweep/${run.parent_id}` }, `#${run.parent_id}`)]);
   if (run.resumed_from_id) rows.push(["Resumed from", el("a", { href: `#/run/${run.resumed_from_id}` }, `#${run.resumed_from_id}`)]);
   if (run.error) rows.push(["Error", el("span", { class: "notice", "data-kind": "error" }, run.error)]);
   return el("dl", { class: "facts", id: "run-facts" }, rows.flatMap(([k, v]) => [el("dt", {}, k), el("dd", {}, v)]));
@@ -51,6 +52,7 @@ export async function render(root, args) {
   const runId = Number(args[0]);
   if (!Number.isInteger(runId) || runId < 1) throw new Error(`"${args[0]}" is not a run number`);
   let run = await get(`/api/runs/${runId}`);
+  if (run.kind === "sweep") { location.replace(`#/sweep/${runId}`); return null; }
   const info = notice();
   const chartBox = el("div", { class: "chart", id: "curves" });
   const episodesBox = el("div", {});

@@ -4,7 +4,7 @@ import { get, query } from "../api.js";
 import { clear, el, fmtRate, fmtTime, notice, statusBadge } from "../dom.js";
 
 const STATUSES = ["", "queued", "running", "succeeded", "failed", "cancelled", "interrupted"];
-const KINDS = ["", "train", "evaluate", "deploy", "analysis"];
+const KINDS = ["", "train", "sweep", "evaluate", "deploy", "analysis"];
 const PAGE = 25;
 
 export async function render(root, _args, params) {
@@ -47,8 +47,9 @@ export async function render(root, _args, params) {
         onchange: (e) => { e.target.checked ? selected.add(run.id) : selected.delete(run.id); compare.disabled = selected.size < 2; } });
       return el("tr", { dataset: { run: run.id } },
         el("td", {}, box),
-        el("td", {}, el("a", { href: `#/run/${run.id}` }, `#${run.id}`)),
-        el("td", {}, run.name, run.tags.length ? el("span", { class: "muted" }, `  ${run.tags.join(", ")}`) : null),
+        el("td", {}, el("a", { href: run.kind === "sweep" ? `#/sweep/${run.id}` : `#/run/${run.id}` }, `#${run.id}`)),
+        el("td", {}, run.name, run.parent_id ? el("a", { class: "muted", href: `#/sweep/${run.parent_id}` }, `  in sweep #${run.parent_id}`) : null,
+          run.tags.length ? el("span", { class: "muted" }, `  ${run.tags.join(", ")}`) : null),
         el("td", {}, run.kind), el("td", {}, statusBadge(run.status)),
         el("td", { class: "num" }, run.stage ?? "–"), el("td", { class: "num" }, fmtRate(run.success_rate)),
         el("td", {}, fmtTime(run.created_at)));
