@@ -36,6 +36,10 @@ def _serve(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
             return 2
+    if settings.executor == "ray":
+        from app.jobs.ray_executor import require_ray
+
+        require_ray()  # a missing extra: one clear line, before uvicorn
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     open_registry(settings)[0].dispose()  # an unreachable registry: one clear line, before uvicorn
     app = create_app(settings)

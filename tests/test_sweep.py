@@ -233,6 +233,8 @@ def test_sweeps_through_the_api(tmp_path):
         assert client.post(f"/api/runs/{sweep_id}/cancel").json()["status"] == "cancelled"
         after = client.get(f"/api/sweeps/{sweep_id}").json()
         assert after["run"]["status"] == "cancelled" and after["counts"]["cancelled"] == 3
+        assert client.delete(f"/api/runs/{sweep_id}").status_code == 204
+        assert client.get("/api/runs").json()["total"] == 0  # the sweep went with its children
 
 
 @pytest.mark.slow

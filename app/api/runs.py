@@ -240,13 +240,18 @@ async def resume_run(run_id: RunId, runner: Runner) -> RunOut:
 
 @router.delete("/{run_id}", status_code=204, responses=responses(404, 409))
 async def delete_run(run_id: RunId, request: Request, runner: Runner) -> Response:
-    """Hide a finished run from lists (its rows and files stay on disk)."""
+    """Hide a finished run from lists (its rows and files stay on disk); a sweep, with its children."""
     with runner.session() as session:
         run = visible_run(session, run_id)
         if run.status in ("queued", "running"):
             raise Conflict(f"run {run_id} is {run.status}; cancel it before deleting it")
-        repository.soft_delete_run(session, run_id)
-    request.app.state.run_cache.forget(run_id)
+        hidden = [run_id]
+        if run.kind == "sweep":  # a sweep goes with its children (all ended once the sweep has)
+            hidden += [child.id for child in repository.children_of(session, run_id)]
+        for hiding in hidden:
+            repository.soft_delete_run(session, hiding)
+    for hiding in hidden:
+        request.app.state.run_cache.forget(hiding)
     return Response(status_code=204)
 
 

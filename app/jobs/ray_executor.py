@@ -42,6 +42,17 @@ def ray_job(run_id: int, settings_values: dict[str, Any]) -> int:
     return run_job(run_id, settings, _REGISTRIES[url])
 
 
+def require_ray() -> Any:
+    """The ray module, or a ConfigError that says how to install it."""
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError(
+            "executor", "ray needs the ray extra: pip install 'lcn-lab[ray]' (or LCN_EXECUTOR=local)"
+        ) from None
+    return ray
+
+
 def worker_settings(settings: Settings) -> dict[str, Any]:
     """What a Ray worker needs to reach the same registry and run folders as the server."""
     return {
@@ -55,13 +66,7 @@ class RayExecutor:
     """Submits each job as a Ray task; joins ``ray_address`` or starts a private local instance."""
 
     def __init__(self, settings: Settings) -> None:
-        try:
-            import ray
-        except ImportError:
-            raise ConfigError(
-                "executor", "ray needs the ray extra: pip install 'lcn-lab[ray]' (or LCN_EXECUTOR=local)"
-            ) from None
-        self.ray = ray
+        ray = self.ray = require_ray()
         self.settings = settings
         self.owns_ray = not ray.is_initialized()
         if self.owns_ray:
