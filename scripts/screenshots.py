@@ -3,8 +3,8 @@
     .venv/bin/python scripts/screenshots.py --url http://127.0.0.1:8000 --token TOKEN [--prepare]
 
 ``--prepare`` first gives the pages something to show: a short training run, a second one with
-another seed (for the comparison), a greedy-baseline evaluation with recorded episodes, and an
-armed rig with one leg fired. Uses Debian's Chromium (``apt-get install chromium``) through
+another seed (for the comparison), a greedy-baseline evaluation with recorded episodes, a small
+sweep, and an armed rig with one leg fired. Uses Debian's Chromium (``apt-get install chromium``) through
 Playwright; nothing is downloaded.
 """
 
@@ -35,14 +35,23 @@ def prepare(api: RigClient) -> dict[str, int]:
         {"baseline": "greedy", "stage": 4, "episodes": 300, "max_steps": [20, 50], "trajectories": 4},
     )["id"]
     analysis = prepare_analysis(api)
-    for run_id in (first, second, evaluation, analysis):
+    sweep = api.call(
+        "POST",
+        "/api/sweeps",
+        {
+            "name": "learning rate x seeds (stage 4)",
+            "base": {"preset": "fast", "stage": 4, "steps": 40_000, "final_eval_episodes": 20_000},
+            "grid": {"dqn.lr": [0.0005, 0.002], "seed": [0, 1, 2]},
+        },
+    )["run"]["id"]
+    for run_id in (first, second, evaluation, analysis, sweep):
         api.wait_run(run_id)
     api.take_lease("dashboard", join=True)
     api.call("POST", "/api/rig/reset", {})
     api.call("POST", "/api/rig/arm", {})
     for leg in (2, 1, 2):
         api.call("POST", "/api/rig/fire", {"leg": leg, "duration_s": 0.3})
-    return {"first": first, "second": second, "evaluation": evaluation, "analysis": analysis}
+    return {"first": first, "second": second, "evaluation": evaluation, "analysis": analysis, "sweep": sweep}
 
 
 def prepare_analysis(api: RigClient) -> int:
@@ -79,6 +88,8 @@ def pages(ids: dict[str, int] | None, api: RigClient) -> list[tuple[str, str, st
         }
         analyses = api.call("GET", "/api/runs?kind=analysis&limit=1")["items"]
         ids["analysis"] = analyses[0]["id"] if analyses else 1
+        sweeps = api.call("GET", "/api/sweeps?limit=1")["items"]
+        ids["sweep"] = sweeps[0]["id"] if sweeps else 1
     return [
         ("01-runs.png", "#/runs", "#runs-table tbody tr"),
         ("02-run-detail.png", f"#/run/{ids['first']}", "#curves canvas"),
@@ -89,6 +100,7 @@ def pages(ids: dict[str, int] | None, api: RigClient) -> list[tuple[str, str, st
         ("07-replay.png", f"#/replay?run={ids['evaluation']}&index=0", "#replay-step-info:not(:empty)"),
         ("08-viser.png", "/viser/", "text=Fire middle"),
         ("09-bending.png", f"#/analyse/{ids['analysis']}", "#analysis-chart canvas"),
+        ("10-sweep.png", f"#/sweep/{ids['sweep']}", "#sweep-children .ci-dot"),
     ]
 
 

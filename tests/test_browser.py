@@ -82,10 +82,16 @@ def test_without_the_token_the_panel_shows_the_login_page(browser, server):
     context.close()
 
 
-def test_launch_a_short_curriculum_and_watch_it_live(page, rest):
+def launch_form(page):
+    """The Launch page's form, set to train stage 1."""
     page.goto(page.url.split("#")[0] + "#/launch")
     form = page.locator("#launch-form")
     form.locator("select[name=stage]").select_option("1")
+    return form
+
+
+def test_launch_a_short_curriculum_and_watch_it_live(page, rest):
+    form = launch_form(page)
     form.locator("input[name=seed]").fill("-3")
     form.get_by_role("button", name="Launch").click()
     expect(page.locator(".notice[data-kind=error]")).to_contain_text("Seed: must be ≥ 0")
@@ -256,9 +262,7 @@ def test_compare_two_runs(page, rest):
 
 
 def test_launch_a_sweep_and_rank_its_children(page, rest):
-    page.goto(page.url.split("#")[0] + "#/launch")
-    form = page.locator("#launch-form")
-    form.locator("select[name=stage]").select_option("1")
+    form = launch_form(page)
     form.locator("input[name=episodes]").fill("12")
     page.locator("summary", has_text="Advanced").click()
     form.locator("input[name=eval_episodes]").fill("100")
