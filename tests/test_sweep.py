@@ -129,7 +129,8 @@ def _children(runner: JobRunner, sweep_id: int):
 @pytest.mark.slow
 def test_a_sweep_runs_on_the_local_executor(tmp_path):
     runner = _runner(tmp_path, f"sqlite:///{tmp_path / 'registry.sqlite3'}", max_parallel_jobs=1)
-    sweep_id = runner.submit_sweep({"name": "seeds", "base": TINY, "grid": {"seed": [0, 1]}})
+    base = {**TINY, "eval_every": 100}  # two periodic evaluations: a best policy to report too
+    sweep_id = runner.submit_sweep({"name": "seeds", "base": base, "grid": {"seed": [0, 1]}})
     assert _wait_settled(runner, sweep_id) == "succeeded"
     children = _children(runner, sweep_id)
     assert [status for _, status, _, _ in children] == ["succeeded", "succeeded"]
@@ -139,6 +140,7 @@ def test_a_sweep_runs_on_the_local_executor(tmp_path):
     assert summary["counts"]["succeeded"] == 2
     assert {row["label"] for row in summary["children"]} == {"seed=0", "seed=1"}
     assert all(row["episodes_evaluated"] == 2_000 and row["rank"] for row in summary["children"])
+    assert all(row["best_success_rate"] is not None for row in summary["children"])
 
 
 # -- Ray ------------------------------------------------------------------------------------------

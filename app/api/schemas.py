@@ -294,6 +294,11 @@ class SweepChild(BaseModel):
     ci_low: float | None = Field(description="95 % interval of the success rate (Wilson).")
     ci_high: float | None
     mean_steps_success: float | None
+    best_success_rate: float | None = Field(
+        description="The run's best periodic policy, re-measured on the final evaluation's episodes."
+    )
+    best_ci_low: float | None
+    best_ci_high: float | None
     rank: int | None = Field(description="1 = the best success; None until evaluated.")
     tied_with_best: bool = Field(description="Its interval overlaps the best child's.")
 

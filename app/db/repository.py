@@ -324,15 +324,14 @@ def children_of(session: Session, parent_id: int) -> list[Run]:
     return list(session.scalars(select(Run).where(Run.parent_id == parent_id).order_by(Run.id)))
 
 
-def first_evaluations(session: Session, run_ids: Sequence[int]) -> dict[int, Evaluation]:
-    """Per run, its first evaluation: a training run's final policy at 20 steps."""
-    first = (
-        select(func.min(Evaluation.id))
-        .where(Evaluation.run_id.in_(run_ids))
-        .group_by(Evaluation.run_id)
-        .scalar_subquery()
-    )
-    return {e.run_id: e for e in session.scalars(select(Evaluation).where(Evaluation.id.in_(first)))}
+def evaluations_by_run(session: Session, run_ids: Sequence[int]) -> dict[int, list[Evaluation]]:
+    """Per run, its evaluations in the order they were stored (a training run's final policy
+    first, then its best)."""
+    out: dict[int, list[Evaluation]] = {}
+    query = select(Evaluation).where(Evaluation.run_id.in_(run_ids)).order_by(Evaluation.id)
+    for evaluation in session.scalars(query):
+        out.setdefault(evaluation.run_id, []).append(evaluation)
+    return out
 
 
 def env_steps_of(session: Session, run_ids: Sequence[int]) -> dict[int, int]:

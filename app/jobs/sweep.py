@@ -156,17 +156,20 @@ def queue_sweep(factory: Any, spec: dict[str, Any], tags: Sequence[str] = ()) ->
 # -- the summary ----------------------------------------------------------------------------------
 def summarise(session: Any, sweep: Any) -> dict[str, Any]:
     """The table across a sweep's children: status, what each varied, its final policy's success
-    at 20 steps with the 95 % interval, ranked; and the same pooled over seeds."""
+    at 20 steps with the 95 % interval, ranked (and its best policy's, re-measured on the same
+    episodes, alongside); and the same pooled over seeds."""
     from app.db import repository
 
     children = repository.children_of(session, sweep.id)
     ids = [c.id for c in children]
     overrides = {c["run_id"]: c["overrides"] for c in sweep.config.get("children", [])}
-    evaluations = repository.first_evaluations(session, ids)
+    evaluations = repository.evaluations_by_run(session, ids)
     steps = repository.env_steps_of(session, ids)
     rows = []
     for child in children:
-        evaluation = evaluations.get(child.id)
+        stored = evaluations.get(child.id, [])
+        evaluation = stored[0] if stored else None
+        best = next((e for e in stored[1:] if e.policy_ref == "policy_best.pt"), None)
         wall = None
         if child.started_at is not None and child.finished_at is not None:
             wall = (child.finished_at - child.started_at).total_seconds()
@@ -185,6 +188,9 @@ def summarise(session: Any, sweep: Any) -> dict[str, Any]:
                 "ci_low": None if evaluation is None else evaluation.ci_low,
                 "ci_high": None if evaluation is None else evaluation.ci_high,
                 "mean_steps_success": None if evaluation is None else evaluation.mean_steps_success,
+                "best_success_rate": None if best is None else best.success_rate,
+                "best_ci_low": None if best is None else best.ci_low,
+                "best_ci_high": None if best is None else best.ci_high,
             }
         )
     counts = {
@@ -282,23 +288,24 @@ def table(summary: dict[str, Any]) -> str:
     """The ranked children and the seed-pooled settings as text (``lcn sweep``, the benchmark)."""
 
     def share(value: float | None) -> str:
-        return "-" if value is None else f"{value:6.1%}"
+        return "-" if value is None else f"{value:6.2%}"
 
-    lines = [
-        f"{'rank':>4} {'run':>5} {'status':<10} {'success@20':>10} {'95% interval':>17} {'steps':>8}  child"
-    ]
+    head = f"{'rank':>4} {'run':>5} {'status':<10} {'success@20':>10} {'95% interval':>17} {'best':>7}"
+    lines = [f"{head} {'steps':>8}  child"]
     for row in summary["children"]:
-        interval = "-" if row["ci_low"] is None else f"[{row['ci_low']:.1%}, {row['ci_high']:.1%}]"
+        interval = "-" if row["ci_low"] is None else f"[{row['ci_low']:.2%}, {row['ci_high']:.2%}]"
         lines.append(
             f"{row['rank'] or '-':>4} {row['id']:>5} {row['status']:<10} {share(row['success_rate']):>10} "
-            f"{interval:>17} {row['env_steps']:>8}  {row['label']}{'  *' if row['tied_with_best'] else ''}"
+            f"{interval:>17} {share(row['best_success_rate']):>7} {row['env_steps']:>8}  {row['label']}"
+            f"{'  *' if row['tied_with_best'] else ''}"
         )
-    lines.append("  * the interval overlaps the best child's")
+    lines.append("  best: the run's best periodic policy, re-measured")
+    lines.append("  *: the interval overlaps the top child's")
     if any(len(group["runs"]) > 1 for group in summary["groups"]):
         lines.append("")
         lines.append(f"{'seeds':>5} {'mean success':>12} {'95% t interval':>17}  setting")
         for group in summary["groups"]:
-            interval = "-" if group["evaluated"] < 2 else f"[{group['ci_low']:.1%}, {group['ci_high']:.1%}]"
+            interval = "-" if group["evaluated"] < 2 else f"[{group['ci_low']:.2%}, {group['ci_high']:.2%}]"
             lines.append(
                 f"{group['evaluated']:>5} {share(group['mean_success']):>12} {interval:>17}  {group['label']}"
             )

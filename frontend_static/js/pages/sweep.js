@@ -17,7 +17,7 @@ function intervalBar(row) {
 
 function childrenTable(children) {
   return el("table", { id: "sweep-children" },
-    el("thead", {}, el("tr", {}, ["Rank", "Run", "Child", "Status", "Success@20", "95 % interval", "", "Env steps", "Wall"].map((h) => el("th", {}, h)))),
+    el("thead", {}, el("tr", {}, ["Rank", "Run", "Child", "Status", "Success@20", "95 % interval", "", "Best policy", "Env steps", "Wall"].map((h) => el("th", {}, h)))),
     el("tbody", {}, children.map((row) => el("tr", { dataset: { run: row.id }, class: row.tied_with_best ? "tied" : "" },
       el("td", { class: "num" }, row.rank ?? "–"),
       el("td", {}, el("a", { href: `#/run/${row.id}` }, `#${row.id}`)),
@@ -26,6 +26,7 @@ function childrenTable(children) {
       el("td", { class: "num" }, fmtRate(row.success_rate, 2)),
       el("td", { class: "num" }, row.ci_low === null ? "–" : `${fmtRate(row.ci_low, 2)} – ${fmtRate(row.ci_high, 2)}`),
       el("td", {}, intervalBar(row)),
+      el("td", { class: "num", title: "the run's best periodic policy, re-measured on the same episodes" }, fmtRate(row.best_success_rate, 2)),
       el("td", { class: "num" }, row.env_steps),
       el("td", { class: "num" }, row.wall_s === null ? "–" : `${fmtNumber(row.wall_s, 1)} s`)))));
 }
