@@ -126,6 +126,25 @@ def _children(runner: JobRunner, sweep_id: int):
         ]
 
 
+def test_a_server_restart_leaves_a_sweep_running_until_its_last_child_ends(tmp_path, database_url):
+    runner = _runner(tmp_path, database_url, run_jobs=False)
+    sweep_id = runner.submit_sweep({"base": TINY, "grid": {"seed": [0, 1, 2]}})
+    first, second, third = (c[0] for c in _children(runner, sweep_id))
+    with session_scope(runner.factory) as session:
+        repository.mark_running(session, first, "local:pid:1")
+    with session_scope(runner.factory) as session:  # what the next server start does
+        assert repository.mark_interrupted(session) == [first]
+    runner.tick()
+    assert [c[1] for c in _children(runner, sweep_id)] == ["interrupted", "queued", "queued"]
+    with session_scope(runner.factory) as session:
+        assert repository.get_run(session, sweep_id).status == "running"  # its queued children go on
+        repository.finish_run(session, second, "succeeded")
+        repository.finish_run(session, third, "cancelled")
+    runner.tick()
+    with session_scope(runner.factory) as session:
+        assert repository.get_run(session, sweep_id).status == "succeeded"
+
+
 @pytest.mark.slow
 def test_a_sweep_runs_on_the_local_executor(tmp_path):
     runner = _runner(tmp_path, f"sqlite:///{tmp_path / 'registry.sqlite3'}", max_parallel_jobs=1)

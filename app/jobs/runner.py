@@ -10,6 +10,7 @@ period, and starts queued runs while there is room.
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections.abc import Sequence
@@ -30,6 +31,7 @@ from app.jobs.sweep import queue_sweep, settled_status
 from lcn_core.errors import ConfigError
 
 RESUMABLE = ("failed", "cancelled", "interrupted")
+log = logging.getLogger("lcn.jobs")
 
 
 class JobRunner:
@@ -214,7 +216,10 @@ class JobRunner:
 
     def _loop(self) -> None:
         while not self._stopping.is_set():
-            self.tick()
+            try:
+                self.tick()
+            except Exception:  # a registry or cluster hiccup: logged, and the next tick tries again
+                log.exception("the job runner's tick failed; retrying in %.1f s", self.poll_interval)
             self._stopping.wait(self.poll_interval)
 
     def wait_for(self, run_id: int, statuses: tuple[str, ...], timeout: float = 120.0) -> str:
