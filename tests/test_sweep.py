@@ -126,7 +126,7 @@ def _children(runner: JobRunner, sweep_id: int):
         ]
 
 
-def test_a_server_restart_leaves_a_sweep_running_until_its_last_child_ends(tmp_path, database_url):
+def test_a_sweep_outlives_a_server_restart_and_takes_back_a_resumed_child(tmp_path, database_url):
     runner = _runner(tmp_path, database_url, run_jobs=False)
     sweep_id = runner.submit_sweep({"base": TINY, "grid": {"seed": [0, 1, 2]}})
     first, second, third = (c[0] for c in _children(runner, sweep_id))
@@ -143,6 +143,17 @@ def test_a_server_restart_leaves_a_sweep_running_until_its_last_child_ends(tmp_p
     runner.tick()
     with session_scope(runner.factory) as session:
         assert repository.get_run(session, sweep_id).status == "succeeded"
+
+    # resuming the interrupted child (from its checkpoint) puts the sweep back to work
+    (tmp_path / "runs" / f"run-{first}").mkdir(parents=True)
+    (tmp_path / "runs" / f"run-{first}" / "checkpoint.pt").write_bytes(b"a checkpoint")
+    resumed = runner.resume(first)
+    with session_scope(runner.factory) as session:
+        sweep = repository.get_run(session, sweep_id)
+        assert sweep.status == "running" and repository.get_run(session, resumed).parent_id == sweep_id
+        summary = summarise(session, sweep)
+    row = next(r for r in summary["children"] if r["id"] == resumed)
+    assert row["label"] == "seed=0" and row["status"] == "queued"
 
 
 @pytest.mark.slow

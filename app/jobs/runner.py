@@ -27,7 +27,7 @@ from app.db.engine import session_scope
 from app.db.models import Run, utcnow
 from app.jobs.executor import Executor, make_executor
 from app.jobs.spec import training_job, validate_job
-from app.jobs.sweep import queue_sweep, settled_status
+from app.jobs.sweep import queue_sweep, rejoin_sweep, settled_status
 from lcn_core.errors import ConfigError
 
 RESUMABLE = ("failed", "cancelled", "interrupted")
@@ -120,12 +120,18 @@ class JobRunner:
                     "run_id", f"run {run_id} is {run.status}; only {', '.join(RESUMABLE)} runs resume"
                 )
             config = dict(run.config)
-            name, tags = run.name, list(run.tags)
+            name, tags, sweep_id = run.name, list(run.tags), run.parent_id
         checkpoint = self.settings.data_dir / "runs" / f"run-{run_id}" / "checkpoint.pt"
         if not checkpoint.is_file():
             raise ConfigError("run_id", f"run {run_id} left no checkpoint to resume from")
         config["resume_from_run"] = run_id
-        return self.submit_training(config, name=f"{name} (resumed)", tags=tags, resumed_from_id=run_id)
+        new_id = self.submit_training(
+            config, name=f"{name} (resumed)", tags=tags, resumed_from_id=run_id, parent_id=sweep_id
+        )
+        if sweep_id is not None:
+            with session_scope(self.factory) as session:
+                rejoin_sweep(session, sweep_id, run_id, new_id)
+        return new_id
 
     # -- the loop ----------------------------------------------------------------------------
     def tick(self) -> None:

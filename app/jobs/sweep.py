@@ -153,6 +153,21 @@ def queue_sweep(factory: Any, spec: dict[str, Any], tags: Sequence[str] = ()) ->
         return parent.id
 
 
+def rejoin_sweep(session: Any, sweep_id: int, old_id: int, new_id: int) -> None:
+    """A resumed child takes its place in its sweep, with the same settings; a sweep that had
+    ended runs again until the resumed child does."""
+    from app.db import repository
+
+    sweep = repository.get_run(session, sweep_id)
+    if sweep is None or sweep.kind != "sweep":
+        return
+    children = list(sweep.config.get("children", []))
+    overrides = next((c["overrides"] for c in children if c["run_id"] == old_id), {})
+    sweep.config = {**sweep.config, "children": [*children, {"run_id": new_id, "overrides": overrides}]}
+    if sweep.status != "running":
+        sweep.status, sweep.finished_at, sweep.error, sweep.exit_code = "running", None, None, None
+
+
 # -- the summary ----------------------------------------------------------------------------------
 def summarise(session: Any, sweep: Any) -> dict[str, Any]:
     """The table across a sweep's children: status, what each varied, its final policy's success
