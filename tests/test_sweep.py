@@ -286,3 +286,29 @@ def test_the_dashboard_runs_a_sweep_on_ray_when_configured(ray_instance, tmp_pat
     assert detail["run"]["status"] == "succeeded"
     assert [c["rank"] for c in detail["children"]] == [1, 2]
     assert all(c["episodes_evaluated"] == 2_000 and c["env_steps"] == 240 for c in detail["children"])
+
+
+def test_lcn_sweep_checks_the_spec_and_queues_it(tmp_path, monkeypatch, capsys):
+    import json
+
+    from app.cli import main
+
+    monkeypatch.setenv("LCN_DATA_DIR", str(tmp_path / "data"))
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"base": TINY, "grid": {"seed": "0, 1"}}))
+    with pytest.raises(SystemExit) as exited:
+        main(["sweep", str(bad)])
+    assert exited.value.code == 2 and "grid.seed: must be a non-empty list" in capsys.readouterr().err
+    assert not (tmp_path / "data").exists()  # refused before anything was written
+    spec = tmp_path / "sweep.toml"
+    spec.write_text(
+        'name = "cli"\n[base]\npreset = "thesis"\nstage = 1\nepisodes = 12\n[grid]\nseed = [4, 5]\n'
+    )
+    assert main(["sweep", str(spec), "--queue", "--tag", "nightly"]) == 0
+    assert "2 children queued" in capsys.readouterr().out
+    _, factory = open_registry(Settings(data_dir=tmp_path / "data"))
+    with session_scope(factory) as session:
+        (sweep,) = repository.list_runs(session, kind="sweep")
+        children = repository.children_of(session, sweep.id)
+        assert sweep.tags == ["nightly"] and [c.config["seed"] for c in children] == [4, 5]
+        assert {c.status for c in children} == {"queued"}
