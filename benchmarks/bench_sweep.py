@@ -24,6 +24,7 @@ from pathlib import Path
 from app.config import Settings
 from app.db import repository
 from app.db.engine import session_scope
+from app.db.models import FINISHED_STATUSES
 from app.db.session import open_registry
 from app.jobs.runner import JobRunner
 from app.jobs.sweep import summarise, table
@@ -50,17 +51,11 @@ def run_sweep(spec: dict, data_dir: Path, **settings_values) -> tuple[float, dic
     runner = JobRunner(settings, factory, poll_interval=0.05)
     started = time.perf_counter()
     sweep_id = runner.submit_sweep(spec)
-    while True:
-        runner.tick()
-        with session_scope(factory) as session:
-            sweep = repository.get_run(session, sweep_id)
-            if sweep.status != "running":
-                wall = time.perf_counter() - started
-                summary = summarise(session, sweep)
-                episodes = sum(repository.episode_count(session, row["id"]) for row in summary["children"])
-                status = sweep.status
-                break
-        time.sleep(runner.poll_interval)
+    status = runner.wait_for(sweep_id, FINISHED_STATUSES, timeout=3600)
+    wall = time.perf_counter() - started
+    with session_scope(factory) as session:
+        summary = summarise(session, repository.get_run(session, sweep_id))
+        episodes = sum(repository.episode_count(session, row["id"]) for row in summary["children"])
     runner.executor.close()
     if status != "succeeded":
         raise SystemExit(f"the sweep ended {status}: {[r['error'] for r in summary['children']]}")

@@ -10,6 +10,7 @@ import pytest
 from app.config import Settings
 from app.db import migrate, repository
 from app.db.engine import session_scope
+from app.db.models import FINISHED_STATUSES
 from app.db.session import open_registry
 from app.jobs.runner import JobRunner
 from app.jobs.sweep import group_by_setting, plan_sweep, rank_children, settled_status, summarise
@@ -107,15 +108,7 @@ def _runner(tmp_path, database_url, **settings) -> JobRunner:
 
 
 def _wait_settled(runner: JobRunner, sweep_id: int, timeout: float = 240.0) -> str:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        runner.tick()
-        with session_scope(runner.factory) as session:
-            status = repository.get_run(session, sweep_id).status
-        if status != "running":
-            return status
-        time.sleep(0.2)
-    raise AssertionError(f"sweep {sweep_id} still running after {timeout} s")
+    return runner.wait_for(sweep_id, FINISHED_STATUSES, timeout=timeout)
 
 
 def _children(runner: JobRunner, sweep_id: int):
