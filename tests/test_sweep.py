@@ -3,7 +3,10 @@ and a real local Ray instance."""
 
 from __future__ import annotations
 
+import os
+import signal
 import time
+from pathlib import Path
 
 import pytest
 
@@ -305,3 +308,38 @@ def test_lcn_sweep_checks_the_spec_and_queues_it(tmp_path, monkeypatch, capsys):
         children = repository.children_of(session, sweep.id)
         assert sweep.tags == ["nightly"] and [c.config["seed"] for c in children] == [4, 5]
         assert {c.status for c in children} == {"queued"}
+
+
+def _ray_task_pids() -> list[int]:
+    """Ray names a worker process after the task it runs (``ray::ray_job``)."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                if (entry / "cmdline").read_bytes().startswith(b"ray::ray_job"):
+                    pids.append(int(entry.name))
+            except OSError:  # the process ended while we looked
+                continue
+    return pids
+
+
+@pytest.mark.slow
+def test_a_killed_ray_worker_fails_its_child_and_keeps_its_episodes(ray_runner):
+    sweep_id = ray_runner.submit_sweep(
+        {"base": TINY, "points": [{"stage_overrides.0.episodes": 100_000}, {"seed": 9}]}
+    )
+    victim, survivor = (c[0] for c in _children(ray_runner, sweep_id))
+    deadline = time.monotonic() + 120
+    while _children(ray_runner, sweep_id)[0][3] < 20 or _children(ray_runner, sweep_id)[1][1] != "succeeded":
+        assert time.monotonic() < deadline, "the long child never got going"
+        ray_runner.tick()
+        time.sleep(0.2)
+    (pid,) = _ray_task_pids()  # only the long child is still running
+    os.kill(pid, signal.SIGKILL)
+    assert _wait_settled(ray_runner, sweep_id) == "failed"
+    with session_scope(ray_runner.factory) as session:
+        run = repository.get_run(session, victim)
+        assert run.status == "failed" and "Ray worker died" in run.error
+        indices = [e.index for e in repository.episodes(session, victim)]
+        assert len(indices) >= 20 and indices == list(range(len(indices)))  # what was flushed stays
+        assert repository.get_run(session, survivor).status == "succeeded"
