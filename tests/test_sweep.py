@@ -343,3 +343,26 @@ def test_a_killed_ray_worker_fails_its_child_and_keeps_its_episodes(ray_runner):
         indices = [e.index for e in repository.episodes(session, victim)]
         assert len(indices) >= 20 and indices == list(range(len(indices)))  # what was flushed stays
         assert repository.get_run(session, survivor).status == "succeeded"
+
+
+@pytest.mark.slow
+def test_cancelling_a_ray_sweep_stops_its_running_children_and_drops_the_queued(ray_runner):
+    long = {"stage_overrides.0.episodes": 100_000}
+    sweep_id = ray_runner.submit_sweep({"base": TINY, "points": [long, long, {"seed": 3}]})
+    deadline = time.monotonic() + 120
+    while min(c[3] for c in _children(ray_runner, sweep_id)[:2]) < 10:  # both slots are training
+        assert time.monotonic() < deadline, "the children never got going"
+        ray_runner.tick()
+        time.sleep(0.2)
+    assert ray_runner.cancel(sweep_id) == "cancelling"
+    with session_scope(ray_runner.factory) as session:
+        assert repository.get_run(session, sweep_id).status == "cancelled"  # at once
+    deadline = time.monotonic() + 60
+    while ray_runner.executor.active():
+        assert time.monotonic() < deadline, "the running children did not stop"
+        ray_runner.tick()
+        time.sleep(0.2)
+    ray_runner.tick()
+    children = _children(ray_runner, sweep_id)
+    assert [status for _, status, _, _ in children] == ["cancelled"] * 3
+    assert children[2][3] == 0 and all(count >= 10 for *_, count in children[:2])

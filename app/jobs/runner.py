@@ -93,10 +93,11 @@ class JobRunner:
                 raise ConfigError("run_id", f"no run {run_id}")
             if run.kind == "sweep" and run.status == "running":
                 repository.finish_run(session, run_id, "cancelled")
-                children = [c.id for c in repository.children_of(session, run_id) if c.status == "queued"]
-                running = [c.id for c in repository.children_of(session, run_id) if c.status == "running"]
-                for child_id in children:
-                    repository.finish_run(session, child_id, "cancelled")
+                children = repository.children_of(session, run_id)
+                running = [child.id for child in children if child.status == "running"]
+                for child in children:
+                    if child.status == "queued":
+                        repository.finish_run(session, child.id, "cancelled")
             elif run.status == "queued":
                 repository.finish_run(session, run_id, "cancelled")
                 return "cancelled"
