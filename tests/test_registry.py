@@ -45,6 +45,24 @@ def test_sqlite_uses_wal_and_foreign_keys(tmp_path):
         assert connection.execute(text("PRAGMA foreign_keys")).scalar() == 1
 
 
+def test_a_late_running_mark_keeps_the_handle_and_never_revives_an_ended_run(engine):
+    """The runner and its worker both mark a run running, in either order (a warm Ray worker can
+    start before the runner's transaction commits)."""
+    migrate.upgrade(engine)
+    factory = session_factory(engine)
+    with session_scope(factory) as session:
+        run_id = repository.create_run(session, "train", "raced", {}).id
+        repository.mark_running(session, run_id)  # the worker first
+        repository.mark_running(session, run_id, "ray:abc")  # then the runner
+        repository.mark_running(session, run_id)  # a worker's mark leaves the runner's handle
+        assert repository.get_run(session, run_id).executor_handle == "ray:abc"
+        repository.finish_run(session, run_id, "succeeded")
+        repository.mark_running(session, run_id, "ray:late")
+    with session_scope(factory) as session:
+        run = repository.get_run(session, run_id)
+        assert run.status == "succeeded" and run.executor_handle == "ray:late"
+
+
 def test_a_training_run_is_recorded_completely(engine, tmp_path):
     from app.db.recorder import RegistryRecorder
 

@@ -73,12 +73,20 @@ def create_run(
 
 
 def mark_running(session: Session, run_id: int, executor_handle: str | None = None) -> None:
+    """A queued (or already running) run is running from now; a run that has ended stays ended.
+
+    The runner and its worker both call this, in either order (a warm Ray worker can start
+    before the runner's transaction commits), so the handle is only written when given and the
+    status never goes back from an end state.
+    """
     now = utcnow()
     session.execute(
         update(Run)
-        .where(Run.id == run_id)
-        .values(status="running", started_at=now, heartbeat_at=now, executor_handle=executor_handle)
+        .where(Run.id == run_id, Run.status.in_(("queued", "running")))
+        .values(status="running", started_at=now, heartbeat_at=now)
     )
+    if executor_handle is not None:
+        session.execute(update(Run).where(Run.id == run_id).values(executor_handle=executor_handle))
 
 
 def heartbeat(session: Session, run_id: int) -> None:

@@ -189,7 +189,7 @@ def run_job(run_id: int, settings: Settings, factory=None) -> int:
             print(f"no run {run_id}", file=sys.stderr)
             return 2
         job_config = dict(run.config)
-        repository.mark_running(session, run_id, run.executor_handle or f"pid:{os.getpid()}")
+        repository.mark_running(session, run_id)  # the handle is the executor's to write
     if job_config.get("job") == "evaluate":
         return run_evaluation(factory, run_id, job_config, settings.data_dir)
     if job_config.get("job") == "analysis":
