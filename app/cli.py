@@ -12,6 +12,7 @@ import sys
 from collections.abc import Sequence
 
 from lcn_core.errors import ConfigError
+from lcn_core.sim.rewards import REWARD_PRESETS
 
 
 def _serve(args: argparse.Namespace) -> int:
@@ -79,8 +80,8 @@ def _train(args: argparse.Namespace) -> int:
     from app.jobs.spec import resolved_config
     from app.runs import RecordedTraining
     from lcn_core.errors import require_int
-    from lcn_core.rl.config import resolve_preset
-    from lcn_core.rl.curriculum import resolve_curriculum, single_stage
+    from lcn_core.rl.config import preset_reward, resolve_preset
+    from lcn_core.rl.curriculum import resolve_curriculum, single_stage, with_reward
     from lcn_core.rl.training_run import run_training
 
     config = resolve_preset(args.preset)
@@ -88,13 +89,15 @@ def _train(args: argparse.Namespace) -> int:
         raise ConfigError("curriculum", "give either --curriculum or --stage, not both")
     if args.stage:
         steps = args.steps if args.steps is not None or args.episodes is not None else 200_000
-        curriculum = single_stage(args.stage, args.episodes, steps)
+        curriculum = single_stage(args.stage, args.episodes, steps, reward=preset_reward(args.preset))
     else:
         if args.episodes is not None or args.steps is not None:
             raise ConfigError(
                 "budget", "--episodes/--steps go with --stage; a curriculum sets its own budgets"
             )
         curriculum = resolve_curriculum(args.curriculum or args.preset)
+    if args.reward is not None:
+        curriculum = with_reward(curriculum, args.reward)
     require_int("eval_every", args.eval_every, low=1)
     settings = Settings()
     run_config = {
@@ -440,7 +443,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--max-steps", type=int, default=20, help="step limit per episode (>= 1; thesis: 20, eval 50)"
     )
     sim.add_argument("--seed", type=int, default=0)
-    sim.add_argument("--reward", default="thesis-code", choices=("thesis-code", "thesis-text"))
+    sim.add_argument("--reward", default="thesis-code", choices=tuple(REWARD_PRESETS))
     sim.add_argument("--forward-noise", default="after", choices=("after", "before"))
     sim.add_argument(
         "--target", type=float, nargs=2, metavar=("X", "Y"), help="fixed target (inside the circle)"
@@ -461,6 +464,11 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--episodes", type=int, help="budget in episodes (with --stage)")
     train.add_argument("--steps", type=int, help="budget in env steps (with --stage; default 200000)")
     train.add_argument("--seed", type=int, default=0)
+    train.add_argument(
+        "--reward",
+        choices=tuple(REWARD_PRESETS),
+        help="reward for every stage (default: a stage's own; with --stage, the preset's)",
+    )
     train.add_argument("--out", help="output folder (default LCN_DATA_DIR/runs/train-TIME)")
     train.add_argument(
         "--resume", metavar="CHECKPOINT", help="continue from a checkpoint.pt (same preset and stages)"

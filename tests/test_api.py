@@ -252,6 +252,17 @@ def test_validate_and_describe_curricula(queue_only):
         "/api/curricula/validate", json={"curriculum": "thesis", "stage_overrides": {"0": {"episodes": 7}}}
     ).json()
     assert [s["episodes"] for s in overridden["resolved"]["curriculum"]["stages"]] == [7, 1200, 2000, 4500]
+
+    def rewards(body):
+        resolved = api.post("/api/curricula/validate", json=body).json()["resolved"]
+        return [s["reward"] for s in resolved["curriculum"]["stages"]]
+
+    # one stage learns from its preset's reward; a curriculum names its own; `reward` overrides both
+    assert rewards({"preset": "fast", "stage": 1}) == ["potential"]
+    assert rewards({"preset": "thesis", "stage": 1}) == ["thesis-code"]
+    assert rewards({"preset": "fast"}) == ["potential"]
+    assert rewards({"preset": "thesis"}) == ["thesis-code"] * 4
+    assert rewards({"preset": "fast", "stage": 2, "reward": "thesis-text"}) == ["thesis-text"]
     assert api.get("/api/runs").json()["total"] == 0  # validation queues nothing
 
 

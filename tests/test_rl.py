@@ -33,11 +33,13 @@ from lcn_core.rl import (
     save_policy,
 )
 from lcn_core.rl.callbacks import PeriodicEvaluation
-from lcn_core.rl.curriculum import make_trainer
+from lcn_core.rl.config import PRESET_REWARDS
+from lcn_core.rl.curriculum import CURRICULA, make_trainer
 from lcn_core.rl.evaluation import wilson_interval
 from lcn_core.rl.networks import ThesisCritic
 from lcn_core.rl.trainer import Callback
 from lcn_core.sim import SwimmerEnv, make_config
+from lcn_core.sim.rewards import REWARD_PRESETS
 
 REPO = Path(__file__).resolve().parent.parent
 LCN = [sys.executable, "-m", "app.cli"]
@@ -56,7 +58,7 @@ def test_tiny_run_of_each_preset_learns_stage_1(preset, steps, seeds):
     on another), so it must learn from at least one of three seeds."""
     outcomes = []
     for seed in seeds:
-        trainer = Trainer(PRESETS[preset], make_config(stage=1), seed=seed)
+        trainer = Trainer(PRESETS[preset], make_config(stage=1, reward=PRESET_REWARDS[preset]), seed=seed)
         result = trainer.train(StopCriteria(max_env_steps=steps, save_return_threshold=None))
         assert result.reason == "max_env_steps"
         outcomes.append(evaluate(trainer.policy(), stage=1, episodes=4, max_steps=20)[20].success_rate)
@@ -65,6 +67,12 @@ def test_tiny_run_of_each_preset_learns_stage_1(preset, steps, seeds):
     assert outcomes[-1] == 1.0, f"no seed of {seeds} learned stage 1: success {outcomes}"
     path = record_trajectory(trainer.policy(), (150.0, 400.0), stage=1, max_steps=20)
     assert path[-1]["termination"] == "target" and math.hypot(path[-1]["x"] - 150, path[-1]["y"] - 400) < 30
+
+
+def test_fast_preset_and_its_reward_agree_on_the_discount():
+    """The potential-based shaping keeps the optimal policy only at the learner's own gamma."""
+    assert REWARD_PRESETS[PRESET_REWARDS["fast"]].potential_gamma == PRESETS["fast"].gamma
+    assert {stage.reward for stage in CURRICULA["fast"].stages} == {PRESET_REWARDS["fast"]}
 
 
 def _train(total: int, resume_at: int | None, tmp_path: Path, config=SMALL_FAST) -> Trainer:
@@ -299,7 +307,18 @@ def run_lcn(*args: str) -> subprocess.CompletedProcess:
 def test_lcn_train_eval_and_oracle(tmp_path):
     out = tmp_path / "run"
     trained = run_lcn(
-        "train", "--stage", "1", "--steps", "4000", "--out", str(out), "--eval-every", "2000", "--quiet"
+        "train",
+        "--stage",
+        "1",
+        "--steps",
+        "4000",
+        "--out",
+        str(out),
+        "--eval-every",
+        "2000",
+        "--quiet",
+        "--reward",
+        "thesis-text",
     )
     assert trained.returncode == 0, trained.stderr
     assert "final policy: success@20" in trained.stdout
@@ -336,6 +355,7 @@ def test_lcn_train_eval_and_oracle(tmp_path):
     ("args", "message"),
     [
         (("train", "--preset", "turbo"), "argument --preset: invalid choice"),
+        (("train", "--reward", "generous"), "argument --reward: invalid choice"),
         (("train", "--stage", "1", "--steps", "-5"), "max_env_steps: must be a whole number in [1, inf]"),
         (("train", "--stage", "1", "--episodes", "0"), "max_episodes: must be a whole number in [1, inf]"),
         (

@@ -128,6 +128,66 @@ def test_reward_presets_differ_only_in_angle_term():
     assert (rc, rt) == (0 - 5 - 1, 0 - 10 - 1)
 
 
+def test_potential_reward_hand_computed():
+    """Clean start (150, 200) at -45 deg, target (150, 400): d = 200 and angle 45 before any step."""
+    env = SwimmerEnv(reward="potential", reset_mode="clean", target=(150, 400))
+    env.reset(seed=0)
+    _, reward, *_ = env.step(2)  # a turn leaves d at 200: 0.05 * (200 - 0.95 * 200) = 0.5
+    assert reward == pytest.approx(0.5, abs=1e-12)
+    env.step(2)  # a = 5: nearly facing the target
+    d_before = env.unwrapped._d
+    _, reward, *_ = env.step(1)
+    d_after = env.unwrapped._d
+    assert d_after < d_before
+    assert reward == pytest.approx(0.05 * (d_before - 0.95 * d_after), abs=1e-12)
+
+
+def test_potential_shaping_telescopes_with_gamma_one():
+    """With potential_gamma = 1 the shaping sums to potential * (d0 - d_end): a successful
+    episode scores at_target + potential * d0 whatever the path (Ng et al.'s invariance)."""
+    from dataclasses import replace
+
+    from lcn_core.sim.rewards import REWARD_PRESETS
+
+    spec = replace(REWARD_PRESETS["potential"], potential_gamma=1.0)
+    env = SwimmerEnv(stage=4, reward=spec)
+    rng = np.random.default_rng(3)
+    successes = 0
+    for episode in range(300):
+        obs, _ = env.reset(seed=episode)
+        d0, total = float(env._d), 0.0
+        for _ in range(60):
+            angle = obs[1]
+            action = 1 if abs(angle) < 45 or rng.random() < 0.2 else (0 if angle > 0 else 2)
+            obs, reward, terminated, _, info = env.step(action)
+            total += reward
+            if terminated:
+                break
+        if info["is_success"]:
+            successes += 1
+            assert total == pytest.approx(spec.at_target + spec.potential * d0, abs=1e-9)
+    assert successes > 200
+
+
+@pytest.mark.parametrize("stage", (1, 4))
+def test_potential_reward_scalar_and_batch_identical(stage):
+    single = gym.make("LCNSwimmer-v0", stage=stage, reward="potential", max_episode_steps=20)
+    vector = make_vec(1, stage=stage, reward="potential", max_episode_steps=20)
+    rng = np.random.default_rng(stage)
+    single.reset(seed=5)
+    vector.reset(seed=5)
+    rewards = set()
+    for _ in range(1500):
+        action = int(rng.integers(0, 3))
+        _, reward, terminated, truncated, _ = single.step(action)
+        _, vreward, *_ = vector.step(np.array([action]))
+        assert reward == vreward[0]
+        rewards.add(round(reward, 6))
+        if terminated or truncated:
+            single.reset()
+    assert len(rewards) > 100  # the potential term varies with every step
+
+
 def test_boundary_and_target_endings():
     env = SwimmerEnv(reset_mode="clean", target=(150, 400))
     env.reset(seed=0)
@@ -429,7 +489,7 @@ def test_bad_vector_actions():
         ({"target": (250, float("inf"))}, r"target\[1\]: must be a finite number"),
         ({"target": (155, 210)}, r"target: must be more than 50 from the start"),
         ({"target": "sometimes"}, r"target: must be an \(x, y\) pair.*'fixed', 'six', 'random'"),
-        ({"reward": "generous"}, r"reward: must be one of 'thesis-code', 'thesis-text'"),
+        ({"reward": "generous"}, r"reward: must be one of 'thesis-code', 'thesis-text', 'potential'"),
         ({"stage": 5}, r"stage: must be one of 1, 2, 3, 4"),
         ({"stage": True}, r"stage: must be one of 1, 2, 3, 4"),
         ({"reset_mode": "fast"}, r"reset_mode: must be one of 'thesis', 'clean'"),

@@ -198,7 +198,7 @@ def test_closed_loop_with_camera_and_tracker_matches_pure_simulation():
     from lcn_core.sim.config import make_config
     from lcn_core.sim.env import SwimmerEnv
 
-    trainer = Trainer(PRESETS["fast"], make_config(stage=4, target="random"), seed=0)
+    trainer = Trainer(PRESETS["fast"], make_config(stage=4, target="random", reward="potential"), seed=0)
     trainer.train(StopCriteria(max_env_steps=80_000, save_return_threshold=None))
     policy = trainer.policy()
     camera = SyntheticCamera(noise_sigma=4.0, k1=-0.05, seed=2)

@@ -11,6 +11,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, StringConstra
 from lcn_core.rig.laser import STATES as INTERLOCK_STATES
 from lcn_core.rl.config import PRESETS
 from lcn_core.rl.curriculum import CURRICULA
+from lcn_core.sim.rewards import REWARD_PRESETS
 from lcn_core.sim.targets import SCHEDULE_NAMES
 
 
@@ -23,6 +24,7 @@ UtcDateTime = Annotated[datetime, AfterValidator(_utc)]
 PresetName = Literal[tuple(PRESETS)]  # type: ignore[valid-type]
 CurriculumName = Literal[tuple(CURRICULA)]  # type: ignore[valid-type]
 ScheduleName = Literal[tuple(SCHEDULE_NAMES)]  # type: ignore[valid-type]
+RewardName = Literal[tuple(REWARD_PRESETS)]  # type: ignore[valid-type]
 Tag = Annotated[str, StringConstraints(min_length=1, max_length=40, pattern=r"^[A-Za-z0-9_.:-]+$")]
 Seed = Annotated[int, Field(ge=0, le=2**31 - 1)]
 Point = tuple[Annotated[float, Field(ge=-1e4, le=1e4)], Annotated[float, Field(ge=-1e4, le=1e4)]]
@@ -44,7 +46,7 @@ class StageSpec(Strict):
     target: ScheduleName | Point | None = Field(
         None, description="None (the stage's thesis schedule), a schedule name or an (x, y) target."
     )
-    reward: Literal["thesis-code", "thesis-text"] | None = None
+    reward: RewardName | None = None
     forward_noise: Literal["after", "before"] | None = None
     max_episode_steps: int | None = Field(None, ge=1, le=10_000)
     episodes: int | None = Field(None, ge=1, le=10_000_000)
@@ -83,7 +85,7 @@ class RunLaunch(Strict):
         Field(None, description='Settings to change per stage index, e.g. {"0": {"episodes": 100}}.')
     )
     seed: Seed = 0
-    reward: Literal["thesis-code", "thesis-text"] | None = Field(
+    reward: RewardName | None = Field(
         None, description="One reward variant for every stage (default: each stage's own)."
     )
     eval_every: int = Field(10_000, ge=1, le=1_000_000_000)

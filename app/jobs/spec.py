@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from lcn_core.errors import ConfigError, require_choice, require_int
-from lcn_core.rl.config import DQNConfig, resolve_preset
+from lcn_core.rl.config import DQNConfig, preset_reward, resolve_preset
 from lcn_core.rl.curriculum import (
     CurriculumSpec,
     CurriculumStage,
@@ -82,7 +82,7 @@ def training_job(config: dict[str, Any]) -> tuple[DQNConfig, CurriculumSpec, dic
     elif job["stage"] is not None:
         require_choice("stage", job["stage"], (1, 2, 3, 4))
         steps = job["steps"] if job["steps"] is not None or job["episodes"] is not None else 200_000
-        curriculum = single_stage(job["stage"], job["episodes"], steps)
+        curriculum = single_stage(job["stage"], job["episodes"], steps, reward=preset_reward(job["preset"]))
     else:
         if job["episodes"] is not None or job["steps"] is not None:
             raise ConfigError("budget", "episodes/steps go with stage; a curriculum sets its own budgets")

@@ -12,14 +12,16 @@ preset             what it is                                  source
                    32 parallel envs, Double DQN, Huber loss
 =================  ==========================================  ================================
 
-Why ``"fast"`` keeps the thesis's gamma of 0.9: value iteration on the thesis reward
-(``lcn_core.rl.oracle`` with the shaping terms added) shows that the *return*-optimal policy
-reaches the target within 20 steps under stage 4 in 97.8 % of episodes at gamma 0.9 but only
-97.0 % at 0.99 and 96.5 % at 0.995: the angle term (+1 below 25 degrees, -5 above) pulls a
-far-sighted agent toward aligning before it moves, which the random rotations punish. Removing
-the shaping instead makes learning far slower (26 to 89 % after 100,000 steps). The learning rate
-falls linearly to 0 over the 200,000-step budget, which settles the greedy policy; without it the
-success rate wanders by a few points between snapshots.
+Why ``"fast"`` learns from the ``"potential"`` reward (:mod:`lcn_core.sim.rewards`) at gamma
+0.95: the objective is to reach the target within 20 steps, and the DP oracle shows a
+*stationary* policy of (distance, angle) does that in 97.9 to 98.1 % of stage-4 episodes. The
+thesis reward's sign-only terms pull a well-fitted learner away from it: on them, two gradient
+steps per vector step or a 256-wide network peak near 97.5 % and then drift to 93 to 94 % as the
+fit improves (the old preset, one gradient step at lr 5e-4, stopped at 97.4 % by being
+under-fitted). The potential reward keeps the bare objective's optimal policy, so a better fit
+only helps: 97.6 to 97.7 % over seeds 0 to 2. The learning rate falls linearly to 0 over the
+200,000-step budget, which settles the greedy policy. :data:`PRESET_REWARDS` gives each preset's
+reward for a single stage; the curricula name theirs per stage.
 """
 
 from __future__ import annotations
@@ -149,16 +151,16 @@ PRESETS: dict[str, DQNConfig] = {
     ),
     "fast": DQNConfig(
         network=NetworkSpec(kind="mlp", hidden=(64, 64), normalize_obs=True),
-        lr=5e-4,
+        lr=1e-3,
         lr_end=0.0,
         lr_decay_steps=200_000,
-        gamma=0.9,
+        gamma=0.95,  # the "potential" reward's potential_gamma
         buffer_size=200_000,
         batch_size=256,
         learning_starts=1_000,
         num_envs=32,
         train_every=1,
-        gradient_steps=1,
+        gradient_steps=2,
         target_update="periodic",
         target_every=100,
         epsilon_schedule="linear",
@@ -173,6 +175,14 @@ PRESETS: dict[str, DQNConfig] = {
 
 DEFAULT_PRESET = "fast"
 
+PRESET_REWARDS: dict[str, str] = {"thesis": "thesis-code", "fast": "potential"}
+"""The reward each preset was made for: what a single-stage run of it learns from by default."""
+
 
 def resolve_preset(name: str) -> DQNConfig:
     return PRESETS[require_choice("preset", name, PRESETS)]
+
+
+def preset_reward(name: str) -> str:
+    """The reward preset that goes with DQN preset ``name``."""
+    return PRESET_REWARDS[require_choice("preset", name, PRESETS)]

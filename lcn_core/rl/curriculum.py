@@ -11,14 +11,15 @@ preset      stages
 ``thesis``  stages 1, 2, 3, 4 with the thesis's 500, 1,200, 2,000 and 4,500 episodes (20 steps
             each, Program 3's criteria: save at return >= 100, stop at a 5-episode average of
             300, which the reward never reaches, so the episode budgets decide)
-``fast``    stage 4 with random targets for 200,000 env steps: the reference measurements found
-            no benefit in the earlier stages for a learner that sees the full noise from the start
+``fast``    stage 4 with random targets for 200,000 env steps on the ``potential`` reward: the
+            reference measurements found no benefit in the earlier stages for a learner that
+            sees the full noise from the start
 ==========  ===============================================================================
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from lcn_core.errors import ConfigError, require_choice, require_int
@@ -90,7 +91,16 @@ CURRICULA: dict[str, CurriculumSpec] = {
         "thesis",
         (_thesis_stage(1, 500), _thesis_stage(2, 1200), _thesis_stage(3, 2000), _thesis_stage(4, 4500)),
     ),
-    "fast": CurriculumSpec("fast", (CurriculumStage(name="stage 4", stage=4, env_steps=200_000),)),
+    "fast": CurriculumSpec(
+        "fast",
+        (
+            # the thesis's save threshold of 100 is a thesis-reward return; this reward's best
+            # policy is kept by the periodic evaluations instead
+            CurriculumStage(
+                name="stage 4", stage=4, reward="potential", env_steps=200_000, save_return_threshold=None
+            ),
+        ),
+    ),
 }
 
 
@@ -106,6 +116,11 @@ def single_stage(stage: int, episodes: int | None, env_steps: int | None, **kwar
         f"stage {stage}",
         (CurriculumStage(f"stage {stage}", stage, episodes=episodes, env_steps=env_steps, **kwargs),),
     )
+
+
+def with_reward(spec: CurriculumSpec, reward: str) -> CurriculumSpec:
+    """``spec`` with every stage learning from ``reward`` (a preset name)."""
+    return CurriculumSpec(spec.name, tuple(replace(stage, reward=reward) for stage in spec.stages))
 
 
 def make_trainer(config: Any, spec: CurriculumSpec, seed: int = 0, **kwargs: Any) -> Trainer:
@@ -155,4 +170,5 @@ __all__ = [
     "resolve_curriculum",
     "run_curriculum",
     "single_stage",
+    "with_reward",
 ]

@@ -142,6 +142,11 @@ def reward_into(
     np.copyto(t1, spec.angle_good, where=mask)
     np.add(reward, t1, out=reward)
     np.add(reward, spec.per_step, out=reward)
+    if spec.potential:
+        np.multiply(d, spec.potential_gamma, out=t1)
+        np.subtract(pre_d, t1, out=t1)
+        np.multiply(t1, spec.potential, out=t1)
+        np.add(reward, t1, out=reward)
     c = params.circle
     np.subtract(x, c.cx, out=t1)
     np.multiply(t1, t1, out=t1)
@@ -150,7 +155,12 @@ def reward_into(
     np.add(t1, t2, out=t1)
     np.greater(t1, c.radius * c.radius, out=outside)
     np.less(d, params.proximity, out=at_target)
-    np.copyto(reward, spec.at_target, where=at_target)
+    if spec.potential:
+        np.multiply(pre_d, spec.potential, out=t1)
+        np.add(t1, spec.at_target, out=t1)
+        np.copyto(reward, t1, where=at_target)
+    else:
+        np.copyto(reward, spec.at_target, where=at_target)
     np.copyto(reward, spec.outside, where=outside)
 
 

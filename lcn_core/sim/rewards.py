@@ -1,17 +1,29 @@
 """Reward specifications (thesis 6.1.3, Algorithms 2 and 3, Program 2 ``reward``).
 
-The listings and the text disagree on the angle term; both are named presets:
+The listings and the text disagree on the angle term; both are named presets, plus ours:
 
 =============== ==================== ==========================================
 preset          angle term r2        source
 =============== ==================== ==========================================
 ``thesis-code`` +1 / -5 (default)    Program 2 ``reward()``, what was trained
 ``thesis-text`` +2 / -10             Algorithm 3 in the text
+``potential``   none                 ours: success and potential-based shaping
 =============== ==================== ==========================================
 
-Everything else is shared: r1 = +5 closer, -2 farther, 0 unchanged; r3 = -1 per step; a
-terminal step scores -100 outside the circle (checked first, as in ``getReward``) or +100 at
-the target, replacing the shaping terms.
+The thesis presets share r1 = +5 closer, -2 farther, 0 unchanged; r3 = -1 per step; a terminal
+step scores -100 outside the circle (checked first, as in ``getReward``) or +100 at the target,
+replacing the shaping terms.
+
+``potential`` is what the ``"fast"`` trainer preset learns from. Its only shaping is
+potential-based (Ng, Harada and Russell, 1999): with ``phi(s) = -potential * d`` a step earns
+``potential_gamma * phi(s') - phi(s) = potential * (d - potential_gamma * d')``, and the step
+that reaches the target earns ``at_target + potential * d`` (the terminal potential is 0). With
+``potential_gamma`` equal to the learner's discount this leaves the optimal policy that of the
+bare objective, +10 at the target, discounted by time: the DP oracle's stationary policy for
+that objective (:mod:`lcn_core.rl.oracle`, discount 0.95) reaches the target within 20 steps in
+97.9 % of stage-4 episodes. The thesis's sign-only terms do not have that property:
+better-fitting learners (more gradient steps, wider networks) drift on them towards policies
+that succeed in only 93 to 94 % of episodes.
 """
 
 from __future__ import annotations
@@ -35,6 +47,8 @@ class RewardSpec:
     per_step: float = -1.0
     at_target: float = 100.0
     outside: float = -100.0
+    potential: float = 0.0
+    potential_gamma: float = 1.0
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
@@ -44,6 +58,8 @@ class RewardSpec:
                 "reward.angle_threshold_deg",
                 f"must be in (0, 180); got {self.angle_threshold_deg!r}",
             )
+        if not 0.0 <= self.potential_gamma <= 1.0:
+            raise ConfigError("reward.potential_gamma", f"must be in [0, 1]; got {self.potential_gamma!r}")
 
     @property
     def cos_threshold(self) -> float:
@@ -59,6 +75,17 @@ class RewardSpec:
 REWARD_PRESETS: dict[str, RewardSpec] = {
     "thesis-code": RewardSpec(),
     "thesis-text": RewardSpec(angle_good=2.0, angle_bad=-10.0),
+    "potential": RewardSpec(
+        closer=0.0,
+        farther=0.0,
+        angle_good=0.0,
+        angle_bad=0.0,
+        per_step=0.0,
+        at_target=10.0,
+        outside=-10.0,
+        potential=1.0 / 20.0,  # one unit of reward per step length gained
+        potential_gamma=0.95,  # the "fast" preset's gamma
+    ),
 }
 
 DEFAULT_REWARD = "thesis-code"
