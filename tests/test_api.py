@@ -231,6 +231,10 @@ def test_validate_and_describe_curricula(queue_only):
     api = queue_only
     assert {p["name"] for p in api.get("/api/presets").json()} == {"fast", "thesis"}
     assert api.get("/api/presets/thesis").json()["config"]["gamma"] == 0.9
+    assert {p["name"]: p["reward"] for p in api.get("/api/presets").json()} == {
+        "fast": "potential",
+        "thesis": "thesis-code",
+    }
     assert [s["stage"] for s in api.get("/api/curricula/thesis").json()["stages"]] == [1, 2, 3, 4]
     assert api.get("/api/curricula/nope").status_code == 404
     schema = api.get("/api/curricula/schema").json()

@@ -9,7 +9,7 @@ from fastapi import APIRouter
 from app.api.errors import NotFound, responses
 from app.api.schemas import CurriculumOut, PresetOut, RunLaunch, Validation
 from app.jobs.spec import json_safe, training_job
-from lcn_core.rl.config import PRESETS
+from lcn_core.rl.config import PRESET_REWARDS, PRESETS
 from lcn_core.rl.curriculum import CURRICULA
 
 router = APIRouter(tags=["curricula"], responses=responses(401, 422))
@@ -19,17 +19,21 @@ def curriculum_out(name: str) -> CurriculumOut:
     return CurriculumOut(name=name, stages=json_safe(list(CURRICULA[name].stages)))
 
 
+def preset_out(name: str) -> PresetOut:
+    return PresetOut(name=name, config=PRESETS[name].to_dict(), reward=PRESET_REWARDS[name])
+
+
 @router.get("/api/presets", response_model=list[PresetOut])
 async def list_presets() -> list[PresetOut]:
     """DQN hyper-parameter presets (``fast``: our tuned default; ``thesis``: Table 9 as published)."""
-    return [PresetOut(name=name, config=config.to_dict()) for name, config in PRESETS.items()]
+    return [preset_out(name) for name in PRESETS]
 
 
 @router.get("/api/presets/{name}", response_model=PresetOut, responses=responses(404))
 async def get_preset(name: str) -> PresetOut:
     if name not in PRESETS:
         raise NotFound(f"no preset {name!r}; known: {', '.join(PRESETS)}")
-    return PresetOut(name=name, config=PRESETS[name].to_dict())
+    return preset_out(name)
 
 
 @router.get("/api/curricula", response_model=list[CurriculumOut])

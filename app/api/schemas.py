@@ -357,6 +357,7 @@ class EvaluationOut(BaseModel):
 class PresetOut(BaseModel):
     name: str
     config: dict[str, Any]
+    reward: str = Field(description="The reward a single-stage run of this preset learns from.")
 
 
 class CurriculumOut(BaseModel):
