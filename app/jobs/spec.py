@@ -11,6 +11,7 @@ from lcn_core.rl.curriculum import (
     CurriculumStage,
     resolve_curriculum,
     single_stage,
+    with_reward,
 )
 from lcn_core.sim.rewards import REWARD_PRESETS
 
@@ -89,8 +90,7 @@ def training_job(config: dict[str, Any]) -> tuple[DQNConfig, CurriculumSpec, dic
         curriculum = resolve_curriculum(job["curriculum"] or job["preset"])
     if job["reward"] is not None:  # one reward variant for every stage (a sweep's usual axis)
         require_choice("reward", job["reward"], REWARD_PRESETS)
-        every = {str(i): {"reward": job["reward"]} for i in range(len(curriculum.stages))}
-        curriculum = with_stage_overrides(curriculum, every)
+        curriculum = with_reward(curriculum, job["reward"])
     curriculum = with_stage_overrides(curriculum, job["stage_overrides"])
     for stage in curriculum.stages:
         stage.criteria()  # budgets validated now, not in the worker
