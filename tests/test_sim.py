@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import replace
 
 import gymnasium as gym
 import numpy as np
@@ -14,6 +15,7 @@ import lcn_core  # noqa: F401  (registers LCNSwimmer-v0)
 from lcn_core.errors import ConfigError
 from lcn_core.sim import SIX_TARGETS, RandomTargets, SwimmerEnv, TargetCycle, batch, dynamics, make_config
 from lcn_core.sim.dynamics import wrap_angle
+from lcn_core.sim.rewards import REWARD_PRESETS, RewardSpec
 from tests.matlab_port import RobotEnvironment
 
 STAGES = (1, 2, 3, 4)
@@ -145,10 +147,6 @@ def test_potential_reward_hand_computed():
 def test_potential_shaping_telescopes_with_gamma_one():
     """With potential_gamma = 1 the shaping sums to potential * (d0 - d_end): a successful
     episode scores at_target + potential * d0 whatever the path (Ng et al.'s invariance)."""
-    from dataclasses import replace
-
-    from lcn_core.sim.rewards import REWARD_PRESETS
-
     spec = replace(REWARD_PRESETS["potential"], potential_gamma=1.0)
     env = SwimmerEnv(stage=4, reward=spec)
     rng = np.random.default_rng(3)
@@ -167,6 +165,11 @@ def test_potential_shaping_telescopes_with_gamma_one():
             successes += 1
             assert total == pytest.approx(spec.at_target + spec.potential * d0, abs=1e-9)
     assert successes > 200
+
+
+def test_bad_potential_gamma_names_the_field():
+    with pytest.raises(ConfigError, match=r"reward.potential_gamma: must be in \[0, 1\]; got 1.5"):
+        RewardSpec(potential=0.05, potential_gamma=1.5)
 
 
 @pytest.mark.parametrize("stage", (1, 4))

@@ -142,7 +142,7 @@ def reward_into(
     np.copyto(t1, spec.angle_good, where=mask)
     np.add(reward, t1, out=reward)
     np.add(reward, spec.per_step, out=reward)
-    if spec.potential:
+    if spec.potential:  # skipped for the thesis presets: the term is 0 there (four array passes saved)
         np.multiply(d, spec.potential_gamma, out=t1)
         np.subtract(pre_d, t1, out=t1)
         np.multiply(t1, spec.potential, out=t1)

@@ -99,7 +99,8 @@ def measure(x: float, y: float, hx: float, hy: float, xt: float, yt: float) -> t
 
 
 def shaping_reward(d: float, pre_d: float, cos_angle: float, spec: RewardSpec) -> float:
-    """r1 + r2 + r3 of a non-terminal step (``reward``), plus the potential term if any."""
+    """r1 + r2 + r3 of a non-terminal step (``reward``) plus the potential term (0 for the
+    thesis presets, and adding +-0.0 to their whole-number sums changes nothing)."""
     if d < pre_d:
         r1 = spec.closer
     elif d > pre_d:
@@ -107,10 +108,7 @@ def shaping_reward(d: float, pre_d: float, cos_angle: float, spec: RewardSpec) -
     else:
         r1 = spec.unchanged
     r2 = spec.angle_good if cos_angle > spec.cos_threshold else spec.angle_bad
-    shaped = r1 + r2 + spec.per_step
-    if spec.potential:
-        shaped += spec.potential * (pre_d - spec.potential_gamma * d)
-    return shaped
+    return r1 + r2 + spec.per_step + spec.potential * (pre_d - spec.potential_gamma * d)
 
 
 def outcome(x: float, y: float, d: float, config: SwimmerConfig) -> int:
@@ -130,5 +128,5 @@ def step_reward(outcome_code: int, d: float, pre_d: float, cos_angle: float, spe
     if outcome_code == OUTCOME_BOUNDARY:
         return spec.outside
     if outcome_code == OUTCOME_TARGET:
-        return spec.at_target + spec.potential * pre_d if spec.potential else spec.at_target
+        return spec.at_target + spec.potential * pre_d
     return shaping_reward(d, pre_d, cos_angle, spec)
