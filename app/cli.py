@@ -241,12 +241,23 @@ def _emulator(args: argparse.Namespace) -> int:
     import time
 
     from lcn_core.errors import require_int
-    from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model, Kdc101TcpServer
 
-    require_int("serial", args.serial, low=27_000_000, high=27_999_999)
     require_int("port", args.port, low=0, high=65535)
-    server = Kdc101TcpServer(Kdc101Model(Kdc101Config(serial=args.serial)), args.host, args.port).start()
-    print(f"KDC101 emulator (serial {args.serial}) at {server.url}; Ctrl-C stops it", flush=True)
+    if args.device == "kdc101":
+        from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model, Kdc101TcpServer
+
+        require_int("serial", args.serial, low=27_000_000, high=27_999_999)
+        server = Kdc101TcpServer(Kdc101Model(Kdc101Config(serial=args.serial)), args.host, args.port).start()
+        what = f"KDC101 emulator (serial {args.serial})"
+    else:
+        from lcn_core.rig.shutter.emulator import LineTcpServer
+        from lcn_core.rig.shutter.line_model import LineLaserModel
+        from lcn_core.rig.shutter.sc10_model import Sc10Model
+
+        model = Sc10Model() if args.device == "sc10" else LineLaserModel()
+        server = LineTcpServer(model, args.host, args.port).start()
+        what = "SC10 shutter controller emulator" if args.device == "sc10" else "line-protocol laser emulator"
+    print(f"{what} at {server.url}; Ctrl-C stops it", flush=True)
     try:
         while True:
             time.sleep(3600)
@@ -525,8 +536,10 @@ def build_parser() -> argparse.ArgumentParser:
     console.add_argument("--jog", type=float, default=0.5, help="jog step, mm (default 0.5)")
     console.set_defaults(run=_console)
 
-    emulator = sub.add_parser("emulator", help="run a device emulator as a TCP server (kdc101)")
-    emulator.add_argument("device", choices=("kdc101",))
+    emulator = sub.add_parser(
+        "emulator", help="run a device emulator as a TCP server (kdc101, sc10 shutter, line-protocol laser)"
+    )
+    emulator.add_argument("device", choices=("kdc101", "sc10", "line"))
     emulator.add_argument("--serial", type=int, default=27000001, help="the serial number it reports")
     emulator.add_argument("--host", default="127.0.0.1")
     emulator.add_argument(

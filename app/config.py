@@ -66,7 +66,15 @@ class Settings(BaseSettings):
         None, description="x-axis KDC101: a device path, a pyserial URL or its serial number (27...)."
     )
     rig_y_port: str | None = Field(None, description="y-axis KDC101, as rig_x_port.")
-    laser_port: str | None = Field(None, description="The laser/shutter controller's serial port or URL.")
+    laser: Literal["simulated", "sc10", "line"] | None = Field(
+        None,
+        description="The beam gate: the twin's simulated laser, a Thorlabs SC10 shutter controller, or a "
+        "controller speaking the line protocol (docs/safety.md). Default: simulated on the simulated rig; "
+        "a hardware rig must name sc10 or line.",
+    )
+    laser_port: str | None = Field(
+        None, description="The SC10's or the line controller's serial port or pyserial URL (socket://...)."
+    )
     rig_time_scale: float = Field(
         1.0,
         ge=1,

@@ -11,6 +11,7 @@ from __future__ import annotations
 import secrets
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -25,7 +26,8 @@ from lcn_core.rig.laser import RigRefused
 
 NEEDS_LEASE = {"arm", "goto", "jog", "fire", "home", "reset", "reset_robot"}
 DASHBOARD_HOLDER = "dashboard"  # the browser panel's tabs and its viser scene: one operator
-COMMANDS = NEEDS_LEASE | {"disarm", "stop", "estop"}
+MAKE_SAFE = {"disarm", "stop", "estop"}  # no lease, never queued, and they end a closed-loop run
+COMMANDS = NEEDS_LEASE | MAKE_SAFE
 
 
 class LeaseConflict(RigRefused):
@@ -42,10 +44,35 @@ class Lease:
         return max(0.0, self.expires_at - time.monotonic())
 
 
+def open_laser(settings: Settings) -> Any:
+    """The beam gate the settings name (``LCN_LASER``, ``LCN_LASER_PORT``)."""
+    kind = settings.laser or ("simulated" if settings.rig == "simulated" else None)
+    if kind is None:
+        raise ConfigError("laser", "a hardware rig needs LCN_LASER=sc10 or line (and LCN_LASER_PORT)")
+    if kind == "simulated":
+        if settings.rig != "simulated":
+            raise ConfigError("laser", "the simulated laser belongs to the simulated rig; use sc10 or line")
+        from lcn_core.rig.laser import SimulatedLaser
+
+        return SimulatedLaser()
+    if not settings.laser_port:
+        raise ConfigError("laser_port", f"LCN_LASER={kind} needs LCN_LASER_PORT (a serial port or URL)")
+    if kind == "sc10":
+        from lcn_core.rig.shutter.sc10 import Sc10Shutter
+
+        shutter = Sc10Shutter(settings.laser_port)
+        shutter.identify()  # a wrong port fails here, before the rig starts
+        return shutter
+    from lcn_core.rig.shutter.line_laser import SerialLaser
+
+    return SerialLaser(settings.laser_port)
+
+
 def open_rig(settings: Settings) -> Any:
     """The rig the settings name, connected; None for ``rig = "none"``."""
     if settings.rig == "none":
         return None
+    laser = open_laser(settings)
     if settings.rig == "simulated":
         from lcn_core.rig.rig import SimulatedRig
 
@@ -65,13 +92,12 @@ def open_rig(settings: Settings) -> Any:
             max_on_s=settings.rig_max_on_s,
             camera=camera,
             time_scale=settings.rig_time_scale,
+            laser=laser,
         )
-    from lcn_core.rig.laser import SerialLaser
     from lcn_core.rig.rig import HardwareRig
 
-    if not (settings.rig_x_port and settings.rig_y_port and settings.laser_port):
-        raise ConfigError("rig", "a hardware rig needs LCN_RIG_X_PORT, LCN_RIG_Y_PORT and LCN_LASER_PORT")
-    laser = SerialLaser(settings.laser_port)
+    if not (settings.rig_x_port and settings.rig_y_port):
+        raise ConfigError("rig", "a hardware rig needs LCN_RIG_X_PORT and LCN_RIG_Y_PORT")
     return HardwareRig(
         settings.rig_x_port,
         settings.rig_y_port,
@@ -107,7 +133,10 @@ class RigService:
         self.factory = factory
         self.lease_s = lease_s
         self.lease: Lease | None = None
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()
+        # stop and e-stop run on threads of their own: never behind a request in the shared pool
+        self.safety_pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="rig-safety")
+        self._deploy_claimed = False
         self._deploy: threading.Thread | None = None
         self._deploy_run: int | None = None
         self._deploy_stop = threading.Event()
@@ -164,6 +193,8 @@ class RigService:
         if command not in COMMANDS:
             raise ConfigError("command", f"must be one of {sorted(COMMANDS)}; got {command!r}")
         who = actor
+        if command in MAKE_SAFE:
+            self._deploy_stop.set()  # a closed loop ends with the stop (its fire is cancelled too)
         try:
             if command in NEEDS_LEASE:
                 who = self._holder(lease_id)
@@ -198,20 +229,42 @@ class RigService:
     def deploying(self) -> bool:
         return self._deploy is not None and self._deploy.is_alive()
 
-    def deploy_holder(self, lease_id: str | None) -> str:
-        """The lease holder who may start a deploy run now (or a LeaseConflict)."""
-        return self._holder(lease_id)
+    def claim_deploy(self, lease_id: str | None) -> str:
+        """Reserve the rig for one closed-loop run, atomically: the lease holder's name, or a
+        refusal naming the run that has it. The rig must already be armed: arming is the
+        operator's act, never a closed loop's. :meth:`start_deploy` or :meth:`release_deploy`
+        must follow."""
+        with self._lock:
+            if self.deploying():
+                raise RigRefused(f"closed-loop run {self._deploy_run} is running (cancel it first)")
+            if self._deploy_claimed:
+                raise RigRefused("another closed-loop run is starting")
+            holder = self._holder(lease_id)
+            state = self.rig.interlock.state
+            if state != "armed":
+                raise RigRefused(f"a closed-loop run needs an armed rig; it is {state} (arm it first)")
+            self._deploy_claimed = True
+            return holder
+
+    def release_deploy(self) -> None:
+        with self._lock:
+            self._deploy_claimed = False
 
     def start_deploy(self, run_id: int, job: dict[str, Any], policy: Any, holder: str) -> None:
         """Run ``job`` (episodes of the closed loop) on the rig, in a thread of this server: the
         rig service owns the hardware, so deploy runs never go to a worker process."""
-        self._deploy_stop = threading.Event()
-        self._deploy_run = run_id
-        self._audit(holder, "deploy", {"run_id": run_id, **job}, "started")
-        self._deploy = threading.Thread(
-            target=self._deploy_loop, args=(run_id, job, policy, holder), name=f"deploy-{run_id}", daemon=True
-        )
-        self._deploy.start()
+        with self._lock:
+            self._deploy_stop = threading.Event()
+            self._deploy_run = run_id
+            self._audit(holder, "deploy", {"run_id": run_id, **job}, "started")
+            self._deploy = threading.Thread(
+                target=self._deploy_loop,
+                args=(run_id, job, policy, holder),
+                name=f"deploy-{run_id}",
+                daemon=True,
+            )
+            self._deploy.start()
+            self._deploy_claimed = False
 
     def cancel_deploy(self, run_id: int) -> bool:
         if self._deploy_run == run_id and self._deploy is not None and self._deploy.is_alive():
@@ -242,8 +295,6 @@ class RigService:
         try:
             with session_scope(self.factory) as session:
                 repository.mark_running(session, run_id, f"rig-service:{threading.get_ident()}")
-            if rig.interlock.state == "disarmed":
-                rig.arm().wait()
             targets = job["targets"] or []
             for episode in range(job["episodes"]):
                 if stop.is_set():
@@ -274,6 +325,9 @@ class RigService:
                     repository.heartbeat(session, run_id)
                 if outcome.outcome == "fault":
                     raise RigError(outcome.detail)
+                if outcome.outcome == "stopped":
+                    stop.set()
+                    break
             successes = sum(o.success for o in outcomes)
             if outcomes:
                 low, high = wilson_interval(successes, len(outcomes))
@@ -306,8 +360,15 @@ class RigService:
     def state(self) -> Any:
         return self.rig.state()
 
-    def close(self) -> None:
+    def make_safe(self, reason: str) -> None:
+        """Laser off, axes stopped, closed loop ended, queue cancelled: the first thing a
+        shutdown does (an e-stop that latches, so nothing fires again until a reset)."""
         self._deploy_stop.set()
+        self.rig.estop(reason)
+
+    def close(self) -> None:
+        self.make_safe("the server is stopping")
         if self._deploy is not None:
-            self._deploy.join(timeout=30)
+            self._deploy.join(timeout=5)
         self.rig.close()
+        self.safety_pool.shutdown(wait=False)

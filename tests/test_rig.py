@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import socket
-import threading
 import time
 
 import pytest
@@ -23,8 +21,12 @@ from lcn_core.rig.apt.emulator import (
 )
 from lcn_core.rig.apt.kdc101 import DeviceError, Disconnected, Kdc101, RigError, RigTimeout
 from lcn_core.rig.apt.units import AxisScale
-from lcn_core.rig.laser import Interlock, RigRefused, SerialLaser, SimulatedLaser
+from lcn_core.rig.laser import Interlock, RigRefused, SimulatedLaser
 from lcn_core.rig.rig import SimulatedRig
+from lcn_core.rig.shutter.emulator import LineTcpServer
+from lcn_core.rig.shutter.emulator import register_emulator as register_gate
+from lcn_core.rig.shutter.line_laser import SerialLaser
+from lcn_core.rig.shutter.line_model import LineLaserModel
 from lcn_core.rig.steering import FittedSteering, LinearSteering
 from tests.serving import free_port
 
@@ -280,41 +282,10 @@ def test_interlock_watchdog_and_latching_estop():
     assert interlock.state == "armed"
 
 
-class LineLaser(threading.Thread):
-    """A TTL shutter controller speaking the documented line protocol, on a real TCP socket."""
-
-    def __init__(self) -> None:
-        super().__init__(daemon=True)
-        self.server = socket.create_server(("127.0.0.1", 0))
-        self.url = f"socket://127.0.0.1:{self.server.getsockname()[1]}"
-        self.armed = self.on = False
-        self.lines: list[str] = []
-
-    def run(self) -> None:
-        connection, _ = self.server.accept()
-        with connection, connection.makefile("rw", newline="\n") as stream:
-            for line in stream:
-                command = line.strip()
-                self.lines.append(command)
-                if command == "ON" and not self.armed:
-                    reply = "ERR not armed"
-                elif command in ("ARM", "DISARM", "ON", "OFF") or command.startswith("POWER"):
-                    self.armed = {"ARM": True, "DISARM": False}.get(command, self.armed)
-                    self.on = {"ON": True, "OFF": False, "DISARM": False}.get(command, self.on)
-                    reply = "OK"
-                elif command == "STATE?":
-                    reply = f"STATE {int(self.armed)} {int(self.on)} 1.000"
-                else:
-                    reply = "ERR unknown command"
-                stream.write(reply + "\n")
-                stream.flush()
-
-
 def test_serial_laser_speaks_the_line_protocol():
-    device = LineLaser()
-    device.start()
-    laser = SerialLaser(device.url)
-    with pytest.raises(RigError, match="'ON' refused: not armed"):
+    device = LineLaserModel()
+    laser = SerialLaser(register_gate(f"line{next(_names)}", device))
+    with pytest.raises(RigRefused, match="'ON' refused: not armed"):
         laser.output(True)
     laser.arm()
     laser.set_power(1.0)
@@ -323,7 +294,7 @@ def test_serial_laser_speaks_the_line_protocol():
     laser.output(False)
     with pytest.raises(ConfigError, match=r"power_w: must be in \[0, 2.5\] W"):
         laser.set_power(3.0)
-    assert device.lines == ["ON", "ARM", "POWER 1.000", "ON", "STATE?", "OFF"]
+    assert device.received == ["ON", "ARM", "POWER 1.000", "ON", "STATE?", "OFF"]
     laser.close()
 
 
@@ -485,8 +456,7 @@ def test_the_hardware_rig_composes_real_drivers_laser_and_pose_source():
         Kdc101TcpServer(Kdc101Model(Kdc101Config(serial=s, start_mm=6.0))).start()
         for s in (27000001, 27000002)
     ]
-    device = LineLaser()
-    device.start()
+    device = LineTcpServer(LineLaserModel()).start()  # the laser controller on a real TCP socket
     pose = RobotPose((30.0, 30.0), (31.0, 30.0), (32.0, 30.0), 0.0, None, time.time(), 0.9)
     rig = HardwareRig(servers[0].url, servers[1].url, SerialLaser(device.url), pose_source=lambda: pose)
     try:
@@ -495,8 +465,9 @@ def test_the_hardware_rig_composes_real_drivers_laser_and_pose_source():
         rig.arm().wait()
         result = rig.fire(3, 0.05).wait()
         assert math.dist(result.spot_mm, (32.0, 30.0)) < 0.01
-        assert device.lines == ["ARM", "ON", "OFF"] and not device.on
+        assert device.model.received[:3] == ["ARM", "ON 50", "OFF"] and not device.model.on
     finally:
         rig.close()
+        device.close()
         for server in servers:
             server.close()

@@ -197,6 +197,9 @@ def test_a_deploy_run_is_recorded_cancellable_and_replayable(tmp_path):
             "lease_id"
         ]
         assert api.post("/api/rig/runs", json={**launch, "policy_id": 3}).status_code == 422  # not both
+        disarmed = api.post("/api/rig/runs", json=launch)
+        assert disarmed.status_code == 409 and "needs an armed rig" in disarmed.json()["message"]
+        assert api.post("/api/rig/arm").status_code == 200  # arming is the operator's act
         started = api.post("/api/rig/runs", json=launch)
         assert started.status_code == 202, started.text
         run = started.json()

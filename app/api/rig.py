@@ -9,6 +9,8 @@ missing rig a 503. Commands run on the rig's worker thread: the event loop only 
 
 from __future__ import annotations
 
+import asyncio
+import functools
 from dataclasses import asdict
 from typing import Annotated, Any
 
@@ -32,7 +34,7 @@ from app.api.schemas import (
 from app.api.security import AUTH_SCOPE_KEY
 from app.db import repository
 from app.db.engine import session_scope
-from app.rig_service import RigService
+from app.rig_service import MAKE_SAFE, RigService
 from lcn_core.rig.apt.kdc101 import RigError
 from lcn_core.rig.laser import RigRefused
 
@@ -74,7 +76,12 @@ async def command(request: Request, name: str, lease_id: str | None, **arguments
     service = rig_service(request)
     actor = f"api ({request.scope.get(AUTH_SCOPE_KEY, '?')})"
     try:
-        result = await run_in_threadpool(service.run, name, lease_id, actor, **arguments)
+        if name in MAKE_SAFE:  # its own threads: never queued behind the shared pool's requests
+            loop = asyncio.get_running_loop()
+            call = functools.partial(service.run, name, lease_id, actor, **arguments)
+            result = await loop.run_in_executor(service.safety_pool, call)
+        else:
+            result = await run_in_threadpool(service.run, name, lease_id, actor, **arguments)
     except RigRefused as error:
         raise Conflict(str(error)) from None
     except RigError as error:
@@ -180,19 +187,29 @@ async def reset_robot(request: Request, lease_id: LeaseHeader = None) -> RigComm
 async def launch_deploy(body: DeployLaunch, request: Request, lease_id: LeaseHeader = None) -> RunOut:
     """A closed-loop run (a "deploy" run in the registry, with its trajectories and audit entries):
     observe -> the policy's action -> fire that leg -> settle, episode after episode. Needs the
-    lease; ``POST /api/runs/ID/cancel`` stops it (laser off)."""
+    lease and an armed rig; one runs at a time (a second is a 409 naming it);
+    ``POST /api/runs/ID/cancel`` or a stop ends it (laser off)."""
+    service = rig_service(request)
+    if (body.policy_id is None) == (body.baseline is None):
+        raise Invalid("give exactly one of policy_id (a registry policy) or baseline")
+    try:
+        holder = service.claim_deploy(lease_id)  # one closed loop at a time, checked atomically
+    except RigRefused as error:
+        raise Conflict(str(error)) from None
+    try:
+        return await start_claimed_deploy(request, service, body, holder)
+    finally:
+        service.release_deploy()  # a no-op once the run started
+
+
+async def start_claimed_deploy(
+    request: Request, service: RigService, body: DeployLaunch, holder: str
+) -> RunOut:
     from app.api.evaluations import policy_file
     from app.api.runs import run_out
     from lcn_core.rig.closed_loop import EdgeRule
     from lcn_core.rl.policies import resolve_policy
 
-    service = rig_service(request)
-    if (body.policy_id is None) == (body.baseline is None):
-        raise Invalid("give exactly one of policy_id (a registry policy) or baseline")
-    try:
-        holder = service.deploy_holder(lease_id)
-    except RigRefused as error:
-        raise Conflict(str(error)) from None
     factory = request.app.state.registry
     with session_scope(factory) as session:
         reference = body.baseline or policy_file(session, request.app.state.settings, body.policy_id)

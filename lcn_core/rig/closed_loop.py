@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from lcn_core.rig.apt.kdc101 import RigError
+from lcn_core.rig.laser import RigCancelled
 from lcn_core.rig.rig import RobotPose
 from lcn_core.sim import dynamics
 from lcn_core.sim.config import SwimmerConfig, make_config
@@ -160,6 +161,9 @@ class ClosedLoop:
                 fired = self.rig.fire(thesis_k(action), self.fire_duration_s, pose=pose).wait(60)
                 record.laser_x, record.laser_y = self.transform.to_sim(*fired.spot_mm)
                 previous_d = d
+        except RigCancelled as error:  # a stop, e-stop or disarm: the loop ends here
+            result.outcome, result.detail = "stopped", str(error)
+            return result
         except RigError as error:
             result.outcome, result.detail = "fault", str(error)
             return result

@@ -1,12 +1,9 @@
 """The laser and the software interlock that decides when it may be on.
 
-:class:`LaserSource` is what a rig needs of a laser: arm, disarm, output on/off, and power where
-it can be set. :class:`SimulatedLaser` records its pulses; :class:`SerialLaser` drives a
-TTL-controlled shutter or laser through a small microcontroller speaking this line protocol
-(115200 8N1, one ASCII command per line, one reply line each)::
-
-    ARM | DISARM | ON | OFF | POWER <watts> | STATE?
-    -> OK  |  ERR <text>  |  (to STATE?) STATE <armed 0/1> <on 0/1> <watts>
+:class:`LaserSource` is what a rig needs of a beam gate: arm, disarm, output off, a fire timed by
+the device itself (``output_for``), and power where it can be set. :class:`SimulatedLaser`
+records its pulses; the hardware gates (the Thorlabs SC10 shutter controller and the generic
+line protocol) live in :mod:`lcn_core.rig.shutter`. docs/safety.md describes the layers.
 
 :class:`Interlock` is the state machine ``disarmed -> armed -> firing``: a fire needs armed, the
 aim checked and the mirror settled; every fire has a maximum on-time enforced by a watchdog
@@ -20,7 +17,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Protocol
 
 from lcn_core.errors import ConfigError
 from lcn_core.rig.apt.kdc101 import RigError
@@ -32,6 +29,10 @@ class RigRefused(RigError):
     """A command the rig's present state does not allow (fire while disarmed, anything after e-stop)."""
 
 
+class RigCancelled(RigRefused):
+    """A queued or running command that a stop, e-stop or disarm cancelled (its caller gets a 409)."""
+
+
 class LaserSource(Protocol):
     name: str
 
@@ -40,6 +41,8 @@ class LaserSource(Protocol):
     def disarm(self) -> None: ...
 
     def output(self, on: bool) -> None: ...
+
+    def output_for(self, seconds: float) -> None: ...
 
     def set_power(self, watts: float) -> None: ...
 
@@ -73,66 +76,21 @@ class SimulatedLaser:
             self.pulses.append((self._on_since, now))
         self.on = on
 
+    def output_for(self, seconds: float) -> None:
+        """On; the twin has no device timer, so the interlock's watchdog is what ends a fire."""
+        self.output(True)
+
     def set_power(self, watts: float) -> None:
         if not 0 <= watts <= self.max_power_w:
             raise ConfigError("power_w", f"must be in [0, {self.max_power_w:g}] W; got {watts}")
         self.power_w = watts
 
 
-class SerialLaser:
-    """A shutter or laser behind the line protocol above, on any pyserial URL."""
-
-    def __init__(
-        self, url: str, name: str = "laser", max_power_w: float = 2.5, timeout_s: float = 1.0
-    ) -> None:
-        import serial
-
-        self.name, self.max_power_w, self.timeout_s = name, max_power_w, timeout_s
-        self._port = serial.serial_for_url(url, baudrate=115200, timeout=timeout_s)
-        self._lock = threading.Lock()
-
-    def _command(self, line: str) -> str:
-        import serial
-
-        with self._lock:
-            try:
-                self._port.write(line.encode() + b"\n")
-                reply = self._port.readline().decode(errors="replace").strip()
-            except (OSError, serial.SerialException) as error:
-                raise RigError(f"{self.name}: the serial link failed: {error}") from None
-        if not reply:
-            raise RigError(f"{self.name}: no reply to {line!r} within {self.timeout_s:g} s")
-        if reply.startswith("ERR"):
-            raise RigError(f"{self.name}: {line!r} refused: {reply[3:].strip()}")
-        return reply
-
-    def arm(self) -> None:
-        self._command("ARM")
-
-    def disarm(self) -> None:
-        self._command("DISARM")
-
-    def output(self, on: bool) -> None:
-        self._command("ON" if on else "OFF")
-
-    def set_power(self, watts: float) -> None:
-        if not 0 <= watts <= self.max_power_w:
-            raise ConfigError("power_w", f"must be in [0, {self.max_power_w:g}] W; got {watts}")
-        self._command(f"POWER {watts:.3f}")
-
-    def state(self) -> tuple[bool, bool, float]:
-        _, armed, on, watts = self._command("STATE?").split()
-        return armed == "1", on == "1", float(watts)
-
-    def close(self) -> None:
-        self._port.close()
-
-
 class Interlock:
     """Owns the laser's output: nothing else turns it on."""
 
     def __init__(
-        self, laser: Any, max_on_s: float = 10.0, on_event: Callable[[str], None] | None = None
+        self, laser: LaserSource, max_on_s: float = 10.0, on_event: Callable[[str], None] | None = None
     ) -> None:
         self.laser = laser
         self.max_on_s = max_on_s
@@ -169,7 +127,7 @@ class Interlock:
             if self.state != "armed":
                 hint = "arm the rig first" if self.state == "disarmed" else f"reason: {self.reason}"
                 raise RigRefused(f"cannot fire: the rig is {self.state} ({hint})")
-            self.laser.output(True)
+            self.laser.output_for(duration_s)  # the device's own timer ends it, whatever we do
             self.state = "firing"
             self.fires += 1
             self._watchdog = threading.Timer(duration_s + 0.05, self._watchdog_trip)
@@ -211,9 +169,13 @@ class Interlock:
             self.on_event(f"e-stop: {reason}")
 
     def fault(self, reason: str) -> None:
+        """Output off and latched as a fault; an e-stop already latched keeps its own reason."""
         with self._lock:
             with contextlib.suppress(RigError):
                 self._output_off()
+            if self.state == "estopped":
+                self.on_event(f"fault while e-stopped: {reason}")
+                return
             self.state, self.reason = "fault", reason
             self.on_event(f"fault: {reason}")
 

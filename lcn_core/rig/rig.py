@@ -22,7 +22,7 @@ import math
 import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import CancelledError, Future, ThreadPoolExecutor
 from concurrent.futures import TimeoutError as FutureTimeout
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -30,7 +30,7 @@ from typing import Any
 from lcn_core.errors import ConfigError
 from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model, register_emulator
 from lcn_core.rig.apt.kdc101 import Kdc101, RigError, RigTimeout
-from lcn_core.rig.laser import Interlock, RigRefused, SimulatedLaser
+from lcn_core.rig.laser import Interlock, RigCancelled, RigRefused, SimulatedLaser
 from lcn_core.rig.steering import Area, LinearSteering
 from lcn_core.sim.params import LEG_NAMES, from_thesis_k
 
@@ -87,10 +87,12 @@ class RigState:
 
 
 class RigStatus:
-    """A command in progress; ``wait(timeout)`` gives its result or raises its error."""
+    """A command in progress; ``wait(timeout)`` gives its result or raises its error (a command
+    that a stop, e-stop or disarm cancelled raises :class:`RigCancelled` naming which)."""
 
-    def __init__(self, name: str, future: Future) -> None:
+    def __init__(self, name: str, future: Future, cancelled_by: Callable[[], str] | None = None) -> None:
         self.name, self.future = name, future
+        self._cancelled_by = cancelled_by or (lambda: "a stop")
 
     @property
     def done(self) -> bool:
@@ -99,6 +101,8 @@ class RigStatus:
     def wait(self, timeout: float | None = 30.0) -> Any:
         try:
             return self.future.result(timeout)
+        except CancelledError:
+            raise RigCancelled(f"{self.name} was cancelled by {self._cancelled_by()}") from None
         except FutureTimeout:
             raise RigTimeout(f"{self.name} did not finish within {timeout:g} s") from None
 
@@ -129,7 +133,15 @@ class Rig:
         self.interlock = Interlock(laser, max_on_s=max_on_s, on_event=self._event)
         self.last_error: str | None = None
         self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix=f"{self.kind}-commands")
-        self._lock = threading.Lock()
+        # Cancellation: stop, e-stop and disarm bump the generation under the gate; a command runs
+        # only while the generation it was queued in is current, and every motor move or laser on
+        # passes the gate, so nothing starts after a stop has returned.
+        self._gate = threading.Lock()
+        self._generation = 0
+        self._cancel_reasons: dict[int, str] = {}
+        self._pending: set[Future] = set()
+        self._running_generation = -1
+        self._aborted = threading.Event()  # set while the running command is being cancelled
 
     # -- bookkeeping --------------------------------------------------------------------------
     def _event(self, text: str) -> None:
@@ -137,23 +149,73 @@ class Rig:
         del self.events[:-50]
 
     def _submit(self, name: str, action: Callable[[], Any]) -> RigStatus:
+        with self._gate:
+            generation = self._generation
+
+        def cancelled_by() -> str:
+            return self._cancel_reasons.get(generation + 1, "a stop")
+
         def run() -> Any:
+            with self._gate:
+                if generation != self._generation:
+                    raise RigCancelled(f"{name} was cancelled by {cancelled_by()}")
+                self._running_generation = generation
+                self._aborted.clear()
             try:
                 return action()
             except (RigRefused, ConfigError):
                 raise
-            except RigError as error:  # hardware trouble: the laser goes off, the rig shows why
-                self.last_error = str(error)
+            except RigError as error:
+                if generation != self._generation:  # the stop that cancelled it ended the move early
+                    raise RigCancelled(f"{name} was cancelled by {cancelled_by()}") from None
+                self.last_error = str(error)  # hardware trouble: the laser goes off, the rig shows why
                 self.interlock.fault(str(error))
                 raise
+            finally:
+                self._running_generation = -1
 
-        return RigStatus(name, self._executor.submit(run))
+        future = self._executor.submit(run)
+        with self._gate:
+            self._pending.add(future)
+        future.add_done_callback(self._forget)
+        return RigStatus(name, future, cancelled_by)
+
+    def _forget(self, future: Future) -> None:
+        with self._gate:
+            self._pending.discard(future)
+
+    def cancel_commands(self, reason: str) -> int:
+        """Cancel every queued command and abort the running one; returns how many were queued.
+        After this returns, no command of before moves an axis or turns the laser on."""
+        with self._gate:
+            self._generation += 1
+            self._cancel_reasons[self._generation] = reason
+            self._cancel_reasons.pop(self._generation - 20, None)
+            self._aborted.set()
+            pending = list(self._pending)
+        return sum(future.cancel() for future in pending)
+
+    def _gated(self, act: Callable[[], Any]) -> Any:
+        """Run ``act`` (a move, a home, laser on) only if the running command was not cancelled;
+        held under the gate so that a cancel cannot slip in between the check and the act."""
+        with self._gate:
+            if self._running_generation != self._generation:
+                raise RigCancelled(f"cancelled by {self._cancel_reasons.get(self._generation, 'a stop')}")
+            return act()
+
+    def _pause(self, seconds: float) -> None:
+        """Sleep that a cancel cuts short (it then raises RigCancelled)."""
+        if self._aborted.wait(seconds):
+            raise RigCancelled(f"cancelled by {self._cancel_reasons.get(self._generation, 'a stop')}")
 
     def close(self) -> None:
         self.estop("rig closed")
         self._executor.shutdown(wait=True, cancel_futures=True)
         for axis in self.axes:
             axis.close()
+        close_laser = getattr(self.interlock.laser, "close", None)
+        if close_laser is not None:
+            close_laser()
 
     # -- state --------------------------------------------------------------------------------
     def observe(self) -> RobotPose | None:
@@ -192,7 +254,9 @@ class Rig:
         return self._submit("arm", self.interlock.arm)
 
     def disarm(self) -> RigStatus:
-        self.interlock.disarm()  # never waits behind a queued command
+        """Laser off and disarmed now; every queued command is cancelled (never waits behind one)."""
+        self.cancel_commands("disarm")
+        self.interlock.disarm()
         return completed_status("disarm")
 
     def reset(self) -> RigStatus:
@@ -222,7 +286,7 @@ class Rig:
         def run() -> Any:
             if self.interlock.state == "firing":
                 raise RigRefused("cannot home while firing")
-            motions = [axis.home() for axis in self.axes]
+            motions = [self._gated(axis.home) for axis in self.axes]
             for motion in motions:
                 motion.wait(self.move_timeout_s * 4)
             return [axis.status().position_mm for axis in self.axes]
@@ -243,13 +307,15 @@ class Rig:
         return self._submit("fire", lambda: self._fire(leg, duration_s, pose))
 
     def stop(self) -> RigStatus:
-        """Laser off and both axes stopped, now; the rig stays armed."""
+        """Queued commands cancelled, laser off and both axes stopped, now; the rig stays armed."""
+        self.cancel_commands("stop")
         self.interlock.end_fire()
         self._stop_axes()
         return completed_status("stop")
 
     def estop(self, reason: str = "e-stop pressed") -> RigStatus:
-        """Laser off, axes stopped, disarmed; latched until ``reset()``."""
+        """Queued commands cancelled, laser off, axes stopped, disarmed; latched until ``reset()``."""
+        self.cancel_commands(f"e-stop ({reason})")
         self.interlock.estop(reason)
         self._stop_axes()
         return completed_status("estop")
@@ -265,18 +331,26 @@ class Rig:
             raise RigRefused("cannot fire: the rig is disarmed (arm it first)")
 
     def _stop_axes(self) -> None:
+        """MOVE_STOP to both axes at once, then wait for both (not one axis after the other)."""
+        stopped = []
         for axis in self.axes:
             try:
-                axis.stop(immediate=True)
+                stopped.append((axis, axis.send_stop(immediate=True)))
             except RigError as error:
                 self.last_error = str(error)
+        for axis, event in stopped:
+            if not event.wait(axis.timeout_s):
+                self.last_error = f"{axis.name}: no MOVE_STOPPED within {axis.timeout_s:g} s after MOVE_STOP"
 
     def _aim(self, motor: tuple[float, float]) -> float:
         """Move both axes (x without waiting, then y) and wait until both settled; returns ms."""
         for axis, position in zip(self.axes, motor, strict=True):
             axis.check_travel(position)
         started = time.perf_counter()
-        motions = [axis.move_to(position) for axis, position in zip(self.axes, motor, strict=True)]
+        motions = [
+            self._gated(lambda axis=axis, position=position: axis.move_to(position))
+            for axis, position in zip(self.axes, motor, strict=True)
+        ]
         for motion in motions:
             motion.wait(self.move_timeout_s)
         for axis, position in zip(self.axes, motor, strict=True):
@@ -293,7 +367,7 @@ class Rig:
         settle_ms = self._aim(self.steering.to_motor(*before.leg(leg)))
         settled_at = time.perf_counter()
         spot = self._landing_spot()
-        self.interlock.begin_fire(duration_s)
+        self._gated(lambda: self.interlock.begin_fire(duration_s))
         try:
             hit = self._light(spot, duration_s)
         finally:
@@ -310,7 +384,7 @@ class Rig:
 
     def _light(self, spot: tuple[float, float], duration_s: float) -> str | None:
         """The laser is on: wait out the pulse (the hardware robot reacts by itself)."""
-        time.sleep(duration_s)
+        self._pause(duration_s)
         return None
 
 
@@ -336,9 +410,11 @@ class SimulatedRig(Rig):
         max_on_s: float = 10.0,
         camera: Any = None,
         time_scale: float = 1.0,
+        laser: Any = None,
     ) -> None:
-        """``camera`` (a :class:`~lcn_core.vision.synthetic.SyntheticCamera`): the pose comes from
-        its frames through the real tracking pipeline instead of the simulator's state.
+        """``laser``: the beam gate (default a :class:`SimulatedLaser`; the twin can drive an
+        emulated SC10 too). ``camera`` (a :class:`~lcn_core.vision.synthetic.SyntheticCamera`):
+        the pose comes from its frames through the real tracking pipeline instead of the simulator's state.
         ``time_scale`` > 1 runs the emulated actuators that much faster than real time (for
         long closed-loop tests; the motion profiles stay the same)."""
         from lcn_core.sim.env import SwimmerEnv
@@ -362,7 +438,7 @@ class SimulatedRig(Rig):
         )
         for axis in axes:
             axis.enable()
-        super().__init__(axes, steering, SimulatedLaser(), max_on_s=max_on_s)
+        super().__init__(axes, steering, laser or SimulatedLaser(), max_on_s=max_on_s)
         self.env = SwimmerEnv(stage=stage, target=target)
         self.seed = seed
         self.env.reset(seed=seed)
@@ -426,7 +502,7 @@ class SimulatedRig(Rig):
         pose = self.true_pose()  # physics acts on the real robot, not on what the camera saw
         distances = {k: math.dist(spot, pose.leg(k)) for k in LEGS}
         k = min(distances, key=distances.get)
-        time.sleep(duration_s)
+        self._pause(duration_s)  # a stop cuts the pulse short: the robot does not move
         if distances[k] > self.hit_radius_mm:
             return None
         with self._lock_env:

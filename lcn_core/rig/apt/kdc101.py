@@ -144,6 +144,8 @@ class Kdc101:
         self._write_lock = threading.Lock()
         self._request_lock = threading.Lock()
         self._waiting: tuple[int, threading.Event, list] | None = None
+        self._stop_waiters: list[threading.Event] = []  # stop() waits here, not on the request lock
+        self._stop_lock = threading.Lock()
         self._motion: Motion | None = None
         self._stopping = threading.Event()
         self._last_write = 0.0
@@ -298,6 +300,11 @@ class Kdc101:
             return
         if frame.msg_id in (MsgId.MOT_GET_DCSTATUSUPDATE, MsgId.MOT_MOVE_COMPLETED, MsgId.MOT_MOVE_STOPPED):
             self.last_status = DcStatus.unpack(frame.data)
+        if frame.msg_id == MsgId.MOT_MOVE_STOPPED:
+            with self._stop_lock:
+                stop_waiters, self._stop_waiters = self._stop_waiters, []
+            for event in stop_waiters:
+                event.set()
         if motion is not None and not motion.done:
             if frame.msg_id == MsgId.MOT_MOVE_COMPLETED and motion.kind in ("move", "jog"):
                 motion._finish(final=self.last_status)
@@ -424,9 +431,24 @@ class Kdc101:
         self.send(frame)
         return motion
 
-    def stop(self, immediate: bool = True) -> None:
-        """Stop the axis (always tried, even mid-fault); waits for MOVE_STOPPED briefly."""
-        reply = self.request(
-            codec.short(MsgId.MOT_MOVE_STOP, codec.CHANNEL, 1 if immediate else 2), MsgId.MOT_MOVE_STOPPED
-        )
-        self.last_status = DcStatus.unpack(reply.data)
+    def send_stop(self, immediate: bool = True) -> threading.Event:
+        """Send MOVE_STOP now and return the event MOVE_STOPPED sets. It never queues behind a
+        request in progress (a status read can hold the request lock for ``timeout_s``): the frame
+        only takes the write lock, and the reply is routed to its own waiters."""
+        stopped = threading.Event()
+        with self._stop_lock:
+            self._stop_waiters.append(stopped)
+        try:
+            self.send(codec.short(MsgId.MOT_MOVE_STOP, codec.CHANNEL, 1 if immediate else 2))
+        except RigError:
+            with self._stop_lock, contextlib.suppress(ValueError):
+                self._stop_waiters.remove(stopped)
+            raise
+        return stopped
+
+    def stop(self, immediate: bool = True, timeout: float | None = None) -> None:
+        """Stop the axis (always tried, even mid-fault) and wait for MOVE_STOPPED briefly."""
+        timeout = self.timeout_s if timeout is None else timeout
+        if not self.send_stop(immediate).wait(timeout):
+            self._check_connected()
+            raise RigTimeout(f"{self.name}: no MOVE_STOPPED within {timeout:g} s after MOVE_STOP")

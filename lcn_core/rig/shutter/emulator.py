@@ -1,0 +1,127 @@
+"""Transports for the emulated beam gates (:mod:`.sc10_model`, :mod:`.line_model`), in the style of
+the KDC101 emulator's: ``shutteremu://NAME`` through pyserial for in-process tests, and a TCP
+server (``lcn emulator sc10|line``) that the drivers open as ``socket://127.0.0.1:PORT``. The TCP
+server lets the model's timer run every millisecond, so a timed opening ends on time even when no
+host talks to it (the SIGKILL test relies on that)."""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from typing import Protocol
+
+EMULATORS: dict[str, LineModel] = {}  # what shutteremu://NAME opens
+
+
+class LineModel(Protocol):
+    terminator: str
+    silent: bool
+    disconnected: bool
+
+    def handle(self, command: str) -> str: ...
+
+    def advance(self, now: float | None = None) -> None: ...
+
+
+def register_emulator(name: str, model: LineModel) -> str:
+    """Make ``model`` reachable as ``shutteremu://NAME`` through pyserial; returns the URL."""
+    import serial
+
+    if "lcn_core.rig.shutter" not in serial.protocol_handler_packages:
+        serial.protocol_handler_packages.append("lcn_core.rig.shutter")
+    EMULATORS[name] = model
+    return f"shutteremu://{name}"
+
+
+class LineSession:
+    """Bytes in, command lines to the model, replies out (one connection's state)."""
+
+    def __init__(self, model: LineModel) -> None:
+        self.model = model
+        self._in = bytearray()
+        self.out = bytearray()
+        self.lock = threading.Lock()
+
+    def feed(self, data: bytes) -> None:
+        end = self.model.terminator.encode()
+        with self.lock:
+            self._in += data
+            while end in self._in:
+                line, _, rest = bytes(self._in).partition(end)
+                self._in = bytearray(rest)
+                self.out += self.model.handle(line.decode(errors="replace").strip("\r\n")).encode()
+
+    def take(self, size: int) -> bytes:
+        with self.lock:
+            self.model.advance()
+            chunk = bytes(self.out[:size])
+            del self.out[:size]
+            return chunk
+
+
+class LineTcpServer:
+    """The model as a TCP server, one client at a time (a new client replaces a dead one)."""
+
+    def __init__(self, model: LineModel, host: str = "127.0.0.1", port: int = 0) -> None:
+        self.model = model
+        self._listener = socket.create_server((host, port))
+        self._listener.settimeout(0.05)
+        self.address = self._listener.getsockname()[:2]
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._serve, name=f"shutter-emulator-{self.port}", daemon=True)
+        self._ticker = threading.Thread(target=self._tick, name="shutter-emulator-timer", daemon=True)
+
+    @property
+    def port(self) -> int:
+        return self.address[1]
+
+    @property
+    def url(self) -> str:
+        return f"socket://{self.address[0]}:{self.port}"
+
+    def start(self) -> LineTcpServer:
+        self._thread.start()
+        self._ticker.start()
+        return self
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+        self._ticker.join(timeout=5)
+        self._listener.close()
+
+    def _tick(self) -> None:
+        while not self._stop.wait(0.001):
+            self.model.advance()
+
+    def _serve(self) -> None:
+        while not self._stop.is_set():
+            try:
+                connection, _ = self._listener.accept()
+            except TimeoutError:
+                continue
+            with connection:
+                self._talk(connection)
+
+    def _talk(self, connection: socket.socket) -> None:
+        connection.settimeout(0.01)
+        session = LineSession(self.model)
+        while not self._stop.is_set() and not self.model.disconnected:
+            try:
+                chunk = connection.recv(4096)
+                if not chunk:
+                    return
+                session.feed(chunk)
+            except TimeoutError:
+                pass
+            except OSError:
+                return
+            delay = getattr(self.model, "reply_delay_s", 0.0)
+            if session.out:
+                if delay:
+                    time.sleep(delay)
+                try:
+                    connection.sendall(session.take(len(session.out)))
+                except OSError:
+                    return

@@ -1,0 +1,67 @@
+"""pyserial URL handler ``shutteremu://NAME``: an in-process emulated beam gate registered as NAME
+(:func:`lcn_core.rig.shutter.emulator.register_emulator`)."""
+
+from __future__ import annotations
+
+import time
+from urllib.parse import urlsplit
+
+from serial.serialutil import SerialBase, SerialException
+
+from lcn_core.rig.shutter import emulator
+
+
+class Serial(SerialBase):
+    def open(self) -> None:
+        name = urlsplit(self.portstr or "").netloc
+        model = emulator.EMULATORS.get(name)
+        if model is None:
+            known = ", ".join(sorted(emulator.EMULATORS)) or "none"
+            raise SerialException(f"shutteremu://{name}: no emulator registered under that name ({known})")
+        self._session = emulator.LineSession(model)
+        self._ready_at = 0.0
+        self.is_open = True
+
+    def close(self) -> None:
+        self.is_open = False
+
+    def _reconfigure_port(self) -> None:
+        return None
+
+    def _check(self) -> None:
+        if not self.is_open or self._session.model.disconnected:
+            raise SerialException("device disconnected (emulated)")
+
+    def read(self, size: int = 1) -> bytes:
+        deadline = time.monotonic() + (self._timeout or 0)
+        delay = getattr(self._session.model, "reply_delay_s", 0.0)
+        while True:
+            self._check()
+            if self._session.out and (not delay or time.monotonic() >= self._ready_at):
+                return self._session.take(size)
+            if time.monotonic() >= deadline:
+                return b""
+            time.sleep(0.0005)
+
+    def write(self, data: bytes) -> int:
+        self._check()
+        self._ready_at = time.monotonic() + getattr(self._session.model, "reply_delay_s", 0.0)
+        self._session.feed(bytes(data))
+        return len(data)
+
+    @property
+    def in_waiting(self) -> int:
+        return len(self._session.out)
+
+    def reset_input_buffer(self) -> None:
+        with self._session.lock:
+            self._session.out.clear()
+
+    def reset_output_buffer(self) -> None:
+        return None
+
+    def _update_rts_state(self) -> None:
+        return None
+
+    def _update_dtr_state(self) -> None:
+        return None
