@@ -55,12 +55,13 @@ async def start_viz(app: FastAPI, settings: Settings, factory) -> tuple[Any, str
     """The viser scene, or None and why (the API works without it)."""
     if not settings.viser:
         return None, "it is switched off (LCN_VISER=false)"
+    from app.viz.guarded_server import UnguardedViser
     from app.viz.service import DashboardViz
 
     try:
         viz = DashboardViz(factory, lambda: app.state.rig, app.state.jobs.submit_training)
         return await asyncio.to_thread(viz.start), None
-    except OSError as error:
+    except (OSError, UnguardedViser) as error:
         log.error("the viser scene could not start: %s", error)
         return None, f"it could not start: {error}"
 

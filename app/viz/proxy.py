@@ -2,7 +2,8 @@
 websocket at ``/viser`` is relayed to the loopback-only viser server.
 
 The relay is where viser gets its security: :class:`~app.api.security.AccessGuard` has already
-checked the Host, the Origin and the token or session cookie before a socket reaches it. The
+checked the Host, the Origin and the token or session cookie before a socket reaches it, and
+only the relay knows the secret viser's own port asks for (:mod:`app.viz.guarded_server`). The
 client offers the ``viser-v<version>`` subprotocol; it is forwarded, or viser closes with 1002.
 """
 
@@ -20,6 +21,7 @@ from fastapi import APIRouter, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import HTMLResponse, RedirectResponse
 
 from app.api.errors import Unavailable, responses
+from app.viz.guarded_server import RELAY_HEADER
 
 router = APIRouter(tags=["scene"])
 
@@ -82,7 +84,12 @@ async def viser_socket(socket: WebSocket) -> None:
     offered = list(socket.scope.get("subprotocols", []))
     try:
         upstream = await websockets.connect(
-            f"ws://127.0.0.1:{viz.port}", subprotocols=offered or None, max_size=None, compression=None
+            f"ws://127.0.0.1:{viz.port}",
+            subprotocols=offered or None,
+            max_size=None,
+            compression=None,
+            additional_headers={RELAY_HEADER: viz.relay_secret},  # viser refuses anyone without it
+            proxy=None,  # straight to the loopback port, whatever proxy the environment names
         )
     except (OSError, websockets.InvalidHandshake) as error:
         await socket.close(code=1011, reason=f"viser refused: {error}"[:120])

@@ -1,6 +1,7 @@
 """The viser server of the dashboard: started and stopped by the FastAPI lifespan, bound to
-127.0.0.1 only (it has no authentication of its own: browsers reach it through the
-authenticated proxy in :mod:`app.viz.proxy`), and one clock thread that keeps it current.
+127.0.0.1 only and refusing everything without the relay's per-start secret
+(:mod:`app.viz.guarded_server`; browsers reach it through the authenticated proxy in
+:mod:`app.viz.proxy`), and one clock thread that keeps it current.
 """
 
 from __future__ import annotations
@@ -11,11 +12,11 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import viser
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.rig_service import RigService
 from app.viz.geometry import SceneFrame
+from app.viz.guarded_server import start_guarded_viser
 from app.viz.panel import ControlPanel
 from app.viz.scene import WorkspaceScene
 from lcn_core.rig.closed_loop import WorkspaceTransform
@@ -39,7 +40,7 @@ class DashboardViz:
         rig: Callable[[], RigService | None],
         submit_training: Callable[..., int],
     ) -> None:
-        self.server = viser.ViserServer(host="127.0.0.1", port=0, label="lcn-lab", verbose=False)
+        self.server, self.relay_secret = start_guarded_viser("lcn-lab")
         self.rig = rig
         self.scene = WorkspaceScene(self.server, scene_frame(rig()))
         self.panel = ControlPanel(self.server, self.scene, factory, rig, submit_training)
