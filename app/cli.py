@@ -16,11 +16,10 @@ from lcn_core.sim.rewards import REWARD_PRESETS
 
 
 def _serve(args: argparse.Namespace) -> int:
-    import uvicorn
-
     from app.config import Settings
     from app.db.session import open_registry
     from app.main import create_app
+    from app.server import serve
 
     overrides = {k: v for k, v in (("host", args.host), ("port", args.port)) if v is not None}
     settings = Settings(**overrides)
@@ -49,7 +48,7 @@ def _serve(args: argparse.Namespace) -> int:
     token = app.state.credentials.token
     print(f"lcn-lab dashboard (data in {settings.data_dir.resolve()})")
     print(f"    open http://{shown}:{settings.port}/?token={token}", flush=True)
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level="info", workers=1, server_header=False)
+    serve(app, settings.host, settings.port)  # a signal makes the rig safe first (app/server.py)
     return 0
 
 

@@ -85,11 +85,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.rig, app.state.rig_error = open_rig_service(settings, factory)
         app.state.viz, app.state.viz_error = await start_viz(app, settings, factory)
         yield
+        if app.state.rig is not None:  # the rig first: laser off and axes stopped before the rest
+            await asyncio.to_thread(app.state.rig.close)
         if app.state.viz is not None:
             await asyncio.to_thread(app.state.viz.stop)
-        if app.state.rig is not None:
-            app.state.rig.close()
-        app.state.jobs.stop()
+        await asyncio.to_thread(app.state.jobs.stop)
         engine.dispose()
 
     app = FastAPI(title="lcn-lab", version=lcn_core.__version__, description=DESCRIPTION, lifespan=lifespan)
