@@ -418,3 +418,20 @@ def test_interrupted_training_resumes_to_the_same_result(tmp_path):
     assert all(torch.equal(a[k], b[k]) for k in a)
     lines = lambda p: (p / "history.csv").read_text().count("\n")  # noqa: E731
     assert lines(out) == lines(tmp_path / "straight")
+
+
+def test_a_policy_file_that_would_run_code_is_refused_not_executed(tmp_path):
+    import os
+
+    from lcn_core.rl.policies import PolicyFileError, load_policy
+
+    marker = tmp_path / "ran"
+
+    class Exploit:
+        def __reduce__(self):
+            return (os.system, (f"touch {marker}",))
+
+    torch.save({"format": "lcn-policy", "version": 1, "kind": Exploit()}, tmp_path / "evil.pt")
+    with pytest.raises(PolicyFileError, match="is not a policy file"):
+        load_policy(tmp_path / "evil.pt")
+    assert not marker.exists()

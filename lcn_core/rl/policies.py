@@ -15,6 +15,7 @@ import torch
 
 from lcn_core.errors import ConfigError, require_range
 from lcn_core.rl.networks import NetworkSpec, build_q_network
+from lcn_core.rl.safe_load import load_trusted_structure
 
 POLICY_FORMAT = "lcn-policy"
 POLICY_VERSION = 1
@@ -140,10 +141,10 @@ def load_policy(path: str | Path) -> Any:
     if not path.is_file():
         raise PolicyFileError(field, f"no such file: {path}")
     try:
-        data = torch.load(path, map_location="cpu", weights_only=False)
+        data = load_trusted_structure(path)
     except Exception as error:  # any unreadable file is the same user error
         raise PolicyFileError(
-            field, f"{path} is not a policy file ({type(error).__name__}: {error})"
+            field, f"{path} is not a policy file ({type(error).__name__}: {str(error)[:300]})"
         ) from None
     if not isinstance(data, dict) or data.get("format") != POLICY_FORMAT:
         hint = " (it is a training checkpoint; use its policy_final.pt or policy_best.pt)"

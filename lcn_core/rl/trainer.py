@@ -28,6 +28,7 @@ from lcn_core.rl.agent import DQNAgent
 from lcn_core.rl.config import DQNConfig
 from lcn_core.rl.networks import build_q_network
 from lcn_core.rl.policies import QPolicy, save_policy
+from lcn_core.rl.safe_load import load_trusted_structure
 from lcn_core.sim import dynamics
 from lcn_core.sim.config import SwimmerConfig
 from lcn_core.sim.vector_env import SwimmerVectorEnv
@@ -349,7 +350,7 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     if not path.is_file():
         raise ConfigError("checkpoint", f"no such file: {path}")
     try:
-        state = torch.load(path, map_location="cpu", weights_only=False)
+        state = load_trusted_structure(path)
     except Exception as error:  # any unreadable file is the same user error
         raise ConfigError("checkpoint", f"{path} is not a checkpoint ({type(error).__name__})") from None
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
