@@ -19,7 +19,7 @@ from fastapi.testclient import TestClient
 
 from app.cli import main
 from app.config import Settings
-from app.db import migrate
+from app.db import migrate, repository
 from app.db.engine import make_engine
 from app.main import create_app
 from lcn_core.rl import load_policy
@@ -524,3 +524,42 @@ def test_answers_about_live_runs_expire_and_finished_ones_stay():
     assert cache.get(2, "detail") is None  # the least recently used went first
     cache.forget(5)
     assert cache.get(5, "detail") is None and cache.get(4, "detail") == b"x"
+
+
+def test_an_artifact_path_outside_the_data_directory_is_never_served(tmp_path):
+    from app.db.models import Artifact
+
+    outside = tmp_path.parent / f"{tmp_path.name}-secret.txt"
+    outside.write_text("not for download")
+    with client_for(Settings(data_dir=tmp_path / "data", token=TOKEN, run_jobs=False)) as api:
+        with api.app.state.registry.begin() as session:
+            run = repository.create_run(session, "train", "planted", {"job": "train"})
+            for path in (str(outside), f"../{outside.name}"):
+                session.add(
+                    Artifact(
+                        run_id=run.id, kind="policy", role="final", path=path, sha256="0" * 64, size_bytes=1
+                    )
+                )
+        policies = [p["id"] for p in api.get("/api/policies").json()]
+        assert len(policies) == 2
+        for policy_id in policies:
+            answer = api.get(f"/api/policies/{policy_id}/download")
+            assert answer.status_code == 404 and "outside the data directory" in answer.json()["message"]
+            assert "not for download" not in answer.text
+
+
+def test_logout_revokes_the_session_on_the_server_and_redirects_stay_on_this_site(tmp_path):
+    from app.api.security import safe_next
+
+    with client_for(Settings(data_dir=tmp_path, token=TOKEN, run_jobs=False), auth=False) as browser:
+        assert browser.post("/api/session", json={"token": TOKEN}).status_code == 204
+        stolen = browser.cookies["lcn_session"]
+        csrf = browser.get("/api/session").json()["csrf_token"]
+        assert browser.delete("/api/session", headers={"X-CSRF-Token": csrf}).status_code == 204
+        replayed = browser.get("/api/runs", cookies={"lcn_session": stolen})
+        assert replayed.status_code == 401  # the old cookie is dead, not only cleared in the browser
+        for evil in ("//evil.example/", "/\\evil.example/", "https://evil.example/", "/\r\nx"):
+            assert safe_next(evil) == "/"
+        assert safe_next("/#/run/3") == "/#/run/3"
+        landed = browser.get(f"/%5Cevil.example/?token={TOKEN}", follow_redirects=False)
+        assert landed.status_code == 303 and landed.headers["location"] == "/"

@@ -91,8 +91,12 @@ def test_every_listening_socket_but_the_api_refuses_an_unauthenticated_websocket
         assert asyncio.run(try_websocket(port, "/viser")).startswith("refused")  # the relay wants the token
         page = httpx.get(f"http://127.0.0.1:{viser_port}/")  # viser's page on its own port: refused too
         assert page.status_code == 403
+        httpx.get(f"{base}/?token={TOKEN}")  # how a browser logs in
+        time.sleep(0.3)
         log = log_path.read_text()
         assert f":{viser_port}" not in log  # no banner with the bare port
+        logged = [line for line in log.splitlines() if TOKEN in line]
+        assert all(line.strip().startswith("open http") for line in logged), logged  # only the login URL
     finally:
         process.terminate()
         process.wait(timeout=30)

@@ -211,7 +211,8 @@ def test_the_viser_socket_needs_the_token_and_this_origin(api):
         pass
     assert refused.value.code == 1008
 
-    cookie = api.app.state.credentials.session
+    headers = api.app.state.credentials.new_session()
+    cookie = headers[0][1].decode().split(";")[0].split("=", 1)[1]
     with (
         pytest.raises(WebSocketDisconnect),
         anonymous.websocket_connect(

@@ -36,10 +36,15 @@ def policy_file(session, settings: AppSettings, policy_id: int) -> str:
 
 
 def artifact_path(settings: AppSettings, artifact: Artifact):
+    """The artifact's file, which must lie inside ``LCN_DATA_DIR``: a registry row that points
+    elsewhere (whoever can write to a shared registry could make it name any file) is refused."""
     from pathlib import Path
 
-    path = Path(artifact.path)
-    return path if path.is_absolute() else settings.data_dir / path
+    root = Path(settings.data_dir).resolve()
+    path = (root / artifact.path).resolve()  # an absolute artifact.path replaces root here
+    if not path.is_relative_to(root):
+        raise NotFound(f"{artifact.kind} {artifact.id}'s file lies outside the data directory; refused")
+    return path
 
 
 @router.post("", status_code=202, response_model=RunOut, responses=responses(404, 422))

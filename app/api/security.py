@@ -14,13 +14,13 @@ There is no CORS middleware: no other origin is ever allowed to read an answer.
 
 from __future__ import annotations
 
-import hashlib
 import hmac
 import json
 import logging
 import os
 import secrets
 import stat
+import threading
 from http.cookies import SimpleCookie
 from pathlib import Path
 from typing import Any
@@ -37,6 +37,8 @@ CSRF_HEADER = "x-csrf-token"
 PUBLIC_ROUTES = {("GET", "/health"), ("HEAD", "/health"), ("GET", "/login"), ("POST", "/api/session")}
 SAFE_METHODS = {"GET", "HEAD", "OPTIONS"}
 AUTH_SCOPE_KEY = "lcn.auth"  # how the request was authenticated: "bearer" or "cookie"
+SESSION_SCOPE_KEY = "lcn.session"  # the cookie session's id, for logout and its CSRF value
+MAX_SESSIONS = 1000
 
 
 def load_or_create_token(settings: Settings) -> str:
@@ -63,29 +65,57 @@ def load_or_create_token(settings: Settings) -> str:
 
 
 class Credentials:
-    """The token and the values derived from it (a new token invalidates every cookie)."""
+    """The token, and the server-side sessions made from it: a session id (the HttpOnly cookie)
+    maps to its own CSRF value; logging out forgets the id, so the cookie is dead at once, and a
+    server restart ends every session (open the printed URL or /login again)."""
 
     def __init__(self, token: str) -> None:
         self.token = token
-        self.session = self._derive(b"lcn-session-v1")
-        self.csrf = self._derive(b"lcn-csrf-v1")
-
-    def _derive(self, purpose: bytes) -> str:
-        return hmac.new(self.token.encode(), purpose, hashlib.sha256).hexdigest()
+        self._sessions: dict[str, str] = {}  # session id -> its CSRF value
+        self._lock = threading.Lock()
 
     def token_ok(self, candidate: str | None) -> bool:
         return candidate is not None and hmac.compare_digest(candidate.encode(), self.token.encode())
 
     def session_ok(self, candidate: str | None) -> bool:
-        return candidate is not None and hmac.compare_digest(candidate.encode(), self.session.encode())
+        with self._lock:
+            return candidate is not None and candidate in self._sessions
 
-    def csrf_ok(self, candidate: str | None) -> bool:
-        return candidate is not None and hmac.compare_digest(candidate.encode(), self.csrf.encode())
+    def csrf_for(self, session_id: str | None) -> str | None:
+        with self._lock:
+            return self._sessions.get(session_id or "")
 
-    def cookie_headers(self) -> list[tuple[bytes, bytes]]:
-        session = f"{SESSION_COOKIE}={self.session}; Path=/; HttpOnly; SameSite=Strict"
-        csrf = f"{CSRF_COOKIE}={self.csrf}; Path=/; SameSite=Strict"
-        return [(b"set-cookie", session.encode()), (b"set-cookie", csrf.encode())]
+    def csrf_ok(self, session_id: str | None, candidate: str | None) -> bool:
+        expected = self.csrf_for(session_id)
+        return (
+            expected is not None
+            and candidate is not None
+            and hmac.compare_digest(candidate.encode(), expected.encode())
+        )
+
+    def new_session(self) -> list[tuple[bytes, bytes]]:
+        """A fresh session; its Set-Cookie headers."""
+        session_id, csrf = secrets.token_urlsafe(32), secrets.token_urlsafe(32)
+        with self._lock:
+            self._sessions[session_id] = csrf
+            while len(self._sessions) > MAX_SESSIONS:  # the oldest go first
+                self._sessions.pop(next(iter(self._sessions)))
+        session = f"{SESSION_COOKIE}={session_id}; Path=/; HttpOnly; SameSite=Strict"
+        csrf_cookie = f"{CSRF_COOKIE}={csrf}; Path=/; SameSite=Strict"
+        return [(b"set-cookie", session.encode()), (b"set-cookie", csrf_cookie.encode())]
+
+    def end_session(self, session_id: str | None) -> None:
+        with self._lock:
+            self._sessions.pop(session_id or "", None)
+
+
+def safe_next(target: str | None) -> str:
+    """A same-origin path to go to after login, else ``/`` (``//host`` and ``/\\host`` are other
+    origins to a browser)."""
+    target = target or "/"
+    if not target.startswith("/") or target[1:2] in ("/", "\\") or any(c in target for c in "\r\n"):
+        return "/"
+    return target
 
 
 def clear_cookie_headers() -> list[tuple[bytes, bytes]]:
@@ -162,7 +192,9 @@ class AccessGuard:
             return
         session = session_cookie(headers)
         if session is not None and self.credentials.session_ok(session.value):
-            if method not in SAFE_METHODS and not self.credentials.csrf_ok(headers.get(CSRF_HEADER)):
+            if method not in SAFE_METHODS and not self.credentials.csrf_ok(
+                session.value, headers.get(CSRF_HEADER)
+            ):
                 await self._reply(
                     send,
                     403,
@@ -171,6 +203,7 @@ class AccessGuard:
                 )
                 return
             scope[AUTH_SCOPE_KEY] = "cookie"
+            scope[SESSION_SCOPE_KEY] = session.value
             await self.app(scope, receive, send)
             return
         if method == "GET" and not path.startswith("/api/") and "text/html" in headers.get("accept", ""):
@@ -213,8 +246,8 @@ class AccessGuard:
         """``/?token=...`` (the URL ``lcn serve`` prints): set the cookie, drop the token from the URL."""
         if self.credentials.token_ok(query["token"][0]):
             rest = {k: v for k, v in query.items() if k != "token"}
-            target = path + ("?" + urlencode(rest, doseq=True) if rest else "")
-            await self._redirect(send, target, self.credentials.cookie_headers())
+            target = safe_next(path + ("?" + urlencode(rest, doseq=True) if rest else ""))
+            await self._redirect(send, target, self.credentials.new_session())
         else:
             await self._redirect(send, "/login?error=1&next=" + quote(path), [])
 

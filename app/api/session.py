@@ -9,7 +9,7 @@ from fastapi.responses import FileResponse
 
 from app.api.errors import ApiError, responses
 from app.api.schemas import SessionOut, TokenLogin
-from app.api.security import AUTH_SCOPE_KEY, clear_cookie_headers
+from app.api.security import AUTH_SCOPE_KEY, SESSION_SCOPE_KEY, clear_cookie_headers
 
 router = APIRouter(tags=["session"])
 LOGIN_PAGE = Path(__file__).resolve().parents[2] / "frontend_static" / "login.html"
@@ -31,8 +31,7 @@ async def log_in(body: TokenLogin, request: Request) -> Response:
     if not credentials.token_ok(body.token):
         raise Unauthorized("wrong token (it is printed by `lcn serve` and kept in DATA_DIR/token)")
     response = Response(status_code=204)
-    for name, value in credentials.cookie_headers():
-        response.raw_headers.append((name, value))
+    response.raw_headers.extend(credentials.new_session())
     return response
 
 
@@ -40,13 +39,15 @@ async def log_in(body: TokenLogin, request: Request) -> Response:
 async def session_info(request: Request) -> SessionOut:
     """How this request was authenticated, and the CSRF value a cookie session must send."""
     via = request.scope[AUTH_SCOPE_KEY]
-    csrf = request.app.state.credentials.csrf if via == "cookie" else None
+    session_id = request.scope.get(SESSION_SCOPE_KEY)
+    csrf = request.app.state.credentials.csrf_for(session_id) if via == "cookie" else None
     return SessionOut(authenticated=True, via=via, csrf_token=csrf)
 
 
 @router.delete("/api/session", status_code=204, responses=responses(401))
-async def log_out() -> Response:
-    """Clear the session cookies."""
+async def log_out(request: Request) -> Response:
+    """End this session on the server (its cookie stops working at once) and clear the cookies."""
+    request.app.state.credentials.end_session(request.scope.get(SESSION_SCOPE_KEY))
     response = Response(status_code=204)
     response.raw_headers.extend(clear_cookie_headers())
     return response
