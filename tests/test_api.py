@@ -563,3 +563,11 @@ def test_logout_revokes_the_session_on_the_server_and_redirects_stay_on_this_sit
         assert safe_next("/#/run/3") == "/#/run/3"
         landed = browser.get(f"/%5Cevil.example/?token={TOKEN}", follow_redirects=False)
         assert landed.status_code == 303 and landed.headers["location"] == "/"
+
+
+def test_the_public_login_route_reads_only_a_small_body(tmp_path):
+    with client_for(Settings(data_dir=tmp_path, token=TOKEN, run_jobs=False), auth=False) as browser:
+        huge = browser.post("/api/session", content=b'{"token": "' + b"x" * 200_000 + b'"}')
+        assert huge.status_code == 413 and "larger than 4096 bytes" in huge.json()["message"]
+        assert len(huge.content) < 500  # the input is not echoed back
+        assert browser.post("/api/session", json={"token": TOKEN}).status_code == 204

@@ -228,3 +228,19 @@ def test_bad_uploads_are_refused_and_a_short_series_fails_in_words(api):
     run_id = api.post("/api/analyses", json={"upload_id": short["upload_id"]}).json()["id"]
     run = wait_status(api, run_id, ("succeeded", "failed"))
     assert run["status"] == "failed" and "series: needs at least 10 frames" in run["error"]
+
+
+def test_a_malformed_csv_upload_is_a_422_naming_its_line_and_leaves_no_upload(tmp_path):
+    from fastapi.testclient import TestClient
+
+    from app.config import Settings
+    from app.main import create_app
+
+    token = "bending-token-0123456789abcdef"
+    settings = Settings(data_dir=tmp_path, token=token, run_jobs=False)
+    with TestClient(create_app(settings), base_url="http://127.0.0.1:8000") as api:
+        api.headers["Authorization"] = f"Bearer {token}"
+        body = b"time_s,angle_deg\n0.0,51.0\n0.1\n"  # the third line has no angle
+        answer = api.post("/api/analyses/uploads", params={"filename": "bad.csv"}, content=body)
+        assert answer.status_code == 422 and "line 3" in answer.json()["message"]
+        assert not any((tmp_path / "uploads").iterdir())

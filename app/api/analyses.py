@@ -9,9 +9,11 @@ run can always be traced back to the exact file it measured.
 
 from __future__ import annotations
 
+import asyncio
 import json
 import re
 import secrets
+import shutil
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -95,11 +97,13 @@ async def upload(request: Request, filename: FileName, settings: AppSettings) ->
     try:
         if size == 0:
             raise ConfigError("body", "the upload is empty: send the file as the request body")
-        info = inspect_upload(path)
+        info = await asyncio.to_thread(inspect_upload, path)  # off the event loop: e-stop stays live
     except (ConfigError, StopIteration) as error:
-        path.unlink()
-        folder.rmdir()
+        shutil.rmtree(folder, ignore_errors=True)
         raise Invalid(str(error) if isinstance(error, ConfigError) else "video: it has no frames") from None
+    except Exception:
+        shutil.rmtree(folder, ignore_errors=True)  # no orphaned upload, whatever went wrong
+        raise
     meta = {"upload_id": upload_id, "filename": filename, "size_bytes": size, **info}
     (folder / "upload.json").write_text(json.dumps(meta))
     return UploadOut(**meta)

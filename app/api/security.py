@@ -39,6 +39,7 @@ SAFE_METHODS = {"GET", "HEAD", "OPTIONS"}
 AUTH_SCOPE_KEY = "lcn.auth"  # how the request was authenticated: "bearer" or "cookie"
 SESSION_SCOPE_KEY = "lcn.session"  # the cookie session's id, for logout and its CSRF value
 MAX_SESSIONS = 1000
+PUBLIC_BODY_LIMIT = 4096  # the token exchange's body, read before anyone is authenticated
 
 
 def load_or_create_token(settings: Settings) -> str:
@@ -182,6 +183,12 @@ class AccessGuard:
             await self._token_login(send, path, query)
             return
         if (method, path) in PUBLIC_ROUTES:
+            if method == "POST":  # before authentication, a body is read only up to a small limit
+                receive = await self._small_body(receive, headers)
+                if receive is None:
+                    message = f"the body is larger than {PUBLIC_BODY_LIMIT} bytes"
+                    await self._reply(send, 413, "too_large", message)
+                    return
             await self.app(scope, receive, send)
             return
         authorization = headers.get("authorization", "")
@@ -218,6 +225,27 @@ class AccessGuard:
             f"{message}: send 'Authorization: Bearer TOKEN' or log in at /login",
             [(b"www-authenticate", b'Bearer realm="lcn-lab"')],
         )
+
+    @staticmethod
+    async def _small_body(receive: Any, headers: dict[str, str]) -> Any:
+        """A receive that replays the body, once it is known to fit PUBLIC_BODY_LIMIT; else None."""
+        declared = headers.get("content-length", "0")
+        if not declared.isdigit() or int(declared) > PUBLIC_BODY_LIMIT:
+            return None
+        messages, size = [], 0
+        while True:
+            message = await receive()
+            messages.append(message)
+            size += len(message.get("body", b""))
+            if size > PUBLIC_BODY_LIMIT:
+                return None
+            if message["type"] != "http.request" or not message.get("more_body"):
+                break
+
+        async def replay() -> Any:
+            return messages.pop(0) if messages else await receive()
+
+        return replay
 
     async def _websocket(self, scope: dict, receive: Any, send: Any) -> None:
         """A websocket (the viser scene's) needs this Host, no foreign Origin (browsers always

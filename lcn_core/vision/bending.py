@@ -142,17 +142,26 @@ class AngleSeries:
 
     @classmethod
     def read_csv(cls, path: str | Path) -> AngleSeries:
+        """Streamed row by row into typed arrays (memory ~17 bytes a row, not a dict a row); a
+        malformed row is a ConfigError naming its line."""
+        from array import array
+
+        times, angles, found = array("d"), array("d"), array("b")
+        reader = None
         try:
             with Path(path).open(newline="") as handle:
-                rows = list(csv.DictReader(handle))
-            times = [float(r["time_s"]) for r in rows]
-            found = [r.get("found", "1") not in ("0", "", "false") and r["angle_deg"] != "" for r in rows]
-            angles = [float(r["angle_deg"]) if ok else math.nan for r, ok in zip(rows, found, strict=True)]
-        except (OSError, KeyError, ValueError) as error:
+                reader = csv.DictReader(handle)
+                for row in reader:
+                    seen = row.get("found", "1") not in ("0", "", "false") and row["angle_deg"] != ""
+                    times.append(float(row["time_s"]))
+                    angles.append(float(row["angle_deg"]) if seen else math.nan)
+                    found.append(seen)
+        except (OSError, KeyError, ValueError, TypeError, csv.Error) as error:
+            line = reader.line_num if reader is not None else 0
             raise ConfigError(
-                "csv", f"{path}: needs columns time_s, angle_deg (and found): {error}"
+                "csv", f"{path}: line {line}: needs columns time_s, angle_deg (and found): {error}"
             ) from None
-        return cls(np.asarray(times), np.asarray(angles), np.asarray(found, bool))
+        return cls(np.array(times, dtype=float), np.array(angles, dtype=float), np.array(found, dtype=bool))
 
 
 def strip_angle(frame: np.ndarray, base: tuple[float, float], axis_deg: float) -> float | None:
