@@ -19,6 +19,9 @@ class ConfigError(ValueError):
         self.field = field
         self.message = message
 
+    def __reduce__(self) -> tuple[Any, ...]:  # crosses process boundaries (a pool, a Ray task) intact
+        return type(self), (self.field, self.message)
+
 
 def require_choice(field: str, value: Any, allowed: Iterable[Any]) -> Any:
     """Return ``value`` if it is one of ``allowed``, else raise naming the choices."""

@@ -222,3 +222,32 @@ def test_a_silent_worker_is_failed_and_a_stuck_cancel_is_killed(tmp_path):
     runner.cancel(stuck)
     wait_until(lambda: status_of(runner, stuck)[0] == "cancelled", runner, timeout=30)
     assert status_of(runner, stuck)[2].exit_code == -signal.SIGKILL
+
+
+def test_the_heartbeat_beats_while_the_job_is_busy_and_a_terminal_status_is_final(tmp_path, database_url):
+    from app.jobs.heartbeat import WorkerHeartbeat
+
+    settings = Settings(data_dir=tmp_path, database_url=database_url)
+    engine, factory = open_registry(settings)
+    migrate.upgrade(engine)
+    with session_scope(factory) as session:
+        run_id = repository.create_run(session, "evaluate", "busy", {"job": "evaluate"}, status="running").id
+
+    def beat_at():
+        with session_scope(factory) as session:
+            return repository.get_run(session, run_id).heartbeat_at
+
+    with WorkerHeartbeat(factory, run_id, watch_parent=True):
+        seen = set()
+        deadline = time.monotonic() + 3.5
+        while time.monotonic() < deadline:  # "busy": the job itself never beats
+            seen.add(beat_at())
+            time.sleep(0.1)
+    assert len(seen - {None}) >= 2  # beats came from the heartbeat's own thread
+
+    with session_scope(factory) as session:
+        assert repository.finish_run(session, run_id, "interrupted", error="the server stopped")
+    with session_scope(factory) as session:
+        assert not repository.finish_run(session, run_id, "succeeded", exit_code=0)  # a late worker
+        run = repository.get_run(session, run_id)
+        assert run.status == "interrupted" and run.error == "the server stopped"

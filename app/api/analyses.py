@@ -10,10 +10,14 @@ run can always be traced back to the exact file it measured.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
+import os
 import re
 import secrets
 import shutil
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -74,8 +78,28 @@ def inspect_upload(path: Path) -> dict[str, Any]:
         series = bending.AngleSeries.read_csv(path)
         return {"kind": "csv", "frames": len(series.found), "fps": None, "width": None, "height": None}
     frames, fps = bending.read_frames(path)
-    first = next(frames)
+    first = next(frames, None)
+    if first is None:
+        raise ConfigError("video", "it has no frames")
     return {"kind": "video", "frames": None, "fps": fps, "width": first.shape[1], "height": first.shape[0]}
+
+
+_inspector: ProcessPoolExecutor | None = None
+
+
+def _lower_priority() -> None:
+    with contextlib.suppress(OSError):
+        os.nice(10)
+
+
+async def inspect_elsewhere(path: Path) -> dict[str, Any]:
+    """:func:`inspect_upload` in a separate, lower-priority process: parsing a 512 MiB CSV takes a
+    core for a minute, and in this process it would hold the interpreter lock the rig's e-stop
+    needs. One process, started on first use, kept for the next upload."""
+    global _inspector
+    if _inspector is None:
+        _inspector = ProcessPoolExecutor(1, mp_context=get_context("spawn"), initializer=_lower_priority)
+    return await asyncio.get_running_loop().run_in_executor(_inspector, inspect_upload, path)
 
 
 @router.post("/uploads", status_code=201, response_model=UploadOut, openapi_extra=UPLOAD_BODY)
@@ -97,10 +121,10 @@ async def upload(request: Request, filename: FileName, settings: AppSettings) ->
     try:
         if size == 0:
             raise ConfigError("body", "the upload is empty: send the file as the request body")
-        info = await asyncio.to_thread(inspect_upload, path)  # off the event loop: e-stop stays live
-    except (ConfigError, StopIteration) as error:
+        info = await inspect_elsewhere(path)  # in a process of its own: the e-stop never waits on it
+    except ConfigError as error:
         shutil.rmtree(folder, ignore_errors=True)
-        raise Invalid(str(error) if isinstance(error, ConfigError) else "video: it has no frames") from None
+        raise Invalid(str(error)) from None
     except Exception:
         shutil.rmtree(folder, ignore_errors=True)  # no orphaned upload, whatever went wrong
         raise

@@ -26,6 +26,7 @@ CODES = {
     404: "not_found",
     405: "method_not_allowed",
     409: "conflict",
+    413: "too_large",
     422: "invalid",
     503: "unavailable",
 }
@@ -78,6 +79,7 @@ def responses(*statuses: int) -> dict[int | str, dict[str, Any]]:
         401: "missing or wrong token",
         404: "no such id",
         409: "the resource is in a state that does not allow this",
+        413: "the body is larger than this route reads",
         422: "bad input: the fields, their values and what is allowed",
         503: "a part this needs is not available",
     }

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import parse_qs, quote, urlencode, urlsplit
 
+from app.api.errors import CODES
 from app.config import Settings
 
 log = logging.getLogger("lcn.auth")
@@ -187,7 +188,7 @@ class AccessGuard:
                 receive = await self._small_body(receive, headers)
                 if receive is None:
                     message = f"the body is larger than {PUBLIC_BODY_LIMIT} bytes"
-                    await self._reply(send, 413, "too_large", message)
+                    await self._reply(send, 413, CODES[413], message)
                     return
             await self.app(scope, receive, send)
             return

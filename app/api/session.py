@@ -24,7 +24,7 @@ async def login_page() -> FileResponse:
     return FileResponse(LOGIN_PAGE, headers={"Cache-Control": "no-store"})
 
 
-@router.post("/api/session", status_code=204, responses=responses(401, 422))
+@router.post("/api/session", status_code=204, responses=responses(401, 413, 422))
 async def log_in(body: TokenLogin, request: Request) -> Response:
     """Set the HttpOnly session cookie (and the CSRF cookie) for a correct token."""
     credentials = request.app.state.credentials

@@ -95,13 +95,16 @@ def heartbeat(session: Session, run_id: int) -> None:
 
 def finish_run(
     session: Session, run_id: int, status: str, error: str | None = None, exit_code: int | None = None
-) -> None:
+) -> bool:
+    """End a run that has not ended yet; True when this call ended it. A terminal status is
+    final: a late worker cannot turn "interrupted" or "failed" into "succeeded"."""
     require_choice("status", status, FINISHED_STATUSES)
-    session.execute(
+    result = session.execute(
         update(Run)
-        .where(Run.id == run_id)
+        .where(Run.id == run_id, Run.status.not_in(FINISHED_STATUSES))
         .values(status=status, finished_at=utcnow(), error=error, exit_code=exit_code)
     )
+    return result.rowcount == 1
 
 
 def mark_interrupted(session: Session) -> list[int]:

@@ -19,31 +19,12 @@ from app.config import Settings
 from app.db import repository
 from app.db.engine import session_scope
 from app.db.session import open_registry
+from app.jobs.heartbeat import ORPHAN_EXIT_CODE, WorkerHeartbeat
 from app.jobs.spec import evaluation_job, training_job
 from app.runs import RecordedTraining
 from lcn_core.errors import ConfigError
 from lcn_core.rl.callbacks import StopRequest
-from lcn_core.rl.trainer import Callback, Trainer
 from lcn_core.rl.training_run import run_training
-
-
-class ParentWatch(Callback):
-    """Stops training when the process that started this worker is gone (re-parented)."""
-
-    def __init__(self, stop: StopRequest) -> None:
-        self.parent = os.getppid()
-        self.stop = stop
-        self.orphaned = False
-        self._countdown = 0
-
-    def on_step(self, trainer: Trainer) -> bool | None:
-        self._countdown -= 1
-        if self._countdown <= 0:
-            self._countdown = 200
-            if os.getppid() != self.parent:
-                self.orphaned = True
-                self.stop.request()
-        return None
 
 
 def fail_run(factory, run_id: int, error: Exception) -> int:
@@ -55,8 +36,10 @@ def fail_run(factory, run_id: int, error: Exception) -> int:
     return 1
 
 
-def run_evaluation(factory, run_id: int, job_config: dict, data_dir: Path) -> int:
-    """An evaluation job: one registry evaluation per step limit."""
+def run_evaluation(factory, run_id: int, job_config: dict, data_dir: Path, beat) -> int:
+    """An evaluation job: one registry evaluation per step limit (an orphaned one just ends:
+    nothing of it is lost that a rerun does not give back)."""
+    beat.on_orphaned = lambda: os._exit(ORPHAN_EXIT_CODE)
     from lcn_core.rl.evaluation import evaluate
     from lcn_core.rl.policies import resolve_policy
 
@@ -78,7 +61,6 @@ def run_evaluation(factory, run_id: int, job_config: dict, data_dir: Path) -> in
                     run_id,
                     job["policy_id"],
                 )
-                repository.heartbeat(session, run_id)
         record_replays(factory, run_id, job, env)
     except Exception as error:  # recorded on the run; the traceback goes to the log
         return fail_run(factory, run_id, error)
@@ -87,9 +69,10 @@ def run_evaluation(factory, run_id: int, job_config: dict, data_dir: Path) -> in
     return 0
 
 
-def run_analysis(factory, run_id: int, job: dict, out_dir: Path, data_dir: Path) -> int:
+def run_analysis(factory, run_id: int, job: dict, out_dir: Path, data_dir: Path, beat) -> int:
     """A bending-strip analysis: angles.csv, curve.png and summary.json (the figures and the
     model fit) in the run's folder, the files in the registry."""
+    beat.on_orphaned = lambda: os._exit(ORPHAN_EXIT_CODE)
     import json
 
     from lcn_core.vision import bending
@@ -181,6 +164,7 @@ def run_job(run_id: int, settings: Settings, factory=None) -> int:
     that keeps ``factory`` (the registry's sessions) from one job to the next.
     """
     set_niceness(settings.worker_nice)  # the dashboard's requests come before a training step
+    watch_parent = factory is None  # a process of the local executor; a Ray worker outlives the server
     if factory is None:
         _, factory = open_registry(settings)
     with session_scope(factory) as session:
@@ -190,13 +174,19 @@ def run_job(run_id: int, settings: Settings, factory=None) -> int:
             return 2
         job_config = dict(run.config)
         repository.mark_running(session, run_id)  # the handle is the executor's to write
-    if job_config.get("job") == "evaluate":
-        return run_evaluation(factory, run_id, job_config, settings.data_dir)
-    if job_config.get("job") == "analysis":
-        return run_analysis(factory, run_id, job_config, run_dir(settings, run_id), settings.data_dir)
-    recorded = RecordedTraining.attach(factory, run_id, heartbeat_seconds=1.0)
     stop = StopRequest()
-    watch = ParentWatch(stop)
+    with WorkerHeartbeat(factory, run_id, watch_parent=watch_parent, on_orphaned=stop.request) as beat:
+        if job_config.get("job") == "evaluate":
+            return run_evaluation(factory, run_id, job_config, settings.data_dir, beat)
+        if job_config.get("job") == "analysis":
+            return run_analysis(
+                factory, run_id, job_config, run_dir(settings, run_id), settings.data_dir, beat
+            )
+        return run_train(factory, run_id, job_config, settings, stop, beat)
+
+
+def run_train(factory, run_id: int, job_config: dict, settings: Settings, stop: StopRequest, beat) -> int:
+    recorded = RecordedTraining.attach(factory, run_id, heartbeat_seconds=1.0)
     try:
         dqn, curriculum, job = training_job(job_config)
         resume = None
@@ -212,7 +202,7 @@ def run_job(run_id: int, settings: Settings, factory=None) -> int:
             eval_episodes=job["eval_episodes"],
             final_eval_episodes=job["final_eval_episodes"],
             progress=False,
-            extra_callbacks=[recorded.recorder, watch],
+            extra_callbacks=[recorded.recorder],
             checkpoint_every=job["checkpoint_every"],
             stop=stop,
         )
@@ -220,7 +210,7 @@ def run_job(run_id: int, settings: Settings, factory=None) -> int:
         traceback.print_exc()
         recorded.fail(error)
         return 1
-    if watch.orphaned:
+    if beat.orphaned:  # the next server start marks it interrupted; the flushed episodes stay
         recorded.recorder.flush()
         return 0
     recorded.finish(summary, settings.data_dir, stopped_status="cancelled", exit_code=0)

@@ -309,15 +309,17 @@ class Rig:
     def stop(self) -> RigStatus:
         """Queued commands cancelled, laser off and both axes stopped, now; the rig stays armed."""
         self.cancel_commands("stop")
+        stopping = self._send_stops()  # the MOVE_STOPs go out before the laser's round trips
         self.interlock.end_fire()
-        self._stop_axes()
+        self._await_stops(stopping)
         return completed_status("stop")
 
     def estop(self, reason: str = "e-stop pressed") -> RigStatus:
         """Queued commands cancelled, laser off, axes stopped, disarmed; latched until ``reset()``."""
         self.cancel_commands(f"e-stop ({reason})")
+        stopping = self._send_stops()
         self.interlock.estop(reason)
-        self._stop_axes()
+        self._await_stops(stopping)
         return completed_status("estop")
 
     # -- internals ----------------------------------------------------------------------------
@@ -330,15 +332,18 @@ class Rig:
         if self.interlock.state == "disarmed":
             raise RigRefused("cannot fire: the rig is disarmed (arm it first)")
 
-    def _stop_axes(self) -> None:
-        """MOVE_STOP to both axes at once, then wait for both (not one axis after the other)."""
-        stopped = []
+    def _send_stops(self) -> list[tuple[Kdc101, threading.Event]]:
+        """MOVE_STOP to both axes at once (not one axis after the other); their stopped events."""
+        stopping = []
         for axis in self.axes:
             try:
-                stopped.append((axis, axis.send_stop(immediate=True)))
+                stopping.append((axis, axis.send_stop(immediate=True)))
             except RigError as error:
                 self.last_error = str(error)
-        for axis, event in stopped:
+        return stopping
+
+    def _await_stops(self, stopping: list[tuple[Kdc101, threading.Event]]) -> None:
+        for axis, event in stopping:
             if not event.wait(axis.timeout_s):
                 self.last_error = f"{axis.name}: no MOVE_STOPPED within {axis.timeout_s:g} s after MOVE_STOP"
 

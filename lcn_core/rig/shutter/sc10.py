@@ -74,9 +74,7 @@ class Sc10Shutter:
         """Off: shut now if open (and confirm it). On is only ever timed (:meth:`output_for`)."""
         if on:
             raise RigRefused(f"{self.name}: opens only for a timed fire")
-        if self._query("closed?") == 1:
-            return
-        self._command(f"mode={MANUAL}")  # a mode change ends the opening
+        self._command(f"mode={MANUAL}")  # first, unconditionally: a mode change ends any opening
         if self.armed:
             self._command(f"mode={SINGLE}")
         if self._query("closed?") != 1:

@@ -1,0 +1,328 @@
+"""How fast and how surely the rig is made safe: e-stop latency, the SC10's dead-man, shutdown.
+
+Runs the real server (``lcn serve``, the simulated rig) whose two KDC101s and SC10 shutter
+controller are this process's emulators on real TCP sockets, so the device-side moments are
+read from the devices themselves (both processes share the machine's monotonic clock):
+
+1. **e-stop latency**: a 5 s fire of the middle leg is started, and once the emulated shutter is
+   open ``POST /api/rig/estop`` is sent; the latency is from just before the request to the later
+   of "the SC10 shut" and "both KDC101s received MOVE_STOP". ``--trials`` times idle, then as
+   many again while a ``fast`` training job runs in its worker and the largest allowed analysis
+   upload (``--upload-mib``, 512 by default: the server's cap) is sent and parsed over and over.
+2. **SIGKILL mid-fire**: a 2 s fire, the server SIGKILLed 0.5 s into it; how long the shutter
+   stayed open (the SC10's own timer must shut it: goal at most the on-time + 20 ms).
+3. **Shutdown**: a closed loop firing and an event stream open, then SIGINT: when the beam was
+   shut after the signal (goal < 1 s) and when the process had exited (goal < 5 s).
+
+Prints each phase and a final JSON line. Goal: e-stop p99 < 50 ms idle and loaded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+
+from lcn_core.rig.apt.codec import MsgId
+from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model, Kdc101TcpServer
+from lcn_core.rig.shutter.emulator import LineTcpServer
+from lcn_core.rig.shutter.sc10_model import Sc10Model
+from lcn_core.rig.steering import LinearSteering
+
+REPO = Path(__file__).resolve().parent.parent
+TOKEN = "bench-safety-token-0123456789abcdef"
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def wait_for_health(base: str, process: subprocess.Popen, log: Path) -> None:
+    deadline = time.monotonic() + 90
+    while True:
+        try:
+            if httpx.get(f"{base}/health", timeout=2).status_code == 200:
+                return
+        except httpx.HTTPError:
+            pass
+        if process.poll() is not None or time.monotonic() > deadline:
+            raise RuntimeError(f"lcn serve did not start: {log.read_text()[-2000:]}")
+        time.sleep(0.2)
+
+
+class Devices:
+    """Two emulated KDC101s that log when MOVE_STOP arrives, and an emulated SC10."""
+
+    def __init__(self) -> None:
+        centre = LinearSteering().to_motor(45.0, 35.0)  # the twin's workspace centre, in motor mm
+        self.stops: list[list[float]] = [[], []]
+        self.axes = []
+        for index, (serial, start) in enumerate(zip((27000001, 27000002), centre, strict=True)):
+            model = Kdc101Model(Kdc101Config(serial=serial, start_mm=start))
+            handle = model.handle
+
+            def logged(frame, handle=handle, log=self.stops[index]):
+                if frame.msg_id == MsgId.MOT_MOVE_STOP:
+                    log.append(time.monotonic())
+                return handle(frame)
+
+            model.handle = logged
+            self.axes.append(Kdc101TcpServer(model).start())
+        self.shutter = LineTcpServer(Sc10Model()).start()
+
+    @property
+    def beam(self):
+        return self.shutter.model.beam
+
+    def close(self) -> None:
+        for server in (*self.axes, self.shutter):
+            server.close()
+
+
+def start_server(data_dir: Path, devices: Devices) -> tuple[subprocess.Popen, str]:
+    port = free_port()
+    env = {
+        **os.environ,
+        "LCN_DATA_DIR": str(data_dir),
+        "LCN_TOKEN": TOKEN,
+        "LCN_RIG_X_PORT": devices.axes[0].url,
+        "LCN_RIG_Y_PORT": devices.axes[1].url,
+        "LCN_LASER": "sc10",
+        "LCN_LASER_PORT": devices.shutter.url,
+    }
+    log = (data_dir / "server.log").open("a")
+    process = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "serve", "--port", str(port)],
+        cwd=REPO,
+        env=env,
+        stdout=log,
+        stderr=log,
+    )
+    base = f"http://127.0.0.1:{port}"
+    wait_for_health(base, process, data_dir / "server.log")
+    return process, base
+
+
+def client(base: str) -> httpx.Client:
+    return httpx.Client(base_url=base, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=60)
+
+
+def take_lease(api: httpx.Client) -> None:
+    api.headers["X-Rig-Lease"] = api.post("/api/rig/lease", json={"holder": "bench"}).json()["lease_id"]
+
+
+def wait(predicate, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"timed out waiting for {what}")
+        time.sleep(0.0005)
+
+
+def estop_trials(api: httpx.Client, devices: Devices, trials: int) -> list[float]:
+    latencies = []
+    for _ in range(trials):
+        api.post("/api/rig/reset")
+        if api.post("/api/rig/arm").status_code != 200:
+            raise RuntimeError("could not arm the rig")
+        fire = threading.Thread(
+            target=api.post, args=("/api/rig/fire",), kwargs={"json": {"leg": 2, "duration_s": 5}}
+        )
+        fire.start()
+        wait(lambda: devices.beam.open, 30, "the shutter to open")
+        stops_before = [len(log) for log in devices.stops]
+        started = time.monotonic()
+        answer = api.post("/api/rig/estop")
+        if answer.status_code != 200:
+            raise RuntimeError(f"e-stop answered {answer.status_code}: {answer.text}")
+        wait(
+            lambda before=stops_before: (
+                not devices.beam.open
+                and all(len(log) > n for log, n in zip(devices.stops, before, strict=True))
+            ),
+            5,
+            "laser off and both axes stopped",
+        )
+        closed = devices.beam.openings[-1][1]
+        stopped = [log[n] for log, n in zip(devices.stops, stops_before, strict=True)]
+        latencies.append((max(closed, *stopped) - started) * 1000)
+        fire.join(30)
+    return latencies
+
+
+def summary(latencies: list[float]) -> dict[str, float]:
+    values = np.asarray(latencies)
+    return {
+        "trials": len(values),
+        "p50_ms": round(float(np.percentile(values, 50)), 2),
+        "p99_ms": round(float(np.percentile(values, 99)), 2),
+        "max_ms": round(float(values.max()), 2),
+    }
+
+
+def keep_uploading(base: str, path: Path, stop: threading.Event, counts: dict[str, int]) -> None:
+    with client(base) as api:
+        while not stop.is_set():
+            with path.open("rb") as body:
+                answer = api.post(
+                    "/api/analyses/uploads",
+                    params={"filename": "load.csv"},
+                    content=body,
+                    headers={"Content-Type": "application/octet-stream"},
+                    timeout=600,
+                )
+            counts[str(answer.status_code)] = counts.get(str(answer.status_code), 0) + 1
+
+
+def make_csv(path: Path, mib: int) -> None:
+    rows = "".join(f"{i * 0.001:.3f},{51 + (i % 240) * 0.5:.2f}\n" for i in range(50_000)).encode()
+    target = mib * 2**20 - 64
+    with path.open("wb") as handle:
+        handle.write(b"time_s,angle_deg\n")
+        written = 0
+        while written + len(rows) <= target:
+            handle.write(rows)
+            written += len(rows)
+
+
+def sigkill_mid_fire(data_dir: Path) -> dict[str, float]:
+    devices = Devices()
+    process, base = start_server(data_dir, devices)
+    try:
+        with client(base) as api:
+            take_lease(api)
+            api.post("/api/rig/arm")
+            threading.Thread(
+                target=lambda: _ignore(api.post, "/api/rig/fire", json={"leg": 2, "duration_s": 2.0}),
+                daemon=True,
+            ).start()
+            wait(lambda: devices.beam.open, 30, "the shutter to open")
+            time.sleep(0.5)
+            process.send_signal(signal.SIGKILL)
+            process.wait(10)
+            wait(lambda: not devices.beam.open, 5, "the SC10 to shut by itself")
+            opened, closed = devices.beam.openings[-1]
+            return {
+                "on_time_s": 2.0,
+                "open_s": round(closed - opened, 4),
+                "over_ms": round((closed - opened - 2.0) * 1000, 2),
+            }
+    finally:
+        if process.poll() is None:
+            process.kill()
+        devices.close()
+
+
+def _ignore(call, *args, **kwargs) -> None:
+    with contextlib.suppress(httpx.HTTPError):
+        call(*args, **kwargs)
+
+
+def shutdown(data_dir: Path) -> dict[str, float]:
+    devices = Devices()
+    process, base = start_server(data_dir, devices)
+    try:
+        with client(base) as api:
+            take_lease(api)
+            api.post("/api/rig/arm")
+            launch = {"baseline": "greedy", "episodes": 100, "fire_duration_s": 1.5, "frame_period_s": 5.0}
+            run = api.post("/api/rig/runs", json=launch).json()
+            with httpx.stream(
+                "GET",
+                f"{base}/api/runs/{run['id']}/events",
+                headers={"Authorization": f"Bearer {TOKEN}"},
+                timeout=30,
+            ) as events:
+                next(events.iter_lines())
+                wait(lambda: devices.beam.open, 30, "a closed-loop fire")
+                signalled = time.monotonic()
+                process.send_signal(signal.SIGINT)
+                wait(lambda: not devices.beam.open, 5, "the beam to shut")
+                shut = devices.beam.openings[-1][1] - signalled
+                process.wait(30)
+                exited = time.monotonic() - signalled
+            reopened = any(opened > signalled for opened, _ in devices.beam.openings)
+            return {
+                "beam_shut_after_s": round(shut, 4),
+                "exited_after_s": round(exited, 3),
+                "opened_after_signal": reopened,
+            }
+    finally:
+        if process.poll() is None:
+            process.kill()
+        devices.close()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--trials", type=int, default=200)
+    parser.add_argument("--upload-mib", type=int, default=512)
+    args = parser.parse_args()
+    results: dict[str, object] = {}
+    with tempfile.TemporaryDirectory() as folder:
+        root = Path(folder)
+        devices = Devices()
+        (root / "estop").mkdir()
+        process, base = start_server(root / "estop", devices)
+        try:
+            with client(base) as api:
+                take_lease(api)
+                idle = estop_trials(api, devices, args.trials)
+                results["estop_idle"] = summary(idle)
+                print("e-stop, idle:", results["estop_idle"], flush=True)
+
+                job = api.post("/api/runs", json={"preset": "fast", "stage": 4, "steps": 50_000_000})
+                if job.status_code != 202:
+                    raise RuntimeError(f"training launch answered {job.status_code}: {job.text}")
+                csv = root / "load.csv"
+                make_csv(csv, args.upload_mib)
+                stop, counts = threading.Event(), {}
+                uploader = threading.Thread(
+                    target=keep_uploading, args=(base, csv, stop, counts), daemon=True
+                )
+                uploader.start()
+                wait(
+                    lambda: api.get(f"/api/runs/{job.json()['id']}").json()["status"] == "running",
+                    60,
+                    "the job",
+                )
+                time.sleep(3.0)  # the upload is being parsed, the worker is training
+                loaded = estop_trials(api, devices, args.trials)
+                stop.set()
+                results["estop_loaded"] = {
+                    **summary(loaded),
+                    "upload_mib": args.upload_mib,
+                    "uploads": counts,
+                }
+                print("e-stop, training + upload parsing:", results["estop_loaded"], flush=True)
+                api.post(f"/api/runs/{job.json()['id']}/cancel")
+                uploader.join(600)
+        finally:
+            process.send_signal(signal.SIGINT)
+            process.wait(30)
+            devices.close()
+        (root / "kill").mkdir()
+        results["sigkill_mid_fire"] = sigkill_mid_fire(root / "kill")
+        print("SIGKILL mid-fire:", results["sigkill_mid_fire"], flush=True)
+        (root / "shutdown").mkdir()
+        results["shutdown"] = shutdown(root / "shutdown")
+        print("SIGINT with a stream and a closed loop:", results["shutdown"], flush=True)
+    print(json.dumps(results))
+
+
+if __name__ == "__main__":
+    main()
