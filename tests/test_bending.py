@@ -244,3 +244,32 @@ def test_a_malformed_csv_upload_is_a_422_naming_its_line_and_leaves_no_upload(tm
         answer = api.post("/api/analyses/uploads", params={"filename": "bad.csv"}, content=body)
         assert answer.status_code == 422 and "line 3" in answer.json()["message"]
         assert not any((tmp_path / "uploads").iterdir())
+
+
+def test_an_analysis_never_reads_a_file_outside_the_data_directory(tmp_path):
+    from types import SimpleNamespace
+
+    from app.config import Settings
+    from app.db import repository
+    from app.db.engine import session_scope
+    from app.db.session import open_registry
+    from app.jobs.worker import run_analysis
+
+    data = tmp_path / "data"
+    outside = tmp_path / "secret.csv"
+    outside.write_text("time_s,angle_deg\n0,1\n")
+    _, factory = open_registry(Settings(data_dir=data))
+    job = {
+        "job": "analysis",
+        "source": "../secret.csv",
+        "fit": False,
+        "light_on_s": None,
+        "light_off_s": None,
+    }
+    with session_scope(factory) as session:
+        run_id = repository.create_run(session, "analysis", "planted", job, status="running").id
+    assert run_analysis(factory, run_id, job, data / "runs" / "x", data, SimpleNamespace()) == 1
+    with session_scope(factory) as session:
+        run = repository.get_run(session, run_id)
+        assert run.status == "failed" and "inside the data directory" in run.error
+    assert not (data / "runs" / "x" / "angles.csv").exists()

@@ -79,7 +79,9 @@ def run_analysis(factory, run_id: int, job: dict, out_dir: Path, data_dir: Path,
 
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
-        source = data_dir / job["source"]
+        source = (Path(data_dir) / job["source"]).resolve()
+        if not source.is_relative_to(Path(data_dir).resolve()):  # a planted registry row
+            raise ConfigError("source", "must name a file inside the data directory (an upload)")
         if source.suffix.lower() == ".csv":
             series = bending.AngleSeries.read_csv(source)
         else:
