@@ -556,7 +556,8 @@ def test_logout_revokes_the_session_on_the_server_and_redirects_stay_on_this_sit
         stolen = browser.cookies["lcn_session"]
         csrf = browser.get("/api/session").json()["csrf_token"]
         assert browser.delete("/api/session", headers={"X-CSRF-Token": csrf}).status_code == 204
-        replayed = browser.get("/api/runs", cookies={"lcn_session": stolen})
+        browser.cookies.set("lcn_session", stolen)  # the cookie kept from before the logout
+        replayed = browser.get("/api/runs")
         assert replayed.status_code == 401  # the old cookie is dead, not only cleared in the browser
         for evil in ("//evil.example/", "/\\evil.example/", "https://evil.example/", "/\r\nx"):
             assert safe_next(evil) == "/"

@@ -69,9 +69,12 @@ def wait_open(model: Sc10Model, timeout: float = 20.0) -> float:
 
 def test_sigkill_mid_fire_the_controller_shuts_the_beam_on_time(tmp_path):
     with serve_with_sc10(tmp_path) as (process, api, model):
-        firing = threading.Thread(
-            target=lambda: api.post("/api/rig/fire", json={"leg": 2, "duration_s": 2.0})
-        )
+
+        def fire() -> None:
+            with pytest.raises(httpx.RemoteProtocolError):  # the server dies before it answers
+                api.post("/api/rig/fire", json={"leg": 2, "duration_s": 2.0})
+
+        firing = threading.Thread(target=fire)
         firing.start()
         opened = wait_open(model)
         time.sleep(0.3)
