@@ -43,6 +43,7 @@ from lcn_core.rig.steering import LinearSteering
 
 REPO = Path(__file__).resolve().parent.parent
 TOKEN = "bench-safety-token-0123456789abcdef"
+Span = tuple[float, float, int]  # an upload: started, ended (monotonic s), HTTP status
 
 
 def free_port() -> int:
@@ -174,18 +175,29 @@ def summary(latencies: list[float]) -> dict[str, float]:
     }
 
 
-def keep_uploading(base: str, path: Path, stop: threading.Event, counts: dict[str, int]) -> None:
+def keep_uploading(
+    base: str, path: Path, stop: threading.Event, spans: list[tuple[float, float, int]]
+) -> None:
+    """Upload ``path`` again and again until ``stop``; (started, ended, status) of each upload."""
     with client(base) as api:
         while not stop.is_set():
+            started = time.monotonic()
             with path.open("rb") as body:
                 answer = api.post(
                     "/api/analyses/uploads",
                     params={"filename": "load.csv"},
                     content=body,
                     headers={"Content-Type": "application/octet-stream"},
-                    timeout=600,
+                    timeout=900,
                 )
-            counts[str(answer.status_code)] = counts.get(str(answer.status_code), 0) + 1
+            spans.append((started, time.monotonic(), answer.status_code))
+
+
+def busy_share(spans: list[Span], start: float, end: float) -> float:
+    """The share of [start, end] during which an upload was being sent or parsed (a span still
+    open at ``end`` counts to ``end``)."""
+    covered = sum(max(0.0, min(b, end) - max(a, start)) for a, b, _ in spans)
+    return covered / (end - start)
 
 
 def make_csv(path: Path, mib: int) -> None:
@@ -290,10 +302,8 @@ def main() -> None:
                     raise RuntimeError(f"training launch answered {job.status_code}: {job.text}")
                 csv = root / "load.csv"
                 make_csv(csv, args.upload_mib)
-                stop, counts = threading.Event(), {}
-                uploader = threading.Thread(
-                    target=keep_uploading, args=(base, csv, stop, counts), daemon=True
-                )
+                stop, spans = threading.Event(), []
+                uploader = threading.Thread(target=keep_uploading, args=(base, csv, stop, spans), daemon=True)
                 uploader.start()
                 wait(
                     lambda: api.get(f"/api/runs/{job.json()['id']}").json()["status"] == "running",
@@ -301,16 +311,20 @@ def main() -> None:
                     "the job",
                 )
                 time.sleep(3.0)  # the upload is being parsed, the worker is training
+                began = time.monotonic()
                 loaded = estop_trials(api, devices, args.trials)
+                ended = time.monotonic()
                 stop.set()
+                uploader.join(900)
                 results["estop_loaded"] = {
                     **summary(loaded),
                     "upload_mib": args.upload_mib,
-                    "uploads": counts,
+                    "uploads_s_and_status": [[round(b - a, 1), code] for a, b, code in spans],
+                    "upload_busy_share": round(busy_share(spans, began, ended), 3),
+                    "phase_s": round(ended - began, 1),
                 }
                 print("e-stop, training + upload parsing:", results["estop_loaded"], flush=True)
                 api.post(f"/api/runs/{job.json()['id']}/cancel")
-                uploader.join(600)
         finally:
             process.send_signal(signal.SIGINT)
             process.wait(30)

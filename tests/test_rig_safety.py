@@ -35,8 +35,14 @@ def api(server):
 
 
 def in_background(pool: ThreadPoolExecutor, api: httpx.Client, path: str, body: dict):
+    """POST in the background and wait until the rig has it (running or queued), so the
+    commands queue in this order whatever the machine's load."""
+    queued = api.get("/api/rig").json()["commands"]
     future = pool.submit(api.post, path, json=body)
-    time.sleep(0.15)  # queued in this order
+    deadline = time.monotonic() + 20
+    while api.get("/api/rig").json()["commands"] <= queued:
+        assert time.monotonic() < deadline and not future.done(), "the command never reached the rig"
+        time.sleep(0.01)
     return future
 
 

@@ -65,6 +65,7 @@ def state_out(service: RigService) -> RigState:
         pose=None if state.pose is None else state.pose.to_dict(),
         fires=state.fires,
         watchdog_trips=state.watchdog_trips,
+        commands=state.commands,
         last_error=state.last_error,
         events=state.events,
         lease_holder=lease.holder if live else None,

@@ -390,6 +390,7 @@ class RigState(BaseModel):
     pose: PoseOut | None
     fires: int
     watchdog_trips: int
+    commands: int = Field(description="Rig commands running or queued (a stop or e-stop cancels them all).")
     last_error: str | None
     events: list[str]
     lease_holder: str | None

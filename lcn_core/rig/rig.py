@@ -80,6 +80,7 @@ class RigState:
     watchdog_trips: int
     last_error: str | None
     events: list[str] = field(default_factory=list)
+    commands: int = 0  # running or queued
 
     @property
     def armed(self) -> bool:
@@ -247,6 +248,7 @@ class Rig:
             watchdog_trips=self.interlock.watchdog_trips,
             last_error=self.last_error,
             events=list(self.events[-10:]),
+            commands=len(self._pending),
         )
 
     # -- commands -----------------------------------------------------------------------------

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from lcn_core.rig.apt import codec
 from lcn_core.rig.apt.codec import DcStatus, Frame, FrameReader, MsgId, Status
 from lcn_core.rig.apt.units import Z812_MAX_ACCELERATION, Z812_MAX_VELOCITY, Z812_TRAVEL_MM, AxisScale
+from lcn_core.rig.transport import no_delay
 
 UPDATE_PERIOD_S = 0.1
 UNACKED_LIMIT = 50
@@ -461,6 +462,7 @@ class Kdc101TcpServer:
                 connection, _ = self._listener.accept()
             except TimeoutError:
                 continue
+            no_delay(connection)  # replies go out at once, as a device's would
             with connection:
                 self._talk(connection)
 

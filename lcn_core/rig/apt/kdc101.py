@@ -26,6 +26,7 @@ from lcn_core.errors import ConfigError
 from lcn_core.rig.apt import codec
 from lcn_core.rig.apt.codec import DcStatus, Frame, FrameReader, MsgId, Status
 from lcn_core.rig.apt.units import Z812_MAX_ACCELERATION, Z812_MAX_VELOCITY, Z812_TRAVEL_MM, AxisScale
+from lcn_core.rig.transport import open_serial
 
 THORLABS_VID = 0x0403
 THORLABS_KCUBE_PID = 0xFAF0
@@ -156,7 +157,7 @@ class Kdc101:
         spec = self._port_spec
         if isinstance(spec, str):
             url = spec if "://" in spec or spec.startswith("/") else find_port(spec)
-            self.port = serial.serial_for_url(
+            self.port = open_serial(
                 url,
                 baudrate=115200,
                 bytesize=8,

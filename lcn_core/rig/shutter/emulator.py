@@ -11,6 +11,8 @@ import threading
 import time
 from typing import Protocol
 
+from lcn_core.rig.transport import no_delay
+
 EMULATORS: dict[str, LineModel] = {}  # what shutteremu://NAME opens
 
 
@@ -101,6 +103,7 @@ class LineTcpServer:
                 connection, _ = self._listener.accept()
             except TimeoutError:
                 continue
+            no_delay(connection)  # replies go out at once, as a device's would
             with connection:
                 self._talk(connection)
 

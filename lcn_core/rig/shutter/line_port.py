@@ -10,14 +10,13 @@ import threading
 from typing import Any
 
 from lcn_core.rig.apt.kdc101 import RigError
+from lcn_core.rig.transport import open_serial
 
 
 class LinePort:
     def __init__(self, url: str, name: str, baudrate: int, timeout_s: float) -> None:
-        import serial
-
         self.name, self.timeout_s = name, timeout_s
-        self.port: Any = serial.serial_for_url(url, baudrate=baudrate, timeout=timeout_s)
+        self.port: Any = open_serial(url, baudrate=baudrate, timeout=timeout_s)
         self.lock = threading.RLock()
 
     def exchange(self, command: str, end: bytes, until: bytes) -> str:

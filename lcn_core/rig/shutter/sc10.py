@@ -34,8 +34,7 @@ class Sc10Shutter:
             raw = self.line.exchange(command, b"\r", b">")
             lines = [part.strip() for part in raw.replace("\n", "\r").split("\r") if part.strip()]
             if not lines or lines[-1] != ">" or lines[0] != command:
-                if command != f"mode={MANUAL}":
-                    self._force_shut()
+                self._force_shut()  # mode=1 once more, straight on the line (no echo check)
                 what = f"the reply {raw!r}" if raw else f"no reply within {self.line.timeout_s:g} s"
                 raise RigError(f"{self.name}: {what} to {command!r}: out of step; shutter closed")
         value = lines[1] if len(lines) > 2 else None
