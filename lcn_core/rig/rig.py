@@ -288,7 +288,9 @@ class Rig:
         def run() -> Any:
             if self.interlock.state == "firing":
                 raise RigRefused("cannot home while firing")
-            motions = [self._gated(axis.home) for axis in self.axes]
+            for axis in self.axes:  # the parameter round trips stay outside the gate
+                axis.set_home_velocity(1.0)
+            motions = [self._gated(lambda axis=axis: axis.home(velocity_mm_s=None)) for axis in self.axes]
             for motion in motions:
                 motion.wait(self.move_timeout_s * 4)
             return [axis.status().position_mm for axis in self.axes]
@@ -310,16 +312,18 @@ class Rig:
 
     def stop(self) -> RigStatus:
         """Queued commands cancelled, laser off and both axes stopped, now; the rig stays armed."""
+        stopping = self._send_stops()  # first: never behind the gate (a laser-on may hold it)
         self.cancel_commands("stop")
-        stopping = self._send_stops()  # the MOVE_STOPs go out before the laser's round trips
+        stopping += self._send_stops()  # again: a move that passed the gate just before the cancel
         self.interlock.end_fire()
         self._await_stops(stopping)
         return completed_status("stop")
 
     def estop(self, reason: str = "e-stop pressed") -> RigStatus:
         """Queued commands cancelled, laser off, axes stopped, disarmed; latched until ``reset()``."""
-        self.cancel_commands(f"e-stop ({reason})")
         stopping = self._send_stops()
+        self.cancel_commands(f"e-stop ({reason})")
+        stopping += self._send_stops()
         self.interlock.estop(reason)
         self._await_stops(stopping)
         return completed_status("estop")

@@ -383,14 +383,19 @@ class Kdc101:
         reply = self.request(codec.short(MsgId.MOT_REQ_HOMEPARAMS, codec.CHANNEL), MsgId.MOT_GET_HOMEPARAMS)
         return codec.HomeParams.unpack(reply.data)
 
-    def home(self, velocity_mm_s: float = 1.0) -> Motion:
-        """Home the axis. The home parameters are read, only the velocity changed, and written
-        back (zeros elsewhere send some stages the wrong way)."""
+    def set_home_velocity(self, velocity_mm_s: float) -> None:
+        """The home parameters are read, only the velocity changed, and written back (zeros
+        elsewhere send some stages the wrong way)."""
         current = self.home_params()
         wanted = self.scale.velocity_units(velocity_mm_s)
         if current.velocity != wanted:
             updated = codec.HomeParams(current.direction, current.limit_switch, wanted, current.offset)
             self.send(codec.long(MsgId.MOT_SET_HOMEPARAMS, updated.pack()))
+
+    def home(self, velocity_mm_s: float | None = 1.0) -> Motion:
+        """Home the axis at ``velocity_mm_s`` (None: with the home parameters as they are)."""
+        if velocity_mm_s is not None:
+            self.set_home_velocity(velocity_mm_s)
         return self._begin("home", None, codec.short(MsgId.MOT_MOVE_HOME, codec.CHANNEL))
 
     def check_travel(self, target_mm: float) -> None:
