@@ -11,6 +11,8 @@ import os
 import sys
 from collections.abc import Sequence
 
+from app.db.statuses import RUN_STATUSES
+from lcn_core.budgets import EVAL_EPISODES
 from lcn_core.errors import ConfigError
 from lcn_core.sim.rewards import REWARD_PRESETS
 
@@ -107,8 +109,12 @@ def _train(args: argparse.Namespace) -> int:
         "resolved": resolved_config(config, curriculum),
     }
     recorded = None if args.no_registry else RecordedTraining.start(settings, curriculum.name, run_config)
-    default_name = f"run-{recorded.run_id}" if recorded else datetime.now().strftime("train-%Y%m%d-%H%M%S")
-    out = Path(args.out) if args.out else settings.data_dir / "runs" / default_name
+    if args.out:
+        out = Path(args.out)
+    elif recorded:
+        out = settings.run_dir(recorded.run_id)
+    else:
+        out = settings.data_dir / "runs" / datetime.now().strftime("train-%Y%m%d-%H%M%S")
     where = f" (registry run {recorded.run_id})" if recorded else ""
     print(
         f"training preset {args.preset!r}, curriculum {curriculum.name!r}, seed {args.seed} -> {out}{where}"
@@ -506,7 +512,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument(
         "--schedule", choices=("fixed", "six", "random"), help="target schedule (default: the stage's)"
     )
-    ev.add_argument("--episodes", type=int, default=100_000)
+    ev.add_argument("--episodes", type=int, default=EVAL_EPISODES)
     ev.add_argument("--max-steps", type=int, nargs="+", default=[20, 50], help="step limits (default 20 50)")
     ev.add_argument("--seed", type=int, default=7)
     ev.add_argument("--forward-noise", default="after", choices=("after", "before"))
@@ -612,9 +618,7 @@ def build_parser() -> argparse.ArgumentParser:
     runs_sub = runs.add_subparsers(dest="action", required=True, metavar="ACTION")
     runs_list = runs_sub.add_parser("list", help="the latest runs")
     runs_list.add_argument("--limit", type=int, default=50)
-    runs_list.add_argument(
-        "--status", choices=("queued", "running", "succeeded", "failed", "cancelled", "interrupted")
-    )
+    runs_list.add_argument("--status", choices=RUN_STATUSES)
     runs_show = runs_sub.add_parser("show", help="one run in full")
     runs_show.add_argument("run_id", type=int)
     runs.set_defaults(run=_runs)

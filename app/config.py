@@ -166,6 +166,10 @@ class Settings(BaseSettings):
 
         return self.database_url or default_url(self.data_dir)
 
+    def run_dir(self, run_id: int) -> Path:
+        """A run's folder (policies, checkpoints, history, log): the one place it is spelled."""
+        return Path(self.data_dir) / "runs" / f"run-{run_id}"
+
     def is_loopback(self) -> bool:
         if self.host in LOOPBACK_NAMES:
             return True

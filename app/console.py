@@ -23,6 +23,9 @@ import urllib.error
 import urllib.request
 from typing import Any
 
+from app.db.statuses import ACTIVE_STATUSES
+from lcn_core.sim.params import LEGS_BY_K
+
 KEYS_HELP = "1/2/3 fire left/middle/right  arrows jog  a arm  d disarm  h home  space E-STOP  r reset  q quit"
 ARROWS = {"\x1b[A": (0.0, 1.0), "\x1b[B": (0.0, -1.0), "\x1b[C": (1.0, 0.0), "\x1b[D": (-1.0, 0.0)}
 
@@ -65,7 +68,7 @@ class RigClient:
         deadline = time.monotonic() + timeout
         while True:
             run = self.call("GET", f"/api/runs/{run_id}")
-            if run["status"] not in ("queued", "running"):
+            if run["status"] not in ACTIVE_STATUSES:
                 return run
             if time.monotonic() > deadline:
                 raise ApiError(f"run {run_id} is still {run['status']} after {timeout:.0f} s")
@@ -164,7 +167,7 @@ def run_console(url: str, token: str, holder: str, duration_s: float, jog_mm: fl
 def _action(key: str, duration_s: float, jog_mm: float) -> tuple[str, str, str, dict | None] | None:
     if key in ("1", "2", "3"):
         leg = int(key)
-        name = ("left", "middle", "right")[leg - 1]
+        name = LEGS_BY_K[leg]
         return f"fire {name} leg", "POST", "/api/rig/fire", {"leg": leg, "duration_s": duration_s}
     if key in ARROWS:
         dx, dy = ARROWS[key]

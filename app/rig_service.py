@@ -28,6 +28,7 @@ NEEDS_LEASE = {"arm", "goto", "jog", "fire", "home", "reset", "reset_robot"}
 DASHBOARD_HOLDER = "dashboard"  # the browser panel's tabs and its viser scene: one operator
 MAKE_SAFE = {"disarm", "stop", "estop"}  # no lease, never queued, and they end a closed-loop run
 COMMANDS = NEEDS_LEASE | MAKE_SAFE
+HARDWARE_STAGE = 4  # a real robot has all the thesis's randomness
 
 
 class LeaseConflict(RigRefused):
@@ -273,15 +274,13 @@ class RigService:
         return False
 
     def _deploy_loop(self, run_id: int, job: dict[str, Any], policy: Any, holder: str) -> None:
-        from lcn_core.rig.closed_loop import ClosedLoop, WorkspaceTransform
+        from lcn_core.rig.closed_loop import ClosedLoop
         from lcn_core.rl.evaluation import EvalResult, wilson_interval
         from lcn_core.sim.config import make_config
 
         rig, stop = self.rig, self._deploy_stop
-        transform = WorkspaceTransform(
-            *(getattr(rig, "origin_mm", (20.0, 10.0)), getattr(rig, "mm_per_unit", 0.1))
-        )
-        stage = getattr(getattr(rig, "env", None), "config", make_config(stage=1)).stage
+        transform = rig.workspace
+        stage = self.stage
         loop = ClosedLoop(
             rig,
             policy,
@@ -356,6 +355,13 @@ class RigService:
                 repository.finish_run(session, run_id, "failed", error=f"{type(error).__name__}: {error}")
         finally:
             self._audit(holder, "deploy", {"run_id": run_id}, f"ended after {len(outcomes)} episodes")
+
+    @property
+    def stage(self) -> int:
+        """The randomness stage a policy on this rig is resolved and scored for: the twin's own,
+        and for a real robot the thesis's full randomness (4)."""
+        env = getattr(self.rig, "env", None)
+        return env.config.stage if env is not None else HARDWARE_STAGE
 
     def state(self) -> Any:
         return self.rig.state()

@@ -14,4 +14,5 @@ if [[ ! -x /usr/bin/chromium ]]; then
 fi
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
+.venv/bin/lint-imports  # the layer contracts in pyproject.toml (docs/architecture.md)
 exec .venv/bin/python -m pytest "$@"

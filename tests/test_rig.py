@@ -314,7 +314,7 @@ def test_firing_each_leg_moves_the_robot_as_the_leg_implies(twin):
     forward = twin.fire(2, 0.05).wait()
     assert forward.hit == "middle" and forward.settle_ms > 0
     moved = math.dist(forward.pose_after.middle, start.middle)
-    assert moved == pytest.approx(20.0 * twin.mm_per_unit)  # one step forward, no turn
+    assert moved == pytest.approx(20.0 * twin.workspace.mm_per_unit)  # one step forward, no turn
     assert forward.pose_after.angle_deg == start.angle_deg
     left = twin.fire(1, 0.05).wait()
     assert left.hit == "left" and left.pose_after.angle_deg == pytest.approx(start.angle_deg - 25.0)
@@ -450,7 +450,8 @@ def test_a_fire_while_disarmed_moves_nothing(twin):
 
 
 def test_the_hardware_rig_composes_real_drivers_laser_and_pose_source():
-    from lcn_core.rig.rig import HardwareRig, RobotPose
+    from lcn_core.rig.rig import HardwareRig
+    from lcn_core.workspace import RobotPose
 
     servers = [
         Kdc101TcpServer(Kdc101Model(Kdc101Config(serial=s, start_mm=6.0))).start()

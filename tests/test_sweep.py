@@ -13,8 +13,8 @@ import pytest
 from app.config import Settings
 from app.db import migrate, repository
 from app.db.engine import session_scope
-from app.db.models import FINISHED_STATUSES
 from app.db.session import open_registry
+from app.db.statuses import FINISHED_STATUSES
 from app.jobs.runner import JobRunner
 from app.jobs.sweep import group_by_setting, plan_sweep, rank_children, settled_status, summarise
 from lcn_core.errors import ConfigError

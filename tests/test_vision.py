@@ -13,12 +13,13 @@ import numpy as np
 import pytest
 
 from lcn_core.errors import ConfigError
-from lcn_core.rig.closed_loop import ClosedLoop, EdgeRule, WorkspaceTransform, observation
-from lcn_core.rig.rig import RobotPose, SimulatedRig
+from lcn_core.rig.closed_loop import ClosedLoop, EdgeRule, observation
+from lcn_core.rig.rig import SimulatedRig
 from lcn_core.rig.vision_link import REPLY, VisionLinkController, VisionLinkPeer, encode_pose
 from lcn_core.vision.calibration import Calibration, CalibrationError, calibrate
 from lcn_core.vision.synthetic import SyntheticCamera
 from lcn_core.vision.tracking import Tracker, overlay
+from lcn_core.workspace import RobotPose, WorkspaceTransform
 
 
 def calibrated(camera: SyntheticCamera, **grid) -> Calibration:

@@ -33,7 +33,6 @@ from app.api.runs import run_out, run_summary
 from app.api.schemas import AnalysisLaunch, AnalysisOut, RunOut, UploadOut
 from app.config import Settings
 from app.db import repository
-from app.jobs.worker import run_dir
 from lcn_core.errors import ConfigError
 from lcn_core.vision import bending
 
@@ -179,7 +178,7 @@ async def get_analysis(run_id: RunId, session: Registry, settings: AppSettings) 
     run = visible_run(session, run_id, kind="analysis")
     summary = (run_summary(settings, run_id) or {}).get("analysis")
     series = curve = None
-    angles = run_dir(settings, run_id) / "angles.csv"
+    angles = settings.run_dir(run_id) / "angles.csv"
     if angles.is_file():
         measured = bending.AngleSeries.read_csv(angles)
         series = {
@@ -218,7 +217,7 @@ async def analysis_file(
     """``angles`` (the CSV) or ``plot`` (the PNG) of a finished analysis."""
     visible_run(session, run_id, kind="analysis")
     name, media = {"angles": ("angles.csv", "text/csv"), "plot": ("curve.png", "image/png")}[role]
-    path = run_dir(settings, run_id) / name
+    path = settings.run_dir(run_id) / name
     if not path.is_file():
         raise NotFound(f"analysis {run_id} has no {role} file (yet)")
     return FileResponse(path, media_type=media, filename=f"run-{run_id}-{name}")

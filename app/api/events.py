@@ -18,7 +18,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from app.api.errors import NotFound
 from app.db import repository
 from app.db.engine import session_scope
-from app.db.models import FINISHED_STATUSES
+from app.db.statuses import FINISHED_STATUSES
 
 POLL_SECONDS = 0.25
 PING_SECONDS = 15.0

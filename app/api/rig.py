@@ -217,9 +217,7 @@ async def start_claimed_deploy(
     if body.baseline == "edge":
         policy = EdgeRule()
     else:
-        config = getattr(getattr(service.rig, "env", None), "config", None)
-        stage = config.stage if config is not None else 4
-        policy = await run_in_threadpool(resolve_policy, reference, stage, body.max_steps)
+        policy = await run_in_threadpool(resolve_policy, reference, service.stage, body.max_steps)
     job = {
         "job": "deploy",
         **body.model_dump(exclude={"name", "tags"}),

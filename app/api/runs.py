@@ -34,8 +34,7 @@ from app.api.trajectories import summaries, trajectory_out
 from app.config import Settings
 from app.db import repository
 from app.db.models import Artifact, EpisodeMetric, Run
-from app.jobs.runner import RESUMABLE
-from app.jobs.worker import run_dir
+from app.db.statuses import ACTIVE_STATUSES, RESUMABLE_STATUSES
 from lcn_core.errors import ConfigError
 
 router = APIRouter(prefix="/api/runs", tags=["runs"], responses=responses(401, 422))
@@ -102,7 +101,7 @@ def list_item(run: Run, stage: int | None, success_rate: float | None) -> RunLis
 
 
 def run_summary(settings: Settings, run_id: int) -> dict[str, Any] | None:
-    path = run_dir(settings, run_id) / "summary.json"
+    path = settings.run_dir(run_id) / "summary.json"
     try:
         return json.loads(path.read_text())
     except (OSError, ValueError):
@@ -205,7 +204,7 @@ async def cancel_run(run_id: RunId, request: Request, runner: Runner) -> CancelO
     """Queued: cancelled at once. Running: stopped at the next step with a checkpoint."""
     with runner.session() as session:
         run = visible_run(session, run_id)
-        if run.status not in ("queued", "running"):
+        if run.status not in ACTIVE_STATUSES:
             raise Conflict(f"run {run_id} is {run.status}; only queued or running runs can be cancelled")
         kind = run.kind
     if kind == "deploy":  # closed-loop runs live in the rig service, not in a worker process
@@ -228,8 +227,9 @@ async def resume_run(run_id: RunId, runner: Runner) -> RunOut:
         run = visible_run(session, run_id)
         if run.kind != "train":
             raise Conflict(f"run {run_id} is a {run.kind} run; only training runs resume from a checkpoint")
-        if run.status not in RESUMABLE:
-            raise Conflict(f"run {run_id} is {run.status}; only {', '.join(RESUMABLE)} runs can be resumed")
+        if run.status not in RESUMABLE_STATUSES:
+            only = ", ".join(RESUMABLE_STATUSES)
+            raise Conflict(f"run {run_id} is {run.status}; only {only} runs can be resumed")
     try:
         new_id = runner.resume(run_id)
     except ConfigError as error:
@@ -243,7 +243,7 @@ async def delete_run(run_id: RunId, request: Request, runner: Runner) -> Respons
     """Hide a finished run from lists (its rows and files stay on disk); a sweep, with its children."""
     with runner.session() as session:
         run = visible_run(session, run_id)
-        if run.status in ("queued", "running"):
+        if run.status in ACTIVE_STATUSES:
             raise Conflict(f"run {run_id} is {run.status}; cancel it before deleting it")
         hidden = [run_id]
         if run.kind == "sweep":  # a sweep goes with its children (all ended once the sweep has)

@@ -8,6 +8,9 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, StringConstraints
 
+from app.db.statuses import RUN_KINDS, RUN_STATUSES
+from app.jobs.spec import REPLAY_TRAJECTORIES
+from lcn_core.budgets import CHECKPOINT_EVERY, EVAL_EPISODES
 from lcn_core.rig.laser import STATES as INTERLOCK_STATES
 from lcn_core.rl.config import PRESETS
 from lcn_core.rl.curriculum import CURRICULA
@@ -29,8 +32,8 @@ Tag = Annotated[str, StringConstraints(min_length=1, max_length=40, pattern=r"^[
 Seed = Annotated[int, Field(ge=0, le=2**31 - 1)]
 Point = tuple[Annotated[float, Field(ge=-1e4, le=1e4)], Annotated[float, Field(ge=-1e4, le=1e4)]]
 InterlockState = Literal[INTERLOCK_STATES]  # type: ignore[valid-type]
-RunStatus = Literal["queued", "running", "succeeded", "failed", "cancelled", "interrupted"]
-RunKind = Literal["train", "evaluate", "deploy", "analysis", "sweep"]
+RunStatus = Literal[RUN_STATUSES]  # the owner's tuple: app/db/statuses.py
+RunKind = Literal[RUN_KINDS]
 
 
 class Strict(BaseModel):
@@ -93,7 +96,7 @@ class RunLaunch(Strict):
     final_eval_episodes: int = Field(
         100_000, ge=1, le=2_000_000, description="Episodes of the final policy's evaluation."
     )
-    checkpoint_every: int = Field(20_000, ge=1, le=1_000_000_000)
+    checkpoint_every: int = Field(CHECKPOINT_EVERY, ge=1, le=1_000_000_000)
 
     def job_config(self) -> dict[str, Any]:
         """The job dict :func:`app.jobs.spec.training_job` takes."""
@@ -120,11 +123,13 @@ class EvaluationLaunch(Strict):
     stage: Literal[1, 2, 3, 4] = 4
     schedule: ScheduleName | None = Field(None, description="Target schedule (default: the stage's).")
     target: Point | None = Field(None, description="One fixed (x, y) target instead of a schedule.")
-    episodes: int = Field(10_000, ge=1, le=2_000_000)
+    episodes: int = Field(EVAL_EPISODES, ge=1, le=2_000_000)
     max_steps: list[Annotated[int, Field(ge=1, le=10_000)]] = Field([20, 50], min_length=1, max_length=8)
     seed: Seed = 7
     forward_noise: Literal["after", "before"] = "after"
-    trajectories: int = Field(3, ge=0, le=50, description="Episodes recorded step by step for replay.")
+    trajectories: int = Field(
+        REPLAY_TRAJECTORIES, ge=0, le=50, description="Episodes recorded step by step for replay."
+    )
     name: str | None = Field(None, min_length=1, max_length=200)
     tags: list[Tag] = Field(default_factory=list, max_length=20)
 

@@ -13,10 +13,6 @@ from typing import Any, ClassVar
 from sqlalchemy import JSON, BigInteger, Boolean, DateTime, Float, ForeignKey, Index, Integer, String, Text
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
-RUN_KINDS = ("train", "evaluate", "deploy", "analysis", "sweep")
-RUN_STATUSES = ("queued", "running", "succeeded", "failed", "cancelled", "interrupted")
-FINISHED_STATUSES = ("succeeded", "failed", "cancelled", "interrupted")
-
 
 def utcnow() -> datetime:
     return datetime.now(UTC)

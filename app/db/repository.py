@@ -14,9 +14,6 @@ from sqlalchemy.orm import Session
 
 import lcn_core
 from app.db.models import (
-    FINISHED_STATUSES,
-    RUN_KINDS,
-    RUN_STATUSES,
     Artifact,
     AuditEntry,
     EpisodeMetric,
@@ -27,6 +24,7 @@ from app.db.models import (
     TrajectoryStep,
     utcnow,
 )
+from app.db.statuses import ACTIVE_STATUSES, FINISHED_STATUSES, RUN_KINDS, RUN_STATUSES
 from lcn_core.errors import require_choice
 
 REPO = Path(__file__).resolve().parents[2]
@@ -82,7 +80,7 @@ def mark_running(session: Session, run_id: int, executor_handle: str | None = No
     now = utcnow()
     session.execute(
         update(Run)
-        .where(Run.id == run_id, Run.status.in_(("queued", "running")))
+        .where(Run.id == run_id, Run.status.in_(ACTIVE_STATUSES))
         .values(status="running", started_at=now, heartbeat_at=now)
     )
     if executor_handle is not None:

@@ -60,7 +60,7 @@ class LocalExecutor:
         self.processes: dict[int, subprocess.Popen] = {}
 
     def submit(self, run_id: int) -> str:
-        folder = self.settings.data_dir / "runs" / f"run-{run_id}"
+        folder = self.settings.run_dir(run_id)
         folder.mkdir(parents=True, exist_ok=True)
         env = {
             **os.environ,

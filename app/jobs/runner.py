@@ -25,12 +25,12 @@ from app.config import Settings
 from app.db import repository
 from app.db.engine import session_scope
 from app.db.models import Run, utcnow
+from app.db.statuses import ACTIVE_STATUSES, RESUMABLE_STATUSES
 from app.jobs.executor import Executor, make_executor
 from app.jobs.spec import training_job, validate_job
 from app.jobs.sweep import queue_sweep, rejoin_sweep, settled_status
 from lcn_core.errors import ConfigError
 
-RESUMABLE = ("failed", "cancelled", "interrupted")
 log = logging.getLogger("lcn.jobs")
 
 
@@ -116,13 +116,14 @@ class JobRunner:
             run = repository.get_run(session, run_id)
             if run is None or run.kind != "train":
                 raise ConfigError("run_id", f"no training run {run_id}")
-            if run.status not in RESUMABLE:
+            if run.status not in RESUMABLE_STATUSES:
                 raise ConfigError(
-                    "run_id", f"run {run_id} is {run.status}; only {', '.join(RESUMABLE)} runs resume"
+                    "run_id",
+                    f"run {run_id} is {run.status}; only {', '.join(RESUMABLE_STATUSES)} runs resume",
                 )
             config = dict(run.config)
             name, tags, sweep_id = run.name, list(run.tags), run.parent_id
-        checkpoint = self.settings.data_dir / "runs" / f"run-{run_id}" / "checkpoint.pt"
+        checkpoint = self.settings.run_dir(run_id) / "checkpoint.pt"
         if not checkpoint.is_file():
             raise ConfigError("run_id", f"run {run_id} left no checkpoint to resume from")
         config["resume_from_run"] = run_id
@@ -153,7 +154,7 @@ class JobRunner:
             cancelled = self._cancel_deadlines.pop(run_id, None) is not None
             with session_scope(self.factory) as session:
                 run = repository.get_run(session, run_id)
-                if run is not None and run.status in ("queued", "running"):
+                if run is not None and run.status in ACTIVE_STATUSES:
                     if cancelled:
                         repository.finish_run(session, run_id, "cancelled", exit_code=code)
                     else:

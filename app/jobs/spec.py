@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from lcn_core.budgets import CHECKPOINT_EVERY, EVAL_EPISODES
 from lcn_core.errors import ConfigError, require_choice, require_int
 from lcn_core.rl.config import DQNConfig, preset_reward, resolve_preset
 from lcn_core.rl.curriculum import (
@@ -36,6 +37,8 @@ TRAINING_KEYS = {
 }
 STAGE_FIELDS = {f for f in CurriculumStage.__dataclass_fields__}
 
+REPLAY_TRAJECTORIES = 3  # an evaluation job's episodes recorded step by step for replay
+
 
 def reject_unknown(data: dict[str, Any], known: set[str], what: str, prefix: str = "") -> None:
     """A ConfigError naming the first key of ``data`` that is not in ``known`` (and the known ones)."""
@@ -57,7 +60,7 @@ def training_job(config: dict[str, Any]) -> tuple[DQNConfig, CurriculumSpec, dic
         "seed": 0,
         "eval_every": 10_000,
         "eval_episodes": 10_000,
-        "checkpoint_every": 20_000,
+        "checkpoint_every": CHECKPOINT_EVERY,
         "resume_from_run": None,
         "dqn": None,
         "curriculum_spec": None,
@@ -210,11 +213,11 @@ def evaluation_job(config: dict[str, Any]) -> dict[str, Any]:
         "stage": 4,
         "schedule": None,
         "target": None,
-        "episodes": 100_000,
+        "episodes": EVAL_EPISODES,
         "max_steps": [20, 50],
         "seed": 7,
         "forward_noise": "after",
-        "trajectories": 0,
+        "trajectories": REPLAY_TRAJECTORIES,
         "policy_id": None,
         **config,
     }

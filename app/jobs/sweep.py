@@ -22,6 +22,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from app.db.statuses import ACTIVE_STATUSES, RUN_STATUSES
 from app.jobs.spec import reject_unknown, training_job
 from lcn_core.errors import ConfigError
 
@@ -208,9 +209,7 @@ def summarise(session: Any, sweep: Any) -> dict[str, Any]:
                 "best_ci_high": None if best is None else best.ci_high,
             }
         )
-    counts = {
-        status: 0 for status in ("queued", "running", "succeeded", "failed", "cancelled", "interrupted")
-    }
+    counts = {status: 0 for status in RUN_STATUSES}
     for row in rows:
         counts[row["status"]] += 1
     return {"counts": counts, "children": rank_children(rows), "groups": group_by_setting(rows)}
@@ -268,7 +267,7 @@ def group_by_setting(rows: list[dict[str, Any]], pooled: str = "seed") -> list[d
 def settled_status(statuses: list[str]) -> tuple[str, str | None] | None:
     """A sweep's own end state once every child has ended (None while any is queued or running):
     failed if any child failed, succeeded if any succeeded, else cancelled or interrupted."""
-    if not statuses or any(s in ("queued", "running") for s in statuses):
+    if not statuses or any(s in ACTIVE_STATUSES for s in statuses):
         return None
     failed = statuses.count("failed")
     if failed:

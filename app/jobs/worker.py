@@ -149,10 +149,6 @@ def record_replays(factory, run_id: int, job: dict, env: dict) -> None:
             repository.add_trajectory(session, rows, rows[0]["target"], job["stage"], limit, run_id=run_id)
 
 
-def run_dir(settings: Settings, run_id: int):
-    return settings.data_dir / "runs" / f"run-{run_id}"
-
-
 def set_niceness(niceness: int) -> None:
     """The worker's absolute niceness (``os.nice`` adds up in a Ray worker that runs many jobs)."""
     with contextlib.suppress(OSError, AttributeError):  # not allowed, or not on this platform
@@ -182,7 +178,7 @@ def run_job(run_id: int, settings: Settings, factory=None) -> int:
             return run_evaluation(factory, run_id, job_config, settings.data_dir, beat)
         if job_config.get("job") == "analysis":
             return run_analysis(
-                factory, run_id, job_config, run_dir(settings, run_id), settings.data_dir, beat
+                factory, run_id, job_config, settings.run_dir(run_id), settings.data_dir, beat
             )
         return run_train(factory, run_id, job_config, settings, stop, beat)
 
@@ -193,11 +189,11 @@ def run_train(factory, run_id: int, job_config: dict, settings: Settings, stop: 
         dqn, curriculum, job = training_job(job_config)
         resume = None
         if job["resume_from_run"] is not None:
-            resume = run_dir(settings, job["resume_from_run"]) / "checkpoint.pt"
+            resume = settings.run_dir(job["resume_from_run"]) / "checkpoint.pt"
         summary = run_training(
             dqn,
             curriculum,
-            run_dir(settings, run_id),
+            settings.run_dir(run_id),
             seed=job["seed"],
             resume=resume,
             eval_every=job["eval_every"],

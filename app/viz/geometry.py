@@ -13,10 +13,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lcn_core.rig.closed_loop import WorkspaceTransform
 from lcn_core.rig.steering import THESIS_AREA, Area
 from lcn_core.sim.params import Circle
 from lcn_core.vision.synthetic import RobotShape
+from lcn_core.workspace import WorkspaceTransform
 
 SCENE_PER_MM = 0.1
 DEFAULT_SHAPE = RobotShape()

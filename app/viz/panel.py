@@ -32,6 +32,7 @@ from lcn_core.rig.apt.kdc101 import RigError
 from lcn_core.rig.laser import RigRefused
 from lcn_core.rl.config import PRESETS
 from lcn_core.rl.curriculum import CURRICULA, resolve_curriculum
+from lcn_core.sim.params import LEG_NAMES, Action
 
 log = logging.getLogger("lcn.viz")
 ACTOR = "viser scene"
@@ -285,7 +286,7 @@ class ControlPanel:
         self.scene.show_replay(trajectory, step)
         pose = trajectory["poses"][min(step, len(trajectory["poses"]) - 1)]
         action = pose.get("action")
-        leg = "-" if action is None else ("left", "middle", "right")[action]
+        leg = "-" if action is None else LEG_NAMES[Action(action)]
         self.replay_info.content = (
             f"Run {trajectory['run_id']}, episode {trajectory['index']} ({trajectory['outcome']}): "
             f"step {step} of {len(trajectory['poses']) - 1}, leg {leg}, reward {pose['reward']:.2f}"

@@ -17,6 +17,7 @@ import numpy as np
 import viser
 
 from app.viz.geometry import SCENE_PER_MM, SceneFrame, body_mesh, leg_offsets, path_segments, yaw
+from lcn_core.sim.params import LEG_NAMES
 
 TRAIL_POINTS = 400
 TRAIL_STEP_MM = 0.05  # a smaller move is not a new trail point
@@ -103,7 +104,7 @@ class WorkspaceScene:
         self.robot = scene.add_frame("/robot", show_axes=False, visible=False)
         vertices, faces = body_mesh()
         scene.add_mesh_simple("/robot/body", vertices, faces, color=ROBOT_COLOUR, side="double")
-        for name, offset, colour in zip(("left", "middle", "right"), leg_offsets(), LEG_COLOURS, strict=True):
+        for name, offset, colour in zip(LEG_NAMES.values(), leg_offsets(), LEG_COLOURS, strict=True):
             scene.add_icosphere(f"/robot/leg_{name}", radius=0.025, color=colour, position=offset)
         self.spot = scene.add_icosphere("/laser", radius=0.05, color=SPOT_IDLE, visible=False)
         self.trail = scene.add_line_segments(

@@ -19,7 +19,7 @@ from app.viz.geometry import SceneFrame
 from app.viz.guarded_server import start_guarded_viser
 from app.viz.panel import ControlPanel
 from app.viz.scene import WorkspaceScene
-from lcn_core.rig.closed_loop import WorkspaceTransform
+from lcn_core.workspace import WorkspaceTransform
 
 log = logging.getLogger("lcn.viz")
 TICK_S = 0.1  # rig state -> scene; the state read is cheap (no device traffic)
@@ -29,8 +29,7 @@ CAMERA_EVERY_S = 1.0
 
 def scene_frame(service: RigService | None) -> SceneFrame:
     rig = getattr(service, "rig", None)
-    origin = getattr(rig, "origin_mm", (20.0, 10.0))
-    return SceneFrame(WorkspaceTransform(tuple(origin), getattr(rig, "mm_per_unit", 0.1)))
+    return SceneFrame(rig.workspace if rig is not None else WorkspaceTransform())
 
 
 class DashboardViz:

@@ -24,22 +24,10 @@ import numpy as np
 
 from lcn_core.rig.apt.kdc101 import RigError
 from lcn_core.rig.laser import RigCancelled
-from lcn_core.rig.rig import RobotPose
 from lcn_core.sim import dynamics
 from lcn_core.sim.config import SwimmerConfig, make_config
 from lcn_core.sim.params import thesis_k
-
-
-@dataclass(frozen=True)
-class WorkspaceTransform:
-    origin_mm: tuple[float, float] = (20.0, 10.0)
-    mm_per_unit: float = 0.1
-
-    def to_sim(self, x_mm: float, y_mm: float) -> tuple[float, float]:
-        return (x_mm - self.origin_mm[0]) / self.mm_per_unit, (y_mm - self.origin_mm[1]) / self.mm_per_unit
-
-    def to_mm(self, x: float, y: float) -> tuple[float, float]:
-        return self.origin_mm[0] + x * self.mm_per_unit, self.origin_mm[1] + y * self.mm_per_unit
+from lcn_core.workspace import RobotPose, WorkspaceTransform
 
 
 def observation(pose: RobotPose, target_mm: tuple[float, float], transform: WorkspaceTransform) -> np.ndarray:

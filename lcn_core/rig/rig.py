@@ -24,7 +24,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import CancelledError, Future, ThreadPoolExecutor
 from concurrent.futures import TimeoutError as FutureTimeout
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any
 
 from lcn_core.errors import ConfigError
@@ -32,28 +32,10 @@ from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model, register_emulat
 from lcn_core.rig.apt.kdc101 import Kdc101, RigError, RigTimeout
 from lcn_core.rig.laser import Interlock, RigCancelled, RigRefused, SimulatedLaser
 from lcn_core.rig.steering import Area, LinearSteering
-from lcn_core.sim.params import LEG_NAMES, from_thesis_k
+from lcn_core.sim.params import LEG_NAMES, LEGS_BY_K, from_thesis_k
+from lcn_core.workspace import RobotPose, WorkspaceTransform
 
-LEGS = {1: "left", 2: "middle", 3: "right"}
-
-
-@dataclass(frozen=True)
-class RobotPose:
-    """The robot as seen from above, in workspace mm (the thesis's vision link sends this)."""
-
-    left: tuple[float, float]
-    middle: tuple[float, float]
-    right: tuple[float, float]
-    angle_deg: float
-    target: tuple[float, float] | None
-    timestamp: float
-    score: float = 1.0
-
-    def leg(self, k: int) -> tuple[float, float]:
-        return (self.left, self.middle, self.right)[k - 1]
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+LEGS = LEGS_BY_K  # the thesis's k (1, 2, 3) -> the leg it fires
 
 
 @dataclass(frozen=True)
@@ -125,7 +107,9 @@ class Rig:
         max_on_s: float = 10.0,
         settle_tolerance_mm: float = 0.002,
         move_timeout_s: float = 30.0,
+        workspace: WorkspaceTransform | None = None,
     ) -> None:
+        self.workspace = workspace or WorkspaceTransform()  # mm <-> simulator units, for all who ask
         self.axes = axes
         self.steering = steering
         self.settle_tolerance_mm = settle_tolerance_mm
@@ -414,8 +398,7 @@ class SimulatedRig(Rig):
         target: Any = None,
         steering: Any = None,
         true_steering: Any = None,
-        mm_per_unit: float = 0.1,
-        origin_mm: tuple[float, float] = (20.0, 10.0),
+        workspace: WorkspaceTransform | None = None,
         hit_radius_mm: float = 0.5,
         axis_urls: tuple[str, str] | None = None,
         max_on_s: float = 10.0,
@@ -430,13 +413,13 @@ class SimulatedRig(Rig):
         long closed-loop tests; the motion profiles stay the same)."""
         from lcn_core.sim.env import SwimmerEnv
 
-        self.mm_per_unit, self.origin_mm, self.hit_radius_mm = mm_per_unit, origin_mm, hit_radius_mm
+        self.hit_radius_mm = hit_radius_mm
         steering = steering or LinearSteering()
         self.true_steering = true_steering or steering
         self.models: list[Kdc101Model] = []
         if axis_urls is None:  # in-process emulators, placed where the workspace centre needs them
             twin = next(_twin_ids)
-            centre = steering.to_motor(*self.to_mm(250.0, 250.0))
+            centre = steering.to_motor(*(workspace or WorkspaceTransform()).to_mm(250.0, 250.0))
             urls = []
             for name, serial, start in (("x", 27000001, centre[0]), ("y", 27000002, centre[1])):
                 clock = time.monotonic if time_scale == 1.0 else (lambda: time.monotonic() * time_scale)
@@ -449,7 +432,7 @@ class SimulatedRig(Rig):
         )
         for axis in axes:
             axis.enable()
-        super().__init__(axes, steering, laser or SimulatedLaser(), max_on_s=max_on_s)
+        super().__init__(axes, steering, laser or SimulatedLaser(), max_on_s=max_on_s, workspace=workspace)
         self.env = SwimmerEnv(stage=stage, target=target)
         self.seed = seed
         self.env.reset(seed=seed)
@@ -465,9 +448,6 @@ class SimulatedRig(Rig):
 
             grid, dots = camera.render_grid()
             self.tracker = Tracker(calibrate([grid], origin_mm=tuple(dots[-6])), shape=camera.shape)
-
-    def to_mm(self, x: float, y: float) -> tuple[float, float]:
-        return self.origin_mm[0] + x * self.mm_per_unit, self.origin_mm[1] + y * self.mm_per_unit
 
     def observe(self) -> RobotPose | None:
         """The pose as the controller sees it: the simulator's state, or the camera's frame
@@ -493,13 +473,13 @@ class SimulatedRig(Rig):
         with self._lock_env:
             x, y, a = self.env.pose
             target = self.env.target
-        left, middle, right = self.shape.legs(*self.to_mm(x, y), a)
+        left, middle, right = self.shape.legs(*self.workspace.to_mm(x, y), a)
         return RobotPose(
             left=tuple(map(float, left)),
             middle=tuple(map(float, middle)),
             right=tuple(map(float, right)),
             angle_deg=a,
-            target=None if target is None else self.to_mm(*target),
+            target=None if target is None else self.workspace.to_mm(*target),
             timestamp=time.time(),
         )
 
@@ -529,13 +509,7 @@ class SimulatedRig(Rig):
         given target instead of the stage's schedule."""
         options = None
         if target_mm is not None:
-            x_mm, y_mm = target_mm
-            options = {
-                "target": (
-                    (x_mm - self.origin_mm[0]) / self.mm_per_unit,
-                    (y_mm - self.origin_mm[1]) / self.mm_per_unit,
-                )
-            }
+            options = {"target": self.workspace.to_sim(*target_mm)}
         with self._lock_env:
             self.env.reset(seed=self.seed if seed is None else seed, options=options)
             self.outcome = None

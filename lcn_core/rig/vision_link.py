@@ -23,7 +23,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from lcn_core.rig.rig import RobotPose
+from lcn_core.workspace import RobotPose
 
 DEFAULT_PORT = 4000
 REQUEST = b"send"

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from lcn_core.budgets import EVAL_EPISODES
 from lcn_core.errors import require_int
 from lcn_core.sim import dynamics
 from lcn_core.sim.config import SwimmerConfig, make_config
@@ -60,7 +61,7 @@ def evaluate(
     stage: int = 4,
     target: Any = None,
     targets: np.ndarray | None = None,
-    episodes: int = 100_000,
+    episodes: int = EVAL_EPISODES,
     max_steps: tuple[int, ...] | int = (20, 50),
     seed: int = 7,
     config: SwimmerConfig | None = None,

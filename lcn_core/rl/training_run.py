@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from lcn_core.budgets import CHECKPOINT_EVERY
 from lcn_core.rl.callbacks import PeriodicCheckpoint, PeriodicEvaluation, ProgressBar, StopRequest
 from lcn_core.rl.config import DQNConfig
 from lcn_core.rl.curriculum import CurriculumSpec, StageOutcome, make_trainer, run_curriculum
@@ -99,7 +100,7 @@ def run_training(
     final_eval_episodes: int = 100_000,
     progress: bool = True,
     extra_callbacks: list[Callback] | None = None,
-    checkpoint_every: int | None = 50_000,
+    checkpoint_every: int | None = CHECKPOINT_EVERY,
     stop: StopRequest | None = None,
 ) -> RunSummary:
     """Train ``curriculum`` into ``out_dir``; see the module docstring for the files.

@@ -38,6 +38,9 @@ LEG_NAMES: dict[Action, str] = {
 }
 
 
+LEGS_BY_K: dict[int, str] = {int(action) + 1: name for action, name in LEG_NAMES.items()}  # k -> leg
+
+
 def thesis_k(action: int) -> int:
     """The thesis's control string k (1, 2, 3) for a 0-based action."""
     return int(Action(action)) + 1

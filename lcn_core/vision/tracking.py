@@ -28,9 +28,9 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from lcn_core.rig.rig import RobotPose
 from lcn_core.vision.calibration import Calibration
 from lcn_core.vision.synthetic import RobotShape
+from lcn_core.workspace import RobotPose
 
 
 @dataclass(frozen=True)
