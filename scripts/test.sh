@@ -14,5 +14,7 @@ if [[ ! -x /usr/bin/chromium ]]; then
 fi
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
-.venv/bin/lint-imports  # the layer contracts in pyproject.toml (docs/architecture.md)
+# the import-layer contracts in pyproject.toml (docs/architecture.md): its report only on a break
+layers=$(.venv/bin/lint-imports 2>&1) || { echo "$layers"; exit 1; }
+echo "import layers: $(grep -o 'Contracts: .*' <<<"$layers")"
 exec .venv/bin/python -m pytest "$@"
