@@ -30,6 +30,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
@@ -211,32 +212,39 @@ def make_csv(path: Path, mib: int) -> None:
             written += len(rows)
 
 
-def sigkill_mid_fire(data_dir: Path) -> dict[str, float]:
+@contextlib.contextmanager
+def armed_server(data_dir: Path) -> Iterator[tuple[subprocess.Popen, str, httpx.Client, Devices]]:
+    """A server on fresh emulated devices, with the lease taken and the rig armed."""
     devices = Devices()
     process, base = start_server(data_dir, devices)
     try:
         with client(base) as api:
             take_lease(api)
             api.post("/api/rig/arm")
-            threading.Thread(
-                target=lambda: _ignore(api.post, "/api/rig/fire", json={"leg": 2, "duration_s": 2.0}),
-                daemon=True,
-            ).start()
-            wait(lambda: devices.beam.open, 30, "the shutter to open")
-            time.sleep(0.5)
-            process.send_signal(signal.SIGKILL)
-            process.wait(10)
-            wait(lambda: not devices.beam.open, 5, "the SC10 to shut by itself")
-            opened, closed = devices.beam.openings[-1]
-            return {
-                "on_time_s": 2.0,
-                "open_s": round(closed - opened, 4),
-                "over_ms": round((closed - opened - 2.0) * 1000, 2),
-            }
+            yield process, base, api, devices
     finally:
         if process.poll() is None:
             process.kill()
         devices.close()
+
+
+def sigkill_mid_fire(data_dir: Path) -> dict[str, float]:
+    with armed_server(data_dir) as (process, _, api, devices):
+        threading.Thread(
+            target=lambda: _ignore(api.post, "/api/rig/fire", json={"leg": 2, "duration_s": 2.0}),
+            daemon=True,
+        ).start()
+        wait(lambda: devices.beam.open, 30, "the shutter to open")
+        time.sleep(0.5)
+        process.send_signal(signal.SIGKILL)
+        process.wait(10)
+        wait(lambda: not devices.beam.open, 5, "the SC10 to shut by itself")
+        opened, closed = devices.beam.openings[-1]
+        return {
+            "on_time_s": 2.0,
+            "open_s": round(closed - opened, 4),
+            "over_ms": round((closed - opened - 2.0) * 1000, 2),
+        }
 
 
 def _ignore(call, *args, **kwargs) -> None:
@@ -245,38 +253,29 @@ def _ignore(call, *args, **kwargs) -> None:
 
 
 def shutdown(data_dir: Path) -> dict[str, float]:
-    devices = Devices()
-    process, base = start_server(data_dir, devices)
-    try:
-        with client(base) as api:
-            take_lease(api)
-            api.post("/api/rig/arm")
-            launch = {"baseline": "greedy", "episodes": 100, "fire_duration_s": 1.5, "frame_period_s": 5.0}
-            run = api.post("/api/rig/runs", json=launch).json()
-            with httpx.stream(
-                "GET",
-                f"{base}/api/runs/{run['id']}/events",
-                headers={"Authorization": f"Bearer {TOKEN}"},
-                timeout=30,
-            ) as events:
-                next(events.iter_lines())
-                wait(lambda: devices.beam.open, 30, "a closed-loop fire")
-                signalled = time.monotonic()
-                process.send_signal(signal.SIGINT)
-                wait(lambda: not devices.beam.open, 5, "the beam to shut")
-                shut = devices.beam.openings[-1][1] - signalled
-                process.wait(30)
-                exited = time.monotonic() - signalled
-            reopened = any(opened > signalled for opened, _ in devices.beam.openings)
-            return {
-                "beam_shut_after_s": round(shut, 4),
-                "exited_after_s": round(exited, 3),
-                "opened_after_signal": reopened,
-            }
-    finally:
-        if process.poll() is None:
-            process.kill()
-        devices.close()
+    with armed_server(data_dir) as (process, base, api, devices):
+        launch = {"baseline": "greedy", "episodes": 100, "fire_duration_s": 1.5, "frame_period_s": 5.0}
+        run = api.post("/api/rig/runs", json=launch).json()
+        with httpx.stream(
+            "GET",
+            f"{base}/api/runs/{run['id']}/events",
+            headers={"Authorization": f"Bearer {TOKEN}"},
+            timeout=30,
+        ) as events:
+            next(events.iter_lines())
+            wait(lambda: devices.beam.open, 30, "a closed-loop fire")
+            signalled = time.monotonic()
+            process.send_signal(signal.SIGINT)
+            wait(lambda: not devices.beam.open, 5, "the beam to shut")
+            shut = devices.beam.openings[-1][1] - signalled
+            process.wait(30)
+            exited = time.monotonic() - signalled
+        reopened = any(opened > signalled for opened, _ in devices.beam.openings)
+        return {
+            "beam_shut_after_s": round(shut, 4),
+            "exited_after_s": round(exited, 3),
+            "opened_after_signal": reopened,
+        }
 
 
 def main() -> None:

@@ -37,8 +37,9 @@ def wait_for_health(
 
 
 @contextmanager
-def lcn_serve(data_dir: Path, **settings: str) -> Iterator[str]:
-    """``lcn serve`` on a free port with ``LCN_*`` settings; yields its base URL."""
+def lcn_serve_process(data_dir: Path, **settings: str) -> Iterator[tuple[subprocess.Popen, str]]:
+    """``lcn serve`` on a free port with ``LCN_*`` settings, answering /health; yields the process
+    (to signal it) and its base URL. It is terminated, or killed, on the way out."""
     port = free_port()
     env = {
         **os.environ,
@@ -55,10 +56,22 @@ def lcn_serve(data_dir: Path, **settings: str) -> Iterator[str]:
             stdout=log,
             stderr=log,
         )
-        base = f"http://127.0.0.1:{port}"
-        try:
-            wait_for_health(base, process, log_path)
-            yield base
-        finally:
+    base = f"http://127.0.0.1:{port}"
+    try:
+        wait_for_health(base, process, log_path)
+        yield process, base
+    finally:
+        if process.poll() is None:
             process.terminate()
+        try:
             process.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(timeout=30)
+
+
+@contextmanager
+def lcn_serve(data_dir: Path, **settings: str) -> Iterator[str]:
+    """``lcn serve`` on a free port with ``LCN_*`` settings; yields its base URL."""
+    with lcn_serve_process(data_dir, **settings) as (_, base):
+        yield base

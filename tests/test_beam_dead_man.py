@@ -3,10 +3,8 @@ stop: a real ``lcn serve`` driving the twin's rig through the SC10 emulator on a
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
-import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -18,7 +16,7 @@ import pytest
 
 from lcn_core.rig.shutter.emulator import LineTcpServer
 from lcn_core.rig.shutter.sc10_model import Sc10Model
-from tests.serving import REPO, free_port, wait_for_health
+from tests.serving import lcn_serve_process
 
 pytestmark = pytest.mark.slow
 TOKEN = "deadman-token-0123456789abcdef"
@@ -27,35 +25,16 @@ TOKEN = "deadman-token-0123456789abcdef"
 @contextmanager
 def serve_with_sc10(tmp_path: Path) -> Iterator[tuple[subprocess.Popen, httpx.Client, Sc10Model]]:
     shutter = LineTcpServer(Sc10Model()).start()
-    port = free_port()
-    env = {
-        **os.environ,
-        "LCN_DATA_DIR": str(tmp_path),
-        "LCN_TOKEN": TOKEN,
-        "LCN_LASER": "sc10",
-        "LCN_LASER_PORT": shutter.url,
-        "LCN_VISER": "false",
-    }
-    log_path = tmp_path / "server.log"
-    with log_path.open("w") as log:
-        process = subprocess.Popen(
-            [sys.executable, "-m", "app.cli", "serve", "--port", str(port)],
-            cwd=REPO,
-            env=env,
-            stdout=log,
-            stderr=log,
-        )
-    base = f"http://127.0.0.1:{port}"
+    settings = {"token": TOKEN, "laser": "sc10", "laser_port": shutter.url, "viser": "false"}
     try:
-        wait_for_health(base, process, log_path)
-        with httpx.Client(base_url=base, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=30) as api:
+        with (
+            lcn_serve_process(tmp_path, **settings) as (process, base),
+            httpx.Client(base_url=base, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=30) as api,
+        ):
             api.headers["X-Rig-Lease"] = api.post("/api/rig/lease", json={"holder": "t"}).json()["lease_id"]
             assert api.post("/api/rig/arm").status_code == 200
             yield process, api, shutter.model
     finally:
-        if process.poll() is None:
-            process.kill()
-        process.wait(timeout=30)
         shutter.close()
 
 

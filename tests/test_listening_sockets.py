@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import asyncio
 import os
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -16,7 +14,7 @@ import pytest
 import viser
 import websockets
 
-from tests.serving import REPO, free_port, wait_for_health
+from tests.serving import lcn_serve_process
 
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="needs /proc")]
 TOKEN = "sockets-token-0123456789abcdef"
@@ -63,20 +61,8 @@ async def try_websocket(port: int, path: str = "/") -> str:
 
 
 def test_every_listening_socket_but_the_api_refuses_an_unauthenticated_websocket(tmp_path):
-    port = free_port()
-    env = {**os.environ, "LCN_DATA_DIR": str(tmp_path), "LCN_TOKEN": TOKEN}
-    log_path = tmp_path / "server.log"
-    with log_path.open("w") as log:
-        process = subprocess.Popen(
-            [sys.executable, "-m", "app.cli", "serve", "--port", str(port)],
-            cwd=REPO,
-            env=env,
-            stdout=log,
-            stderr=log,
-        )
-    try:
-        base = f"http://127.0.0.1:{port}"
-        wait_for_health(base, process, log_path)
+    with lcn_serve_process(tmp_path, token=TOKEN) as (process, base):
+        port = int(base.rsplit(":", 1)[1])
         headers = {"Authorization": f"Bearer {TOKEN}"}
         deadline = time.monotonic() + 30
         while httpx.get(f"{base}/api/viz/scene", headers=headers).status_code != 200:
@@ -93,10 +79,7 @@ def test_every_listening_socket_but_the_api_refuses_an_unauthenticated_websocket
         assert page.status_code == 403
         httpx.get(f"{base}/?token={TOKEN}")  # how a browser logs in
         time.sleep(0.3)
-        log = log_path.read_text()
+        log = (tmp_path / "server.log").read_text()
         assert f":{viser_port}" not in log  # no banner with the bare port
         logged = [line for line in log.splitlines() if TOKEN in line]
         assert all(line.strip().startswith("open http") for line in logged), logged  # only the login URL
-    finally:
-        process.terminate()
-        process.wait(timeout=30)

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from lcn_core.rig.apt import codec
 from lcn_core.rig.apt.codec import DcStatus, Frame, FrameReader, MsgId, Status
 from lcn_core.rig.apt.units import Z812_MAX_ACCELERATION, Z812_MAX_VELOCITY, Z812_TRAVEL_MM, AxisScale
-from lcn_core.rig.transport import no_delay
+from lcn_core.rig.tcp_device import TcpDevice
 
 UPDATE_PERIOD_S = 0.1
 UNACKED_LIMIT = 50
@@ -428,45 +428,14 @@ class EmulatedPort:
         self.is_open = False
 
 
-class Kdc101TcpServer:
+class Kdc101TcpServer(TcpDevice):
     """The emulator as a TCP server (one client at a time): ``socket://HOST:PORT`` for the driver."""
 
     def __init__(self, model: Kdc101Model, host: str = "127.0.0.1", port: int = 0) -> None:
+        super().__init__("kdc101-emulator", host, port)
         self.model = model
-        self._listener = socket.create_server((host, port))
-        self._listener.settimeout(0.1)
-        self.address = self._listener.getsockname()[:2]
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._serve, name=f"kdc101-emulator-{self.port}", daemon=True)
 
-    @property
-    def port(self) -> int:
-        return self.address[1]
-
-    @property
-    def url(self) -> str:
-        return f"socket://{self.address[0]}:{self.port}"
-
-    def start(self) -> Kdc101TcpServer:
-        self._thread.start()
-        return self
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=5)
-        self._listener.close()
-
-    def _serve(self) -> None:
-        while not self._stop.is_set():
-            try:
-                connection, _ = self._listener.accept()
-            except TimeoutError:
-                continue
-            no_delay(connection)  # replies go out at once, as a device's would
-            with connection:
-                self._talk(connection)
-
-    def _talk(self, connection: socket.socket) -> None:
+    def talk(self, connection: socket.socket) -> None:
         connection.settimeout(0.002)
         reader = FrameReader()
         while not self._stop.is_set():

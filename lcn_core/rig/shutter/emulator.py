@@ -11,7 +11,7 @@ import threading
 import time
 from typing import Protocol
 
-from lcn_core.rig.transport import no_delay
+from lcn_core.rig.tcp_device import TcpDevice
 
 EMULATORS: dict[str, LineModel] = {}  # what shutteremu://NAME opens
 
@@ -39,11 +39,11 @@ def register_emulator(name: str, model: LineModel) -> str:
 class LineSession:
     """Bytes in, command lines to the model, replies out (one connection's state)."""
 
-    def __init__(self, model: LineModel) -> None:
+    def __init__(self, model: LineModel, lock: threading.Lock | None = None) -> None:
         self.model = model
         self._in = bytearray()
         self.out = bytearray()
-        self.lock = threading.Lock()
+        self.lock = lock or threading.Lock()  # shared with a timer thread that advances the model
 
     def feed(self, data: bytes) -> None:
         end = self.model.terminator.encode()
@@ -62,54 +62,24 @@ class LineSession:
             return chunk
 
 
-class LineTcpServer:
-    """The model as a TCP server, one client at a time (a new client replaces a dead one)."""
+class LineTcpServer(TcpDevice):
+    """The model as a TCP server, one client at a time (a new client replaces a dead one), with a
+    timer thread that lets the model's own clock run every millisecond."""
 
     def __init__(self, model: LineModel, host: str = "127.0.0.1", port: int = 0) -> None:
+        super().__init__("shutter-emulator", host, port)
         self.model = model
-        self._listener = socket.create_server((host, port))
-        self._listener.settimeout(0.05)
-        self.address = self._listener.getsockname()[:2]
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._serve, name=f"shutter-emulator-{self.port}", daemon=True)
-        self._ticker = threading.Thread(target=self._tick, name="shutter-emulator-timer", daemon=True)
-
-    @property
-    def port(self) -> int:
-        return self.address[1]
-
-    @property
-    def url(self) -> str:
-        return f"socket://{self.address[0]}:{self.port}"
-
-    def start(self) -> LineTcpServer:
-        self._thread.start()
-        self._ticker.start()
-        return self
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=5)
-        self._ticker.join(timeout=5)
-        self._listener.close()
+        self._model_lock = threading.Lock()  # the timer and the connection take turns on the model
+        self._threads.append(threading.Thread(target=self._tick, name="shutter-emulator-timer", daemon=True))
 
     def _tick(self) -> None:
         while not self._stop.wait(0.001):
-            self.model.advance()
+            with self._model_lock:
+                self.model.advance()
 
-    def _serve(self) -> None:
-        while not self._stop.is_set():
-            try:
-                connection, _ = self._listener.accept()
-            except TimeoutError:
-                continue
-            no_delay(connection)  # replies go out at once, as a device's would
-            with connection:
-                self._talk(connection)
-
-    def _talk(self, connection: socket.socket) -> None:
+    def talk(self, connection: socket.socket) -> None:
         connection.settimeout(0.01)
-        session = LineSession(self.model)
+        session = LineSession(self.model, self._model_lock)
         while not self._stop.is_set() and not self.model.disconnected:
             try:
                 chunk = connection.recv(4096)
