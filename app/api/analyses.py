@@ -29,8 +29,8 @@ from fastapi.responses import FileResponse, Response
 
 from app.api.deps import AppSettings, Registry, RunId, Runner, visible_run
 from app.api.errors import Invalid, NotFound, responses
-from app.api.runs import run_out, run_summary
 from app.api.schemas import AnalysisLaunch, AnalysisOut, RunOut, UploadOut
+from app.api.views import run_out, run_summary
 from app.config import Settings
 from app.db import repository
 from lcn_core.errors import ConfigError

@@ -7,9 +7,9 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query
 
+from app.api.artifact_files import policy_file
 from app.api.deps import AppSettings, Index, Registry, RunId, Runner, visible_run
-from app.api.errors import FieldError, Invalid, NotFound, responses
-from app.api.runs import run_out, run_page
+from app.api.errors import FieldError, Invalid, responses
 from app.api.schemas import (
     EvaluationLaunch,
     EvaluationOut,
@@ -19,32 +19,10 @@ from app.api.schemas import (
     TrajectoryOut,
 )
 from app.api.trajectories import summaries, trajectory_out
+from app.api.views import run_out, run_page
 from app.db import repository
-from app.db.models import Artifact
 
 router = APIRouter(prefix="/api/evaluations", tags=["evaluations"], responses=responses(401, 422))
-
-
-def policy_file(session, settings: AppSettings, policy_id: int) -> str:
-    artifact = repository.get_artifact(session, policy_id)
-    if artifact is None or artifact.kind != "policy" or artifact.run.deleted_at is not None:
-        raise NotFound(f"no policy {policy_id} (see GET /api/policies)")
-    path = artifact_path(settings, artifact)
-    if not path.is_file():
-        raise NotFound(f"policy {policy_id}'s file {artifact.path} is missing from the data directory")
-    return str(path)
-
-
-def artifact_path(settings: AppSettings, artifact: Artifact):
-    """The artifact's file, which must lie inside ``LCN_DATA_DIR``: a registry row that points
-    elsewhere (whoever can write to a shared registry could make it name any file) is refused."""
-    from pathlib import Path
-
-    root = Path(settings.data_dir).resolve()
-    path = (root / artifact.path).resolve()  # an absolute artifact.path replaces root here
-    if not path.is_relative_to(root):
-        raise NotFound(f"{artifact.kind} {artifact.id}'s file lies outside the data directory; refused")
-    return path
 
 
 @router.post("", status_code=202, response_model=RunOut, responses=responses(404, 422))

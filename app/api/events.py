@@ -16,6 +16,7 @@ from fastapi import Request
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.api.errors import NotFound
+from app.api.views import episode_out
 from app.db import repository
 from app.db.engine import session_scope
 from app.db.statuses import FINISHED_STATUSES
@@ -44,8 +45,6 @@ async def check_visible(factory: sessionmaker[Session], run_id: int) -> None:
 def _poll(factory: sessionmaker[Session], run_id: int, cursor: int) -> tuple[dict[str, Any], list[dict]]:
     """The run's status, then episodes from ``cursor`` on. Status first: a worker commits its last
     episodes before it ends the run, so a finished status means the episodes read next are all."""
-    from app.api.runs import episode_out
-
     with session_scope(factory) as session:
         run = repository.get_run(session, run_id)
         status = {"run_id": run_id, "status": run.status, "error": run.error, "exit_code": run.exit_code}

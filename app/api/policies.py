@@ -7,11 +7,11 @@ from typing import Annotated
 from fastapi import APIRouter, Query
 from fastapi.responses import FileResponse
 
+from app.api.artifact_files import artifact_path
 from app.api.deps import AppSettings, ArtifactId, Registry
 from app.api.errors import NotFound, responses
-from app.api.evaluations import artifact_path
-from app.api.runs import artifact_out
 from app.api.schemas import ArtifactOut
+from app.api.views import artifact_out
 from app.db import repository
 
 router = APIRouter(tags=["policies"], responses=responses(401, 422))

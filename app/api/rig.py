@@ -206,8 +206,8 @@ async def launch_deploy(body: DeployLaunch, request: Request, lease_id: LeaseHea
 async def start_claimed_deploy(
     request: Request, service: RigService, body: DeployLaunch, holder: str
 ) -> RunOut:
-    from app.api.evaluations import policy_file
-    from app.api.runs import run_out
+    from app.api.artifact_files import policy_file
+    from app.api.views import run_out
     from lcn_core.rig.closed_loop import EdgeRule
     from lcn_core.rl.policies import resolve_policy
 

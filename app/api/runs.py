@@ -3,9 +3,8 @@ soft delete."""
 
 from __future__ import annotations
 
-import json
 import math
-from typing import Annotated, Any
+from typing import Annotated
 
 import orjson
 from fastapi import APIRouter, Header, Query, Request, Response
@@ -15,14 +14,12 @@ from app.api import events
 from app.api.deps import AppSettings, Index, Registry, RunId, Runner, visible_run
 from app.api.errors import Conflict, responses
 from app.api.schemas import (
-    ArtifactOut,
     CancelOut,
     EpisodeSeries,
     EvaluationResultOut,
     RunDetail,
     RunKind,
     RunLaunch,
-    RunListItem,
     RunOut,
     RunPage,
     RunStatus,
@@ -31,36 +28,12 @@ from app.api.schemas import (
     TrajectoryOut,
 )
 from app.api.trajectories import summaries, trajectory_out
-from app.config import Settings
+from app.api.views import artifact_out, episode_out, run_out, run_page, run_summary
 from app.db import repository
-from app.db.models import Artifact, EpisodeMetric, Run
 from app.db.statuses import ACTIVE_STATUSES, RESUMABLE_STATUSES
 from lcn_core.errors import ConfigError
 
 router = APIRouter(prefix="/api/runs", tags=["runs"], responses=responses(401, 422))
-
-
-def run_out(run: Run) -> RunOut:
-    return RunOut.model_validate(run)
-
-
-def artifact_out(artifact: Artifact) -> ArtifactOut:
-    if artifact.kind == "analysis":
-        download = f"/api/analyses/{artifact.run_id}/files/{artifact.role}"
-    else:
-        plural = "policies" if artifact.kind == "policy" else "checkpoints"
-        download = f"/api/{plural}/{artifact.id}/download"
-    fields = {k: getattr(artifact, k) for k in ArtifactOut.model_fields if k != "download"}
-    return ArtifactOut.model_validate({**fields, "download": download})
-
-
-def episode_out(row: EpisodeMetric | dict[str, Any]) -> dict[str, Any]:
-    """An episode as the API shows it (success as a rate: a bucket's mean). Serialised with
-    orjson, which writes numbers that are not finite as null."""
-    values = row if isinstance(row, dict) else {k: getattr(row, k) for k in repository.EPISODE_FIELDS}
-    out = {k: values[k] for k in repository.EPISODE_FIELDS}
-    out["success"] = float(out["success"])
-    return out
 
 
 @router.post("", status_code=202, response_model=RunOut, responses=responses(422))
@@ -83,29 +56,6 @@ async def list_runs(
 ) -> RunPage:
     """Newest first."""
     return run_page(session, limit, offset, status=status, kind=kind, tag=tag, text=q)
-
-
-def run_page(session: Any, limit: int, offset: int, **filters: Any) -> RunPage:
-    """One page of runs with the figures run tables show (stage, success)."""
-    items = repository.list_runs(session, limit=limit, offset=offset, **filters)
-    total = repository.count_runs(session, **filters)
-    figures = repository.run_figures(session, [r.id for r in items])
-    rows = [list_item(r, *figures.get(r.id, (None, None))) for r in items]
-    return RunPage(items=rows, total=total, limit=limit, offset=offset)
-
-
-def list_item(run: Run, stage: int | None, success_rate: float | None) -> RunListItem:
-    if stage is None and isinstance(run.config.get("stage"), int):
-        stage = run.config["stage"]
-    return RunListItem(**run_out(run).model_dump(), stage=stage, success_rate=success_rate)
-
-
-def run_summary(settings: Settings, run_id: int) -> dict[str, Any] | None:
-    path = settings.run_dir(run_id) / "summary.json"
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
 
 
 @router.get("/{run_id}", response_model=RunDetail, responses=responses(404))

@@ -9,8 +9,8 @@ from fastapi import APIRouter, Query
 
 from app.api.deps import Registry, RunId, Runner, visible_run
 from app.api.errors import responses
-from app.api.runs import run_out, run_page
 from app.api.schemas import RunPage, RunStatus, SweepDetail, SweepLaunch
+from app.api.views import run_out, run_page
 from app.jobs.sweep import summarise
 
 router = APIRouter(prefix="/api/sweeps", tags=["sweeps"], responses=responses(401, 422))

@@ -1,0 +1,61 @@
+"""How registry rows become API bodies: runs, pages of runs, artifacts, episodes, a run's summary.
+
+Not a router: the routers, the event stream and the viser panel all present runs the same way
+through these functions, so no router needs to import another.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from app.api.schemas import ArtifactOut, RunListItem, RunOut, RunPage
+from app.config import Settings
+from app.db import repository
+from app.db.models import Artifact, EpisodeMetric, Run
+
+
+def run_out(run: Run) -> RunOut:
+    return RunOut.model_validate(run)
+
+
+def artifact_out(artifact: Artifact) -> ArtifactOut:
+    if artifact.kind == "analysis":
+        download = f"/api/analyses/{artifact.run_id}/files/{artifact.role}"
+    else:
+        plural = "policies" if artifact.kind == "policy" else "checkpoints"
+        download = f"/api/{plural}/{artifact.id}/download"
+    fields = {k: getattr(artifact, k) for k in ArtifactOut.model_fields if k != "download"}
+    return ArtifactOut.model_validate({**fields, "download": download})
+
+
+def episode_out(row: EpisodeMetric | dict[str, Any]) -> dict[str, Any]:
+    """An episode as the API shows it (success as a rate: a bucket's mean). Serialised with
+    orjson, which writes numbers that are not finite as null."""
+    values = row if isinstance(row, dict) else {k: getattr(row, k) for k in repository.EPISODE_FIELDS}
+    out = {k: values[k] for k in repository.EPISODE_FIELDS}
+    out["success"] = float(out["success"])
+    return out
+
+
+def run_page(session: Any, limit: int, offset: int, **filters: Any) -> RunPage:
+    """One page of runs with the figures run tables show (stage, success)."""
+    items = repository.list_runs(session, limit=limit, offset=offset, **filters)
+    total = repository.count_runs(session, **filters)
+    figures = repository.run_figures(session, [r.id for r in items])
+    rows = [list_item(r, *figures.get(r.id, (None, None))) for r in items]
+    return RunPage(items=rows, total=total, limit=limit, offset=offset)
+
+
+def list_item(run: Run, stage: int | None, success_rate: float | None) -> RunListItem:
+    if stage is None and isinstance(run.config.get("stage"), int):
+        stage = run.config["stage"]
+    return RunListItem(**run_out(run).model_dump(), stage=stage, success_rate=success_rate)
+
+
+def run_summary(settings: Settings, run_id: int) -> dict[str, Any] | None:
+    path = settings.run_dir(run_id) / "summary.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
