@@ -42,15 +42,6 @@ def describe_exit(code: int) -> str:
     return f"killed by signal {-code}" if code < 0 else f"exited with code {code}"
 
 
-def make_executor(settings: Settings) -> Executor:
-    """The executor ``settings.executor`` names (Ray is imported only when chosen)."""
-    if settings.executor == "ray":
-        from app.jobs.ray_executor import RayExecutor
-
-        return RayExecutor(settings)
-    return LocalExecutor(settings)
-
-
 class LocalExecutor:
     """One ``python -m app.jobs.worker RUN_ID`` subprocess per job, its output in ``worker.log``
     beside the run's files."""

@@ -26,12 +26,21 @@ from app.db import repository
 from app.db.engine import session_scope
 from app.db.models import Run, utcnow
 from app.db.statuses import ACTIVE_STATUSES, RESUMABLE_STATUSES
-from app.jobs.executor import Executor, make_executor
+from app.jobs.executor import Executor, LocalExecutor
 from app.jobs.spec import training_job, validate_job
 from app.jobs.sweep import queue_sweep, rejoin_sweep, settled_status
 from lcn_core.errors import ConfigError
 
 log = logging.getLogger("lcn.jobs")
+
+
+def make_executor(settings: Settings) -> Executor:
+    """The executor ``settings.executor`` names (Ray is imported only when chosen)."""
+    if settings.executor == "ray":
+        from app.jobs.ray_executor import RayExecutor
+
+        return RayExecutor(settings)
+    return LocalExecutor(settings)
 
 
 class JobRunner:
