@@ -79,7 +79,7 @@ def _train(args: argparse.Namespace) -> int:
 
     from app.config import Settings
     from app.jobs.spec import resolved_config
-    from app.runs import RecordedTraining
+    from app.recorded_training import RecordedTraining
     from lcn_core.errors import require_int
     from lcn_core.rl.config import preset_reward, resolve_preset
     from lcn_core.rl.curriculum import resolve_curriculum, single_stage, with_reward
@@ -349,7 +349,6 @@ def _sweep(args: argparse.Namespace) -> int:
 
     from app.config import Settings
     from app.db import repository
-    from app.db.engine import session_scope
     from app.db.session import open_registry
     from app.jobs.runner import JobRunner
     from app.jobs.sweep import load_spec, plan_sweep, queue_sweep, summarise, table
@@ -364,7 +363,7 @@ def _sweep(args: argparse.Namespace) -> int:
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     _, factory = open_registry(settings)
     sweep_id = queue_sweep(factory, spec, tags=args.tag or ())
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         count = len(repository.children_of(session, sweep_id))
     print(f"sweep {sweep_id}: {count} children queued (registry {settings.resolved_database_url()})")
     if args.queue:
@@ -375,7 +374,7 @@ def _sweep(args: argparse.Namespace) -> int:
     try:
         while status == "running":
             runner.tick()
-            with session_scope(factory) as session:
+            with factory.begin() as session:
                 status = repository.get_run(session, sweep_id).status
                 counts = summarise(session, repository.get_run(session, sweep_id))["counts"]
             line = ", ".join(f"{n} {state}" for state, n in counts.items() if n)
@@ -393,7 +392,7 @@ def _sweep(args: argparse.Namespace) -> int:
         runner.executor.close()
         return 130
     runner.executor.close()
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         sweep = repository.get_run(session, sweep_id)
         print(table(summarise(session, sweep)))
         print(f"sweep {sweep_id} {sweep.status}{': ' + sweep.error if sweep.error else ''}")
@@ -403,11 +402,10 @@ def _sweep(args: argparse.Namespace) -> int:
 def _runs(args: argparse.Namespace) -> int:
     from app.config import Settings
     from app.db import repository
-    from app.db.engine import session_scope
     from app.db.session import open_registry
 
     _, factory = open_registry(Settings())
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         if args.action == "list":
             runs = repository.list_runs(session, limit=args.limit, status=args.status)
             print(f"{'id':>5} {'kind':<8} {'status':<12} {'created (UTC)':<20} {'episodes':>8}  name")

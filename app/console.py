@@ -30,8 +30,8 @@ KEYS_HELP = "1/2/3 fire left/middle/right  arrows jog  a arm  d disarm  h home  
 ARROWS = {"\x1b[A": (0.0, 1.0), "\x1b[B": (0.0, -1.0), "\x1b[C": (1.0, 0.0), "\x1b[D": (-1.0, 0.0)}
 
 
-class ApiError(RuntimeError):
-    pass
+class ServerRefused(RuntimeError):
+    """The dashboard answered with an error, or could not be reached (the console shows why)."""
 
 
 class RigClient:
@@ -56,9 +56,9 @@ class RigClient:
                 message = json.loads(error.read()).get("message", str(error))
             except ValueError:
                 message = str(error)
-            raise ApiError(f"{error.code}: {message}") from None
+            raise ServerRefused(f"{error.code}: {message}") from None
         except OSError as error:
-            raise ApiError(f"cannot reach {self.url}: {error}") from None
+            raise ServerRefused(f"cannot reach {self.url}: {error}") from None
 
     def take_lease(self, holder: str, join: bool = False) -> None:
         self.lease = self.call("POST", "/api/rig/lease", {"holder": holder, "join": join})["lease_id"]
@@ -71,7 +71,7 @@ class RigClient:
             if run["status"] not in ACTIVE_STATUSES:
                 return run
             if time.monotonic() > deadline:
-                raise ApiError(f"run {run_id} is still {run['status']} after {timeout:.0f} s")
+                raise ServerRefused(f"run {run_id} is still {run['status']} after {timeout:.0f} s")
             time.sleep(0.5)
 
 
@@ -111,7 +111,7 @@ def run_console(url: str, token: str, holder: str, duration_s: float, jog_mm: fl
     try:
         client.take_lease(holder)
         log.append(f"lease taken as {holder!r}")
-    except ApiError as error:
+    except ServerRefused as error:
         log.append(f"no lease ({error}): view only; e-stop still works")
     stdin = sys.stdin.fileno()
     saved = termios.tcgetattr(stdin) if os.isatty(stdin) else None
@@ -125,7 +125,7 @@ def run_console(url: str, token: str, holder: str, duration_s: float, jog_mm: fl
             if time.monotonic() - last_draw >= 1.0:
                 try:
                     state = client.call("GET", "/api/rig")
-                except ApiError as error:
+                except ServerRefused as error:
                     state = None
                     log.append(str(error))
                 out.write(render(state, log, jog_mm))
@@ -150,14 +150,14 @@ def run_console(url: str, token: str, holder: str, duration_s: float, jog_mm: fl
                 fire = reply.get("fire")
                 done = f"hit {fire['hit']}" if fire and fire["hit"] else ("missed" if fire else "ok")
                 log[-1] = f"{label}: {done}"
-            except ApiError as error:
+            except ServerRefused as error:
                 log[-1] = f"{label}: {error}"
             last_draw = 0.0
     finally:
         if saved is not None:
             termios.tcsetattr(stdin, termios.TCSADRAIN, saved)
         for method, path in (("POST", "/api/rig/disarm"), ("DELETE", "/api/rig/lease")):
-            with contextlib.suppress(ApiError):
+            with contextlib.suppress(ServerRefused):
                 client.call(method, path)
         out.write("\r\nconsole closed (rig disarmed)\r\n")
         out.flush()

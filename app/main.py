@@ -20,7 +20,6 @@ from app.api.errors import install_error_handlers
 from app.api.security import AccessGuard, Credentials, load_or_create_token
 from app.config import Settings
 from app.db import repository
-from app.db.engine import session_scope
 from app.db.session import open_registry
 from app.jobs.runner import JobRunner
 from app.rig_service import RigService, open_rig
@@ -75,7 +74,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         settings.data_dir.mkdir(parents=True, exist_ok=True)
         engine, factory = open_registry(settings)
-        with session_scope(factory) as db:
+        with factory.begin() as db:
             interrupted = repository.mark_interrupted(db)
         if interrupted:
             log.warning("runs left running by a stopped server are now interrupted: %s", interrupted)

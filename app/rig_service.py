@@ -19,7 +19,6 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from app.config import Settings
 from app.db import repository
-from app.db.engine import session_scope
 from lcn_core.errors import ConfigError
 from lcn_core.rig.apt.kdc101 import RigError
 from lcn_core.rig.laser import RigRefused
@@ -223,7 +222,7 @@ class RigService:
         return getattr(rig, command)()
 
     def _audit(self, actor: str, command: str, arguments: dict[str, Any], result: str) -> None:
-        with session_scope(self.factory) as session:
+        with self.factory.begin() as session:
             repository.append_audit(session, actor, command, arguments, result)
 
     # -- closed-loop runs ("deploy" jobs) ------------------------------------------------------
@@ -292,7 +291,7 @@ class RigService:
         )
         outcomes = []
         try:
-            with session_scope(self.factory) as session:
+            with self.factory.begin() as session:
                 repository.mark_running(session, run_id, f"rig-service:{threading.get_ident()}")
             targets = job["targets"] or []
             for episode in range(job["episodes"]):
@@ -307,7 +306,7 @@ class RigService:
                     raise RigRefused("no target: give targets, or show a target marker to the camera")
                 outcome = loop.run_episode(target, job["max_steps"])
                 outcomes.append(outcome)
-                with session_scope(self.factory) as session:
+                with self.factory.begin() as session:
                     if outcome.records:
                         repository.add_trajectory(
                             session,
@@ -342,16 +341,16 @@ class RigService:
                     sum(o.outcome == "boundary" for o in outcomes) / len(outcomes),
                     sum(o.outcome == "step limit" for o in outcomes) / len(outcomes),
                 )
-                with session_scope(self.factory) as session:
+                with self.factory.begin() as session:
                     repository.add_evaluation(
                         session, result, job["policy"], {"rig": rig.kind}, run_id, job["policy_id"]
                     )
             status = "cancelled" if stop.is_set() else "succeeded"
-            with session_scope(self.factory) as session:
+            with self.factory.begin() as session:
                 repository.finish_run(session, run_id, status, exit_code=0)
         except Exception as error:  # the run records why; the laser is already off (ClosedLoop)
             rig.stop()
-            with session_scope(self.factory) as session:
+            with self.factory.begin() as session:
                 repository.finish_run(session, run_id, "failed", error=f"{type(error).__name__}: {error}")
         finally:
             self._audit(holder, "deploy", {"run_id": run_id}, f"ended after {len(outcomes)} episodes")

@@ -17,7 +17,6 @@ from pathlib import Path
 
 from app.config import Settings
 from app.db import repository
-from app.db.engine import session_scope
 from app.db.recorder import RegistryRecorder
 from app.db.session import open_registry
 from lcn_core.rl import PRESETS, StopCriteria, Trainer
@@ -28,7 +27,7 @@ def train_once(steps: int, record_into: Path | None) -> tuple[float, int]:
     callbacks = []
     if record_into is not None:
         _, factory = open_registry(Settings(data_dir=record_into))
-        with session_scope(factory) as session:
+        with factory.begin() as session:
             run_id = repository.create_run(session, "train", "bench", {}).id
         callbacks.append(RegistryRecorder(factory, run_id))
     trainer = Trainer(PRESETS["fast"], make_config(stage=4), seed=0, callbacks=callbacks)
@@ -36,7 +35,7 @@ def train_once(steps: int, record_into: Path | None) -> tuple[float, int]:
     trainer.train(StopCriteria(max_env_steps=steps, save_return_threshold=None))
     wall = time.perf_counter() - started
     if record_into is not None:
-        with session_scope(factory) as session:
+        with factory.begin() as session:
             assert repository.episode_count(session, run_id) == len(trainer.history)
     return wall, len(trainer.history)
 

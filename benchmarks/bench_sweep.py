@@ -23,7 +23,6 @@ from pathlib import Path
 
 from app.config import Settings
 from app.db import repository
-from app.db.engine import session_scope
 from app.db.models import FINISHED_STATUSES
 from app.db.session import open_registry
 from app.jobs.runner import JobRunner
@@ -53,7 +52,7 @@ def run_sweep(spec: dict, data_dir: Path, **settings_values) -> tuple[float, dic
     sweep_id = runner.submit_sweep(spec)
     status = runner.wait_for(sweep_id, FINISHED_STATUSES, timeout=3600)
     wall = time.perf_counter() - started
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         summary = summarise(session, repository.get_run(session, sweep_id))
         episodes = sum(repository.episode_count(session, row["id"]) for row in summary["children"])
     runner.executor.close()

@@ -100,17 +100,16 @@ def test_lcn_serve_answers_health_over_tcp(tmp_path):
 
 def test_server_start_marks_runs_of_a_dead_server_interrupted(tmp_path):
     from app.db import repository
-    from app.db.engine import session_scope
     from app.db.session import open_registry
 
     settings = Settings(data_dir=tmp_path)
     _, factory = open_registry(settings)
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         run = repository.create_run(session, "train", "left running", {})
         repository.mark_running(session, run.id, "pid:999999")
     with TestClient(create_app(settings)):
         pass
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         stored = repository.get_run(session, run.id)
         assert stored.status == "interrupted" and "server stopped" in stored.error
 

@@ -251,7 +251,6 @@ def test_an_analysis_never_reads_a_file_outside_the_data_directory(tmp_path):
 
     from app.config import Settings
     from app.db import repository
-    from app.db.engine import session_scope
     from app.db.session import open_registry
     from app.jobs.worker import run_analysis
 
@@ -266,10 +265,10 @@ def test_an_analysis_never_reads_a_file_outside_the_data_directory(tmp_path):
         "light_on_s": None,
         "light_off_s": None,
     }
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         run_id = repository.create_run(session, "analysis", "planted", job, status="running").id
     assert run_analysis(factory, run_id, job, data / "runs" / "x", data, SimpleNamespace()) == 1
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         run = repository.get_run(session, run_id)
         assert run.status == "failed" and "inside the data directory" in run.error
     assert not (data / "runs" / "x" / "angles.csv").exists()

@@ -17,7 +17,6 @@ from fastapi.testclient import TestClient
 
 from app.config import Settings
 from app.db import migrate, repository
-from app.db.engine import session_scope
 from app.db.session import open_registry
 from app.jobs.runner import JobRunner
 from app.main import create_app
@@ -41,7 +40,7 @@ def jobs(tmp_path, database_url):
 
 
 def status_of(runner: JobRunner, run_id: int):
-    with session_scope(runner.factory) as session:
+    with runner.factory.begin() as session:
         run = repository.get_run(session, run_id)
         return run.status, repository.episode_count(session, run_id), run
 
@@ -65,7 +64,7 @@ def test_bad_job_configs_are_rejected_before_queueing(jobs):
     ]:
         with pytest.raises(ConfigError, match=message):
             jobs.submit_training(config)
-    with session_scope(jobs.factory) as session:
+    with jobs.factory.begin() as session:
         assert repository.list_runs(session) == []
 
 
@@ -102,7 +101,7 @@ def test_cancel_a_running_job(jobs):
     assert (jobs.settings.data_dir / "runs" / f"run-{run_id}" / "checkpoint.pt").is_file()
     queued = jobs.submit_training(QUICK)
     jobs.executor = type(jobs.executor)(jobs.settings)  # nothing may start it before the cancel
-    with session_scope(jobs.factory) as session:
+    with jobs.factory.begin() as session:
         assert repository.get_run(session, queued).status == "queued"
     assert jobs.cancel(queued) == "cancelled"
 
@@ -119,12 +118,12 @@ def test_killed_worker_fails_and_resume_reaches_the_uninterrupted_result(jobs):
     _, flushed, run = status_of(jobs, victim)
     assert "killed by signal 9" in run.error and run.exit_code == -signal.SIGKILL
     assert flushed >= 120
-    with session_scope(jobs.factory) as session:
+    with jobs.factory.begin() as session:
         indices = [e.index for e in repository.episodes(session, victim)]
     assert indices == list(range(len(indices)))  # every episode up to the last flush, no gaps
     resumed = jobs.resume(victim)
     jobs.wait_for(resumed, ("succeeded",), timeout=120)
-    with session_scope(jobs.factory) as session:
+    with jobs.factory.begin() as session:
         new = repository.episodes(session, resumed)
         assert repository.get_run(session, resumed).resumed_from_id == victim
     assert new[-1].index + 1 == 400  # the same final episode count as the uninterrupted run
@@ -194,7 +193,7 @@ def test_an_evaluation_job_records_its_results(jobs):
     run_id = jobs.submit({"job": "evaluate", "policy": "greedy:40", "episodes": 3000, "max_steps": [20, 50]})
     assert jobs.wait_for(run_id, ("succeeded", "failed")) == "succeeded"
     expected = evaluate(GreedyTurnPolicy(40), stage=4, episodes=3000, max_steps=(20, 50), seed=7)
-    with session_scope(jobs.factory) as session:
+    with jobs.factory.begin() as session:
         stored = repository.evaluations_of(session, run_id)
         assert repository.get_run(session, run_id).kind == "evaluate"
     assert [(e.max_steps, e.success_rate) for e in stored] == [
@@ -230,11 +229,11 @@ def test_the_heartbeat_beats_while_the_job_is_busy_and_a_terminal_status_is_fina
     settings = Settings(data_dir=tmp_path, database_url=database_url)
     engine, factory = open_registry(settings)
     migrate.upgrade(engine)
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         run_id = repository.create_run(session, "evaluate", "busy", {"job": "evaluate"}, status="running").id
 
     def beat_at():
-        with session_scope(factory) as session:
+        with factory.begin() as session:
             return repository.get_run(session, run_id).heartbeat_at
 
     with WorkerHeartbeat(factory, run_id, watch_parent=True):
@@ -245,9 +244,9 @@ def test_the_heartbeat_beats_while_the_job_is_busy_and_a_terminal_status_is_fina
             time.sleep(0.1)
     assert len(seen - {None}) >= 2  # beats came from the heartbeat's own thread
 
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         assert repository.finish_run(session, run_id, "interrupted", error="the server stopped")
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         assert not repository.finish_run(session, run_id, "succeeded", exit_code=0)  # a late worker
         run = repository.get_run(session, run_id)
         assert run.status == "interrupted" and run.error == "the server stopped"

@@ -12,7 +12,7 @@ from alembic.runtime.migration import MigrationContext
 from sqlalchemy import inspect, text
 
 from app.db import migrate, repository
-from app.db.engine import RegistryUnavailable, check_connection, make_engine, session_factory, session_scope
+from app.db.engine import RegistryUnavailable, check_connection, make_engine, session_factory
 from app.db.models import Base
 from lcn_core.rl import PRESETS, GreedyTurnPolicy, StopCriteria, Trainer, evaluate, record_trajectory
 from lcn_core.sim import make_config
@@ -50,7 +50,7 @@ def test_a_late_running_mark_keeps_the_handle_and_never_revives_an_ended_run(eng
     start before the runner's transaction commits)."""
     migrate.upgrade(engine)
     factory = session_factory(engine)
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         run_id = repository.create_run(session, "train", "raced", {}).id
         repository.mark_running(session, run_id)  # the worker first
         repository.mark_running(session, run_id, "ray:abc")  # then the runner
@@ -58,7 +58,7 @@ def test_a_late_running_mark_keeps_the_handle_and_never_revives_an_ended_run(eng
         assert repository.get_run(session, run_id).executor_handle == "ray:abc"
         repository.finish_run(session, run_id, "succeeded")
         repository.mark_running(session, run_id, "ray:late")
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         run = repository.get_run(session, run_id)
         assert run.status == "succeeded" and run.executor_handle == "ray:late"
 
@@ -68,7 +68,7 @@ def test_a_training_run_is_recorded_completely(engine, tmp_path):
 
     migrate.upgrade(engine)
     factory = session_factory(engine)
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         run = repository.create_run(session, "train", "tiny", {"preset": "thesis", "seed": 0}, tags=["test"])
         run_id = run.id
         repository.mark_running(session, run_id, "pid:1")
@@ -79,7 +79,7 @@ def test_a_training_run_is_recorded_completely(engine, tmp_path):
     policy_path = trainer.save_policy(tmp_path / "policy_final.pt")
     evaluation = evaluate(GreedyTurnPolicy(), stage=1, episodes=50, max_steps=20)[20]
     rows = record_trajectory(GreedyTurnPolicy(), (150.0, 400.0), stage=1, max_steps=20)
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         repository.add_stage(
             session, run_id, 0, "stage 1", 1, result.episodes, result.env_steps, result.reason
         )
@@ -93,7 +93,7 @@ def test_a_training_run_is_recorded_completely(engine, tmp_path):
         )
         repository.append_audit(session, "test", "set_k", {"k": 2}, "ok")
         repository.finish_run(session, run_id, "succeeded")
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         run = repository.get_run(session, run_id)
         assert run.status == "succeeded" and run.heartbeat_at is not None and run.finished_at is not None
         assert run.config == {"preset": "thesis", "seed": 0} and run.tags == ["test"]
@@ -115,15 +115,15 @@ def test_a_training_run_is_recorded_completely(engine, tmp_path):
 def test_runs_left_running_are_marked_interrupted(engine):
     migrate.upgrade(engine)
     factory = session_factory(engine)
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         running = repository.create_run(session, "train", "a", {}, status="queued")
         done = repository.create_run(session, "train", "b", {}, status="queued")
         repository.mark_running(session, running.id)
         repository.mark_running(session, done.id)
         repository.finish_run(session, done.id, "succeeded")
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         assert repository.mark_interrupted(session) == [running.id]
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         assert repository.get_run(session, running.id).status == "interrupted"
         assert repository.get_run(session, done.id).status == "succeeded"
         assert [r.name for r in repository.list_runs(session, status="interrupted")] == ["a"]
@@ -134,7 +134,7 @@ def test_foreign_keys_are_enforced(engine):
 
     migrate.upgrade(engine)
     factory = session_factory(engine)
-    with pytest.raises(IntegrityError), session_scope(factory) as session:
+    with pytest.raises(IntegrityError), factory.begin() as session:
         repository.add_episodes(
             session,
             999,
@@ -163,7 +163,7 @@ def test_bad_run_fields_are_rejected(engine):
     migrate.upgrade(engine)
     with (
         pytest.raises(ConfigError, match="kind: must be one of 'train'"),
-        session_scope(session_factory(engine)) as s,
+        session_factory(engine).begin() as s,
     ):
         repository.create_run(s, "dance", "x", {})
 

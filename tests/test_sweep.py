@@ -12,7 +12,6 @@ import pytest
 
 from app.config import Settings
 from app.db import migrate, repository
-from app.db.engine import session_scope
 from app.db.session import open_registry
 from app.db.statuses import FINISHED_STATUSES
 from app.jobs.runner import JobRunner
@@ -115,7 +114,7 @@ def _wait_settled(runner: JobRunner, sweep_id: int, timeout: float = 240.0) -> s
 
 
 def _children(runner: JobRunner, sweep_id: int):
-    with session_scope(runner.factory) as session:
+    with runner.factory.begin() as session:
         return [
             (c.id, c.status, c.error, repository.episode_count(session, c.id))
             for c in repository.children_of(session, sweep_id)
@@ -126,25 +125,25 @@ def test_a_sweep_outlives_a_server_restart_and_takes_back_a_resumed_child(tmp_pa
     runner = _runner(tmp_path, database_url, run_jobs=False)
     sweep_id = runner.submit_sweep({"base": TINY, "grid": {"seed": [0, 1, 2]}})
     first, second, third = (c[0] for c in _children(runner, sweep_id))
-    with session_scope(runner.factory) as session:
+    with runner.factory.begin() as session:
         repository.mark_running(session, first, "local:pid:1")
-    with session_scope(runner.factory) as session:  # what the next server start does
+    with runner.factory.begin() as session:  # what the next server start does
         assert repository.mark_interrupted(session) == [first]
     runner.tick()
     assert [c[1] for c in _children(runner, sweep_id)] == ["interrupted", "queued", "queued"]
-    with session_scope(runner.factory) as session:
+    with runner.factory.begin() as session:
         assert repository.get_run(session, sweep_id).status == "running"  # its queued children go on
         repository.finish_run(session, second, "succeeded")
         repository.finish_run(session, third, "cancelled")
     runner.tick()
-    with session_scope(runner.factory) as session:
+    with runner.factory.begin() as session:
         assert repository.get_run(session, sweep_id).status == "succeeded"
 
     # resuming the interrupted child (from its checkpoint) puts the sweep back to work
     (tmp_path / "runs" / f"run-{first}").mkdir(parents=True)
     (tmp_path / "runs" / f"run-{first}" / "checkpoint.pt").write_bytes(b"a checkpoint")
     resumed = runner.resume(first)
-    with session_scope(runner.factory) as session:
+    with runner.factory.begin() as session:
         sweep = repository.get_run(session, sweep_id)
         assert sweep.status == "running" and repository.get_run(session, resumed).parent_id == sweep_id
         summary = summarise(session, sweep)
@@ -161,7 +160,7 @@ def test_a_sweep_runs_on_the_local_executor(tmp_path):
     children = _children(runner, sweep_id)
     assert [status for _, status, _, _ in children] == ["succeeded", "succeeded"]
     assert all(count == 12 for *_, count in children)
-    with session_scope(runner.factory) as session:
+    with runner.factory.begin() as session:
         summary = summarise(session, repository.get_run(session, sweep_id))
     assert summary["counts"]["succeeded"] == 2
     assert {row["label"] for row in summary["children"]} == {"seed=0", "seed=1"}
@@ -197,7 +196,7 @@ def test_a_sweep_of_four_runs_completes_on_ray(ray_runner, tmp_path):
     for child_id, _, _, count in children:
         history = (tmp_path / "runs" / f"run-{child_id}" / "history.csv").read_text().splitlines()
         assert count == len(history) - 1 == 12  # every episode the worker trained is in the registry
-    with session_scope(ray_runner.factory) as session:
+    with ray_runner.factory.begin() as session:
         handles = {repository.get_run(session, c[0]).executor_handle for c in children}
         summary = summarise(session, repository.get_run(session, sweep_id))
     assert all(handle.startswith("ray:") for handle in handles) and len(handles) == 4
@@ -226,7 +225,7 @@ def test_ray_children_cancel_and_fail_alone(ray_runner):
     assert statuses[cancelled_id][0] == "cancelled"
     assert statuses[failing_id][0] == "failed" and "MemoryError" in statuses[failing_id][1]
     assert statuses[fine_id] == ("succeeded", None)
-    with session_scope(ray_runner.factory) as session:
+    with ray_runner.factory.begin() as session:
         sweep = repository.get_run(session, sweep_id)
         assert sweep.error == "1 of 3 children failed"
         cancelled = repository.get_run(session, cancelled_id)
@@ -303,7 +302,7 @@ def test_lcn_sweep_checks_the_spec_and_queues_it(tmp_path, monkeypatch, capsys):
     assert main(["sweep", str(spec), "--queue", "--tag", "nightly"]) == 0
     assert "2 children queued" in capsys.readouterr().out
     _, factory = open_registry(Settings(data_dir=tmp_path / "data"))
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         (sweep,) = repository.list_runs(session, kind="sweep")
         children = repository.children_of(session, sweep.id)
         assert sweep.tags == ["nightly"] and [c.config["seed"] for c in children] == [4, 5]
@@ -337,7 +336,7 @@ def test_a_killed_ray_worker_fails_its_child_and_keeps_its_episodes(ray_runner):
     (pid,) = _ray_task_pids()  # only the long child is still running
     os.kill(pid, signal.SIGKILL)
     assert _wait_settled(ray_runner, sweep_id) == "failed"
-    with session_scope(ray_runner.factory) as session:
+    with ray_runner.factory.begin() as session:
         run = repository.get_run(session, victim)
         assert run.status == "failed" and "Ray worker died" in run.error
         indices = [e.index for e in repository.episodes(session, victim)]
@@ -355,7 +354,7 @@ def test_cancelling_a_ray_sweep_stops_its_running_children_and_drops_the_queued(
         ray_runner.tick()
         time.sleep(0.2)
     assert ray_runner.cancel(sweep_id) == "cancelling"
-    with session_scope(ray_runner.factory) as session:
+    with ray_runner.factory.begin() as session:
         assert repository.get_run(session, sweep_id).status == "cancelled"  # at once
     deadline = time.monotonic() + 60
     while ray_runner.executor.active():

@@ -15,7 +15,6 @@ from starlette.websockets import WebSocketDisconnect
 
 from app.config import Settings
 from app.db import repository
-from app.db.engine import session_scope
 from app.main import create_app
 from app.viz.geometry import SceneFrame, ray_hits_floor
 from app.viz.panel import running_mean
@@ -141,7 +140,7 @@ def test_replay_steps_the_ghost_through_a_recorded_episode(api):
         for i in range(6)
     ]
     rows[0]["action"], rows[-1]["termination"] = None, "target"
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         run_id = repository.create_run(session, "evaluate", "replay me", {}, status="succeeded").id
         repository.add_trajectory(session, rows, (320.0, 250.0), 1, 20, run_id=run_id)
     panel = api.app.state.viz.panel
@@ -186,7 +185,7 @@ def test_the_curves_show_reward_its_average_and_q0(api):
         EpisodeRecord(i, 1, float(i), 5, False, "truncated", float(i), 0.5 * i, 0.1, 5 * (i + 1), 0.1 * i)
         for i in range(12)
     ]
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         run_id = repository.create_run(session, "train", "curves", {}, status="succeeded").id
         repository.add_episodes(session, run_id, episodes)
     panel = api.app.state.viz.panel

@@ -5,10 +5,11 @@ from __future__ import annotations
 from typing import Any
 
 from fastapi import APIRouter
+from pydantic_core import to_jsonable_python
 
 from app.api.errors import NotFound, responses
 from app.api.schemas import CurriculumOut, PresetOut, RunLaunch, Validation
-from app.jobs.spec import json_safe, training_job
+from app.jobs.spec import training_job
 from lcn_core.rl.config import PRESET_REWARDS, PRESETS
 from lcn_core.rl.curriculum import CURRICULA
 
@@ -16,7 +17,7 @@ router = APIRouter(tags=["curricula"], responses=responses(401, 422))
 
 
 def curriculum_out(name: str) -> CurriculumOut:
-    return CurriculumOut(name=name, stages=json_safe(list(CURRICULA[name].stages)))
+    return CurriculumOut(name=name, stages=to_jsonable_python(list(CURRICULA[name].stages)))
 
 
 def preset_out(name: str) -> PresetOut:

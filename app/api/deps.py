@@ -11,7 +11,6 @@ from sqlalchemy.orm import Session
 from app.api.errors import NotFound
 from app.config import Settings
 from app.db import repository
-from app.db.engine import session_scope
 from app.db.models import Run
 from app.jobs.runner import JobRunner
 
@@ -23,7 +22,7 @@ async def registry_session(request: Request) -> AsyncIterator[Session]:
     queries take a millisecond or two, and SQLite's driver hands the GIL back and forth for every
     row it steps, which with a pool of threads under load turns 2 ms into 100 ms (a GIL convoy).
     """
-    with session_scope(request.app.state.registry) as session:
+    with request.app.state.registry.begin() as session:
         yield session
 
 

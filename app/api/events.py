@@ -18,7 +18,6 @@ from sqlalchemy.orm import Session, sessionmaker
 from app.api.errors import NotFound
 from app.api.views import episode_out
 from app.db import repository
-from app.db.engine import session_scope
 from app.db.statuses import FINISHED_STATUSES
 
 POLL_SECONDS = 0.25
@@ -32,7 +31,7 @@ def format_event(kind: str, data: dict[str, Any], event_id: int | None = None) -
 
 
 def _visible(factory: sessionmaker[Session], run_id: int) -> None:
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         run = repository.get_run(session, run_id)
         if run is None or run.deleted_at is not None:
             raise NotFound(f"no run {run_id}")
@@ -45,7 +44,7 @@ async def check_visible(factory: sessionmaker[Session], run_id: int) -> None:
 def _poll(factory: sessionmaker[Session], run_id: int, cursor: int) -> tuple[dict[str, Any], list[dict]]:
     """The run's status, then episodes from ``cursor`` on. Status first: a worker commits its last
     episodes before it ends the run, so a finished status means the episodes read next are all."""
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         run = repository.get_run(session, run_id)
         status = {"run_id": run_id, "status": run.status, "error": run.error, "exit_code": run.exit_code}
         rows = [episode_out(r) for r in repository.episode_rows(session, run_id, cursor, cursor + BATCH)]

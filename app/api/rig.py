@@ -28,12 +28,11 @@ from app.api.schemas import (
     LeaseOut,
     LeaseRequest,
     RigCommandOut,
-    RigState,
+    RigStateOut,
     RunOut,
 )
 from app.api.security import AUTH_SCOPE_KEY
 from app.db import repository
-from app.db.engine import session_scope
 from app.rig_service import MAKE_SAFE, RigService
 from lcn_core.rig.apt.kdc101 import RigError
 from lcn_core.rig.laser import RigRefused
@@ -49,11 +48,11 @@ def rig_service(request: Request) -> RigService:
     return service
 
 
-def state_out(service: RigService) -> RigState:
+def state_out(service: RigService) -> RigStateOut:
     state = service.state()
     lease = service.lease
     live = lease is not None and lease.expires_in() > 0
-    return RigState(
+    return RigStateOut(
         connected=True,
         kind=state.kind,
         interlock=state.interlock,
@@ -91,8 +90,8 @@ async def command(request: Request, name: str, lease_id: str | None, **arguments
     return RigCommandOut(command=name, status="ok", fire=fire, state=state_out(service))
 
 
-@router.get("", response_model=RigState)
-async def rig_state(request: Request) -> RigState:
+@router.get("", response_model=RigStateOut)
+async def rig_state(request: Request) -> RigStateOut:
     """The interlock state, where the laser points, the robot's pose, the lease and recent events."""
     return state_out(rig_service(request))
 
@@ -104,7 +103,7 @@ async def audit_log(
     before_id: Annotated[int | None, Query(ge=1, le=2**62)] = None,
 ) -> list[AuditOut]:
     """Every rig command, refused ones included, newest first (``before_id`` pages back)."""
-    with session_scope(request.app.state.registry) as session:
+    with request.app.state.registry.begin() as session:
         return [AuditOut.model_validate(e) for e in repository.audit_entries(session, limit, before_id)]
 
 
@@ -212,7 +211,7 @@ async def start_claimed_deploy(
     from lcn_core.rl.policies import resolve_policy
 
     factory = request.app.state.registry
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         reference = body.baseline or policy_file(session, request.app.state.settings, body.policy_id)
     if body.baseline == "edge":
         policy = EdgeRule()
@@ -226,9 +225,9 @@ async def start_claimed_deploy(
     }
     what = body.baseline or f"policy {body.policy_id}"
     name = body.name or f"deploy {what} on the {service.rig.kind} rig"
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         # created running: the job runner only starts queued runs, and this one is the rig service's
         run_id = repository.create_run(session, "deploy", name, job, tags=body.tags, status="running").id
     service.start_deploy(run_id, job, policy, holder)
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         return run_out(repository.get_run(session, run_id))

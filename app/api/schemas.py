@@ -383,7 +383,7 @@ class PoseOut(BaseModel):
     score: float
 
 
-class RigState(BaseModel):
+class RigStateOut(BaseModel):
     connected: bool
     kind: str
     interlock: InterlockState
@@ -435,7 +435,7 @@ class RigCommandOut(BaseModel):
     command: str
     status: Literal["ok"]
     fire: FireOut | None = None
-    state: RigState
+    state: RigStateOut
 
 
 class DeployLaunch(Strict):

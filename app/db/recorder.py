@@ -8,7 +8,6 @@ from typing import Any
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.db import repository
-from app.db.engine import session_scope
 from lcn_core.rl.trainer import Callback, EpisodeRecord, Trainer
 
 
@@ -53,7 +52,7 @@ class RegistryRecorder(Callback):
         self.flush()
 
     def flush(self) -> None:
-        with session_scope(self.factory) as session:
+        with self.factory.begin() as session:
             self.flushed += repository.add_episodes(session, self.run_id, self.pending)
             repository.heartbeat(session, self.run_id)
         self.pending = []

@@ -18,7 +18,6 @@ from collections.abc import Callable
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.db import repository
-from app.db.engine import session_scope
 
 BEAT_EVERY_S = 1.0
 ORPHAN_GRACE_S = 30.0
@@ -64,7 +63,7 @@ class WorkerHeartbeat:
                     os._exit(ORPHAN_EXIT_CODE)
                 continue  # no beats for a server that is not there
             try:
-                with session_scope(self.factory) as session:
+                with self.factory.begin() as session:
                     repository.heartbeat(session, self.run_id)
             except Exception:  # a registry hiccup: the next beat tries again
                 log.exception("run %s: heartbeat failed", self.run_id)

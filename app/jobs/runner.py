@@ -23,7 +23,6 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from app.config import Settings
 from app.db import repository
-from app.db.engine import session_scope
 from app.db.models import Run, utcnow
 from app.db.statuses import ACTIVE_STATUSES, RESUMABLE_STATUSES
 from app.jobs.executor import Executor, LocalExecutor
@@ -65,7 +64,7 @@ class JobRunner:
 
     def session(self):
         """A registry transaction (committed when the block ends)."""
-        return session_scope(self.factory)
+        return self.factory.begin()
 
     # -- requests ----------------------------------------------------------------------------
     def submit(
@@ -81,7 +80,7 @@ class JobRunner:
                 name = f"bend {Path(job['source']).name}"
             else:
                 name = f"evaluate {job['policy']}"
-        with session_scope(self.factory) as session:
+        with self.factory.begin() as session:
             return repository.create_run(session, kind, name, job, tags=tags, status="queued", **links).id
 
     def submit_training(
@@ -96,7 +95,7 @@ class JobRunner:
     def cancel(self, run_id: int) -> str:
         """Queued: cancelled at once. Running: SIGTERM now, SIGKILL after the grace period. A
         sweep: cancelled at once, and each of its children that has not ended."""
-        with self._lock, session_scope(self.factory) as session:
+        with self._lock, self.factory.begin() as session:
             run = repository.get_run(session, run_id)
             if run is None:
                 raise ConfigError("run_id", f"no run {run_id}")
@@ -121,7 +120,7 @@ class JobRunner:
 
     def resume(self, run_id: int) -> int:
         """A new queued run that continues ``run_id`` from its last checkpoint."""
-        with session_scope(self.factory) as session:
+        with self.factory.begin() as session:
             run = repository.get_run(session, run_id)
             if run is None or run.kind != "train":
                 raise ConfigError("run_id", f"no training run {run_id}")
@@ -140,7 +139,7 @@ class JobRunner:
             config, name=f"{name} (resumed)", tags=tags, resumed_from_id=run_id, parent_id=sweep_id
         )
         if sweep_id is not None:
-            with session_scope(self.factory) as session:
+            with self.factory.begin() as session:
                 rejoin_sweep(session, sweep_id, run_id, new_id)
         return new_id
 
@@ -161,7 +160,7 @@ class JobRunner:
             why = self.executor.describe(run_id, code)
             self.executor.forget(run_id)
             cancelled = self._cancel_deadlines.pop(run_id, None) is not None
-            with session_scope(self.factory) as session:
+            with self.factory.begin() as session:
                 run = repository.get_run(session, run_id)
                 if run is not None and run.status in ACTIVE_STATUSES:
                     if cancelled:
@@ -184,7 +183,7 @@ class JobRunner:
     def _check_heartbeats(self) -> None:
         limit = utcnow() - timedelta(seconds=self.settings.heartbeat_timeout_s)
         active = set(self.executor.active())
-        with session_scope(self.factory) as session:
+        with self.factory.begin() as session:
             for run in session.scalars(select(Run).where(Run.status == "running")):
                 if run.id in active and run.heartbeat_at is not None and _aware(run.heartbeat_at) < limit:
                     self.executor.kill(run.id)
@@ -201,7 +200,7 @@ class JobRunner:
         room = self.executor.capacity() - len(self.executor.active())
         if room <= 0:
             return
-        with session_scope(self.factory) as session:
+        with self.factory.begin() as session:
             query = select(Run).where(Run.status == "queued").order_by(Run.id).limit(room)
             if self.only_parent is not None:
                 query = query.where(Run.parent_id == self.only_parent)
@@ -211,7 +210,7 @@ class JobRunner:
                 repository.mark_running(session, run.id, handle)
 
     def _settle_sweeps(self) -> None:
-        with session_scope(self.factory) as session:
+        with self.factory.begin() as session:
             for sweep in repository.running_sweeps(session):
                 if self.only_parent is not None and sweep.id != self.only_parent:
                     continue
@@ -245,7 +244,7 @@ class JobRunner:
         while time.monotonic() < deadline:
             if self._thread is None:
                 self.tick()
-            with session_scope(self.factory) as session:
+            with self.factory.begin() as session:
                 status = repository.get_run(session, run_id).status
             if status in statuses:
                 return status

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from pydantic_core import to_jsonable_python
+
 from lcn_core.budgets import CHECKPOINT_EVERY, EVAL_EPISODES
 from lcn_core.errors import ConfigError, require_choice, require_int
 from lcn_core.rl.config import DQNConfig, preset_reward, resolve_preset
@@ -168,22 +170,8 @@ def with_stage_overrides(curriculum: CurriculumSpec, overrides: Any) -> Curricul
 
 def resolved_config(dqn: DQNConfig, curriculum: CurriculumSpec) -> dict[str, Any]:
     """Every hyper-parameter and stage as the run used them, for the registry."""
-    from dataclasses import asdict
 
-    return {"dqn": dqn.to_dict(), "curriculum": json_safe(asdict(curriculum))}
-
-
-def json_safe(value: Any) -> Any:
-    """Dataclass dumps as plain JSON values (tuples to lists, specs to their fields)."""
-    from dataclasses import asdict, is_dataclass
-
-    if is_dataclass(value) and not isinstance(value, type):
-        return json_safe(asdict(value))
-    if isinstance(value, dict):
-        return {str(k): json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [json_safe(v) for v in value]
-    return value
+    return {"dqn": dqn.to_dict(), "curriculum": to_jsonable_python(curriculum)}
 
 
 EVALUATION_KEYS = {

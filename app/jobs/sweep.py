@@ -132,10 +132,9 @@ def queue_sweep(factory: Any, spec: dict[str, Any], tags: Sequence[str] = ()) ->
     """Validate every child, then, in one transaction, the parent run (``running`` until the last
     child ends, see :func:`settled_status`) and one queued training run per child."""
     from app.db import repository
-    from app.db.engine import session_scope
 
     plan = plan_sweep(spec)
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         parent = repository.create_run(session, "sweep", plan.name, plan.spec, tags=tags, status="running")
         repository.mark_running(session, parent.id, "sweep")
         children = []

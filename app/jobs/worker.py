@@ -17,11 +17,10 @@ from pathlib import Path
 
 from app.config import Settings
 from app.db import repository
-from app.db.engine import session_scope
 from app.db.session import open_registry
 from app.jobs.heartbeat import ORPHAN_EXIT_CODE, WorkerHeartbeat
 from app.jobs.spec import evaluation_job, training_job
-from app.runs import RecordedTraining
+from app.recorded_training import RecordedTraining
 from lcn_core.errors import ConfigError
 from lcn_core.rl.callbacks import StopRequest
 from lcn_core.rl.training_run import run_training
@@ -30,7 +29,7 @@ from lcn_core.rl.training_run import run_training
 def fail_run(factory, run_id: int, error: Exception) -> int:
     """Record why a job failed on its run (the traceback goes to the worker's log); exit code 1."""
     traceback.print_exc()
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         why = f"{type(error).__name__}: {error}"
         repository.finish_run(session, run_id, "failed", error=why, exit_code=1)
     return 1
@@ -52,7 +51,7 @@ def run_evaluation(factory, run_id: int, job_config: dict, data_dir: Path, beat)
             result = evaluate(policy, episodes=job["episodes"], max_steps=limit, seed=job["seed"], **env)[
                 limit
             ]
-            with session_scope(factory) as session:
+            with factory.begin() as session:
                 repository.add_evaluation(
                     session,
                     result,
@@ -64,7 +63,7 @@ def run_evaluation(factory, run_id: int, job_config: dict, data_dir: Path, beat)
         record_replays(factory, run_id, job, env)
     except Exception as error:  # recorded on the run; the traceback goes to the log
         return fail_run(factory, run_id, error)
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         repository.finish_run(session, run_id, "succeeded", exit_code=0)
     return 0
 
@@ -106,7 +105,7 @@ def run_analysis(factory, run_id: int, job: dict, out_dir: Path, data_dir: Path,
             }
         }
         (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
-        with session_scope(factory) as session:
+        with factory.begin() as session:
             for role, name in (("angles", "angles.csv"), ("plot", "curve.png")):
                 # the figures and the fit ride on the angles' registry row, not only in summary.json
                 metrics = summary["analysis"] if role == "angles" else {}
@@ -145,7 +144,7 @@ def record_replays(factory, run_id: int, job: dict, env: dict) -> None:
             seed=job["seed"] + index,
             forward_noise=job["forward_noise"],
         )
-        with session_scope(factory) as session:
+        with factory.begin() as session:
             repository.add_trajectory(session, rows, rows[0]["target"], job["stage"], limit, run_id=run_id)
 
 
@@ -165,7 +164,7 @@ def run_job(run_id: int, settings: Settings, factory=None) -> int:
     watch_parent = factory is None  # a process of the local executor; a Ray worker outlives the server
     if factory is None:
         _, factory = open_registry(settings)
-    with session_scope(factory) as session:
+    with factory.begin() as session:
         run = repository.get_run(session, run_id)
         if run is None:
             print(f"no run {run_id}", file=sys.stderr)

@@ -23,7 +23,6 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from app.api.trajectories import trajectory_out
 from app.db import repository
-from app.db.engine import session_scope
 from app.rig_service import DASHBOARD_HOLDER, NEEDS_LEASE, RigService
 from app.viz.geometry import ray_hits_floor
 from app.viz.scene import WorkspaceScene
@@ -225,7 +224,7 @@ class ControlPanel:
         run_id = self._run_id(self.curves_run.value)
         if run_id is None:
             return
-        with session_scope(self.factory) as session:
+        with self.factory.begin() as session:
             last = repository.last_episode(session, run_id)
             total = 0 if last is None else last.index + 1
             if (run_id, total) == self._curves_shown:
@@ -260,7 +259,7 @@ class ControlPanel:
         trajectory = None
         if run_id is not None:
             try:
-                with session_scope(self.factory) as session:
+                with self.factory.begin() as session:
                     trajectory = trajectory_out(session, run_id, int(self.replay_index.value)).model_dump()
                 trajectory["run_id"] = run_id
             except Exception as error:  # NotFound for an index past the end: say so
@@ -314,7 +313,7 @@ class ControlPanel:
 
     def refresh_lists(self, force: bool = False) -> None:
         """Keep the run pickers current (cheap queries; changed lists only are sent)."""
-        with session_scope(self.factory) as session:
+        with self.factory.begin() as session:
             train = repository.list_runs(session, limit=30, kind="train")
             replays = repository.runs_with_trajectories(session, limit=30)
             train_labels = tuple(self._run_label(r.id, r.kind, r.name) for r in train)

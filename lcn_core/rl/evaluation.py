@@ -8,11 +8,11 @@ comparisons between policies much sharper than independent runs would be.
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
+from scipy.stats import binomtest
 
 from lcn_core.budgets import EVAL_EPISODES
 from lcn_core.errors import require_int
@@ -22,20 +22,14 @@ from lcn_core.sim.env import SwimmerEnv
 from lcn_core.sim.rollout import first_episodes
 from lcn_core.sim.vector_env import SwimmerVectorEnv
 
-Z95 = 1.959963984540054
 
-
-def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """Wilson score interval for a binomial proportion (sound near 0 and 1, unlike p +- z se)."""
+def wilson_interval(successes: int, n: int) -> tuple[float, float]:
+    """Wilson score 95 % interval for a binomial proportion (sound near 0 and 1, unlike p +- z se),
+    from scipy's ``binomtest``; (0, 1) when there is nothing to count."""
     if n == 0:
         return 0.0, 1.0
-    p = successes / n
-    denom = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    low = 0.0 if successes == 0 else max(0.0, centre - half)  # exact at the ends, not 1e-19 off
-    high = 1.0 if successes == n else min(1.0, centre + half)
-    return low, high
+    interval = binomtest(successes, n).proportion_ci(confidence_level=0.95, method="wilson")
+    return float(interval.low), float(interval.high)
 
 
 @dataclass(frozen=True)

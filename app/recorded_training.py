@@ -11,7 +11,6 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from app.config import Settings
 from app.db import repository
-from app.db.engine import session_scope
 from app.db.recorder import RegistryRecorder
 from app.db.session import open_registry
 from lcn_core.rl.evaluation import EvalResult
@@ -35,7 +34,7 @@ class RecordedTraining:
     @classmethod
     def start(cls, settings: Settings, name: str, config: dict[str, Any]) -> RecordedTraining:
         _, factory = open_registry(settings)
-        with session_scope(factory) as session:
+        with factory.begin() as session:
             run = repository.create_run(session, "train", name, config, status="queued")
             repository.mark_running(session, run.id, f"pid:{os.getpid()}")
             run_id = run.id
@@ -56,7 +55,7 @@ class RecordedTraining:
         """Stages, files (path + sha256), evaluations and the final status (``stopped_status``
         when the run was stopped before its budgets)."""
         self.recorder.flush()
-        with session_scope(self.factory) as session:
+        with self.factory.begin() as session:
             for index, stage in enumerate(summary.stages):
                 repository.add_stage(
                     session,
@@ -96,7 +95,7 @@ class RecordedTraining:
         try:
             self.recorder.flush()
         finally:
-            with session_scope(self.factory) as session:
+            with self.factory.begin() as session:
                 repository.finish_run(
                     session, self.run_id, "failed", error=f"{type(error).__name__}: {error}"
                 )
