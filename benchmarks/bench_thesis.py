@@ -9,7 +9,7 @@ For each seed (default 0, 1, 2) it trains stages 1 to 4 with the thesis's 500, 1
   reached in 8 steps, return 130) and the evaluation target (250, 450) at 50 steps (the thesis:
   the stage-1 policy left the circle after 25 steps; later policies reached other targets);
 - whether the Q-function collapsed: the greedy action is the same for every observation
-  (``shared/reference/rl-baselines.md`` saw a seed collapse to "always rotate anticlockwise").
+  (the scalar-action critic can collapse to "always rotate anticlockwise": Q linear in the action).
 
 The last line is one JSON object with all figures.
 """

@@ -1,6 +1,6 @@
 """Mirror steering: a laser-spot position in the workspace (mm) <-> the two actuator positions (mm).
 
-:class:`LinearSteering` is the thesis's calibration (``SPEC.md`` section 1, Appendix A), the
+:class:`LinearSteering` is the thesis's calibration (docs/thesis.md, *The mirror's calibration*), the
 default. :class:`FittedSteering` is fitted from calibration pairs (motor positions and the spot
 positions the camera saw): affine (6 parameters) or a homography (8), with its residuals. Both
 refuse a target outside the allowed workspace area, naming the reachable range.

@@ -1,4 +1,4 @@
-"""The thesis's vision <-> controller TCP link (``SPEC.md`` section 1), both peers.
+"""The thesis's vision <-> controller TCP link (docs/thesis.md, *The vision link*), both peers.
 
 The **controller** listens (port 4000 by default); for every pose it wants it takes the vision
 program's connection, writes the ASCII string ``send`` and reads 8 big-endian IEEE-754 doubles

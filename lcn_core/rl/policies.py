@@ -64,8 +64,8 @@ class QPolicy:
 class GreedyTurnPolicy:
     """Rotate toward the target while ``|angle| > threshold`` degrees, else go forward.
 
-    The default 45 degrees is the best threshold measured under stage 4 (94 % success at 20
-    steps in ``shared/reference/rl-baselines.md``); the reward's 25 degrees scores far lower.
+    The default 45 degrees is the best threshold of a sweep under stage 4 (``bench_train.py``
+    reports its success beside every agent); the reward's 25 degrees scores far lower.
     A positive angle means the target is clockwise of the heading, so it turns clockwise (0).
     """
 

@@ -39,8 +39,8 @@ class NoiseSpec:
     - ``"after"`` (default): the swimmer moves along the heading it had when the middle leg was
       lit, and the asymmetric flow turns it during the move. The move direction is then the one
       the vision measured before firing, which is what the controller sees on the rig, and it is
-      the natural reading of Table 12 ("forward movement with random rotation"). It is also the
-      order the reference baselines (``shared/reference/rl-baselines.md``) were measured with.
+      the natural reading of Table 12 ("forward movement with random rotation"). The benchmarks'
+      figures (``benchmarks/bench_train.py``) use it.
     - ``"before"``: the body turns first and then moves along the perturbed heading; a harder
       variant (lower success ceiling) kept for comparison.
     """

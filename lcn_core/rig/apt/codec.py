@@ -3,7 +3,7 @@
 A frame is 6 header bytes, little-endian: message id (u16), then either two parameter bytes
 (a *short* frame) or the data length (u16) with ``0x80`` or-ed into the destination byte (a *long*
 frame, the data follows). The host is endpoint 0x01, a K-Cube 0x50. Message layouts follow
-``../shared/reference/apt-protocol.md`` section 3.
+docs/apt.md (*The messages used*).
 """
 
 from __future__ import annotations
