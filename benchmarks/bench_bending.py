@@ -21,17 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lcn_core.vision.bending import (
-    AngleSeries,
-    StripGeometry,
-    analyse,
-    fit_model,
-    measure_angles,
-    read_frames,
-    render_strip,
-    thesis_curve,
-    write_video,
-)
+from lcn_core.vision.bending import AngleSeries, analyse, fit_model, measure_angles, read_frames
+from lcn_core.vision.synthetic_strips import StripGeometry, render_strip, thesis_curve, write_video
 
 GEOMETRY = StripGeometry(base=(240.0, 240.0), axis_deg=90.0)
 

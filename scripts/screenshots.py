@@ -58,7 +58,7 @@ def prepare_analysis(api: RigClient) -> int:
     """A synthetic bending-strip video (the thesis's curve, shortened), uploaded and analysed."""
     import numpy as np
 
-    from lcn_core.vision.bending import StripGeometry, render_strip, thesis_curve, write_video
+    from lcn_core.vision.synthetic_strips import StripGeometry, render_strip, thesis_curve, write_video
 
     geometry = StripGeometry(base=(240.0, 240.0))
     times = np.arange(0.0, 36.0, 1 / 10)

@@ -16,17 +16,14 @@ from app.config import Settings
 from lcn_core.errors import ConfigError
 from lcn_core.vision.bending import (
     AngleSeries,
-    StripGeometry,
     StripModel,
     analyse,
     fit_model,
     measure_angles,
     read_frames,
-    render_strip,
     strip_angle,
-    thesis_curve,
-    write_video,
 )
+from lcn_core.vision.synthetic_strips import StripGeometry, render_strip, thesis_curve, write_video
 from tests.test_api import TOKEN, client_for, wait_status
 
 GEOMETRY = StripGeometry(base=(240.0, 260.0), axis_deg=90.0)

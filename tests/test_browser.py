@@ -290,7 +290,7 @@ def test_launch_a_sweep_and_rank_its_children(page, rest):
 
 
 def test_analyse_a_bending_strip_video_with_two_clicks(page, tmp_path):
-    from lcn_core.vision.bending import StripGeometry, render_strip, write_video
+    from lcn_core.vision.synthetic_strips import StripGeometry, render_strip, write_video
 
     geometry = StripGeometry(base=(240.0, 260.0), axis_deg=90.0)
     t = np.arange(0.0, 10.0, 1 / 10)

@@ -161,17 +161,6 @@ class TrajectoryStep(Base):
     laser_y: Mapped[float | None] = mapped_column(Float)
 
 
-class RigRun(Base):
-    __tablename__ = "rig_runs"
-
-    id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    run_id: Mapped[int | None] = mapped_column(ForeignKey("runs.id", ondelete="SET NULL"), index=True)
-    rig: Mapped[str] = mapped_column(String(40))  # simulated | hardware
-    status: Mapped[str] = mapped_column(String(16), default="running")
-    started_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
-    finished_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
-
-
 class AuditEntry(Base):
     """Append-only record of every hardware command."""
 
@@ -180,7 +169,6 @@ class AuditEntry(Base):
 
     id: Mapped[int] = mapped_column(BigInteger().with_variant(Integer, "sqlite"), primary_key=True)
     at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
-    rig_run_id: Mapped[int | None] = mapped_column(ForeignKey("rig_runs.id", ondelete="SET NULL"))
     actor: Mapped[str] = mapped_column(String(100))
     command: Mapped[str] = mapped_column(String(100))
     arguments: Mapped[dict[str, Any]] = mapped_column(default=dict)

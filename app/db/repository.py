@@ -264,12 +264,9 @@ def append_audit(
     command: str,
     arguments: dict[str, Any],
     result: str,
-    rig_run_id: int | None = None,
 ) -> AuditEntry:
     """The audit log's only write: entries are never updated or deleted."""
-    entry = AuditEntry(
-        actor=actor, command=command, arguments=arguments, result=result, rig_run_id=rig_run_id
-    )
+    entry = AuditEntry(actor=actor, command=command, arguments=arguments, result=result)
     session.add(entry)
     session.flush()
     return entry

@@ -26,70 +26,11 @@ import numpy as np
 
 from lcn_core.errors import ConfigError
 
-STRIP_LEVEL, BACKGROUND_LEVEL = 40, 215
 MIN_STRIP_PIXELS = 60
 NEAR_BASE_PX = 12  # the strip must touch a disc of this radius around the base point
 TIP_BAND_PX = 4.0  # pixels this close to the farthest one make the tip
 
 
-# -- synthetic strips (ground truth for tests) -------------------------------------------------
-@dataclass(frozen=True)
-class StripGeometry:
-    base: tuple[float, float] = (240.0, 240.0)
-    axis_deg: float = 90.0
-    length_px: float = 200.0
-    width_px: float = 12.0
-    sag: float = 0.15  # the arc's sagitta over its chord: a gently curved strip
-
-
-def direction(angle_deg: float) -> np.ndarray:
-    """A unit vector in image pixels (y down) for a counter-clockwise-on-screen angle."""
-    r = math.radians(angle_deg)
-    return np.array([math.cos(r), -math.sin(r)])
-
-
-def strip_points(angle_deg: float, geometry: StripGeometry, count: int = 48) -> np.ndarray:
-    """The strip's centre line, an arc whose chord leaves the base at ``angle_deg`` from the axis."""
-    chord = direction(geometry.axis_deg + angle_deg)
-    normal = np.array([-chord[1], chord[0]])
-    s = np.linspace(0.0, 1.0, count)
-    bulge = 4.0 * geometry.sag * s * (1.0 - s)  # a parabola through base and tip
-    chord_length = geometry.length_px / (1.0 + 8.0 / 3.0 * geometry.sag**2)  # keep the arc length
-    local = np.outer(s, chord) + np.outer(bulge, normal)
-    return np.asarray(geometry.base) + chord_length * local
-
-
-def render_strip(
-    angle_deg: float,
-    geometry: StripGeometry = StripGeometry(),
-    size: tuple[int, int] = (480, 480),
-    noise_sigma: float = 0.0,
-    rng: np.random.Generator | None = None,
-) -> np.ndarray:
-    """A grey frame (``size`` = width, height) of a dark strip on a light background."""
-    frame = np.full((size[1], size[0]), BACKGROUND_LEVEL, np.float32)
-    points = np.round(strip_points(angle_deg, geometry) * 16).astype(np.int32)
-    cv2.polylines(frame, [points], False, STRIP_LEVEL, int(geometry.width_px), cv2.LINE_AA, shift=4)
-    if noise_sigma > 0:
-        frame += (rng or np.random.default_rng(0)).normal(0.0, noise_sigma, frame.shape)
-    return np.clip(frame, 0, 255).astype(np.uint8)
-
-
-def write_video(frames: Iterable[np.ndarray], path: str | Path, fps: float) -> Path:
-    """Frames to a lossless-enough MJPG ``.avi`` (what OpenCV writes everywhere)."""
-    path, writer = Path(path), None
-    for frame in frames:
-        if writer is None:
-            height, width = frame.shape[:2]
-            writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), fps, (width, height))
-        writer.write(cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR) if frame.ndim == 2 else frame)
-    if writer is None:
-        raise ConfigError("frames", "no frames to write")
-    writer.release()
-    return path
-
-
-# -- reading frames ---------------------------------------------------------------------------
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"}
 
 
@@ -374,16 +315,6 @@ def fit_model(
         uncertainty[name] = float(math.exp(value) * error if name in LOG_FITTED else error)
     rms = float(np.sqrt(np.mean(result.fun**2)))
     return ModelFit(model, uncertainty, rms, tuple((float(on), float(off)) for on, off in schedule))
-
-
-def thesis_curve(time_s: np.ndarray) -> np.ndarray:
-    """The strip of the thesis's section 5.1 as described: light on at 1.5 s, bending at 137
-    deg/s to 242 degrees (touching the substrate stops it there), light off at 5.0 s (heating
-    saturated), relaxing at 8 deg/s, straight again about 30 s later."""
-    time_s = np.asarray(time_s, float)
-    rise = np.clip(137.0 * (time_s - 1.5), 0.0, 242.0)
-    fall = np.clip(242.0 - 8.0 * (time_s - 5.0), 0.0, 242.0)
-    return np.where(time_s < 5.0, rise, np.minimum(rise, fall))
 
 
 # -- the plot ---------------------------------------------------------------------------------
