@@ -17,20 +17,14 @@ from lcn_core.rig.shutter.line_laser import SerialLaser
 from lcn_core.rig.shutter.line_model import LineLaserModel
 from lcn_core.rig.shutter.sc10 import Sc10Shutter
 from lcn_core.rig.shutter.sc10_model import Sc10Model
+from tests.test_rig import FakeClock  # the emulators' injected clock
 
 _names = itertools.count()
 
 
-class FakeClock:
-    def __init__(self) -> None:
-        self.now = 50.0
-
-    def __call__(self) -> float:
-        return self.now
-
-
 def test_the_sc10_model_echoes_prompts_and_times_a_single_shot_on_its_own_clock():
     clock = FakeClock()
+    start = clock.now
     model = Sc10Model(clock=clock)
     assert model.handle("id?").startswith("id?\rTHORLABS SC10") and model.handle("id?").endswith("\r> ")
     assert model.handle("mode=3") == "mode=3\r> "
@@ -45,7 +39,7 @@ def test_the_sc10_model_echoes_prompts_and_times_a_single_shot_on_its_own_clock(
     assert model.handle("closed?") == "closed?\r0\r> "
     clock.now += 0.01
     model.advance()  # no host command needed: the controller's timer shut it
-    assert model.openings == [(50.0, pytest.approx(50.25))] and model.handle("ens?") == "ens?\r0\r> "
+    assert model.openings == [(start, pytest.approx(start + 0.25))] and model.handle("ens?") == "ens?\r0\r> "
     model.trip_interlock()
     model.handle("ens")
     assert len(model.openings) == 1  # a tripped interlock keeps the shutter shut
@@ -164,3 +158,27 @@ def test_the_gates_over_a_real_tcp_socket_and_the_emulator_command(tmp_path):
         finally:
             process.terminate()
             process.wait(10)
+
+
+def test_the_sc10_model_repeats_and_cycles_on_its_own_timer():
+    clock = FakeClock()
+    start = clock.now
+    model = Sc10Model(clock=clock)
+    for command in ("mode=4", "open=100", "shut=50", "rep=2", "ens"):
+        model.handle(command)
+    for _ in range(40):  # 0.4 s in 10 ms ticks
+        clock.now += 0.01
+        model.advance()
+    assert model.openings == [
+        (start, pytest.approx(start + 0.1)),
+        (pytest.approx(start + 0.15), pytest.approx(start + 0.25)),
+    ]
+    assert not model.enabled  # two repeats, then done
+    model.handle("mode=2")  # auto: open and shut until the enable is toggled off
+    model.handle("ens")
+    for _ in range(40):
+        clock.now += 0.01
+        model.advance()
+    assert len(model.openings) == 2 + 3 and model.enabled
+    model.handle("ens")
+    assert not model.enabled and not model.beam.open
