@@ -162,9 +162,8 @@ class Settings(BaseSettings):
         return init_settings, env_settings, dotenv_settings, toml, file_secret_settings
 
     def resolved_database_url(self) -> str:
-        from app.db.engine import default_url
-
-        return self.database_url or default_url(self.data_dir)
+        """The registry's URL: ``LCN_DATABASE_URL``, else the embedded SQLite file in the data folder."""
+        return self.database_url or f"sqlite:///{Path(self.data_dir).resolve() / 'registry.sqlite3'}"
 
     def run_dir(self, run_id: int) -> Path:
         """A run's folder (policies, checkpoints, history, log): the one place it is spelled."""

@@ -7,11 +7,12 @@ import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from fastapi import FastAPI
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
+from sqlalchemy.orm import Session, sessionmaker
 
 import lcn_core
 from app.api import analyses, curricula, evaluations, health, jobs, policies, rig, runs, session, sweeps
@@ -25,7 +26,10 @@ from app.jobs.runner import JobRunner
 from app.rig_service import RigService, open_rig
 from app.viz import proxy
 from lcn_core.errors import ConfigError
-from lcn_core.rig.apt.kdc101 import RigError
+from lcn_core.rig.errors import RigError
+
+if TYPE_CHECKING:
+    from app.viz.service import DashboardViz
 
 FRONTEND_DIR = Path(__file__).resolve().parent.parent / "frontend_static"
 log = logging.getLogger("lcn.app")
@@ -38,7 +42,9 @@ Every endpoint but `/health` and the login page needs the access token (`lcn ser
 """
 
 
-def open_rig_service(settings: Settings, factory) -> tuple[RigService | None, str | None]:
+def open_rig_service(
+    settings: Settings, factory: sessionmaker[Session]
+) -> tuple[RigService | None, str | None]:
     """The rig service, or None and why (the server still starts: runs and data stay reachable)."""
     try:
         rig = open_rig(settings)
@@ -50,7 +56,9 @@ def open_rig_service(settings: Settings, factory) -> tuple[RigService | None, st
     return RigService(rig, factory, lease_s=settings.rig_lease_s), None
 
 
-async def start_viz(app: FastAPI, settings: Settings, factory) -> tuple[Any, str | None]:
+async def start_viz(
+    app: FastAPI, settings: Settings, factory: sessionmaker[Session]
+) -> tuple[DashboardViz | None, str | None]:
     """The viser scene, or None and why (the API works without it)."""
     if not settings.viser:
         return None, "it is switched off (LCN_VISER=false)"
@@ -78,10 +86,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             interrupted = repository.mark_interrupted(db)
         if interrupted:
             log.warning("runs left running by a stopped server are now interrupted: %s", interrupted)
-        app.state.registry = factory
+        app.state.factory = factory
         app.state.jobs = JobRunner(settings, factory)
         app.state.jobs.start()
         app.state.rig, app.state.rig_error = open_rig_service(settings, factory)
+        if app.state.rig is not None:  # closed loops run on the rig service's thread, not a worker
+            app.state.jobs.run_elsewhere("deploy", app.state.rig.cancel_deploy)
         app.state.viz, app.state.viz_error = await start_viz(app, settings, factory)
         yield
         if app.state.rig is not None:  # the rig first: laser off and axes stopped before the rest

@@ -11,6 +11,7 @@ from __future__ import annotations
 import secrets
 import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
@@ -20,13 +21,16 @@ from sqlalchemy.orm import Session, sessionmaker
 from app.config import Settings
 from app.db import repository
 from lcn_core.errors import ConfigError
-from lcn_core.rig.apt.kdc101 import RigError
-from lcn_core.rig.laser import RigRefused
+from lcn_core.rig.errors import RigError, RigRefused
+from lcn_core.rig.hardware import HardwareRig
+from lcn_core.rig.laser import LaserSource
+from lcn_core.rig.rig import PoseSource, Rig
+from lcn_core.rig.state import FireResult, RigState
+from lcn_core.rig.status import RigStatus
+from lcn_core.rig.twin import SimulatedRig
+from lcn_core.workspace import RobotPose
 
-NEEDS_LEASE = {"arm", "goto", "jog", "fire", "home", "reset", "reset_robot"}
 DASHBOARD_HOLDER = "dashboard"  # the browser panel's tabs and its viser scene: one operator
-MAKE_SAFE = {"disarm", "stop", "estop"}  # no lease, never queued, and they end a closed-loop run
-COMMANDS = NEEDS_LEASE | MAKE_SAFE
 HARDWARE_STAGE = 4  # a real robot has all the thesis's randomness
 
 
@@ -44,7 +48,7 @@ class Lease:
         return max(0.0, self.expires_at - time.monotonic())
 
 
-def open_laser(settings: Settings) -> Any:
+def open_laser(settings: Settings) -> LaserSource:
     """The beam gate the settings name (``LCN_LASER``, ``LCN_LASER_PORT``)."""
     kind = settings.laser or ("simulated" if settings.rig == "simulated" else None)
     if kind is None:
@@ -68,13 +72,13 @@ def open_laser(settings: Settings) -> Any:
     return SerialLaser(settings.laser_port)
 
 
-def open_rig(settings: Settings) -> Any:
+def open_rig(settings: Settings) -> Rig | None:
     """The rig the settings name, connected; None for ``rig = "none"``."""
     if settings.rig == "none":
         return None
     laser = open_laser(settings)
     if settings.rig == "simulated":
-        from lcn_core.rig.rig import SimulatedRig
+        from lcn_core.rig.twin import SimulatedRig
 
         urls = (
             (settings.rig_x_port, settings.rig_y_port)
@@ -94,7 +98,6 @@ def open_rig(settings: Settings) -> Any:
             time_scale=settings.rig_time_scale,
             laser=laser,
         )
-    from lcn_core.rig.rig import HardwareRig
 
     if not (settings.rig_x_port and settings.rig_y_port):
         raise ConfigError("rig", "a hardware rig needs LCN_RIG_X_PORT and LCN_RIG_Y_PORT")
@@ -107,7 +110,7 @@ def open_rig(settings: Settings) -> Any:
     )
 
 
-def hardware_pose_source(settings: Settings) -> Any:
+def hardware_pose_source(settings: Settings) -> PoseSource:
     """Where a hardware rig sees the robot: our tracker on a camera, or the thesis's vision link."""
     if settings.rig_pose == "none":
         return lambda: None
@@ -128,7 +131,7 @@ def hardware_pose_source(settings: Settings) -> Any:
 
 
 class RigService:
-    def __init__(self, rig: Any, factory: sessionmaker[Session], lease_s: float = 30.0) -> None:
+    def __init__(self, rig: Rig, factory: sessionmaker[Session], lease_s: float = 30.0) -> None:
         self.rig = rig
         self.factory = factory
         self.lease_s = lease_s
@@ -160,13 +163,13 @@ class RigService:
                 current.expires_at = now + self.lease_s
                 return current
             self.lease = Lease(secrets.token_urlsafe(16), holder, now + self.lease_s)
-            self._audit(holder, "lease", {}, "granted")
+            self.audit(holder, "lease", {}, "granted")
             return self.lease
 
     def release(self, lease_id: str | None) -> None:
         with self._lock:
             if self.lease is not None and self.lease.lease_id == lease_id:
-                self._audit(self.lease.holder, "lease", {}, "released")
+                self.audit(self.lease.holder, "lease", {}, "released")
                 self.lease = None
 
     def _holder(self, lease_id: str | None) -> str:
@@ -185,47 +188,81 @@ class RigService:
             lease.expires_at = time.monotonic() + self.lease_s
             return lease.holder
 
-    # -- commands -----------------------------------------------------------------------------
-    def run(
-        self, command: str, lease_id: str | None, actor: str, timeout: float = 60.0, **arguments: Any
+    # -- commands: one method each, all through _execute (lease check and audit in one place) ---
+    def arm(self, lease_id: str | None, actor: str) -> None:
+        return self._execute("arm", lease_id, actor, {}, lambda rig: rig.arm())
+
+    def goto(self, lease_id: str | None, actor: str, x_mm: float, y_mm: float) -> float:
+        """Aim the spot at (x, y) mm; the settle time in ms."""
+        arguments = {"x_mm": x_mm, "y_mm": y_mm}
+        return self._execute("goto", lease_id, actor, arguments, lambda rig: rig.goto(x_mm, y_mm))
+
+    def jog(self, lease_id: str | None, actor: str, dx_mm: float, dy_mm: float) -> float:
+        arguments = {"dx_mm": dx_mm, "dy_mm": dy_mm}
+        return self._execute("jog", lease_id, actor, arguments, lambda rig: rig.jog(dx_mm, dy_mm))
+
+    def fire(self, lease_id: str | None, actor: str, leg: int, duration_s: float) -> FireResult:
+        """The thesis's ``set_k``: aim at leg ``leg`` (1, 2, 3), settle, laser on for ``duration_s``."""
+        arguments = {"leg": leg, "duration_s": duration_s}
+        return self._execute("fire", lease_id, actor, arguments, lambda rig: rig.fire(leg, duration_s))
+
+    def home(self, lease_id: str | None, actor: str) -> list[float]:
+        return self._execute("home", lease_id, actor, {}, lambda rig: rig.home())
+
+    def reset(self, lease_id: str | None, actor: str) -> None:
+        return self._execute("reset", lease_id, actor, {}, lambda rig: rig.reset())
+
+    def reset_robot(self, lease_id: str | None, actor: str) -> RobotPose:
+        """The twin's robot back at its start pose."""
+        return self._execute(
+            "reset_robot",
+            lease_id,
+            actor,
+            {},
+            lambda rig: RigStatus.completed("reset_robot", rig.reset_robot()),
+        )
+
+    # making safe: no lease, never queued, and each ends a closed loop (its fire is cancelled too)
+    def disarm(self, actor: str) -> None:
+        return self._execute("disarm", None, actor, {}, lambda rig: rig.disarm(), makes_safe=True)
+
+    def stop(self, actor: str) -> None:
+        return self._execute("stop", None, actor, {}, lambda rig: rig.stop(), makes_safe=True)
+
+    def estop(self, actor: str) -> None:
+        return self._execute("estop", None, actor, {}, lambda rig: rig.estop(), makes_safe=True)
+
+    def _execute(
+        self,
+        command: str,
+        lease_id: str | None,
+        actor: str,
+        arguments: dict[str, Any],
+        start: Callable[[Rig], RigStatus],
+        makes_safe: bool = False,
+        timeout: float = 60.0,
     ) -> Any:
-        """Run ``command`` and wait for it; every outcome is audited."""
-        if command not in COMMANDS:
-            raise ConfigError("command", f"must be one of {sorted(COMMANDS)}; got {command!r}")
+        """Check the lease (unless it makes the rig safe), start the command, wait for it, and
+        audit the outcome, refusals included."""
         who = actor
-        if command in MAKE_SAFE:
-            self._deploy_stop.set()  # a closed loop ends with the stop (its fire is cancelled too)
+        if makes_safe:
+            self._deploy_stop.set()
         try:
-            if command in NEEDS_LEASE:
+            if not makes_safe:
                 who = self._holder(lease_id)
-            result = self._dispatch(command, arguments).wait(timeout)
+            result = start(self.rig).wait(timeout)
         except (RigError, ConfigError) as error:
-            self._audit(who, command, arguments, f"{type(error).__name__}: {error}"[:200])
+            self.audit(who, command, arguments, f"{type(error).__name__}: {error}"[:200])
             raise
-        self._audit(who, command, arguments, "ok")
+        self.audit(who, command, arguments, "ok")
         return result
 
-    def _dispatch(self, command: str, arguments: dict[str, Any]) -> Any:
-        rig = self.rig
-        if command == "reset_robot":
-            if not hasattr(rig, "reset_robot"):
-                raise RigRefused("only the simulated rig has a robot to put back")
-            from lcn_core.rig.rig import completed_status
-
-            return completed_status("reset_robot", rig.reset_robot())
-        if command == "fire":
-            return rig.fire(arguments["leg"], arguments["duration_s"])
-        if command == "goto":
-            return rig.goto(arguments["x_mm"], arguments["y_mm"])
-        if command == "jog":
-            return rig.jog(arguments["dx_mm"], arguments["dy_mm"])
-        return getattr(rig, command)()
-
-    def _audit(self, actor: str, command: str, arguments: dict[str, Any], result: str) -> None:
+    def audit(self, actor: str, command: str, arguments: dict[str, Any], result: str) -> None:
+        """Append to the registry's audit log (append-only)."""
         with self.factory.begin() as session:
             repository.append_audit(session, actor, command, arguments, result)
 
-    # -- closed-loop runs ("deploy" jobs) ------------------------------------------------------
+    # -- the closed loop (app/jobs/deploy.py): at most one holds the rig ------------------------
     def deploying(self) -> bool:
         return self._deploy is not None and self._deploy.is_alive()
 
@@ -250,119 +287,34 @@ class RigService:
         with self._lock:
             self._deploy_claimed = False
 
-    def start_deploy(self, run_id: int, job: dict[str, Any], policy: Any, holder: str) -> None:
-        """Run ``job`` (episodes of the closed loop) on the rig, in a thread of this server: the
-        rig service owns the hardware, so deploy runs never go to a worker process."""
+    def start_deploy(
+        self, run_id: int, holder: str, job: Callable[[threading.Event], None], arguments: dict[str, Any]
+    ) -> None:
+        """Run the claimed closed loop ``job`` on a thread of this server, with the stop event
+        that every stop, e-stop and disarm sets."""
         with self._lock:
             self._deploy_stop = threading.Event()
             self._deploy_run = run_id
-            self._audit(holder, "deploy", {"run_id": run_id, **job}, "started")
+            self.audit(holder, "deploy", {"run_id": run_id, **arguments}, "started")
             self._deploy = threading.Thread(
-                target=self._deploy_loop,
-                args=(run_id, job, policy, holder),
-                name=f"deploy-{run_id}",
-                daemon=True,
+                target=job, args=(self._deploy_stop,), name=f"deploy-{run_id}", daemon=True
             )
             self._deploy.start()
             self._deploy_claimed = False
 
     def cancel_deploy(self, run_id: int) -> bool:
-        if self._deploy_run == run_id and self._deploy is not None and self._deploy.is_alive():
+        if self._deploy_run == run_id and self.deploying():
             self._deploy_stop.set()
             return True
         return False
-
-    def _deploy_loop(self, run_id: int, job: dict[str, Any], policy: Any, holder: str) -> None:
-        from lcn_core.rig.closed_loop import ClosedLoop
-        from lcn_core.rl.evaluation import EvalResult, wilson_interval
-        from lcn_core.sim.config import make_config
-
-        rig, stop = self.rig, self._deploy_stop
-        transform = rig.workspace
-        stage = self.stage
-        loop = ClosedLoop(
-            rig,
-            policy,
-            transform=transform,
-            config=make_config(stage=stage),
-            fire_duration_s=job["fire_duration_s"],
-            frame_period_s=job["frame_period_s"],
-            should_stop=stop.is_set,
-        )
-        outcomes = []
-        try:
-            with self.factory.begin() as session:
-                repository.mark_running(session, run_id, f"rig-service:{threading.get_ident()}")
-            targets = job["targets"] or []
-            for episode in range(job["episodes"]):
-                if stop.is_set():
-                    break
-                target = tuple(targets[episode % len(targets)]) if targets else None
-                if hasattr(rig, "reset_robot"):
-                    rig.reset_robot(job["seed"] + episode, target_mm=target)
-                pose = rig.observe()
-                target = target or (pose.target if pose is not None else None)
-                if target is None:
-                    raise RigRefused("no target: give targets, or show a target marker to the camera")
-                outcome = loop.run_episode(target, job["max_steps"])
-                outcomes.append(outcome)
-                with self.factory.begin() as session:
-                    if outcome.records:
-                        repository.add_trajectory(
-                            session,
-                            outcome.rows(),
-                            transform.to_sim(*target),
-                            stage,
-                            job["max_steps"],
-                            run_id=run_id,
-                        )
-                    for record in outcome.records:
-                        if record.action is not None:
-                            fired = {"episode": episode, "step": record.step, "leg": record.action + 1}
-                            repository.append_audit(session, holder, "fire", fired, f"deploy run {run_id}")
-                    repository.heartbeat(session, run_id)
-                if outcome.outcome == "fault":
-                    raise RigError(outcome.detail)
-                if outcome.outcome == "stopped":
-                    stop.set()
-                    break
-            successes = sum(o.success for o in outcomes)
-            if outcomes:
-                low, high = wilson_interval(successes, len(outcomes))
-                steps = [o.steps for o in outcomes if o.success]
-                result = EvalResult(
-                    job["max_steps"],
-                    len(outcomes),
-                    successes / len(outcomes),
-                    low,
-                    high,
-                    sum(steps) / len(steps) if steps else float("nan"),
-                    0.0,
-                    sum(o.outcome == "boundary" for o in outcomes) / len(outcomes),
-                    sum(o.outcome == "step limit" for o in outcomes) / len(outcomes),
-                )
-                with self.factory.begin() as session:
-                    repository.add_evaluation(
-                        session, result, job["policy"], {"rig": rig.kind}, run_id, job["policy_id"]
-                    )
-            status = "cancelled" if stop.is_set() else "succeeded"
-            with self.factory.begin() as session:
-                repository.finish_run(session, run_id, status, exit_code=0)
-        except Exception as error:  # the run records why; the laser is already off (ClosedLoop)
-            rig.stop()
-            with self.factory.begin() as session:
-                repository.finish_run(session, run_id, "failed", error=f"{type(error).__name__}: {error}")
-        finally:
-            self._audit(holder, "deploy", {"run_id": run_id}, f"ended after {len(outcomes)} episodes")
 
     @property
     def stage(self) -> int:
         """The randomness stage a policy on this rig is resolved and scored for: the twin's own,
         and for a real robot the thesis's full randomness (4)."""
-        env = getattr(self.rig, "env", None)
-        return env.config.stage if env is not None else HARDWARE_STAGE
+        return self.rig.stage if isinstance(self.rig, SimulatedRig) else HARDWARE_STAGE
 
-    def state(self) -> Any:
+    def state(self) -> RigState:
         return self.rig.state()
 
     def make_safe(self, reason: str) -> None:

@@ -24,7 +24,7 @@ log = logging.getLogger("lcn.server")
 
 def make_rig_safe(app: Any, reason: str) -> bool:
     """E-stop the app's rig now; True when it was done within SAFE_WITHIN_S."""
-    service = getattr(app.state, "rig", None)
+    service = app.state.rig
     if service is None:
         return True
     worker = threading.Thread(target=service.make_safe, args=(reason,), name="rig-make-safe", daemon=True)

@@ -20,9 +20,11 @@ import time
 
 import numpy as np
 
-from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model, Kdc101TcpServer, profile_duration
+from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model
+from lcn_core.rig.apt.emulator_transports import Kdc101TcpServer
 from lcn_core.rig.apt.kdc101 import PACE_S, Kdc101
-from lcn_core.rig.rig import SimulatedRig
+from lcn_core.rig.apt.motion_profile import profile_duration
+from lcn_core.rig.twin import SimulatedRig
 
 
 def fire_latencies(fires: int) -> tuple[np.ndarray, np.ndarray]:

@@ -37,7 +37,8 @@ import httpx
 import numpy as np
 
 from lcn_core.rig.apt.codec import MsgId
-from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model, Kdc101TcpServer
+from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model
+from lcn_core.rig.apt.emulator_transports import Kdc101TcpServer
 from lcn_core.rig.shutter.emulator import LineTcpServer
 from lcn_core.rig.shutter.sc10_model import Sc10Model
 from lcn_core.rig.steering import LinearSteering

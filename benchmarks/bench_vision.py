@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 
 from lcn_core.rig.closed_loop import ClosedLoop
-from lcn_core.rig.rig import SimulatedRig
+from lcn_core.rig.twin import SimulatedRig
 from lcn_core.rl.policies import resolve_policy
 from lcn_core.sim.config import make_config
 from lcn_core.vision.calibration import calibrate

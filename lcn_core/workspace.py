@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Any
 
+GRID_PITCH_MM = 9.3053  # the calibration dot grid's spacing (docs/thesis.md, "The rig": camera)
+
 
 @dataclass(frozen=True)
 class RobotPose:

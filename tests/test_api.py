@@ -237,7 +237,7 @@ def test_validate_and_describe_curricula(queue_only):
     }
     assert [s["stage"] for s in api.get("/api/curricula/thesis").json()["stages"]] == [1, 2, 3, 4]
     assert api.get("/api/curricula/nope").status_code == 404
-    schema = api.get("/api/curricula/schema").json()
+    schema = api.get("/api/runs/schema").json()
     assert "curriculum_spec" in schema["properties"] and "StageSpec" in schema["$defs"]
 
     spec = {
@@ -247,18 +247,18 @@ def test_validate_and_describe_curricula(queue_only):
         },
         "dqn": {"lr": 0.002, "network": {"hidden": [32]}},
     }
-    checked = api.post("/api/curricula/validate", json=spec).json()
+    checked = api.post("/api/runs/validate", json=spec).json()
     assert checked["valid"] and checked["resolved"]["dqn"]["lr"] == 0.002
     assert checked["resolved"]["dqn"]["network"] == {"kind": "mlp", "hidden": [32], "normalize_obs": True}
     assert [s["stage"] for s in checked["resolved"]["curriculum"]["stages"]] == [1, 3]
 
     overridden = api.post(
-        "/api/curricula/validate", json={"curriculum": "thesis", "stage_overrides": {"0": {"episodes": 7}}}
+        "/api/runs/validate", json={"curriculum": "thesis", "stage_overrides": {"0": {"episodes": 7}}}
     ).json()
     assert [s["episodes"] for s in overridden["resolved"]["curriculum"]["stages"]] == [7, 1200, 2000, 4500]
 
     def rewards(body):
-        resolved = api.post("/api/curricula/validate", json=body).json()["resolved"]
+        resolved = api.post("/api/runs/validate", json=body).json()["resolved"]
         return [s["reward"] for s in resolved["curriculum"]["stages"]]
 
     # one stage learns from its preset's reward; a curriculum names its own; `reward` overrides both
@@ -532,7 +532,7 @@ def test_an_artifact_path_outside_the_data_directory_is_never_served(tmp_path):
     outside = tmp_path.parent / f"{tmp_path.name}-secret.txt"
     outside.write_text("not for download")
     with client_for(Settings(data_dir=tmp_path / "data", token=TOKEN, run_jobs=False)) as api:
-        with api.app.state.registry.begin() as session:
+        with api.app.state.factory.begin() as session:
             run = repository.create_run(session, "train", "planted", {"job": "train"})
             for path in (str(outside), f"../{outside.name}"):
                 session.add(

@@ -249,6 +249,7 @@ def test_an_analysis_never_reads_a_file_outside_the_data_directory(tmp_path):
     from app.config import Settings
     from app.db import repository
     from app.db.session import open_registry
+    from app.jobs.specs import from_registry
     from app.jobs.worker import run_analysis
 
     data = tmp_path / "data"
@@ -264,7 +265,9 @@ def test_an_analysis_never_reads_a_file_outside_the_data_directory(tmp_path):
     }
     with factory.begin() as session:
         run_id = repository.create_run(session, "analysis", "planted", job, status="running").id
-    assert run_analysis(factory, run_id, job, data / "runs" / "x", data, SimpleNamespace()) == 1
+    assert (
+        run_analysis(factory, run_id, from_registry(job), data / "runs" / "x", data, SimpleNamespace()) == 1
+    )
     with factory.begin() as session:
         run = repository.get_run(session, run_id)
         assert run.status == "failed" and "inside the data directory" in run.error

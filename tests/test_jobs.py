@@ -58,8 +58,8 @@ def wait_until(predicate, runner: JobRunner | None, timeout: float = 90.0) -> No
 def test_bad_job_configs_are_rejected_before_queueing(jobs):
     for config, message in [
         ({"preset": "turbo"}, "preset: must be one of"),
-        ({"stage": 1, "steps": -5}, "max_env_steps: must be a whole number"),
-        ({"stage": 9}, "stage: must be one of 1, 2, 3, 4"),
+        ({"stage": 1, "steps": -5}, "steps: must be >= 1; got -5"),
+        ({"stage": 9}, "stage: must be one of 1, 2, 3 or 4; got 9"),
         ({"speed": "max"}, "speed: is not a training job setting"),
     ]:
         with pytest.raises(ConfigError, match=message):
@@ -188,7 +188,7 @@ def test_an_evaluation_job_records_its_results(jobs):
 
     with pytest.raises(ConfigError, match="policy: no such file"):
         jobs.submit({"job": "evaluate", "policy": "missing.pt"})
-    with pytest.raises(ConfigError, match="max_steps: must be a whole number"):
+    with pytest.raises(ConfigError, match=r"max_steps\.0: must be >= 1; got 0"):
         jobs.submit({"job": "evaluate", "policy": "greedy", "max_steps": [0]})
     run_id = jobs.submit({"job": "evaluate", "policy": "greedy:40", "episodes": 3000, "max_steps": [20, 50]})
     assert jobs.wait_for(run_id, ("succeeded", "failed")) == "succeeded"

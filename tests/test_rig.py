@@ -12,22 +12,19 @@ import pytest
 from lcn_core.errors import ConfigError
 from lcn_core.rig.apt import codec
 from lcn_core.rig.apt.codec import FrameReader, MsgId
-from lcn_core.rig.apt.emulator import (
-    Kdc101Config,
-    Kdc101Model,
-    Kdc101TcpServer,
-    profile_duration,
-    register_emulator,
-)
-from lcn_core.rig.apt.kdc101 import DeviceError, Disconnected, Kdc101, RigError, RigTimeout
+from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model
+from lcn_core.rig.apt.emulator_transports import Kdc101TcpServer, register_emulator
+from lcn_core.rig.apt.kdc101 import DeviceError, Kdc101
+from lcn_core.rig.apt.motion_profile import profile_duration
 from lcn_core.rig.apt.units import AxisScale
-from lcn_core.rig.laser import Interlock, RigRefused, SimulatedLaser
-from lcn_core.rig.rig import SimulatedRig
+from lcn_core.rig.errors import Disconnected, RigError, RigRefused, RigTimeout
+from lcn_core.rig.laser import Interlock, SimulatedLaser
 from lcn_core.rig.shutter.emulator import LineTcpServer
 from lcn_core.rig.shutter.emulator import register_emulator as register_gate
 from lcn_core.rig.shutter.line_laser import SerialLaser
 from lcn_core.rig.shutter.line_model import LineLaserModel
 from lcn_core.rig.steering import FittedSteering, LinearSteering
+from lcn_core.rig.twin import SimulatedRig
 from tests.serving import free_port
 
 GOLDEN = [
@@ -450,7 +447,7 @@ def test_a_fire_while_disarmed_moves_nothing(twin):
 
 
 def test_the_hardware_rig_composes_real_drivers_laser_and_pose_source():
-    from lcn_core.rig.rig import HardwareRig
+    from lcn_core.rig.hardware import HardwareRig
     from lcn_core.workspace import RobotPose
 
     servers = [

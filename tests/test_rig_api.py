@@ -35,7 +35,7 @@ def api(tmp_path):
 
 
 def audit(api) -> list[tuple[str, str, str]]:
-    with api.app.state.registry() as session:
+    with api.app.state.factory() as session:
         rows = session.scalars(sql_select(AuditEntry).order_by(AuditEntry.id)).all()
         return [(row.actor, row.command, row.result) for row in rows]
 

@@ -10,10 +10,11 @@ import pytest
 
 from lcn_core.rig.apt import codec
 from lcn_core.rig.apt.codec import MsgId
-from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model, register_emulator
-from lcn_core.rig.apt.kdc101 import Kdc101, RigTimeout
-from lcn_core.rig.laser import RigCancelled
-from lcn_core.rig.rig import SimulatedRig
+from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model
+from lcn_core.rig.apt.emulator_transports import register_emulator
+from lcn_core.rig.apt.kdc101 import Kdc101
+from lcn_core.rig.errors import RigCancelled, RigTimeout
+from lcn_core.rig.twin import SimulatedRig
 
 
 @pytest.fixture

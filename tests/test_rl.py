@@ -356,15 +356,15 @@ def test_lcn_train_eval_and_oracle(tmp_path):
     [
         (("train", "--preset", "turbo"), "argument --preset: invalid choice"),
         (("train", "--reward", "generous"), "argument --reward: invalid choice"),
-        (("train", "--stage", "1", "--steps", "-5"), "max_env_steps: must be a whole number in [1, inf]"),
-        (("train", "--stage", "1", "--episodes", "0"), "max_episodes: must be a whole number in [1, inf]"),
+        (("train", "--stage", "1", "--steps", "-5"), "steps: must be >= 1; got -5"),
+        (("train", "--stage", "1", "--episodes", "0"), "episodes: must be >= 1; got 0"),
         (
             ("train", "--curriculum", "thesis", "--stage", "2"),
-            "curriculum: give either --curriculum or --stage",
+            "curriculum: give one of stage, curriculum or curriculum_spec",
         ),
         (("eval", "greedy:wide"), "greedy:THRESHOLD needs a number"),
         (("eval", "nothing-here.pt"), "policy: no such file"),
-        (("eval", "greedy", "--episodes", "0"), "episodes: must be a whole number"),
+        (("eval", "greedy", "--episodes", "0"), "episodes: must be >= 1; got 0"),
     ],
 )
 def test_bad_training_and_eval_arguments_exit_2(args, message):

@@ -10,8 +10,8 @@ import time
 import pytest
 
 from lcn_core.errors import ConfigError
-from lcn_core.rig.apt.kdc101 import RigError
-from lcn_core.rig.laser import Interlock, RigRefused
+from lcn_core.rig.errors import RigError, RigRefused
+from lcn_core.rig.laser import Interlock
 from lcn_core.rig.shutter.emulator import LineTcpServer, register_emulator
 from lcn_core.rig.shutter.line_laser import SerialLaser
 from lcn_core.rig.shutter.line_model import LineLaserModel

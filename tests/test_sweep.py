@@ -293,7 +293,7 @@ def test_lcn_sweep_checks_the_spec_and_queues_it(tmp_path, monkeypatch, capsys):
     bad.write_text(json.dumps({"base": TINY, "grid": {"seed": "0, 1"}}))
     with pytest.raises(SystemExit) as exited:
         main(["sweep", str(bad)])
-    assert exited.value.code == 2 and "grid.seed: must be a non-empty list" in capsys.readouterr().err
+    assert exited.value.code == 2 and "grid.seed: must be a list of values" in capsys.readouterr().err
     assert not (tmp_path / "data").exists()  # refused before anything was written
     spec = tmp_path / "sweep.toml"
     spec.write_text(

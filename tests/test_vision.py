@@ -14,7 +14,7 @@ import pytest
 
 from lcn_core.errors import ConfigError
 from lcn_core.rig.closed_loop import ClosedLoop, EdgeRule, observation
-from lcn_core.rig.rig import SimulatedRig
+from lcn_core.rig.twin import SimulatedRig
 from lcn_core.rig.vision_link import REPLY, VisionLinkController, VisionLinkPeer, encode_pose
 from lcn_core.vision.calibration import Calibration, CalibrationError, calibrate
 from lcn_core.vision.synthetic import SyntheticCamera
@@ -344,9 +344,10 @@ def test_a_tracked_pose_source_stamps_the_frame_time(tmp_path):
 
 
 def test_a_hardware_rig_can_see_through_the_vision_link():
-    from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model, Kdc101TcpServer
+    from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model
+    from lcn_core.rig.apt.emulator_transports import Kdc101TcpServer
+    from lcn_core.rig.hardware import HardwareRig
     from lcn_core.rig.laser import SimulatedLaser
-    from lcn_core.rig.rig import HardwareRig
 
     servers = [
         Kdc101TcpServer(Kdc101Model(Kdc101Config(serial=s, start_mm=6.0))).start()

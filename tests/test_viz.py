@@ -16,10 +16,11 @@ from starlette.websockets import WebSocketDisconnect
 from app.config import Settings
 from app.db import repository
 from app.main import create_app
+from app.rig_service import RigService
 from app.viz.geometry import SceneFrame, ray_hits_floor
 from app.viz.panel import running_mean
 from app.viz.scene import CAMERA_PX_PER_MM, top_down_view
-from lcn_core.rig.rig import SimulatedRig
+from lcn_core.rig.twin import SimulatedRig
 from lcn_core.rl.trainer import EpisodeRecord
 from lcn_core.vision.synthetic import SyntheticCamera
 
@@ -109,18 +110,18 @@ def test_the_scene_follows_the_rig(api):
 def test_viser_controls_share_the_dashboard_lease_and_refuse_in_words(api):
     panel = api.app.state.viz.panel
     headers = dashboard_lease(api)  # the panel page holds the lease ...
-    assert panel.command(None, "arm")  # ... and the viser scene joins it
-    assert panel.command(None, "fire", leg=1, duration_s=0.05)
+    assert panel.command(None, "arm", RigService.arm)  # ... and the viser scene joins it
+    assert panel.command(None, "fire", RigService.fire, leg=1, duration_s=0.05)
     assert panel.last_message == "fire ok: hit left"
     assert api.get("/api/rig").json()["lease_holder"] == "dashboard"
     assert api.post("/api/rig/fire", json={"leg": 2, "duration_s": 0.05}, headers=headers).status_code == 200
 
     api.delete("/api/rig/lease", headers=headers)
     api.post("/api/rig/lease", json={"holder": "alice"})  # somebody else takes control
-    assert not panel.command(None, "fire", leg=2, duration_s=0.05)
+    assert not panel.command(None, "fire", RigService.fire, leg=2, duration_s=0.05)
     assert panel.last_message.startswith("fire refused: 'alice' controls the rig")
     assert api.get("/api/rig").json()["fires"] == 2  # nothing fired
-    assert panel.command(None, "estop")  # making the rig safe needs no lease
+    assert panel.making_safe(None, "estop", RigService.estop)  # making the rig safe needs no lease
     assert api.get("/api/rig").json()["interlock"] == "estopped"
 
 
@@ -134,7 +135,7 @@ def test_a_click_on_the_scene_aims_the_laser(api):
 
 
 def test_replay_steps_the_ghost_through_a_recorded_episode(api):
-    factory = api.app.state.registry
+    factory = api.app.state.factory
     rows = [
         {"step": i, "x": 250.0 + 10 * i, "y": 250.0, "a": -90.0, "action": 1, "reward": -1.0}
         for i in range(6)
@@ -180,7 +181,7 @@ def test_launch_a_curriculum_from_the_viser_panel(api):
 
 
 def test_the_curves_show_reward_its_average_and_q0(api):
-    factory = api.app.state.registry
+    factory = api.app.state.factory
     episodes = [
         EpisodeRecord(i, 1, float(i), 5, False, "truncated", float(i), 0.5 * i, 0.1, 5 * (i + 1), 0.1 * i)
         for i in range(12)

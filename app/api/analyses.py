@@ -29,7 +29,8 @@ from fastapi.responses import FileResponse, Response
 
 from app.api.deps import AppSettings, Registry, RunId, Runner, visible_run
 from app.api.errors import Invalid, NotFound, responses
-from app.api.schemas import AnalysisLaunch, AnalysisOut, RunOut, UploadOut
+from app.api.schemas.analyses import AnalysisLaunch, AnalysisOut, UploadOut
+from app.api.schemas.runs import RunOut
 from app.api.views import run_out, run_summary
 from app.config import Settings
 from app.db import repository
@@ -162,9 +163,8 @@ async def launch(body: AnalysisLaunch, runner: Runner, settings: AppSettings) ->
         if body.fps is None and not meta["fps"]:
             raise Invalid("fps: the video carries no frame rate: give fps")
     source = Path("uploads") / body.upload_id / meta["filename"]
-    job = {"job": "analysis", "source": str(source), **body.model_dump(exclude={"upload_id", "name", "tags"})}
     try:
-        run_id = runner.submit(job, name=body.name, tags=body.tags)
+        run_id = runner.submit(body.spec(str(source)), name=body.name, tags=body.tags)
     except ConfigError as error:
         raise Invalid(str(error)) from None
     with runner.session() as session:

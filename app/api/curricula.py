@@ -1,15 +1,12 @@
-"""Curricula and presets: what can be launched, its JSON schema, and a dry-run validation."""
+"""Curricula and presets: what a training run can be launched with."""
 
 from __future__ import annotations
-
-from typing import Any
 
 from fastapi import APIRouter
 from pydantic_core import to_jsonable_python
 
 from app.api.errors import NotFound, responses
-from app.api.schemas import CurriculumOut, PresetOut, RunLaunch, Validation
-from app.jobs.spec import training_job
+from app.api.schemas.curricula import CurriculumOut, PresetOut
 from lcn_core.rl.config import PRESET_REWARDS, PRESETS
 from lcn_core.rl.curriculum import CURRICULA
 
@@ -40,20 +37,6 @@ async def get_preset(name: str) -> PresetOut:
 @router.get("/api/curricula", response_model=list[CurriculumOut])
 async def list_curricula() -> list[CurriculumOut]:
     return [curriculum_out(name) for name in CURRICULA]
-
-
-@router.get("/api/curricula/schema")
-async def launch_schema() -> dict[str, Any]:
-    """The JSON schema of a launch request (``POST /api/runs``)."""
-    return RunLaunch.model_json_schema()
-
-
-@router.post("/api/curricula/validate", response_model=Validation, responses=responses(422))
-async def validate_launch(body: RunLaunch) -> Validation:
-    """Check a launch request as ``POST /api/runs`` would, and show every setting it resolves to,
-    without queuing anything."""
-    _, _, job = training_job(body.job_config())
-    return Validation(valid=True, kind="train", resolved=job["resolved"])
 
 
 @router.get("/api/curricula/{name}", response_model=CurriculumOut, responses=responses(404))

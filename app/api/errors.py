@@ -17,6 +17,7 @@ from pydantic import BaseModel, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from app.db.engine import RegistryUnavailable
+from app.jobs.errors import RunConflict
 from lcn_core.errors import ConfigError
 
 CODES = {
@@ -55,6 +56,10 @@ class ApiError(Exception):
         super().__init__(message)
         self.message = message
         self.fields = fields or []
+
+
+class Unauthorized(ApiError):
+    status = 401
 
 
 class NotFound(ApiError):
@@ -148,6 +153,10 @@ def install_error_handlers(app: FastAPI) -> None:
         return error_response(
             422, str(error), [FieldError(field=error.field, message=error.message, allowed=rule)]
         )
+
+    @app.exception_handler(RunConflict)
+    async def _run_conflict(_: Request, error: RunConflict) -> JSONResponse:
+        return error_response(409, str(error))
 
     @app.exception_handler(RequestValidationError)
     async def _validation(_: Request, error: RequestValidationError) -> JSONResponse:

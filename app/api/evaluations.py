@@ -9,15 +9,9 @@ from fastapi import APIRouter, Query
 
 from app.api.artifact_files import policy_file
 from app.api.deps import AppSettings, Index, Registry, RunId, Runner, visible_run
-from app.api.errors import FieldError, Invalid, responses
-from app.api.schemas import (
-    EvaluationLaunch,
-    EvaluationOut,
-    EvaluationResultOut,
-    RunOut,
-    RunPage,
-    TrajectoryOut,
-)
+from app.api.errors import responses
+from app.api.schemas.evaluations import EvaluationLaunch, EvaluationOut
+from app.api.schemas.runs import EvaluationResultOut, RunOut, RunPage, TrajectoryOut
 from app.api.trajectories import summaries, trajectory_out
 from app.api.views import run_out, run_page
 from app.db import repository
@@ -28,26 +22,10 @@ router = APIRouter(prefix="/api/evaluations", tags=["evaluations"], responses=re
 @router.post("", status_code=202, response_model=RunOut, responses=responses(404, 422))
 async def launch_evaluation(body: EvaluationLaunch, runner: Runner, settings: AppSettings) -> RunOut:
     """Queue an evaluation job: success rate with its 95 % interval per step limit."""
-    if (body.policy_id is None) == (body.baseline is None):
-        fields = [FieldError(field="policy_id", value=body.policy_id, message="give policy_id or baseline")]
-        raise Invalid("give exactly one of policy_id (a registry policy) or baseline", fields)
-    if body.target is not None and body.schedule is not None:
-        raise Invalid(
-            "give a target or a schedule, not both", [FieldError(field="target", message="or schedule")]
-        )
     with runner.session() as session:
         policy = body.baseline or policy_file(session, settings, body.policy_id)
-    job = {
-        "job": "evaluate",
-        "policy": policy,
-        "policy_id": body.policy_id,
-        **body.model_dump(
-            include={"stage", "schedule", "episodes", "max_steps", "seed", "forward_noise", "trajectories"}
-        ),
-        "target": list(body.target) if body.target is not None else None,
-    }
-    name = body.name or f"evaluate {'policy ' + str(body.policy_id) if body.policy_id else body.baseline}"
-    run_id = runner.submit(job, name=name, tags=body.tags)
+    spec = body.spec(policy)
+    run_id = runner.submit(spec, name=body.name or spec.default_name(), tags=body.tags)
     with runner.session() as session:
         return run_out(repository.get_run(session, run_id))
 

@@ -15,6 +15,7 @@ import orjson
 from fastapi import Request
 from sqlalchemy.orm import Session, sessionmaker
 
+from app.api.cache import RunAnswerCache
 from app.api.errors import NotFound
 from app.api.views import episode_out
 from app.db import repository
@@ -52,7 +53,7 @@ def _poll(factory: sessionmaker[Session], run_id: int, cursor: int) -> tuple[dic
 
 
 async def stream(
-    request: Request, factory: sessionmaker[Session], run_id: int, cursor: int
+    request: Request, factory: sessionmaker[Session], cache: RunAnswerCache, run_id: int, cursor: int
 ) -> AsyncIterator[str]:
     yield "retry: 2000\n\n"
     last_status: dict[str, Any] | None = None
@@ -61,7 +62,7 @@ async def stream(
         status, rows = _poll(factory, run_id, cursor)  # in the loop: see app.api.deps
         if status != last_status:
             if last_status is not None:  # a cached answer from before the change is stale now
-                request.app.state.run_cache.forget(run_id)
+                cache.forget(run_id)
             last_status = status
             yield format_event("status", {**status, "episodes": cursor}, cursor)
         for row in rows:

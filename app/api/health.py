@@ -8,7 +8,7 @@ from fastapi import APIRouter
 
 import lcn_core
 from app.api.errors import responses
-from app.api.schemas import VersionOut
+from app.api.schemas.service import VersionOut
 from app.db.repository import git_commit
 from lcn_core.sim import ENV_ID
 

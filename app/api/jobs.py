@@ -6,7 +6,7 @@ from fastapi import APIRouter
 
 from app.api.deps import AppSettings, Registry, Runner
 from app.api.errors import responses
-from app.api.schemas import JobsOut
+from app.api.schemas.service import JobsOut
 from app.db import repository
 
 router = APIRouter(tags=["jobs"], responses=responses(401))

@@ -10,7 +10,7 @@ from fastapi.responses import FileResponse
 from app.api.artifact_files import artifact_path
 from app.api.deps import AppSettings, ArtifactId, Registry
 from app.api.errors import NotFound, responses
-from app.api.schemas import ArtifactOut
+from app.api.schemas.runs import ArtifactOut
 from app.api.views import artifact_out
 from app.db import repository
 

@@ -10,15 +10,17 @@ missing rig a 503. Commands run on the rig's worker thread: the event loop only 
 from __future__ import annotations
 
 import asyncio
-import functools
+from collections.abc import Callable
 from dataclasses import asdict
-from typing import Annotated, Any
+from typing import Annotated, Any, TypeVar
 
-from fastapi import APIRouter, Header, Query, Request, Response
+from fastapi import APIRouter, Header, Query, Response
 from starlette.concurrency import run_in_threadpool
 
-from app.api.errors import Conflict, Invalid, Unavailable, responses
-from app.api.schemas import (
+from app.api.artifact_files import policy_file
+from app.api.deps import Actor, AppSettings, Factory, Registry, RigAfterBody, RigControl
+from app.api.errors import Conflict, Unavailable, responses
+from app.api.schemas.rig import (
     AuditOut,
     DeployLaunch,
     FireOut,
@@ -29,23 +31,18 @@ from app.api.schemas import (
     LeaseRequest,
     RigCommandOut,
     RigStateOut,
-    RunOut,
 )
-from app.api.security import AUTH_SCOPE_KEY
+from app.api.schemas.runs import RunOut
+from app.api.views import run_out
 from app.db import repository
-from app.rig_service import MAKE_SAFE, RigService
-from lcn_core.rig.apt.kdc101 import RigError
-from lcn_core.rig.laser import RigRefused
+from app.jobs import deploy
+from app.rig_service import RigService
+from lcn_core.rig.errors import RigError, RigRefused
+from lcn_core.sim.params import LEGS_BY_K
 
 router = APIRouter(prefix="/api/rig", tags=["rig"], responses=responses(401, 409, 422, 503))
 LeaseHeader = Annotated[str | None, Header(alias="X-Rig-Lease", max_length=64)]
-
-
-def rig_service(request: Request) -> RigService:
-    service = request.app.state.rig
-    if service is None:
-        raise Unavailable(f"no rig is connected: {request.app.state.rig_error}")
-    return service
+Result = TypeVar("Result")
 
 
 def state_out(service: RigService) -> RigStateOut:
@@ -72,45 +69,54 @@ def state_out(service: RigService) -> RigStateOut:
     )
 
 
-async def command(request: Request, name: str, lease_id: str | None, **arguments: Any) -> RigCommandOut:
-    service = rig_service(request)
-    actor = f"api ({request.scope.get(AUTH_SCOPE_KEY, '?')})"
+async def controlling(call: Callable[..., Result], *arguments: Any) -> Result:
+    """A controlling command on the shared thread pool: refusals are 409s, faults 503s."""
     try:
-        if name in MAKE_SAFE:  # its own threads: never queued behind the shared pool's requests
-            loop = asyncio.get_running_loop()
-            call = functools.partial(service.run, name, lease_id, actor, **arguments)
-            result = await loop.run_in_executor(service.safety_pool, call)
-        else:
-            result = await run_in_threadpool(service.run, name, lease_id, actor, **arguments)
+        return await run_in_threadpool(call, *arguments)
     except RigRefused as error:
         raise Conflict(str(error)) from None
     except RigError as error:
         raise Unavailable(f"rig fault: {error}") from None
-    fire = FireOut(**asdict(result)) if name == "fire" else None
-    return RigCommandOut(command=name, status="ok", fire=fire, state=state_out(service))
+
+
+async def making_safe(service: RigService, call: Callable[[str], None], actor: str) -> None:
+    """Disarm, stop, e-stop on the rig service's own threads: never queued behind requests."""
+    try:
+        await asyncio.get_running_loop().run_in_executor(service.safety_pool, call, actor)
+    except RigError as error:
+        raise Unavailable(f"rig fault: {error}") from None
+
+
+def reply(service: RigService, command: str, fire: FireOut | None = None) -> RigCommandOut:
+    return RigCommandOut(command=command, status="ok", fire=fire, state=state_out(service))
+
+
+@router.get("/legs", response_model=dict[int, str])
+async def leg_names() -> dict[int, str]:
+    """The legs by the thesis's k: what ``leg`` in ``POST /api/rig/fire`` means (no rig needed)."""
+    return LEGS_BY_K
 
 
 @router.get("", response_model=RigStateOut)
-async def rig_state(request: Request) -> RigStateOut:
+async def rig_state(service: RigControl) -> RigStateOut:
     """The interlock state, where the laser points, the robot's pose, the lease and recent events."""
-    return state_out(rig_service(request))
+    return state_out(service)
 
 
 @router.get("/audit", response_model=list[AuditOut])
 async def audit_log(
-    request: Request,
+    session: Registry,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
     before_id: Annotated[int | None, Query(ge=1, le=2**62)] = None,
 ) -> list[AuditOut]:
     """Every rig command, refused ones included, newest first (``before_id`` pages back)."""
-    with request.app.state.registry.begin() as session:
-        return [AuditOut.model_validate(e) for e in repository.audit_entries(session, limit, before_id)]
+    return [AuditOut.model_validate(e) for e in repository.audit_entries(session, limit, before_id)]
 
 
 @router.post("/lease", response_model=LeaseOut)
-async def take_lease(body: LeaseRequest, request: Request, lease_id: LeaseHeader = None) -> LeaseOut:
+async def take_lease(body: LeaseRequest, slot: RigAfterBody, lease_id: LeaseHeader = None) -> LeaseOut:
     """Take control of the rig (or renew your lease: send its X-Rig-Lease)."""
-    service = rig_service(request)
+    service = slot.get()
     try:
         lease = service.acquire(body.holder, lease_id, join=body.join)
     except RigRefused as error:
@@ -119,115 +125,106 @@ async def take_lease(body: LeaseRequest, request: Request, lease_id: LeaseHeader
 
 
 @router.delete("/lease", status_code=204)
-async def release_lease(request: Request, lease_id: LeaseHeader = None) -> Response:
-    rig_service(request).release(lease_id)
+async def release_lease(service: RigControl, lease_id: LeaseHeader = None) -> Response:
+    service.release(lease_id)
     return Response(status_code=204)
 
 
 @router.post("/arm", response_model=RigCommandOut)
-async def arm(request: Request, lease_id: LeaseHeader = None) -> RigCommandOut:
-    return await command(request, "arm", lease_id)
+async def arm(service: RigControl, actor: Actor, lease_id: LeaseHeader = None) -> RigCommandOut:
+    await controlling(service.arm, lease_id, actor)
+    return reply(service, "arm")
 
 
 @router.post("/disarm", response_model=RigCommandOut)
-async def disarm(request: Request, lease_id: LeaseHeader = None) -> RigCommandOut:
+async def disarm(service: RigControl, actor: Actor) -> RigCommandOut:
     """Laser output off and disarmed (no lease needed)."""
-    return await command(request, "disarm", lease_id)
+    await making_safe(service, service.disarm, actor)
+    return reply(service, "disarm")
 
 
 @router.post("/jog", response_model=RigCommandOut)
-async def jog(body: JogRequest, request: Request, lease_id: LeaseHeader = None) -> RigCommandOut:
+async def jog(
+    body: JogRequest, slot: RigAfterBody, actor: Actor, lease_id: LeaseHeader = None
+) -> RigCommandOut:
     """Move the laser spot by (dx, dy) mm in the workspace."""
-    return await command(request, "jog", lease_id, **body.model_dump())
+    service = slot.get()
+    await controlling(service.jog, lease_id, actor, body.dx_mm, body.dy_mm)
+    return reply(service, "jog")
 
 
 @router.post("/goto", response_model=RigCommandOut)
-async def goto(body: GotoRequest, request: Request, lease_id: LeaseHeader = None) -> RigCommandOut:
+async def goto(
+    body: GotoRequest, slot: RigAfterBody, actor: Actor, lease_id: LeaseHeader = None
+) -> RigCommandOut:
     """Aim the laser spot at (x, y) mm in the workspace."""
-    return await command(request, "goto", lease_id, **body.model_dump())
+    service = slot.get()
+    await controlling(service.goto, lease_id, actor, body.x_mm, body.y_mm)
+    return reply(service, "goto")
 
 
 @router.post("/fire", response_model=RigCommandOut)
-async def fire(body: FireRequest, request: Request, lease_id: LeaseHeader = None) -> RigCommandOut:
+async def fire(
+    body: FireRequest, slot: RigAfterBody, actor: Actor, lease_id: LeaseHeader = None
+) -> RigCommandOut:
     """Fire leg k (1 left, 2 middle, 3 right) for ``duration_s``: aims at the leg, waits for the
     mirror to settle, then opens the laser. Needs an armed rig."""
-    return await command(request, "fire", lease_id, **body.model_dump())
+    service = slot.get()
+    result = await controlling(service.fire, lease_id, actor, body.leg, body.duration_s)
+    return reply(service, "fire", fire=FireOut(**asdict(result)))
 
 
 @router.post("/home", response_model=RigCommandOut)
-async def home(request: Request, lease_id: LeaseHeader = None) -> RigCommandOut:
-    return await command(request, "home", lease_id)
+async def home(service: RigControl, actor: Actor, lease_id: LeaseHeader = None) -> RigCommandOut:
+    await controlling(service.home, lease_id, actor)
+    return reply(service, "home")
 
 
 @router.post("/stop", response_model=RigCommandOut)
-async def stop(request: Request, lease_id: LeaseHeader = None) -> RigCommandOut:
+async def stop(service: RigControl, actor: Actor) -> RigCommandOut:
     """Stop both axes and turn the laser off (the rig stays armed; no lease needed)."""
-    return await command(request, "stop", lease_id)
+    await making_safe(service, service.stop, actor)
+    return reply(service, "stop")
 
 
 @router.post("/estop", response_model=RigCommandOut)
-async def estop(request: Request, lease_id: LeaseHeader = None) -> RigCommandOut:
+async def estop(service: RigControl, actor: Actor) -> RigCommandOut:
     """Emergency stop: laser off, axes stopped, disarmed; latched until reset (no lease needed)."""
-    return await command(request, "estop", lease_id)
+    await making_safe(service, service.estop, actor)
+    return reply(service, "estop")
 
 
 @router.post("/reset", response_model=RigCommandOut)
-async def reset(request: Request, lease_id: LeaseHeader = None) -> RigCommandOut:
+async def reset(service: RigControl, actor: Actor, lease_id: LeaseHeader = None) -> RigCommandOut:
     """Clear a latched e-stop or fault; the rig comes back disarmed."""
-    return await command(request, "reset", lease_id)
+    await controlling(service.reset, lease_id, actor)
+    return reply(service, "reset")
 
 
 @router.post("/robot/reset", response_model=RigCommandOut)
-async def reset_robot(request: Request, lease_id: LeaseHeader = None) -> RigCommandOut:
+async def reset_robot(service: RigControl, actor: Actor, lease_id: LeaseHeader = None) -> RigCommandOut:
     """Simulated rig only: put the robot back at its start pose."""
-    return await command(request, "reset_robot", lease_id)
+    await controlling(service.reset_robot, lease_id, actor)
+    return reply(service, "reset_robot")
 
 
 @router.post("/runs", status_code=202, response_model=RunOut, responses=responses(404))
-async def launch_deploy(body: DeployLaunch, request: Request, lease_id: LeaseHeader = None) -> RunOut:
+async def launch_deploy(
+    body: DeployLaunch,
+    slot: RigAfterBody,
+    factory: Factory,
+    settings: AppSettings,
+    lease_id: LeaseHeader = None,
+) -> RunOut:
     """A closed-loop run (a "deploy" run in the registry, with its trajectories and audit entries):
     observe -> the policy's action -> fire that leg -> settle, episode after episode. Needs the
     lease and an armed rig; one runs at a time (a second is a 409 naming it);
     ``POST /api/runs/ID/cancel`` or a stop ends it (laser off)."""
-    service = rig_service(request)
-    if (body.policy_id is None) == (body.baseline is None):
-        raise Invalid("give exactly one of policy_id (a registry policy) or baseline")
-    try:
-        holder = service.claim_deploy(lease_id)  # one closed loop at a time, checked atomically
-    except RigRefused as error:
-        raise Conflict(str(error)) from None
-    try:
-        return await start_claimed_deploy(request, service, body, holder)
-    finally:
-        service.release_deploy()  # a no-op once the run started
-
-
-async def start_claimed_deploy(
-    request: Request, service: RigService, body: DeployLaunch, holder: str
-) -> RunOut:
-    from app.api.artifact_files import policy_file
-    from app.api.views import run_out
-    from lcn_core.rig.closed_loop import EdgeRule
-    from lcn_core.rl.policies import resolve_policy
-
-    factory = request.app.state.registry
+    service = slot.get()
     with factory.begin() as session:
-        reference = body.baseline or policy_file(session, request.app.state.settings, body.policy_id)
-    if body.baseline == "edge":
-        policy = EdgeRule()
-    else:
-        policy = await run_in_threadpool(resolve_policy, reference, service.stage, body.max_steps)
-    job = {
-        "job": "deploy",
-        **body.model_dump(exclude={"name", "tags"}),
-        "policy": reference,
-        "targets": [list(t) for t in body.targets] if body.targets else None,
-    }
-    what = body.baseline or f"policy {body.policy_id}"
-    name = body.name or f"deploy {what} on the {service.rig.kind} rig"
-    with factory.begin() as session:
-        # created running: the job runner only starts queued runs, and this one is the rig service's
-        run_id = repository.create_run(session, "deploy", name, job, tags=body.tags, status="running").id
-    service.start_deploy(run_id, job, policy, holder)
+        policy = body.baseline or policy_file(session, settings, body.policy_id)
+    run_id = await controlling(
+        deploy.launch, service, factory, body.spec(policy), lease_id, body.name, body.tags
+    )
     with factory.begin() as session:
         return run_out(repository.get_run(session, run_id))

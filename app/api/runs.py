@@ -4,16 +4,16 @@ soft delete."""
 from __future__ import annotations
 
 import math
-from typing import Annotated
+from typing import Annotated, Any
 
 import orjson
 from fastapi import APIRouter, Header, Query, Request, Response
 from fastapi.responses import StreamingResponse
 
 from app.api import events
-from app.api.deps import AppSettings, Index, Registry, RunId, Runner, visible_run
-from app.api.errors import Conflict, responses
-from app.api.schemas import (
+from app.api.deps import AppSettings, Cache, Factory, Index, Registry, RunId, Runner, visible_run
+from app.api.errors import responses
+from app.api.schemas.runs import (
     CancelOut,
     EpisodeSeries,
     EvaluationResultOut,
@@ -24,14 +24,13 @@ from app.api.schemas import (
     RunPage,
     RunStatus,
     StageOut,
-    Tag,
     TrajectoryOut,
+    Validation,
 )
 from app.api.trajectories import summaries, trajectory_out
 from app.api.views import artifact_out, episode_out, run_out, run_page, run_summary
 from app.db import repository
-from app.db.statuses import ACTIVE_STATUSES, RESUMABLE_STATUSES
-from lcn_core.errors import ConfigError
+from app.jobs.specs.common import Tag
 
 router = APIRouter(prefix="/api/runs", tags=["runs"], responses=responses(401, 422))
 
@@ -39,9 +38,22 @@ router = APIRouter(prefix="/api/runs", tags=["runs"], responses=responses(401, 4
 @router.post("", status_code=202, response_model=RunOut, responses=responses(422))
 async def launch_run(body: RunLaunch, runner: Runner) -> RunOut:
     """Queue a training run; it starts when a job slot is free (``GET /api/jobs``)."""
-    run_id = runner.submit_training(body.job_config(), name=body.name, tags=body.tags)
+    run_id = runner.submit_training(body.spec(), name=body.name, tags=body.tags)
     with runner.session() as session:
         return run_out(repository.get_run(session, run_id))
+
+
+@router.get("/schema")
+async def launch_schema() -> dict[str, Any]:
+    """The JSON schema of a launch request (``POST /api/runs``): the panel builds its form from it."""
+    return RunLaunch.model_json_schema()
+
+
+@router.post("/validate", response_model=Validation, responses=responses(422))
+async def validate_launch(body: RunLaunch) -> Validation:
+    """Check a launch request as ``POST /api/runs`` would, and show every setting it resolves to,
+    without queuing anything."""
+    return Validation(valid=True, kind="train", resolved=body.spec().plan().resolved())
 
 
 @router.get("", response_model=RunPage, responses=responses(422))
@@ -59,8 +71,7 @@ async def list_runs(
 
 
 @router.get("/{run_id}", response_model=RunDetail, responses=responses(404))
-async def get_run(run_id: RunId, request: Request, session: Registry, settings: AppSettings) -> Response:
-    cache = request.app.state.run_cache
+async def get_run(run_id: RunId, session: Registry, settings: AppSettings, cache: Cache) -> Response:
     body = cache.get(run_id, "detail")
     if body is None:
         run = visible_run(session, run_id)
@@ -89,8 +100,8 @@ async def get_run(run_id: RunId, request: Request, session: Registry, settings: 
 @router.get("/{run_id}/episodes", response_model=EpisodeSeries, responses=responses(404, 422))
 async def get_episodes(
     run_id: RunId,
-    request: Request,
     session: Registry,
+    cache: Cache,
     start: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
     end: Annotated[int | None, Query(ge=0, le=2**31 - 1, description="One past the last index.")] = None,
     max_points: Annotated[int, Query(ge=1, le=10_000, description="Average into at most this many.")] = 500,
@@ -98,7 +109,6 @@ async def get_episodes(
     """Episode metrics in ``[start, end)``, averaged in equal buckets when there are more than
     ``max_points`` (a plot of a long run stays small). Poll with ``start`` = the last ``end`` to
     follow a live run cheaply, or use the events stream."""
-    cache = request.app.state.run_cache
     key = ("episodes", start, end, max_points)
     body = cache.get(run_id, key)
     if body is None:
@@ -130,6 +140,8 @@ async def get_episodes(
 async def run_events(
     run_id: RunId,
     request: Request,
+    factory: Factory,
+    cache: Cache,
     last_event_id: Annotated[str | None, Header(max_length=20)] = None,
     since: Annotated[
         int, Query(ge=0, le=2**31 - 1, description="Start after this many episodes (a plot has them).")
@@ -139,34 +151,23 @@ async def run_events(
     event id counts episodes, so reconnecting with ``Last-Event-ID`` resumes without gaps or
     repeats) and ``end`` once the run has finished and every episode was sent. ``since`` is the
     first connection's ``Last-Event-ID`` (a browser's EventSource cannot set the header)."""
-    factory = request.app.state.registry
     await events.check_visible(factory, run_id)
     cursor = int(last_event_id) if last_event_id and last_event_id.isdigit() else since
     return StreamingResponse(
-        events.stream(request, factory, run_id, cursor),
+        events.stream(request, factory, cache, run_id, cursor),
         media_type="text/event-stream",
         headers={"Cache-Control": "no-store", "X-Accel-Buffering": "no"},
     )
 
 
 @router.post("/{run_id}/cancel", status_code=202, response_model=CancelOut, responses=responses(404, 409))
-async def cancel_run(run_id: RunId, request: Request, runner: Runner) -> CancelOut:
-    """Queued: cancelled at once. Running: stopped at the next step with a checkpoint."""
+async def cancel_run(run_id: RunId, runner: Runner, cache: Cache) -> CancelOut:
+    """Queued: cancelled at once. Running: stopped at the next step with a checkpoint (a closed
+    loop: at its next step, laser off)."""
     with runner.session() as session:
-        run = visible_run(session, run_id)
-        if run.status not in ACTIVE_STATUSES:
-            raise Conflict(f"run {run_id} is {run.status}; only queued or running runs can be cancelled")
-        kind = run.kind
-    if kind == "deploy":  # closed-loop runs live in the rig service, not in a worker process
-        service = request.app.state.rig
-        if service is None or not service.cancel_deploy(run_id):
-            raise Conflict(f"deploy run {run_id} is not running on this server's rig")
-        return CancelOut(run_id=run_id, status="cancelling")
-    try:
-        outcome = runner.cancel(run_id)
-    except ConfigError as error:  # it finished in between
-        raise Conflict(error.message) from None
-    request.app.state.run_cache.forget(run_id)
+        visible_run(session, run_id)
+    outcome = runner.cancel(run_id)
+    cache.forget(run_id)
     return CancelOut(run_id=run_id, status=outcome)
 
 
@@ -174,34 +175,19 @@ async def cancel_run(run_id: RunId, request: Request, runner: Runner) -> CancelO
 async def resume_run(run_id: RunId, runner: Runner) -> RunOut:
     """A new queued run that continues this one from its last checkpoint."""
     with runner.session() as session:
-        run = visible_run(session, run_id)
-        if run.kind != "train":
-            raise Conflict(f"run {run_id} is a {run.kind} run; only training runs resume from a checkpoint")
-        if run.status not in RESUMABLE_STATUSES:
-            only = ", ".join(RESUMABLE_STATUSES)
-            raise Conflict(f"run {run_id} is {run.status}; only {only} runs can be resumed")
-    try:
-        new_id = runner.resume(run_id)
-    except ConfigError as error:
-        raise Conflict(error.message) from None
+        visible_run(session, run_id)
+    new_id = runner.resume(run_id)
     with runner.session() as session:
         return run_out(repository.get_run(session, new_id))
 
 
 @router.delete("/{run_id}", status_code=204, responses=responses(404, 409))
-async def delete_run(run_id: RunId, request: Request, runner: Runner) -> Response:
+async def delete_run(run_id: RunId, runner: Runner, cache: Cache) -> Response:
     """Hide a finished run from lists (its rows and files stay on disk); a sweep, with its children."""
     with runner.session() as session:
-        run = visible_run(session, run_id)
-        if run.status in ACTIVE_STATUSES:
-            raise Conflict(f"run {run_id} is {run.status}; cancel it before deleting it")
-        hidden = [run_id]
-        if run.kind == "sweep":  # a sweep goes with its children (all ended once the sweep has)
-            hidden += [child.id for child in repository.children_of(session, run_id)]
-        for hiding in hidden:
-            repository.soft_delete_run(session, hiding)
-    for hiding in hidden:
-        request.app.state.run_cache.forget(hiding)
+        visible_run(session, run_id)
+    for hidden in runner.delete(run_id):
+        cache.forget(hidden)
     return Response(status_code=204)
 
 

@@ -7,16 +7,13 @@ from pathlib import Path
 from fastapi import APIRouter, Request, Response
 from fastapi.responses import FileResponse
 
-from app.api.errors import ApiError, responses
-from app.api.schemas import SessionOut, TokenLogin
+from app.api.deps import AppCredentials
+from app.api.errors import Unauthorized, responses
+from app.api.schemas.service import SessionOut, TokenLogin
 from app.api.security import AUTH_SCOPE_KEY, SESSION_SCOPE_KEY, clear_cookie_headers
 
 router = APIRouter(tags=["session"])
 LOGIN_PAGE = Path(__file__).resolve().parents[2] / "frontend_static" / "login.html"
-
-
-class Unauthorized(ApiError):
-    status = 401
 
 
 @router.get("/login", include_in_schema=False)
@@ -25,9 +22,8 @@ async def login_page() -> FileResponse:
 
 
 @router.post("/api/session", status_code=204, responses=responses(401, 413, 422))
-async def log_in(body: TokenLogin, request: Request) -> Response:
+async def log_in(body: TokenLogin, credentials: AppCredentials) -> Response:
     """Set the HttpOnly session cookie (and the CSRF cookie) for a correct token."""
-    credentials = request.app.state.credentials
     if not credentials.token_ok(body.token):
         raise Unauthorized("wrong token (it is printed by `lcn serve` and kept in DATA_DIR/token)")
     response = Response(status_code=204)
@@ -36,18 +32,18 @@ async def log_in(body: TokenLogin, request: Request) -> Response:
 
 
 @router.get("/api/session", response_model=SessionOut, responses=responses(401))
-async def session_info(request: Request) -> SessionOut:
+async def session_info(request: Request, credentials: AppCredentials) -> SessionOut:
     """How this request was authenticated, and the CSRF value a cookie session must send."""
     via = request.scope[AUTH_SCOPE_KEY]
     session_id = request.scope.get(SESSION_SCOPE_KEY)
-    csrf = request.app.state.credentials.csrf_for(session_id) if via == "cookie" else None
+    csrf = credentials.csrf_for(session_id) if via == "cookie" else None
     return SessionOut(authenticated=True, via=via, csrf_token=csrf)
 
 
 @router.delete("/api/session", status_code=204, responses=responses(401))
-async def log_out(request: Request) -> Response:
+async def log_out(request: Request, credentials: AppCredentials) -> Response:
     """End this session on the server (its cookie stops working at once) and clear the cookies."""
-    request.app.state.credentials.end_session(request.scope.get(SESSION_SCOPE_KEY))
+    credentials.end_session(request.scope.get(SESSION_SCOPE_KEY))
     response = Response(status_code=204)
     response.raw_headers.extend(clear_cookie_headers())
     return response

@@ -9,7 +9,8 @@ from fastapi import APIRouter, Query
 
 from app.api.deps import Registry, RunId, Runner, visible_run
 from app.api.errors import responses
-from app.api.schemas import RunPage, RunStatus, SweepDetail, SweepLaunch
+from app.api.schemas.runs import RunPage, RunStatus
+from app.api.schemas.sweeps import SweepDetail, SweepLaunch
 from app.api.views import run_out, run_page
 from app.jobs.sweep import summarise
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from sqlalchemy.orm import Session
 
 from app.api.errors import NotFound
-from app.api.schemas import TrajectoryOut, TrajectoryStepOut, TrajectorySummary
+from app.api.schemas.runs import TrajectoryOut, TrajectorySummary
 from app.db import repository
 from app.db.models import Trajectory
 
@@ -28,9 +28,8 @@ def _summary(index: int, trajectory: Trajectory, steps: int) -> TrajectorySummar
 
 
 def trajectory_out(session: Session, run_id: int, index: int) -> TrajectoryOut:
-    rows = repository.trajectories_of(session, run_id)
-    if index >= len(rows):
-        raise NotFound(f"run {run_id} has {len(rows)} recorded trajectories; no index {index}")
-    trajectory = rows[index]
-    poses = [TrajectoryStepOut.model_validate(step) for step in trajectory.steps]
-    return TrajectoryOut(**_summary(index, trajectory, len(poses)).model_dump(), poses=poses)
+    replay = repository.trajectory_replay(session, run_id, index)
+    if replay is None:
+        count = len(repository.trajectories_of(session, run_id))
+        raise NotFound(f"run {run_id} has {count} recorded trajectories; no index {index}")
+    return TrajectoryOut.model_validate(replay)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from app.api.schemas import ArtifactOut, RunListItem, RunOut, RunPage
+from app.api.schemas.runs import ArtifactOut, RunListItem, RunOut, RunPage
 from app.config import Settings
 from app.db import repository
 from app.db.models import Artifact, EpisodeMetric, Run

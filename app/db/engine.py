@@ -15,10 +15,6 @@ class RegistryUnavailable(RuntimeError):
     """The database cannot be reached: one clear sentence instead of a driver traceback."""
 
 
-def default_url(data_dir: Path) -> str:
-    return f"sqlite:///{Path(data_dir).resolve() / 'registry.sqlite3'}"
-
-
 def make_engine(url: str) -> Engine:
     """An engine for ``url``; for SQLite the folder is created and WAL + foreign keys set."""
     if url.startswith("sqlite"):

@@ -13,20 +13,20 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Sequence
-from datetime import UTC, datetime, timedelta
-from pathlib import Path
+from collections.abc import Callable, Mapping, Sequence
+from datetime import timedelta
 from typing import Any
 
-from sqlalchemy import select
+from pydantic import BaseModel
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.config import Settings
 from app.db import repository
-from app.db.models import Run, utcnow
+from app.db.models import utcnow
 from app.db.statuses import ACTIVE_STATUSES, RESUMABLE_STATUSES
+from app.jobs.errors import RunConflict
 from app.jobs.executor import Executor, LocalExecutor
-from app.jobs.spec import training_job, validate_job
+from app.jobs.specs import SweepSpec, TrainSpec, WorkerSpec, from_registry, parse, parse_job, registry_config
 from app.jobs.sweep import queue_sweep, rejoin_sweep, settled_status
 from lcn_core.errors import ConfigError
 
@@ -58,6 +58,7 @@ class JobRunner:
         self.poll_interval = poll_interval
         self.only_parent = only_parent
         self._cancel_deadlines: dict[int, float] = {}
+        self._elsewhere: dict[str, Callable[[int], bool]] = {}
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
         self._stopping = threading.Event()
@@ -68,29 +69,42 @@ class JobRunner:
 
     # -- requests ----------------------------------------------------------------------------
     def submit(
-        self, config: dict[str, Any], name: str | None = None, tags: Sequence[str] = (), **links: Any
+        self,
+        spec: WorkerSpec | Mapping[str, Any],
+        name: str | None = None,
+        tags: Sequence[str] = (),
+        **links: Any,
     ) -> int:
-        """Validate a training or an evaluation job and queue it; a bad config raises
-        ConfigError and queues nothing."""
-        kind, job = validate_job(config)
-        if name is None:
-            if kind == "train":
-                name = training_job(job)[1].name
-            elif kind == "analysis":
-                name = f"bend {Path(job['source']).name}"
-            else:
-                name = f"evaluate {job['policy']}"
+        """Check a training, evaluation or analysis job and queue it; a job that cannot run
+        raises ConfigError and queues nothing. Plain data is read as its spec first."""
+        job = spec if isinstance(spec, BaseModel) else parse_job(spec)
+        if not isinstance(job, WorkerSpec):
+            raise ConfigError("job", f"a {job.job} job does not run in a worker")
+        config = registry_config(job)
         with self.factory.begin() as session:
-            return repository.create_run(session, kind, name, job, tags=tags, status="queued", **links).id
+            return repository.create_run(
+                session, job.job, name or job.default_name(), config, tags=tags, status="queued", **links
+            ).id
 
     def submit_training(
-        self, config: dict[str, Any], name: str | None = None, tags: Sequence[str] = (), **links: Any
+        self,
+        spec: TrainSpec | Mapping[str, Any],
+        name: str | None = None,
+        tags: Sequence[str] = (),
+        **links: Any,
     ) -> int:
-        return self.submit({**config, "job": "train"}, name, tags, **links)
+        return self.submit(
+            spec if isinstance(spec, TrainSpec) else parse(TrainSpec, spec), name, tags, **links
+        )
 
-    def submit_sweep(self, spec: dict[str, Any], tags: Sequence[str] = ()) -> int:
+    def submit_sweep(self, spec: SweepSpec | Mapping[str, Any], tags: Sequence[str] = ()) -> int:
         """Validate every child of a sweep spec, then queue them under one parent run."""
         return queue_sweep(self.factory, spec, tags)
+
+    def run_elsewhere(self, kind: str, cancel: Callable[[int], bool]) -> None:
+        """Runs of ``kind`` run outside the executor (the closed loop, on the rig service's
+        thread); ``cancel(run_id)`` stops one and says whether it was running there."""
+        self._elsewhere[kind] = cancel
 
     def cancel(self, run_id: int) -> str:
         """Queued: cancelled at once. Running: SIGTERM now, SIGKILL after the grace period. A
@@ -98,8 +112,16 @@ class JobRunner:
         with self._lock, self.factory.begin() as session:
             run = repository.get_run(session, run_id)
             if run is None:
-                raise ConfigError("run_id", f"no run {run_id}")
-            if run.kind == "sweep" and run.status == "running":
+                raise RunConflict(f"no run {run_id}")
+            if run.status not in ACTIVE_STATUSES:
+                raise RunConflict(
+                    f"run {run_id} is {run.status}; only queued or running runs can be cancelled"
+                )
+            if run.kind in self._elsewhere:
+                if not self._elsewhere[run.kind](run_id):
+                    raise RunConflict(f"{run.kind} run {run_id} is not running on this server")
+                return "cancelling"
+            if run.kind == "sweep":
                 repository.finish_run(session, run_id, "cancelled")
                 children = repository.children_of(session, run_id)
                 running = [child.id for child in children if child.status == "running"]
@@ -109,8 +131,6 @@ class JobRunner:
             elif run.status == "queued":
                 repository.finish_run(session, run_id, "cancelled")
                 return "cancelled"
-            elif run.status != "running":
-                raise ConfigError("run_id", f"run {run_id} is {run.status}, not queued or running")
             else:
                 running = [run_id]
         for stopping in running:
@@ -123,25 +143,43 @@ class JobRunner:
         with self.factory.begin() as session:
             run = repository.get_run(session, run_id)
             if run is None or run.kind != "train":
-                raise ConfigError("run_id", f"no training run {run_id}")
+                what = "no run" if run is None else f"a {run.kind} run"
+                raise RunConflict(f"run {run_id} is {what}; only training runs resume from a checkpoint")
             if run.status not in RESUMABLE_STATUSES:
-                raise ConfigError(
-                    "run_id",
-                    f"run {run_id} is {run.status}; only {', '.join(RESUMABLE_STATUSES)} runs resume",
-                )
-            config = dict(run.config)
+                only = ", ".join(RESUMABLE_STATUSES)
+                raise RunConflict(f"run {run_id} is {run.status}; only {only} runs can be resumed")
+            spec = from_registry(run.config)
             name, tags, sweep_id = run.name, list(run.tags), run.parent_id
         checkpoint = self.settings.run_dir(run_id) / "checkpoint.pt"
         if not checkpoint.is_file():
-            raise ConfigError("run_id", f"run {run_id} left no checkpoint to resume from")
-        config["resume_from_run"] = run_id
+            raise RunConflict(f"run {run_id} left no checkpoint to resume from")
         new_id = self.submit_training(
-            config, name=f"{name} (resumed)", tags=tags, resumed_from_id=run_id, parent_id=sweep_id
+            spec.model_copy(update={"resume_from_run": run_id}),
+            name=f"{name} (resumed)",
+            tags=tags,
+            resumed_from_id=run_id,
+            parent_id=sweep_id,
         )
         if sweep_id is not None:
             with self.factory.begin() as session:
                 rejoin_sweep(session, sweep_id, run_id, new_id)
         return new_id
+
+    def delete(self, run_id: int) -> list[int]:
+        """Hide an ended run from lists (its rows and files stay); a sweep with its children.
+        The ids hidden."""
+        with self.factory.begin() as session:
+            run = repository.get_run(session, run_id)
+            if run is None:
+                raise RunConflict(f"no run {run_id}")
+            if run.status in ACTIVE_STATUSES:
+                raise RunConflict(f"run {run_id} is {run.status}; cancel it before deleting it")
+            hidden = [run_id]
+            if run.kind == "sweep":  # a sweep goes with its children (all ended once the sweep has)
+                hidden += [child.id for child in repository.children_of(session, run_id)]
+            for hiding in hidden:
+                repository.soft_delete_run(session, hiding)
+        return hidden
 
     # -- the loop ----------------------------------------------------------------------------
     def tick(self) -> None:
@@ -184,8 +222,8 @@ class JobRunner:
         limit = utcnow() - timedelta(seconds=self.settings.heartbeat_timeout_s)
         active = set(self.executor.active())
         with self.factory.begin() as session:
-            for run in session.scalars(select(Run).where(Run.status == "running")):
-                if run.id in active and run.heartbeat_at is not None and _aware(run.heartbeat_at) < limit:
+            for run in repository.runs_with_status(session, "running"):
+                if run.id in active and run.heartbeat_at is not None and run.heartbeat_at < limit:
                     self.executor.kill(run.id)
                     repository.finish_run(
                         session,
@@ -201,10 +239,7 @@ class JobRunner:
         if room <= 0:
             return
         with self.factory.begin() as session:
-            query = select(Run).where(Run.status == "queued").order_by(Run.id).limit(room)
-            if self.only_parent is not None:
-                query = query.where(Run.parent_id == self.only_parent)
-            queued = list(session.scalars(query))
+            queued = repository.runs_with_status(session, "queued", limit=room, parent_id=self.only_parent)
             for run in queued:
                 handle = self.executor.submit(run.id)
                 repository.mark_running(session, run.id, handle)
@@ -250,8 +285,3 @@ class JobRunner:
                 return status
             time.sleep(self.poll_interval)
         raise TimeoutError(f"run {run_id} did not reach {statuses} within {timeout} s (now {status})")
-
-
-def _aware(moment: datetime) -> datetime:
-    """SQLite returns naive datetimes for timezone columns; they are UTC."""
-    return moment if moment.tzinfo is not None else moment.replace(tzinfo=UTC)

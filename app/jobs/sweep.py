@@ -20,14 +20,18 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+from sqlalchemy.orm import Session, sessionmaker
 
 from app.db.statuses import ACTIVE_STATUSES, RUN_STATUSES
-from app.jobs.spec import reject_unknown, training_job
+from app.jobs.specs import TrainSpec, parse, registry_config
+from app.jobs.specs.sweep import MAX_CHILDREN, SweepSpec
 from lcn_core.errors import ConfigError
 
-SWEEP_KEYS = {"job", "name", "base", "grid", "points"}
-MAX_CHILDREN = 1000
+if TYPE_CHECKING:
+    from app.db.models import Run
+
 NOT_SWEPT = {"job", "resume_from_run", "resolved"}  # settings a sweep does not vary
 
 
@@ -36,7 +40,7 @@ class SweepPlan:
     name: str
     spec: dict[str, Any]
     overrides: list[dict[str, Any]]  # one per child: the settings its point changed
-    children: list[dict[str, Any]]  # one per child: its full training job
+    children: list[dict[str, Any]]  # one per child: its training job as the registry keeps it
 
 
 def set_path(config: dict[str, Any], key: str, value: Any) -> None:
@@ -56,63 +60,48 @@ def child_label(override: dict[str, Any]) -> str:
     return " ".join(f"{key}={value}" for key, value in override.items()) or "base"
 
 
-def _check_key(field: str, key: Any) -> str:
-    if not isinstance(key, str) or not key or any(not part for part in key.split(".")):
-        raise ConfigError(field, f"keys are setting names (dots reach inside one); got {key!r}")
+def _check_key(field: str, key: str) -> str:
     if key.split(".")[0] in NOT_SWEPT:
         fixed = ", ".join(sorted(NOT_SWEPT))
         raise ConfigError(f"{field}.{key}", f"is not a setting a sweep varies ({fixed})")
     return key
 
 
-def plan_sweep(spec: Any) -> SweepPlan:
+def plan_sweep(spec: SweepSpec | dict[str, Any]) -> SweepPlan:
     """The children of a sweep spec, each validated; a ConfigError names the first bad field."""
-    if not isinstance(spec, dict):
-        raise ConfigError("sweep", "must be an object with base, grid and/or points")
-    reject_unknown(spec, SWEEP_KEYS, "a sweep setting")
-    base = spec.get("base") or {}
-    grid = spec.get("grid") or {}
-    points = spec.get("points") or [{}]
-    if not isinstance(base, dict):
-        raise ConfigError("base", f"must be an object of training-job settings; got {base!r}")
-    if not isinstance(grid, dict):
-        raise ConfigError("grid", "must map setting names to lists of values")
-    if not isinstance(points, list) or not all(isinstance(p, dict) for p in points):
-        raise ConfigError("points", "must be a list of objects of settings")
-    for key, values in grid.items():
+    sweep = spec if isinstance(spec, SweepSpec) else parse(SweepSpec, spec)
+    for key in sweep.grid:
         _check_key("grid", key)
-        if not isinstance(values, list) or not values:
-            raise ConfigError(f"grid.{key}", f"must be a non-empty list of values; got {values!r}")
+    points = sweep.points or [{}]
     for index, point in enumerate(points):
         for key in point:
             _check_key(f"points[{index}]", key)
+    base = sweep.base.model_dump(mode="json", exclude_unset=True)
     try:
-        training_job({k: v for k, v in base.items() if k != "job"})
+        sweep.base.plan()
     except ConfigError as error:
         raise ConfigError(f"base.{error.field}", error.message) from None
-    count = len(points) * math.prod(len(v) for v in grid.values())
+    count = len(points) * math.prod(len(v) for v in sweep.grid.values())
     if count > MAX_CHILDREN:
         raise ConfigError("grid", f"makes {count} children; at most {MAX_CHILDREN} per sweep")
 
     overrides, children = [], []
-    combos = list(itertools.product(*grid.values()))
+    combos = list(itertools.product(*sweep.grid.values()))
     for index, point in enumerate(points):
         for combo in combos:
-            override = {**point, **dict(zip(grid, combo, strict=True))}
-            child = copy.deepcopy({k: v for k, v in base.items() if k != "job"})
+            override = {**point, **dict(zip(sweep.grid, combo, strict=True))}
+            child = copy.deepcopy(base)
             for key, value in override.items():
                 set_path(child, key, value)
             try:
-                normalised = training_job(child)[2]
+                normalised = registry_config(parse(TrainSpec, child))
             except ConfigError as error:
-                origin = _origin(error.field, point, index, grid)
+                origin = _origin(error.field, point, index, sweep.grid)
                 raise ConfigError(origin, f"{error.message} (child {child_label(override)})") from None
             overrides.append(override)
             children.append(normalised)
-    name = spec.get("name") or f"sweep of {len(children)}"
-    if not isinstance(name, str) or len(name) > 200:
-        raise ConfigError("name", "must be a text of at most 200 characters")
-    normalised_spec = {"job": "sweep", "name": name, "base": base, "grid": grid, "points": spec.get("points")}
+    name = sweep.name or f"sweep of {len(children)}"
+    normalised_spec = {"job": "sweep", "name": name, "base": base, "grid": sweep.grid, "points": sweep.points}
     return SweepPlan(name, normalised_spec, overrides, children)
 
 
@@ -128,7 +117,9 @@ def _origin(field: str, point: dict[str, Any], index: int, grid: dict[str, Any])
     return f"base.{field}"
 
 
-def queue_sweep(factory: Any, spec: dict[str, Any], tags: Sequence[str] = ()) -> int:
+def queue_sweep(
+    factory: sessionmaker[Session], spec: SweepSpec | dict[str, Any], tags: Sequence[str] = ()
+) -> int:
     """Validate every child, then, in one transaction, the parent run (``running`` until the last
     child ends, see :func:`settled_status`) and one queued training run per child."""
     from app.db import repository
@@ -153,7 +144,7 @@ def queue_sweep(factory: Any, spec: dict[str, Any], tags: Sequence[str] = ()) ->
         return parent.id
 
 
-def rejoin_sweep(session: Any, sweep_id: int, old_id: int, new_id: int) -> None:
+def rejoin_sweep(session: Session, sweep_id: int, old_id: int, new_id: int) -> None:
     """A resumed child takes its place in its sweep, with the same settings; a sweep that had
     ended runs again until the resumed child does."""
     from app.db import repository
@@ -169,7 +160,7 @@ def rejoin_sweep(session: Any, sweep_id: int, old_id: int, new_id: int) -> None:
 
 
 # -- the summary ----------------------------------------------------------------------------------
-def summarise(session: Any, sweep: Any) -> dict[str, Any]:
+def summarise(session: Session, sweep: Run) -> dict[str, Any]:
     """The table across a sweep's children: status, what each varied, its final policy's success
     at 20 steps with the 95 % interval, ranked (and its best policy's, re-measured on the same
     episodes, alongside); and the same pooled over seeds."""

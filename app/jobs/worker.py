@@ -15,18 +15,20 @@ import sys
 import traceback
 from pathlib import Path
 
+from sqlalchemy.orm import Session, sessionmaker
+
 from app.config import Settings
 from app.db import repository
 from app.db.session import open_registry
 from app.jobs.heartbeat import ORPHAN_EXIT_CODE, WorkerHeartbeat
-from app.jobs.spec import evaluation_job, training_job
+from app.jobs.specs import AnalysisSpec, EvaluateSpec, TrainSpec, from_registry
+from app.jobs.train import train
 from app.recorded_training import RecordedTraining
 from lcn_core.errors import ConfigError
 from lcn_core.rl.callbacks import StopRequest
-from lcn_core.rl.training_run import run_training
 
 
-def fail_run(factory, run_id: int, error: Exception) -> int:
+def fail_run(factory: sessionmaker[Session], run_id: int, error: Exception) -> int:
     """Record why a job failed on its run (the traceback goes to the worker's log); exit code 1."""
     traceback.print_exc()
     with factory.begin() as session:
@@ -35,32 +37,24 @@ def fail_run(factory, run_id: int, error: Exception) -> int:
     return 1
 
 
-def run_evaluation(factory, run_id: int, job_config: dict, data_dir: Path, beat) -> int:
+def run_evaluation(
+    factory: sessionmaker[Session], run_id: int, spec: EvaluateSpec, data_dir: Path, beat: WorkerHeartbeat
+) -> int:
     """An evaluation job: one registry evaluation per step limit (an orphaned one just ends:
     nothing of it is lost that a rerun does not give back)."""
     beat.on_orphaned = lambda: os._exit(ORPHAN_EXIT_CODE)
-    from lcn_core.rl.evaluation import evaluate
-    from lcn_core.rl.policies import resolve_policy
+    from app.jobs import evaluate
 
     try:
-        job = evaluation_job(job_config)
-        target = tuple(job["target"]) if job["target"] is not None else job["schedule"]
-        env = {"stage": job["stage"], "target": target, "forward_noise": job["forward_noise"]}
-        for limit in job["max_steps"]:
-            policy = resolve_policy(job["policy"], job["stage"], limit, job["forward_noise"])
-            result = evaluate(policy, episodes=job["episodes"], max_steps=limit, seed=job["seed"], **env)[
-                limit
-            ]
+        env = evaluate.env_settings(spec)
+        for result in evaluate.results(spec, spec.policy):
+            with factory.begin() as session:  # each step limit kept as soon as it is measured
+                reference = policy_reference(spec.policy, data_dir)
+                repository.add_evaluation(session, result, reference, env, run_id, spec.policy_id)
+        for rows in evaluate.replays(spec, spec.policy):
             with factory.begin() as session:
-                repository.add_evaluation(
-                    session,
-                    result,
-                    policy_reference(job, data_dir),
-                    {**env, "target": target},
-                    run_id,
-                    job["policy_id"],
-                )
-        record_replays(factory, run_id, job, env)
+                limit = spec.max_steps[0]
+                repository.add_trajectory(session, rows, rows[0]["target"], spec.stage, limit, run_id=run_id)
     except Exception as error:  # recorded on the run; the traceback goes to the log
         return fail_run(factory, run_id, error)
     with factory.begin() as session:
@@ -68,42 +62,32 @@ def run_evaluation(factory, run_id: int, job_config: dict, data_dir: Path, beat)
     return 0
 
 
-def run_analysis(factory, run_id: int, job: dict, out_dir: Path, data_dir: Path, beat) -> int:
+def run_analysis(
+    factory: sessionmaker[Session],
+    run_id: int,
+    spec: AnalysisSpec,
+    out_dir: Path,
+    data_dir: Path,
+    beat: WorkerHeartbeat,
+) -> int:
     """A bending-strip analysis: angles.csv, curve.png and summary.json (the figures and the
     model fit) in the run's folder, the files in the registry."""
     beat.on_orphaned = lambda: os._exit(ORPHAN_EXIT_CODE)
     import json
 
+    from app.jobs import analysis
     from lcn_core.vision import bending
 
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
-        source = (Path(data_dir) / job["source"]).resolve()
+        source = (Path(data_dir) / spec.source).resolve()
         if not source.is_relative_to(Path(data_dir).resolve()):  # a planted registry row
             raise ConfigError("source", "must name a file inside the data directory (an upload)")
-        if source.suffix.lower() == ".csv":
-            series = bending.AngleSeries.read_csv(source)
-        else:
-            frames, video_fps = bending.read_frames(source)
-            fps = job["fps"] or video_fps
-            if fps is None:
-                raise ConfigError("fps", "images carry no frame rate: give fps")
-            series = bending.measure_angles(frames, tuple(job["base"]), job["axis_deg"], fps)
+        series = analysis.measure(spec, source)
         series.write_csv(out_dir / "angles.csv")
-        figures = bending.analyse(series, job["light_on_s"], job["light_off_s"])
-        fit = None
-        if job["fit"]:
-            schedule = [(figures.light_on_s, figures.light_off_s)]
-            fit = bending.fit_model(series, schedule, contact=job["contact"])
-        bending.plot_png(series, out_dir / "curve.png", figures, fit)
-        summary = {
-            "analysis": {
-                "frames": len(series.found),
-                "found": int(series.found.sum()),
-                "figures": figures.to_dict(),
-                "model": None if fit is None else fit.to_dict(),
-            }
-        }
+        result = analysis.analyse(spec, series)
+        bending.plot_png(series, out_dir / "curve.png", result.figures, result.fit)
+        summary = {"analysis": result.summary()}
         (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
         with factory.begin() as session:
             for role, name in (("angles", "angles.csv"), ("plot", "curve.png")):
@@ -118,34 +102,13 @@ def run_analysis(factory, run_id: int, job: dict, out_dir: Path, data_dir: Path,
     return 0
 
 
-def policy_reference(job: dict, data_dir: Path) -> str:
+def policy_reference(policy: str, data_dir: Path) -> str:
     """A baseline's name, or a policy file's path inside the data directory (not the server's
     absolute path, which API clients have no use for)."""
-    path = Path(job["policy"])
     try:
-        return str(path.resolve().relative_to(Path(data_dir).resolve()))
+        return str(Path(policy).resolve().relative_to(Path(data_dir).resolve()))
     except ValueError:
-        return job["policy"]
-
-
-def record_replays(factory, run_id: int, job: dict, env: dict) -> None:
-    """The first ``trajectories`` episodes step by step (seeds seed, seed+1, ...), for replay."""
-    from lcn_core.rl.evaluation import record_trajectory
-    from lcn_core.rl.policies import resolve_policy
-
-    limit = job["max_steps"][0]
-    policy = resolve_policy(job["policy"], job["stage"], limit, job["forward_noise"])
-    for index in range(job["trajectories"]):
-        rows = record_trajectory(
-            policy,
-            env["target"],
-            stage=job["stage"],
-            max_steps=limit,
-            seed=job["seed"] + index,
-            forward_noise=job["forward_noise"],
-        )
-        with factory.begin() as session:
-            repository.add_trajectory(session, rows, rows[0]["target"], job["stage"], limit, run_id=run_id)
+        return policy
 
 
 def set_niceness(niceness: int) -> None:
@@ -154,7 +117,7 @@ def set_niceness(niceness: int) -> None:
         os.setpriority(os.PRIO_PROCESS, 0, max(niceness, os.getpriority(os.PRIO_PROCESS, 0)))
 
 
-def run_job(run_id: int, settings: Settings, factory=None) -> int:
+def run_job(run_id: int, settings: Settings, factory: sessionmaker[Session] | None = None) -> int:
     """Run one queued job to its end; the exit code (0 also when a cancel stopped it).
 
     The local executor calls this in a fresh process; the Ray executor calls it in a Ray worker
@@ -169,40 +132,37 @@ def run_job(run_id: int, settings: Settings, factory=None) -> int:
         if run is None:
             print(f"no run {run_id}", file=sys.stderr)
             return 2
-        job_config = dict(run.config)
+        config = dict(run.config)
         repository.mark_running(session, run_id)  # the handle is the executor's to write
+    try:
+        spec = from_registry(config)
+    except ConfigError as error:  # a row this version cannot read
+        return fail_run(factory, run_id, error)
     stop = StopRequest()
     with WorkerHeartbeat(factory, run_id, watch_parent=watch_parent, on_orphaned=stop.request) as beat:
-        if job_config.get("job") == "evaluate":
-            return run_evaluation(factory, run_id, job_config, settings.data_dir, beat)
-        if job_config.get("job") == "analysis":
-            return run_analysis(
-                factory, run_id, job_config, settings.run_dir(run_id), settings.data_dir, beat
-            )
-        return run_train(factory, run_id, job_config, settings, stop, beat)
+        if isinstance(spec, EvaluateSpec):
+            return run_evaluation(factory, run_id, spec, settings.data_dir, beat)
+        if isinstance(spec, AnalysisSpec):
+            return run_analysis(factory, run_id, spec, settings.run_dir(run_id), settings.data_dir, beat)
+        if isinstance(spec, TrainSpec):
+            return run_train(factory, run_id, spec, settings, stop, beat)
+        return fail_run(factory, run_id, ConfigError("job", f"a {spec.job} job does not run in a worker"))
 
 
-def run_train(factory, run_id: int, job_config: dict, settings: Settings, stop: StopRequest, beat) -> int:
+def run_train(
+    factory: sessionmaker[Session],
+    run_id: int,
+    spec: TrainSpec,
+    settings: Settings,
+    stop: StopRequest,
+    beat: WorkerHeartbeat,
+) -> int:
     recorded = RecordedTraining.attach(factory, run_id, heartbeat_seconds=1.0)
     try:
-        dqn, curriculum, job = training_job(job_config)
         resume = None
-        if job["resume_from_run"] is not None:
-            resume = settings.run_dir(job["resume_from_run"]) / "checkpoint.pt"
-        summary = run_training(
-            dqn,
-            curriculum,
-            settings.run_dir(run_id),
-            seed=job["seed"],
-            resume=resume,
-            eval_every=job["eval_every"],
-            eval_episodes=job["eval_episodes"],
-            final_eval_episodes=job["final_eval_episodes"],
-            progress=False,
-            extra_callbacks=[recorded.recorder],
-            checkpoint_every=job["checkpoint_every"],
-            stop=stop,
-        )
+        if spec.resume_from_run is not None:
+            resume = settings.run_dir(spec.resume_from_run) / "checkpoint.pt"
+        summary = train(spec, settings.run_dir(run_id), resume, callbacks=[recorded.recorder], stop=stop)
     except Exception as error:  # the run records why it failed; the traceback goes to the log
         traceback.print_exc()
         recorded.fail(error)

@@ -21,17 +21,16 @@ import viser.uplot
 from pydantic import ValidationError
 from sqlalchemy.orm import Session, sessionmaker
 
-from app.api.trajectories import trajectory_out
 from app.db import repository
-from app.rig_service import DASHBOARD_HOLDER, NEEDS_LEASE, RigService
+from app.jobs.specs import TrainSpec
+from app.rig_service import DASHBOARD_HOLDER, RigService
 from app.viz.geometry import ray_hits_floor
 from app.viz.scene import WorkspaceScene
 from lcn_core.errors import ConfigError
-from lcn_core.rig.apt.kdc101 import RigError
-from lcn_core.rig.laser import RigRefused
+from lcn_core.rig.errors import RigError, RigRefused
 from lcn_core.rl.config import PRESETS
 from lcn_core.rl.curriculum import CURRICULA, resolve_curriculum
-from lcn_core.sim.params import LEG_NAMES, Action
+from lcn_core.sim.params import LEG_NAMES, LEGS_BY_K, Action
 
 log = logging.getLogger("lcn.viz")
 ACTOR = "viser scene"
@@ -90,42 +89,63 @@ class ControlPanel:
         self.estop = gui.add_button(
             "E-STOP", color="red", icon=viser.Icon.ALERT_OCTAGON, hint="Space on the panel"
         )
-        self.estop.on_click(lambda event: self.command(event, "estop"))
+        self.estop.on_click(lambda event: self.making_safe(event, "estop", RigService.estop))
         with gui.add_folder("Interlock"):
-            gui.add_button("Arm", color="orange").on_click(lambda event: self.command(event, "arm"))
-            gui.add_button("Disarm").on_click(lambda event: self.command(event, "disarm"))
-            gui.add_button("Reset e-stop").on_click(lambda event: self.command(event, "reset"))
+            gui.add_button("Arm", color="orange").on_click(
+                lambda event: self.command(event, "arm", RigService.arm)
+            )
+            gui.add_button("Disarm").on_click(
+                lambda event: self.making_safe(event, "disarm", RigService.disarm)
+            )
+            gui.add_button("Reset e-stop").on_click(
+                lambda event: self.command(event, "reset", RigService.reset)
+            )
         with gui.add_folder("Legs (set_k)"):
             self.on_time = gui.add_number("On-time (s)", initial_value=0.5, min=0.05, max=10.0, step=0.05)
-            for k, name in ((1, "left"), (2, "middle"), (3, "right")):
+            for k, name in LEGS_BY_K.items():
                 button = gui.add_button(f"Fire {name}", color="green", hint=f"Leg {k} (key {k} on the panel)")
                 button.on_click(
-                    lambda event, k=k: self.command(event, "fire", leg=k, duration_s=self.on_time.value)
+                    lambda event, k=k: self.command(
+                        event, "fire", RigService.fire, leg=k, duration_s=float(self.on_time.value)
+                    )
                 )
         with gui.add_folder("Laser"):
             self.jog_step = gui.add_number("Jog step (mm)", initial_value=1.0, min=0.01, max=10.0, step=0.01)
             self.jog = gui.add_button_group("Jog", tuple(JOG))
             self.jog.on_click(self._on_jog)
             self.click_aims = gui.add_checkbox("Click aims the laser", initial_value=True)
-            gui.add_button("Home axes").on_click(lambda event: self.command(event, "home"))
+            gui.add_button("Home axes").on_click(lambda event: self.command(event, "home", RigService.home))
             gui.add_button("Put robot back").on_click(self._on_reset_robot)
 
-    def command(self, event: Any, name: str, **arguments: Any) -> bool:
-        """Run a rig command as the dashboard operator; say what happened either way."""
+    def command(self, event: Any, name: str, act: Callable[..., Any], **arguments: Any) -> bool:
+        """A controlling rig command (``act``, a RigService method) as the dashboard operator,
+        taking or sharing the dashboard's lease; say what happened either way."""
         service = self.rig()
         client = getattr(event, "client", None)
         if service is None:
             return self._fail(client, name, "no rig is connected")
         try:
-            if name in NEEDS_LEASE:
-                self.lease_id = service.acquire(DASHBOARD_HOLDER, self.lease_id, join=True).lease_id
-            result = service.run(name, self.lease_id, ACTOR, **arguments)
+            self.lease_id = service.acquire(DASHBOARD_HOLDER, self.lease_id, join=True).lease_id
+            result = act(service, self.lease_id, ACTOR, **arguments)
         except (RigRefused, RigError, ConfigError) as error:
             return self._fail(client, name, str(error))
         detail = ""
         if name == "fire":
             detail = f": hit {result.hit}" if result.hit else ": missed (nothing moved)"
         self.last_message = f"{name} ok{detail}"
+        return True
+
+    def making_safe(self, event: Any, name: str, act: Callable[[RigService, str], None]) -> bool:
+        """Disarm or e-stop: no lease, never refused for want of one."""
+        service = self.rig()
+        client = getattr(event, "client", None)
+        if service is None:
+            return self._fail(client, name, "no rig is connected")
+        try:
+            act(service, ACTOR)
+        except RigError as error:
+            return self._fail(client, name, str(error))
+        self.last_message = f"{name} ok"
         return True
 
     def _fail(self, client: Any, name: str, message: str) -> bool:
@@ -138,10 +158,10 @@ class ControlPanel:
     def _on_jog(self, event: Any) -> None:
         dx, dy = JOG[event.target.value]
         step = float(self.jog_step.value)
-        self.command(event, "jog", dx_mm=dx * step, dy_mm=dy * step)
+        self.command(event, "jog", RigService.jog, dx_mm=dx * step, dy_mm=dy * step)
 
     def _on_reset_robot(self, event: Any) -> None:
-        if self.command(event, "reset_robot"):
+        if self.command(event, "reset_robot", RigService.reset_robot):
             self.scene.clear_trail()
 
     def _on_scene_click(self, event: Any) -> None:
@@ -150,7 +170,7 @@ class ControlPanel:
         hit = ray_hits_floor(event.ray_origin, event.ray_direction)
         if hit is not None:
             x_mm, y_mm = self.scene.frame.to_mm(*hit)
-            self.command(event, "goto", x_mm=round(x_mm, 3), y_mm=round(y_mm, 3))
+            self.command(event, "goto", RigService.goto, x_mm=round(x_mm, 3), y_mm=round(y_mm, 3))
 
     # -- training -----------------------------------------------------------------------------
     def _train_controls(self, gui: Any) -> None:
@@ -203,11 +223,9 @@ class ControlPanel:
         return body
 
     def _on_launch(self, event: Any) -> None:
-        from app.api.schemas import RunLaunch
-
         try:
-            launch = RunLaunch.model_validate(self.launch_request())
-            run_id = self.submit_training(launch.job_config(), name=None, tags=["viser"])
+            spec = TrainSpec.model_validate(self.launch_request())
+            run_id = self.submit_training(spec, name=None, tags=["viser"])
         except ValidationError as error:
             self.launch_result.content = f"**Not launched:** {validation_text(error)}"
             return
@@ -258,12 +276,13 @@ class ControlPanel:
         run_id = self._run_id(self.replay_run.value)
         trajectory = None
         if run_id is not None:
-            try:
-                with self.factory.begin() as session:
-                    trajectory = trajectory_out(session, run_id, int(self.replay_index.value)).model_dump()
+            index = int(self.replay_index.value)
+            with self.factory.begin() as session:
+                trajectory = repository.trajectory_replay(session, run_id, index)
+            if trajectory is None:
+                self.replay_info.content = f"**No episode:** run {run_id} recorded no episode {index}"
+            else:
                 trajectory["run_id"] = run_id
-            except Exception as error:  # NotFound for an index past the end: say so
-                self.replay_info.content = f"**No episode:** {getattr(error, 'message', error)}"
         with self._replay_lock:
             self._replay = trajectory
         self.scene.show_replay(None)

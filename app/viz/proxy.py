@@ -33,7 +33,7 @@ def client_page() -> str:
 
 
 def dashboard_viz(request_or_socket: Any) -> Any:
-    viz = getattr(request_or_socket.app.state, "viz", None)
+    viz = request_or_socket.app.state.viz
     if viz is None:
         raise Unavailable(f"the viser scene is not running: {request_or_socket.app.state.viz_error}")
     return viz
@@ -77,7 +77,7 @@ async def _pump_to_browser(socket: WebSocket, upstream: Any) -> None:
 @router.websocket("/viser")
 @router.websocket("/viser/")
 async def viser_socket(socket: WebSocket) -> None:
-    viz = getattr(socket.app.state, "viz", None)
+    viz = socket.app.state.viz
     if viz is None:
         await socket.close(code=1011, reason="the viser scene is not running")
         return

@@ -133,7 +133,7 @@ class WorkspaceScene:
 
     # -- the live rig -------------------------------------------------------------------------
     def show_rig(self, pose: Any, spot_mm: tuple[float, float] | None, firing: bool) -> None:
-        """Follow the rig's state (a :class:`~lcn_core.rig.rig.RigState`'s pose and spot)."""
+        """Follow the rig's state (a :class:`~lcn_core.rig.state.RigState`'s pose and spot)."""
         with self._lock, self.server.atomic():
             state = self.state
             if pose is not None:

@@ -28,8 +28,7 @@ CAMERA_EVERY_S = 1.0
 
 
 def scene_frame(service: RigService | None) -> SceneFrame:
-    rig = getattr(service, "rig", None)
-    return SceneFrame(rig.workspace if rig is not None else WorkspaceTransform())
+    return SceneFrame(service.rig.workspace if service is not None else WorkspaceTransform())
 
 
 class DashboardViz:
@@ -89,10 +88,7 @@ class DashboardViz:
 
     def follow_camera(self) -> None:
         service = self.rig()
-        view = getattr(getattr(service, "rig", None), "camera_view", None)
-        if view is None:
-            return
-        frame = view()
+        frame = service.rig.camera_view() if service is not None else None
         if frame is not None and self.server.get_clients():
             self.scene.show_camera(*frame)
 

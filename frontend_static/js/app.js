@@ -1,8 +1,10 @@
 // The control panel's shell: page routing (#/page/args), the e-stop on every page, the rig
 // badge, and the error banner where failures are shown in words.
 
-import { api, get } from "./api.js";
+import { api } from "./api.js";
+import { clearError, showError } from "./banner.js";
 import { clear, el } from "./dom.js";
+import { pollBadge } from "./rig_badge.js";
 import * as runs from "./pages/runs.js";
 import * as run from "./pages/run.js";
 import * as compare from "./pages/compare.js";
@@ -15,16 +17,7 @@ import * as sweep from "./pages/sweep.js";
 
 const PAGES = { runs, run, sweep, compare, launch, evaluate, rig, replay, analyse };
 const view = document.getElementById("view");
-const banner = document.getElementById("error");
 let cleanup = null;
-
-export function showError(error) {
-  banner.hidden = false;
-  clear(banner, el("span", {}, error.message || String(error)),
-    el("button", { class: "link", "aria-label": "Dismiss", onclick: () => { banner.hidden = true; } }, "×"));
-}
-
-export function clearError() { banner.hidden = true; }
 
 function parseRoute() {
   const [path, search = ""] = location.hash.replace(/^#\/?/, "").split("?");
@@ -47,36 +40,6 @@ async function route() {
     clear(view);
     showError(error);
   }
-}
-
-// -- the e-stop and the rig badge: on every page ---------------------------------------------
-const estopButton = document.getElementById("estop");
-const badge = document.getElementById("rig-badge");
-
-export async function emergencyStop() {
-  estopButton.disabled = true;
-  try {
-    const reply = await api("POST", "/api/rig/estop", {});
-    renderBadge(reply.state);
-  } catch (error) {
-    showError(new Error(`E-STOP FAILED: ${error.message}. Cut the laser's power by hand.`));
-  } finally {
-    estopButton.disabled = false;
-  }
-}
-estopButton.addEventListener("click", emergencyStop);
-
-export function renderBadge(state) {
-  if (!state) { badge.textContent = "rig: none"; badge.dataset.state = "none"; return; }
-  badge.dataset.state = state.interlock;
-  const reason = state.reason ? ` (${state.reason})` : "";
-  badge.textContent = `rig: ${state.interlock.toUpperCase()}${reason}`;
-  badge.title = state.lease_holder ? `controlled by ${state.lease_holder}` : "nobody holds the lease";
-}
-
-async function pollBadge() {
-  try { renderBadge(await get("/api/rig")); }
-  catch (error) { if (error.status === 503) renderBadge(null); else badge.textContent = "rig: ?"; }
 }
 
 document.getElementById("logout").addEventListener("click", async () => {

@@ -1,10 +1,11 @@
 // A recorded episode drawn from above in simulator units (the thesis's Figure 25 view): the
 // boundary circle, the target and its arrival radius, the path, and the robot at one step.
 
+import { actionLegName } from "./legs.js";
+
 const CIRCLE = { cx: 250, cy: 250, r: 250 };
 const ARRIVAL = 30;
 const LEG_COLOURS = ["#2866e6", "#1c8a45", "#dc3232"];
-const LEG_NAMES = ["left", "middle", "right"];
 
 export function drawTrajectory(canvas, trajectory, step = null) {
   const ctx = canvas.getContext("2d");
@@ -47,6 +48,6 @@ function drawRobot(ctx, px, pose, scale) {
 
 export function describeStep(pose) {
   if (!pose) return "";
-  const leg = pose.action === null || pose.action === undefined ? "none" : LEG_NAMES[pose.action];
+  const leg = pose.action === null || pose.action === undefined ? "none" : actionLegName(pose.action);
   return `x ${pose.x.toFixed(1)}, y ${pose.y.toFixed(1)}, heading ${pose.a.toFixed(0)}°, leg ${leg}, reward ${pose.reward.toFixed(2)}`;
 }

@@ -22,8 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from lcn_core.rig.apt.kdc101 import RigError
-from lcn_core.rig.laser import RigCancelled
+from lcn_core.rig.errors import RigCancelled, RigError
+from lcn_core.rl.acting import choose
 from lcn_core.sim import dynamics
 from lcn_core.sim.config import SwimmerConfig, make_config
 from lcn_core.sim.params import thesis_k
@@ -141,9 +141,7 @@ class ClosedLoop:
                 if isinstance(self.policy, EdgeRule):
                     action = self.policy.act_on_pose(pose, target_mm)
                 else:
-                    act_at = getattr(self.policy, "act_at", None)
-                    batch = obs[None, :]
-                    action = int((act_at(batch, step) if act_at else self.policy.act(batch))[0])
+                    action = int(choose(self.policy, obs[None, :], step)[0])
                 record.action = action
                 record.frame_to_command_ms = (self.clock() - pose.timestamp) * 1000
                 fired = self.rig.fire(thesis_k(action), self.fire_duration_s, pose=pose).wait(60)

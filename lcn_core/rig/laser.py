@@ -20,17 +20,9 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from lcn_core.errors import ConfigError
-from lcn_core.rig.apt.kdc101 import RigError
+from lcn_core.rig.errors import RigError, RigRefused
 
 STATES = ("disarmed", "armed", "firing", "estopped", "fault")  # the Interlock's states, as the API shows them
-
-
-class RigRefused(RigError):
-    """A command the rig's present state does not allow (fire while disarmed, anything after e-stop)."""
-
-
-class RigCancelled(RigRefused):
-    """A queued or running command that a stop, e-stop or disarm cancelled (its caller gets a 409)."""
 
 
 class LaserSource(Protocol):
@@ -45,6 +37,8 @@ class LaserSource(Protocol):
     def output_for(self, seconds: float) -> None: ...
 
     def set_power(self, watts: float) -> None: ...
+
+    def close(self) -> None: ...
 
 
 @dataclass
@@ -84,6 +78,9 @@ class SimulatedLaser:
         if not 0 <= watts <= self.max_power_w:
             raise ConfigError("power_w", f"must be in [0, {self.max_power_w:g}] W; got {watts}")
         self.power_w = watts
+
+    def close(self) -> None:
+        self.output(False)
 
 
 class Interlock:

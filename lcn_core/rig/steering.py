@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -17,6 +18,14 @@ from lcn_core.errors import ConfigError
 
 THESIS_X = {"origin": 7.40389, "far": 5.34398, "span_mm": 10 * 9.305264, "offset": 0.0534 + 0.0029}
 THESIS_Y = {"origin": 9.42645, "far": 6.99811, "span_mm": 8 * 9.305264, "offset": -0.0670}
+
+
+class Steering(Protocol):
+    """Where the mirror's two actuators (mm) put the spot in the workspace (mm), both ways."""
+
+    def to_motor(self, x_mm: float, y_mm: float) -> tuple[float, float]: ...
+
+    def to_workspace(self, motor_x: float, motor_y: float) -> tuple[float, float]: ...
 
 
 @dataclass(frozen=True)

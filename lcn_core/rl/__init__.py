@@ -1,5 +1,6 @@
 """Deep-Q learning for the swimmer: networks, agent, trainer, curricula, evaluation, baselines."""
 
+from lcn_core.rl.acting import Policy
 from lcn_core.rl.config import PRESETS, DQNConfig, resolve_preset
 from lcn_core.rl.curriculum import (
     CURRICULA,
@@ -12,7 +13,6 @@ from lcn_core.rl.evaluation import EvalResult, evaluate, record_trajectory
 from lcn_core.rl.oracle import Oracle, OraclePolicy, OracleSpec
 from lcn_core.rl.policies import (
     GreedyTurnPolicy,
-    Policy,
     PolicyFileError,
     QPolicy,
     RandomPolicy,

@@ -16,6 +16,7 @@ from scipy.stats import binomtest
 
 from lcn_core.budgets import EVAL_EPISODES
 from lcn_core.errors import require_int
+from lcn_core.rl.acting import TimedPolicy, choose
 from lcn_core.sim import dynamics
 from lcn_core.sim.config import SwimmerConfig, make_config
 from lcn_core.sim.env import SwimmerEnv
@@ -76,7 +77,7 @@ def evaluate(
     for limit in limits:
         limit = require_int("max_steps", limit, low=1, high=10_000)
         env = SwimmerVectorEnv(num_envs=episodes, max_episode_steps=limit, config=config)
-        act_at = getattr(policy, "act_at", None)
+        act_at = policy.act_at if isinstance(policy, TimedPolicy) else None
         batch = first_episodes(env, None if act_at else policy.act, seed, options, act_at=act_at)
         env.close()
         ok = batch.outcomes == dynamics.OUTCOME_TARGET
@@ -143,10 +144,8 @@ def record_trajectory(
         }
 
     rows = [{**row(0, None, 0.0, None), "target": env.target}]
-    act_at = getattr(policy, "act_at", None)
     for step in range(max_steps):
-        batch_obs = obs[None, :]
-        action = int((act_at(batch_obs, step) if act_at else policy.act(batch_obs))[0])
+        action = int(choose(policy, obs[None, :], step)[0])
         obs, reward, terminated, _, info = env.step(action)
         rows.append(row(step + 1, action, float(reward), info["termination"]))
         if terminated:

@@ -8,24 +8,18 @@ saved as one file format (a torch file with ``format = "lcn-policy"``) whatever 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
 import torch
 
 from lcn_core.errors import ConfigError, require_range
+from lcn_core.rl.acting import Policy
 from lcn_core.rl.networks import NetworkSpec, build_q_network
 from lcn_core.rl.safe_load import load_trusted_structure
 
 POLICY_FORMAT = "lcn-policy"
 POLICY_VERSION = 1
-
-
-@runtime_checkable
-class Policy(Protocol):
-    """``act(obs)`` for observations of shape (N, 7) returns int actions of shape (N,)."""
-
-    def act(self, obs: np.ndarray) -> np.ndarray: ...
 
 
 class PolicyFileError(ConfigError):
@@ -134,7 +128,7 @@ def save_policy(policy: Any, path: str | Path, meta: dict[str, Any] | None = Non
     return path
 
 
-def load_policy(path: str | Path) -> Any:
+def load_policy(path: str | Path) -> Policy:
     """Load any saved policy file; a file of another kind raises :class:`PolicyFileError`."""
     path = Path(path)
     field = "policy"
@@ -165,7 +159,7 @@ def load_policy(path: str | Path) -> Any:
     return classes[kind].from_file_payload(data["payload"], data.get("meta", {}))
 
 
-def resolve_policy(name: str, stage: int = 4, max_steps: int = 20, forward_noise: str = "after") -> Any:
+def resolve_policy(name: str, stage: int = 4, max_steps: int = 20, forward_noise: str = "after") -> Policy:
     """A policy file's path or a baseline name (``random``, ``greedy``, ``greedy:DEGREES``,
     ``oracle``, solved for this stage and step limit) as a policy."""
     from lcn_core.rl.oracle import Oracle, OracleSpec

@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from lcn_core.errors import ConfigError
-from lcn_core.vision.synthetic import GRID_PITCH_MM
+from lcn_core.workspace import GRID_PITCH_MM
 
 
 class CalibrationError(ConfigError):

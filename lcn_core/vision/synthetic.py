@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-GRID_PITCH_MM = 9.3053
+from lcn_core.workspace import GRID_PITCH_MM
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ import { el, notice } from "../dom.js";
 import { schemaForm } from "../schema_form.js";
 
 export async function render(root) {
-  const [schema, curricula] = await Promise.all([get("/api/curricula/schema"), get("/api/curricula")]);
+  const [schema, curricula] = await Promise.all([get("/api/runs/schema"), get("/api/curricula")]);
   const form = schemaForm(schema, {
     advanced: ["dqn", "curriculum_spec", "eval_every", "eval_episodes", "final_eval_episodes", "checkpoint_every", "steps"],
     overrides: ["stage_overrides"],
@@ -21,7 +21,7 @@ export async function render(root) {
   const check = async () => {
     const body = read(); if (!body) return;
     try {
-      const reply = await post("/api/curricula/validate", body);
+      const reply = await post("/api/runs/validate", body);
       resolved.hidden = false; resolved.textContent = JSON.stringify(reply.resolved, null, 2);
       info.show("Valid: these are the settings the run would use.", "ok");
     } catch (error) { info.error(error); }

@@ -4,10 +4,10 @@
 
 import { api, get, post, query } from "../api.js";
 import { clear, el, fmtTime, notice } from "../dom.js";
-import { emergencyStop, renderBadge } from "../app.js";
+import { emergencyStop, renderBadge } from "../rig_badge.js";
+import { legName } from "../legs.js";
 
 const HOLDER = "dashboard"; // shared with the viser scene's controls: one operator
-const LEG_NAMES = { 1: "left", 2: "middle", 3: "right" };
 const ARROWS = { ArrowLeft: [-1, 0], ArrowRight: [1, 0], ArrowUp: [0, 1], ArrowDown: [0, -1] };
 
 export function typingIn(target) {
@@ -53,10 +53,10 @@ export async function render(root) {
     }
   };
   const fire = (leg) => {
-    info.show(`Firing the ${LEG_NAMES[leg]} leg…`);
+    info.show(`Firing the ${legName(leg)} leg…`);
     return command("fire", { leg, duration_s: Number(onTime.value) }, (r) => (r.fire.hit
-      ? `Fired leg ${leg} (${LEG_NAMES[leg]}): the spot hit the ${r.fire.hit} leg; mirror settled in ${r.fire.settle_ms.toFixed(0)} ms.`
-      : `Fired leg ${leg} (${LEG_NAMES[leg]}): the spot missed; nothing moved.`));
+      ? `Fired leg ${leg} (${legName(leg)}): the spot hit the ${r.fire.hit} leg; mirror settled in ${r.fire.settle_ms.toFixed(0)} ms.`
+      : `Fired leg ${leg} (${legName(leg)}): the spot missed; nothing moved.`));
   };
   const jog = (dx, dy) => {
     const step = Number(jogStep.value);
@@ -86,7 +86,7 @@ export async function render(root) {
   }
 
   const legButtons = [1, 2, 3].map((k) => el("button", { class: "fire", id: `fire-${k}`, onclick: (e) => { e.currentTarget.blur(); fire(k); } },
-    `Fire ${LEG_NAMES[k]} `, el("span", { class: "kbd" }, String(k))));
+    `Fire ${legName(k)} `, el("span", { class: "kbd" }, String(k))));
   const pad = el("div", { class: "jog-pad" },
     el("span"), el("button", { id: "jog-up", title: "Arrow up", onclick: () => jog(0, 1) }, "↑"), el("span"),
     el("button", { id: "jog-left", title: "Arrow left", onclick: () => jog(-1, 0) }, "←"),

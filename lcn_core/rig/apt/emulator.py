@@ -7,39 +7,25 @@ a move, and status updates stop after 50 unacknowledged ones. Faults on demand: 
 (nothing answers), ``error_on`` (a HW_RICHRESPONSE instead of the action), ``stall`` (moves never
 complete) and ``disconnect`` (the transport closes).
 
-Transports: :class:`EmulatedPort` (a pyserial-compatible port object, also behind the
-``kdc101emu://NAME`` URL) for in-process tests, and :class:`Kdc101TcpServer`, which the driver
-opens as ``socket://127.0.0.1:PORT`` (``lcn emulator kdc101``).
+The motion itself is :mod:`lcn_core.rig.apt.motion_profile`; the transports that carry its bytes
+(an in-process pyserial port and a TCP server) are :mod:`lcn_core.rig.apt.emulator_transports`.
 """
 
 from __future__ import annotations
 
 import math
-import socket
 import struct
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from lcn_core.rig.apt import codec
-from lcn_core.rig.apt.codec import DcStatus, Frame, FrameReader, MsgId, Status
+from lcn_core.rig.apt.codec import DcStatus, Frame, MsgId, Status
+from lcn_core.rig.apt.motion_profile import MotionProfile, profile_duration
 from lcn_core.rig.apt.units import Z812_MAX_ACCELERATION, Z812_MAX_VELOCITY, Z812_TRAVEL_MM, AxisScale
-from lcn_core.rig.tcp_device import TcpDevice
 
 UPDATE_PERIOD_S = 0.1
 UNACKED_LIMIT = 50
-EMULATORS: dict[str, Kdc101Model] = {}  # what kdc101emu://NAME opens
-
-
-def register_emulator(name: str, model: Kdc101Model) -> str:
-    """Make ``model`` reachable as ``kdc101emu://NAME`` through pyserial; returns the URL."""
-    import serial
-
-    if "lcn_core.rig.apt" not in serial.protocol_handler_packages:
-        serial.protocol_handler_packages.append("lcn_core.rig.apt")
-    EMULATORS[name] = model
-    return f"kdc101emu://{name}"
 
 
 @dataclass
@@ -55,59 +41,6 @@ class Kdc101Config:
     reverse_limit_bit: int = Status.REV_HW_LIMIT
 
 
-@dataclass
-class _Motion:
-    kind: str  # "move", "home", "jog"
-    start: float
-    end_position: float  # counts
-    start_time: float
-    duration: float
-    peak_velocity: float  # counts/s
-    acceleration: float  # counts/s^2
-    stopped_by_limit: bool = False
-
-    def position_at(self, now: float) -> float:
-        t = min(max(now - self.start_time, 0.0), self.duration)
-        distance = self.end_position - self.start
-        sign = 1.0 if distance >= 0 else -1.0
-        total = abs(distance)
-        ramp = self.peak_velocity / self.acceleration if self.acceleration > 0 else 0.0
-        if total == 0:
-            return self.start
-        if 2 * ramp >= self.duration:  # triangular profile
-            half = self.duration / 2
-            travelled = (
-                0.5 * self.acceleration * t * t
-                if t <= half
-                else total - 0.5 * self.acceleration * (self.duration - t) ** 2
-            )
-        elif t < ramp:
-            travelled = 0.5 * self.acceleration * t * t
-        elif t > self.duration - ramp:
-            travelled = total - 0.5 * self.acceleration * (self.duration - t) ** 2
-        else:
-            travelled = 0.5 * self.acceleration * ramp * ramp + self.peak_velocity * (t - ramp)
-        return self.start + sign * min(travelled, total)
-
-    def velocity_at(self, now: float) -> float:
-        dt = 1e-3
-        return (self.position_at(now + dt) - self.position_at(now)) / dt
-
-
-def profile_duration(distance: float, velocity: float, acceleration: float) -> tuple[float, float]:
-    """(duration, peak velocity) of a trapezoidal move over ``distance`` (all in one unit)."""
-    distance = abs(distance)
-    if distance == 0:
-        return 0.0, 0.0
-    if acceleration <= 0:
-        return distance / velocity, velocity
-    ramp_distance = velocity * velocity / acceleration  # accelerate + decelerate
-    if distance <= ramp_distance:
-        peak = math.sqrt(distance * acceleration)
-        return 2 * peak / acceleration, peak
-    return 2 * velocity / acceleration + (distance - ramp_distance) / velocity, velocity
-
-
 class Kdc101Model:
     """The device state machine: ``handle`` a frame, ``advance`` time; both return frames to send."""
 
@@ -120,7 +53,7 @@ class Kdc101Model:
         self.position = float(scale.counts(self.config.start_mm))
         self.enabled = False
         self.homed = False
-        self.motion: _Motion | None = None
+        self.motion: MotionProfile | None = None
         self.limit_bits = 0
         self.velocity = scale.velocity_units(self.config.velocity_mm_s)
         self.acceleration = scale.acceleration_units(self.config.acceleration_mm_s2)
@@ -310,7 +243,9 @@ class Kdc101Model:
             duration, peak = math.inf, 0.0
         else:
             duration, peak = profile_duration(clamped - start, velocity, acceleration)
-        self.motion = _Motion(kind, start, clamped, now, duration, peak, acceleration, clamped != target)
+        self.motion = MotionProfile(
+            kind, start, clamped, now, duration, peak, acceleration, clamped != target
+        )
 
     def _halt(self, now: float) -> None:
         self.position = self._position_now(now)
@@ -365,94 +300,3 @@ class Kdc101Model:
 
     def position_mm(self) -> float:
         return self.config.scale.mm(self._position_now(self.clock()))
-
-
-class EmulatedPort:
-    """A pyserial-compatible port on a :class:`Kdc101Model`, in this process (no sockets)."""
-
-    def __init__(self, model: Kdc101Model, timeout: float | None = 0.1) -> None:
-        self.model = model
-        self.timeout = timeout
-        self.is_open = True
-        self.rts = False
-        self._reader = FrameReader()
-        self._out = bytearray()
-        self._lock = threading.Lock()
-
-    def _check(self) -> None:
-        import serial
-
-        if self.model.disconnected or not self.is_open:
-            self.is_open = self.is_open and not self.model.disconnected
-            raise serial.SerialException("device disconnected (emulated)")
-
-    def write(self, data: bytes) -> int:
-        self._check()
-        with self._lock:
-            for frame in self._reader.feed(bytes(data)):
-                for reply in self.model.handle(frame):
-                    self._out += reply.encode()
-        return len(data)
-
-    def read(self, size: int = 1) -> bytes:
-        deadline = time.monotonic() + (self.timeout or 0)
-        while True:
-            self._check()
-            with self._lock:
-                for frame in self.model.advance():
-                    self._out += frame.encode()
-                if self._out:
-                    chunk = bytes(self._out[:size])
-                    del self._out[:size]
-                    return chunk
-            if time.monotonic() >= deadline:
-                return b""
-            time.sleep(0.001)  # the device's own pace: fine enough, and leaves the CPU to others
-
-    @property
-    def in_waiting(self) -> int:
-        with self._lock:
-            return len(self._out)
-
-    def reset_input_buffer(self) -> None:
-        with self._lock:
-            self._out.clear()
-
-    def reset_output_buffer(self) -> None:
-        return None
-
-    def flush(self) -> None:
-        return None
-
-    def close(self) -> None:
-        self.is_open = False
-
-
-class Kdc101TcpServer(TcpDevice):
-    """The emulator as a TCP server (one client at a time): ``socket://HOST:PORT`` for the driver."""
-
-    def __init__(self, model: Kdc101Model, host: str = "127.0.0.1", port: int = 0) -> None:
-        super().__init__("kdc101-emulator", host, port)
-        self.model = model
-
-    def talk(self, connection: socket.socket) -> None:
-        connection.settimeout(0.002)
-        reader = FrameReader()
-        while not self._stop.is_set():
-            if self.model.disconnected:
-                return
-            try:
-                chunk = connection.recv(4096)
-                if not chunk:
-                    return
-                replies = [r for frame in reader.feed(chunk) for r in self.model.handle(frame)]
-            except TimeoutError:
-                replies = []
-            except (OSError, codec.CodecError):
-                return
-            replies += self.model.advance()
-            if replies:
-                try:
-                    connection.sendall(b"".join(frame.encode() for frame in replies))
-                except OSError:
-                    return

@@ -23,18 +23,16 @@ from typing import Any
 import serial
 
 from lcn_core.errors import ConfigError
+from lcn_core.rig import status as rig_status
 from lcn_core.rig.apt import codec
 from lcn_core.rig.apt.codec import DcStatus, Frame, FrameReader, MsgId, Status
 from lcn_core.rig.apt.units import Z812_MAX_ACCELERATION, Z812_MAX_VELOCITY, Z812_TRAVEL_MM, AxisScale
+from lcn_core.rig.errors import Disconnected, RigError, RigTimeout
 from lcn_core.rig.transport import open_serial
 
 THORLABS_VID = 0x0403
 THORLABS_KCUBE_PID = 0xFAF0
 PACE_S = 0.003
-
-
-class RigError(RuntimeError):
-    """A hardware problem: the message says which axis and what happened."""
 
 
 class DeviceError(RigError):
@@ -44,14 +42,6 @@ class DeviceError(RigError):
         about = f" (answering {codec.NAMES.get(msg_ident, hex(msg_ident))})" if msg_ident else ""
         super().__init__(f"{axis}: device error {code}: {text}{about}")
         self.code, self.text, self.msg_ident = code, text, msg_ident
-
-
-class RigTimeout(RigError):
-    pass
-
-
-class Disconnected(RigError):
-    pass
 
 
 @dataclass(frozen=True)
@@ -80,8 +70,9 @@ def find_port(serial_number: str) -> str:
     )
 
 
-class Motion:
-    """A move, jog or home in progress: ``wait(timeout)`` returns the final position in mm."""
+class Motion(rig_status.Status):
+    """A move, jog or home in progress: ``wait(timeout)`` returns the final position in mm
+    (``x & y`` waits for two axes at once)."""
 
     def __init__(self, driver: Kdc101, kind: str, target_mm: float | None) -> None:
         self.driver, self.kind, self.target_mm = driver, kind, target_mm

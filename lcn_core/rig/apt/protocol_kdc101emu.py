@@ -1,7 +1,7 @@
 """pyserial URL handler ``kdc101emu://NAME``: the in-process KDC101 emulator registered as NAME.
 
 pyserial finds this module as ``protocol_kdc101emu`` in a package listed in
-``serial.protocol_handler_packages`` (:func:`lcn_core.rig.apt.emulator.register_emulator` adds it).
+``serial.protocol_handler_packages`` (:func:`lcn_core.rig.apt.emulator_transports.register_emulator` adds it).
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from urllib.parse import urlsplit
 
 from serial.serialutil import SerialBase, SerialException
 
-from lcn_core.rig.apt import emulator
+from lcn_core.rig.apt import emulator_transports as emulator
 
 
 class Serial(SerialBase):

@@ -90,7 +90,7 @@ class LineTcpServer(TcpDevice):
                 pass
             except OSError:
                 return
-            delay = getattr(self.model, "reply_delay_s", 0.0)
+            delay = self.model.reply_delay_s
             if session.out:
                 if delay:
                     time.sleep(delay)

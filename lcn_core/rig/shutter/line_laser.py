@@ -11,8 +11,7 @@ from __future__ import annotations
 import contextlib
 
 from lcn_core.errors import ConfigError
-from lcn_core.rig.apt.kdc101 import RigError
-from lcn_core.rig.laser import RigRefused
+from lcn_core.rig.errors import RigError, RigRefused
 from lcn_core.rig.shutter.line_model import MAX_TIMED_MS
 from lcn_core.rig.shutter.line_port import LinePort
 

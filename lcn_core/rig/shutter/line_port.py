@@ -9,7 +9,7 @@ from __future__ import annotations
 import threading
 from typing import Any
 
-from lcn_core.rig.apt.kdc101 import RigError
+from lcn_core.rig.errors import RigError
 from lcn_core.rig.transport import open_serial
 
 

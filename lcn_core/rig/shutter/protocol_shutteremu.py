@@ -34,7 +34,7 @@ class Serial(SerialBase):
 
     def read(self, size: int = 1) -> bytes:
         deadline = time.monotonic() + (self._timeout or 0)
-        delay = getattr(self._session.model, "reply_delay_s", 0.0)
+        delay = self._session.model.reply_delay_s
         while True:
             self._check()
             if self._session.out and (not delay or time.monotonic() >= self._ready_at):
@@ -45,7 +45,7 @@ class Serial(SerialBase):
 
     def write(self, data: bytes) -> int:
         self._check()
-        self._ready_at = time.monotonic() + getattr(self._session.model, "reply_delay_s", 0.0)
+        self._ready_at = time.monotonic() + self._session.model.reply_delay_s
         self._session.feed(bytes(data))
         return len(data)
 

@@ -29,6 +29,7 @@ class Sc10Model:
     terminator = "\r"  # what ends a command on the wire
 
     def __init__(self, clock: Callable[[], float] = time.monotonic, firmware: str = "SC10 v1.0.6") -> None:
+        self.reply_delay_s = 0.0  # a fault on demand: replies come this late (transports honour it)
         self.clock = clock
         self.firmware = firmware
         self.values = {"mode": 1, "open": 100, "shut": 100, "rep": 1, "trig": 0, "xto": 0, "baud": 0}

@@ -1,0 +1,122 @@
+"""The rig: its state, commands, lease, audit log and closed-loop launches."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from app.jobs.specs import DeploySettings, DeploySpec, Labels
+from app.jobs.specs.common import PolicyId, Strict, one_of_policy_or_baseline
+from app.jobs.specs.deploy import Controller
+from lcn_core.rig.laser import STATES as INTERLOCK_STATES
+
+InterlockState = Literal[INTERLOCK_STATES]  # type: ignore[valid-type]
+
+
+class PoseOut(BaseModel):
+    """The robot as the rig sees it, in workspace mm."""
+
+    left: tuple[float, float]
+    middle: tuple[float, float]
+    right: tuple[float, float]
+    angle_deg: float
+    target: tuple[float, float] | None
+    timestamp: float
+    score: float
+
+
+class RigStateOut(BaseModel):
+    connected: bool
+    kind: str
+    interlock: InterlockState
+    reason: str | None = Field(description="Why the rig is e-stopped or faulted.")
+    armed: bool
+    spot_mm: tuple[float, float] | None = Field(description="Where the mirror aims the laser (workspace mm).")
+    motor_mm: tuple[float, float] | None
+    homed: bool
+    pose: PoseOut | None
+    fires: int
+    watchdog_trips: int
+    commands: int = Field(description="Rig commands running or queued (a stop or e-stop cancels them all).")
+    last_error: str | None
+    events: list[str]
+    lease_holder: str | None
+    lease_expires_in_s: float | None
+
+
+class JogRequest(Strict):
+    dx_mm: float = Field(0.0, ge=-10, le=10, description="Workspace x step in mm.")
+    dy_mm: float = Field(0.0, ge=-10, le=10, description="Workspace y step in mm.")
+
+
+class GotoRequest(Strict):
+    x_mm: float = Field(ge=0, le=100, description="Workspace x in mm.")
+    y_mm: float = Field(ge=0, le=100, description="Workspace y in mm.")
+
+
+class FireRequest(Strict):
+    """The thesis's ``set_k``: 1 left leg, 2 middle, 3 right leg."""
+
+    leg: Literal[1, 2, 3]
+    duration_s: float = Field(1.0, gt=0, le=10, description="Laser on-time in s (the watchdog ends it).")
+
+
+class FireOut(BaseModel):
+    leg: int
+    hit: str | None = Field(description="The leg the spot landed on; null: it missed and nothing moved.")
+    spot_mm: tuple[float, float]
+    settle_ms: float
+    pose_before: PoseOut | None
+    pose_after: PoseOut | None
+    settled_at: float = Field(
+        description="The server's performance-counter time when the mirror had settled."
+    )
+
+
+class RigCommandOut(BaseModel):
+    command: str
+    status: Literal["ok"]
+    fire: FireOut | None = None
+    state: RigStateOut
+
+
+class LeaseRequest(Strict):
+    holder: str = Field(min_length=1, max_length=80, description="Who takes control (shown to others).")
+    join: bool = Field(
+        False, description="Share a live lease of the same holder instead of refusing (the dashboard's tabs)."
+    )
+
+
+class AuditOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
+    id: int
+    at: datetime
+    actor: str
+    command: str
+    arguments: dict[str, Any]
+    result: str
+
+
+class LeaseOut(BaseModel):
+    lease_id: str = Field(description="Send as X-Rig-Lease with every controlling command.")
+    holder: str
+    expires_in_s: float
+
+
+class DeployLaunch(DeploySettings, Labels):
+    """A closed-loop run on the rig: a policy (or a controller) fires the legs it chooses."""
+
+    baseline: Controller | None = Field(
+        None,
+        description="A controller instead of a policy: the greedy turn rule, random, the oracle, "
+        "or the film swimmer's edge rule (Algorithm 1).",
+    )
+    policy_id: PolicyId | None = Field(None, validate_default=True)
+
+    _one_policy = field_validator("policy_id")(one_of_policy_or_baseline)
+
+    def spec(self, policy: str) -> DeploySpec:
+        return DeploySpec.model_validate({**self.model_dump(exclude={"name", "tags"}), "policy": policy})

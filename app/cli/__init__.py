@@ -1,0 +1,52 @@
+"""The ``lcn`` command: one module per command group, each a thin client of the job specs and
+services (no business logic here).
+
+Bad arguments exit with code 2 and a message naming the argument (argparse's convention, and the
+same for a :class:`~lcn_core.errors.ConfigError` raised by a spec or the library).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from app.cli import bend, devices, evaluate, registry, serve, sim, sweep, train
+from lcn_core.errors import ConfigError
+
+COMMAND_GROUPS = (serve, sim, train, evaluate, devices, bend, sweep, registry)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="lcn", description="lcn-lab: light-driven soft micro-robot control."
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for group in COMMAND_GROUPS:
+        group.add(commands)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from pydantic import ValidationError
+
+    from app.db.engine import RegistryUnavailable
+
+    try:
+        return args.run(args)
+    except ConfigError as error:
+        parser.exit(2, f"lcn {args.command}: error: {error}\n")
+    except ValidationError as error:  # a bad LCN_* setting or config-file value
+        problems = "; ".join(
+            f"LCN_{'_'.join(str(p) for p in e['loc']).upper()}: {e['msg']}" for e in error.errors()
+        )
+        parser.exit(2, f"lcn {args.command}: error: {problems}\n")
+    except RegistryUnavailable as error:
+        parser.exit(1, f"lcn {args.command}: error: {error}\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,178 @@
+"""The closed-loop job ("deploy"): a policy or a controller drives the rig, episode after
+episode: observe, choose a leg, fire it, settle. Each episode's trajectory, every fire (in the
+audit log) and the success rate with its interval go to the registry.
+
+It runs on a thread of the server rather than in a worker process, because the rig service owns
+the hardware; :class:`~app.rig_service.RigService` keeps the one closed loop that may hold the rig
+and ends it with every stop, e-stop and disarm.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Sequence
+
+from sqlalchemy.orm import Session, sessionmaker
+
+from app.db import repository
+from app.jobs.specs import DeploySpec, registry_config
+from app.rig_service import RigService
+from lcn_core.rig.closed_loop import ClosedLoop, EdgeRule, LoopOutcome
+from lcn_core.rig.errors import RigError, RigRefused
+from lcn_core.rig.rig import Rig
+from lcn_core.rl.acting import Policy
+
+
+def controller(spec: DeploySpec, stage: int) -> Policy | EdgeRule:
+    """What chooses the legs: the film swimmer's edge rule, a baseline, or a policy file."""
+    from lcn_core.rl.policies import resolve_policy
+
+    if spec.baseline == "edge":
+        return EdgeRule()
+    return resolve_policy(spec.policy, stage, spec.max_steps)
+
+
+def launch(
+    service: RigService,
+    factory: sessionmaker[Session],
+    spec: DeploySpec,
+    lease_id: str | None,
+    name: str | None = None,
+    tags: Sequence[str] = (),
+) -> int:
+    """Start a closed loop on the rig: the lease holder's, on an armed rig, one at a time (a
+    refusal names the run that has it). The run is created ``running``: the job runner starts
+    only queued runs, and this one is the rig's."""
+    holder = service.claim_deploy(lease_id)  # atomic: a second launch is refused here
+    try:
+        chooser = controller(spec, service.stage)
+        what = spec.baseline or f"policy {spec.policy_id}"
+        with factory.begin() as session:
+            run = repository.create_run(
+                session,
+                "deploy",
+                name or f"deploy {what} on the {service.rig.kind} rig",
+                registry_config(spec),
+                tags=tags,
+                status="running",
+            )
+            run_id = run.id
+
+        def job(stop: threading.Event) -> None:
+            run_closed_loop(service, factory, run_id, spec, chooser, holder, stop)
+
+        service.start_deploy(run_id, holder, job, spec.model_dump(mode="json"))
+    finally:
+        service.release_deploy()  # a no-op once the run started
+    return run_id
+
+
+def run_closed_loop(
+    service: RigService,
+    factory: sessionmaker[Session],
+    run_id: int,
+    spec: DeploySpec,
+    chooser: Policy | EdgeRule,
+    holder: str,
+    stop: threading.Event,
+) -> None:
+    """The episodes of one deploy run, to its end: ``succeeded``, ``cancelled`` (a stop) or
+    ``failed`` with the reason (the laser is already off: the closed loop ends every episode so)."""
+    from lcn_core.sim.config import make_config
+
+    rig: Rig = service.rig
+    stage = service.stage
+    loop = ClosedLoop(
+        rig,
+        chooser,
+        transform=rig.workspace,
+        config=make_config(stage=stage),
+        fire_duration_s=spec.fire_duration_s,
+        frame_period_s=spec.frame_period_s,
+        should_stop=stop.is_set,
+    )
+    outcomes: list[LoopOutcome] = []
+    try:
+        with factory.begin() as session:
+            repository.mark_running(session, run_id, f"rig-service:{threading.get_ident()}")
+        for episode in range(spec.episodes):
+            if stop.is_set():
+                break
+            outcome = _episode(rig, loop, spec, episode)
+            outcomes.append(outcome)
+            _record_episode(factory, run_id, rig, outcome, episode, spec, stage, holder)
+            if outcome.outcome == "fault":
+                raise RigError(outcome.detail)
+            if outcome.outcome == "stopped":
+                stop.set()
+                break
+        if outcomes:
+            with factory.begin() as session:
+                repository.add_evaluation(
+                    session,
+                    loop_result(outcomes, spec.max_steps),
+                    spec.policy,
+                    {"rig": rig.kind},
+                    run_id,
+                    spec.policy_id,
+                )
+        with factory.begin() as session:
+            repository.finish_run(session, run_id, "cancelled" if stop.is_set() else "succeeded", exit_code=0)
+    except Exception as error:  # the run records why; the laser is already off (ClosedLoop)
+        rig.stop()
+        with factory.begin() as session:
+            repository.finish_run(session, run_id, "failed", error=f"{type(error).__name__}: {error}")
+    finally:
+        service.audit(holder, "deploy", {"run_id": run_id}, f"ended after {len(outcomes)} episodes")
+
+
+def _episode(rig: Rig, loop: ClosedLoop, spec: DeploySpec, episode: int) -> LoopOutcome:
+    targets = spec.targets or []
+    target = tuple(targets[episode % len(targets)]) if targets else None
+    rig.reset_robot(spec.seed + episode, target_mm=target)  # the twin puts its robot back
+    pose = rig.observe()
+    target = target or (pose.target if pose is not None else None)
+    if target is None:
+        raise RigRefused("no target: give targets, or show a target marker to the camera")
+    return loop.run_episode(target, spec.max_steps)
+
+
+def _record_episode(
+    factory: sessionmaker[Session],
+    run_id: int,
+    rig: Rig,
+    outcome: LoopOutcome,
+    episode: int,
+    spec: DeploySpec,
+    stage: int,
+    holder: str,
+) -> None:
+    with factory.begin() as session:
+        if outcome.records:
+            target = rig.workspace.to_sim(*outcome.target_mm)
+            repository.add_trajectory(session, outcome.rows(), target, stage, spec.max_steps, run_id=run_id)
+        for record in outcome.records:
+            if record.action is not None:
+                fired = {"episode": episode, "step": record.step, "leg": record.action + 1}
+                repository.append_audit(session, holder, "fire", fired, f"deploy run {run_id}")
+        repository.heartbeat(session, run_id)
+
+
+def loop_result(outcomes: list[LoopOutcome], max_steps: int):
+    """The episodes' success rate with its Wilson interval, as an evaluation of the simulator."""
+    from lcn_core.rl.evaluation import EvalResult, wilson_interval
+
+    successes = sum(o.success for o in outcomes)
+    low, high = wilson_interval(successes, len(outcomes))
+    steps = [o.steps for o in outcomes if o.success]
+    return EvalResult(
+        max_steps,
+        len(outcomes),
+        successes / len(outcomes),
+        low,
+        high,
+        sum(steps) / len(steps) if steps else float("nan"),
+        0.0,
+        sum(o.outcome == "boundary" for o in outcomes) / len(outcomes),
+        sum(o.outcome == "step limit" for o in outcomes) / len(outcomes),
+    )

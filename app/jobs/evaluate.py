@@ -1,0 +1,46 @@
+"""Running an evaluation spec: the policy on ``episodes`` episodes per step limit, and the first
+few episodes recorded step by step for replay. ``lcn eval`` and the evaluation worker both run it
+from here."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any
+
+from app.jobs.specs import EvaluateSettings
+from lcn_core.rl.evaluation import EvalResult, evaluate, record_trajectory
+from lcn_core.rl.policies import resolve_policy
+
+
+def env_settings(spec: EvaluateSettings) -> dict[str, Any]:
+    """The environment an evaluation measures in, as the registry records it."""
+    return {"stage": spec.stage, "target": spec.env_target(), "forward_noise": spec.forward_noise}
+
+
+def results(spec: EvaluateSettings, policy: str) -> Iterator[EvalResult]:
+    """One result per step limit as each is measured, all on the same episodes (same seed: the
+    same targets and noise)."""
+    for limit in spec.max_steps:
+        chooser = resolve_policy(policy, spec.stage, limit, spec.forward_noise)
+        measured = evaluate(
+            chooser, episodes=spec.episodes, max_steps=limit, seed=spec.seed, **env_settings(spec)
+        )
+        yield measured[limit]
+
+
+def replays(spec: EvaluateSettings, policy: str) -> list[list[dict[str, Any]]]:
+    """The first ``trajectories`` episodes at the first step limit, step by step (seeds seed,
+    seed + 1, ...)."""
+    limit = spec.max_steps[0]
+    chooser = resolve_policy(policy, spec.stage, limit, spec.forward_noise)
+    return [
+        record_trajectory(
+            chooser,
+            spec.env_target(),
+            stage=spec.stage,
+            max_steps=limit,
+            seed=spec.seed + index,
+            forward_noise=spec.forward_noise,
+        )
+        for index in range(spec.trajectories)
+    ]

@@ -1,0 +1,76 @@
+"""One typed spec per job kind: the only description of a job's settings, their defaults and
+their limits. The API's launch bodies are these settings plus a name and tags, the CLI's options
+are made from them (app/cli/options.py), and the worker runs the spec it reads back from the
+registry, so the three cannot drift apart (docs/architecture.md, "Job specs").
+
+A run's ``config`` column holds :func:`registry_config` of its spec; :func:`from_registry` reads
+it back (for a training job the resolved hyper-parameters ride along, for the record).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from app.jobs.specs.analysis import AnalysisSettings, AnalysisSpec
+from app.jobs.specs.common import Labels, parse
+from app.jobs.specs.deploy import DeploySettings, DeploySpec
+from app.jobs.specs.evaluate import EvaluateSettings, EvaluateSpec
+from app.jobs.specs.sweep import SweepSettings, SweepSpec
+from app.jobs.specs.train import TrainSettings, TrainSpec
+from lcn_core.errors import require_choice
+
+WorkerSpec = TrainSpec | EvaluateSpec | AnalysisSpec  # the kinds a worker process runs
+JobSpec = WorkerSpec | DeploySpec | SweepSpec
+SPECS: dict[str, type[JobSpec]] = {
+    "train": TrainSpec,
+    "evaluate": EvaluateSpec,
+    "analysis": AnalysisSpec,
+    "deploy": DeploySpec,
+    "sweep": SweepSpec,
+}
+RECORD_ONLY = ("resolved", "children")  # what the registry adds to a spec: not settings
+
+
+def parse_job(data: Mapping[str, Any]) -> JobSpec:
+    """The spec of a job given as plain data (``job`` names the kind; a training job by default)."""
+    kind = require_choice("job", data.get("job", "train"), SPECS)
+    return parse(SPECS[kind], {**data, "job": kind})
+
+
+def registry_config(spec: JobSpec) -> dict[str, Any]:
+    """What a run's ``config`` column keeps: the checked spec (a training job's resolved
+    hyper-parameters and stages with it). A spec that cannot run raises ConfigError here."""
+    config = spec.model_dump(mode="json")
+    if isinstance(spec, TrainSpec):
+        config["resolved"] = spec.plan().resolved()
+    elif isinstance(spec, EvaluateSpec | AnalysisSpec):
+        spec.check()
+    return config
+
+
+def from_registry(config: Mapping[str, Any]) -> JobSpec:
+    """The spec a run's ``config`` column holds."""
+    return parse_job({k: v for k, v in config.items() if k not in RECORD_ONLY})
+
+
+__all__ = [
+    "SPECS",
+    "AnalysisSettings",
+    "AnalysisSpec",
+    "DeploySettings",
+    "DeploySpec",
+    "EvaluateSettings",
+    "EvaluateSpec",
+    "JobSpec",
+    "Labels",
+    "SweepSettings",
+    "SweepSpec",
+    "TrainSettings",
+    "TrainSpec",
+    "WorkerSpec",
+    "from_registry",
+    "parse",
+    "parse_job",
+    "registry_config",
+]

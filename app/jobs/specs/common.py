@@ -1,0 +1,98 @@
+"""What every job spec shares: strict models, the value types, labels, and one way to turn a
+pydantic error into the project's :class:`~lcn_core.errors.ConfigError` (field and rule named)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Annotated, Any, ClassVar, Literal, TypeVar
+
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints, ValidationError, ValidationInfo
+
+from lcn_core.errors import ConfigError
+from lcn_core.rl.config import PRESETS
+from lcn_core.rl.curriculum import CURRICULA
+from lcn_core.sim.noise import FORWARD_NOISE_ORDERS, STAGES
+from lcn_core.sim.rewards import REWARD_PRESETS
+from lcn_core.sim.targets import SCHEDULE_NAMES
+
+# Literals built from the owners' tuples, so a new preset or schedule is one edit in lcn_core.
+PresetName = Literal[tuple(PRESETS)]  # type: ignore[valid-type]
+CurriculumName = Literal[tuple(CURRICULA)]  # type: ignore[valid-type]
+ScheduleName = Literal[SCHEDULE_NAMES]  # type: ignore[valid-type]
+RewardName = Literal[tuple(REWARD_PRESETS)]  # type: ignore[valid-type]
+StageNumber = Literal[STAGES]  # type: ignore[valid-type]
+ForwardNoise = Literal[FORWARD_NOISE_ORDERS]  # type: ignore[valid-type]
+Tag = Annotated[str, StringConstraints(min_length=1, max_length=40, pattern=r"^[A-Za-z0-9_.:-]+$")]
+Seed = Annotated[int, Field(ge=0, le=2**31 - 1)]
+Coordinate = Annotated[float, Field(ge=-1e4, le=1e4)]
+Point = tuple[Coordinate, Coordinate]
+PolicyId = Annotated[int, Field(ge=1, le=2**31 - 1, description="A policy artifact's id.")]
+
+
+class Strict(BaseModel):
+    """Unknown keys are errors (a typo never silently falls back to a default)."""
+
+    model_config = ConfigDict(extra="forbid")
+    setting_kind: ClassVar[str] = "a setting"  # how an unknown key's message names this model
+
+
+def one_of_policy_or_baseline(cls: type, policy_id: int | None, info: ValidationInfo) -> int | None:
+    """A launch names a registry policy or a baseline, never both or neither (``baseline`` is
+    declared before ``policy_id``, so the error names ``policy_id``)."""
+    if (policy_id is None) == (info.data.get("baseline") is None):
+        raise ValueError("give exactly one of policy_id (a registry policy) or baseline")
+    return policy_id
+
+
+class Labels(Strict):
+    """What a person calls a launched run; not part of the work it describes."""
+
+    name: str | None = Field(None, min_length=1, max_length=200)
+    tags: list[Tag] = Field(default_factory=list, max_length=20)
+
+
+def _rule(error: Mapping[str, Any], model: type[BaseModel]) -> str:
+    context = error.get("ctx") or {}
+    kind = error.get("type", "")
+    for key, symbol in (("ge", ">="), ("gt", ">"), ("le", "<="), ("lt", "<")):
+        if key in context:
+            return f"must be {symbol} {context[key]}"
+    if kind == "too_short":
+        least = context.get("min_length", 1)
+        return "must be a non-empty list" if least == 1 else f"must have at least {least} items"
+    if kind == "list_type":
+        return "must be a list of values"
+    if kind == "too_long":
+        return f"must have at most {context.get('max_length')} items"
+    if kind == "literal_error":
+        return f"must be one of {context.get('expected')}"
+    if kind == "extra_forbidden":
+        known = ", ".join(model.model_fields)
+        kind = model.setting_kind if issubclass(model, Strict) else "a setting"
+        return f"is not {kind}; known: {known}"
+    if kind == "missing":
+        return "is required"
+    return str(error.get("msg", "is invalid")).replace("Value error, ", "")
+
+
+def config_error(error: ValidationError, model: type[BaseModel], prefix: str = "") -> ConfigError:
+    """The first problem of ``error`` as a ConfigError: ``field.path: rule; got value``."""
+    first = error.errors()[0]
+    field = prefix + ".".join(str(part) for part in first.get("loc", ())) or "body"
+    message = _rule(first, model)
+    if first.get("type") not in ("missing", "extra_forbidden", "value_error") and "input" in first:
+        message += f"; got {first['input']!r}"
+    return ConfigError(field, message)
+
+
+Spec = TypeVar("Spec", bound=BaseModel)
+
+
+def parse(model: type[Spec], data: Any, prefix: str = "") -> Spec:
+    """``model`` from plain data (a file, a CLI's arguments, a registry row), or a ConfigError."""
+    if not isinstance(data, Mapping):
+        raise ConfigError(prefix.rstrip(".") or "spec", f"must be an object of settings; got {data!r}")
+    try:
+        return model.model_validate(dict(data))
+    except ValidationError as error:
+        raise config_error(error, model, prefix) from None

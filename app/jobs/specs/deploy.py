@@ -1,0 +1,36 @@
+"""The closed-loop job on the rig: a policy or a controller fires the legs it chooses, episode
+after episode, from the robot's tracked pose."""
+
+from __future__ import annotations
+
+from typing import ClassVar, Literal
+
+from pydantic import Field
+
+from app.jobs.specs.common import Point, PolicyId, Seed, Strict
+
+CONTROLLERS = ("greedy", "random", "oracle", "edge")  # what may run instead of a trained policy
+Controller = Literal[CONTROLLERS]  # type: ignore[valid-type]
+
+
+class DeploySettings(Strict):
+    setting_kind: ClassVar[str] = "a closed-loop setting"
+    episodes: int = Field(5, ge=1, le=500)
+    max_steps: int = Field(20, ge=1, le=500)
+    fire_duration_s: float = Field(0.5, gt=0, le=10, description="Laser on-time per fire, s.")
+    frame_period_s: float = Field(
+        0.04, gt=0, le=10, description="A pose older than two periods stops the run."
+    )
+    targets: list[Point] | None = Field(
+        None, max_length=100, description="Targets in mm, in turn (default: the marker)."
+    )
+    seed: Seed = 0
+
+
+class DeploySpec(DeploySettings):
+    """The closed loop the rig's job thread runs: ``policy`` is a file or the controller's name."""
+
+    job: Literal["deploy"] = "deploy"
+    policy: str = Field(min_length=1)
+    policy_id: PolicyId | None = None
+    baseline: Controller | None = None

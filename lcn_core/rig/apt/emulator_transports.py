@@ -1,0 +1,118 @@
+"""How a driver reaches a :class:`~lcn_core.rig.apt.emulator.Kdc101Model`: :class:`EmulatedPort`
+(a pyserial-compatible port object in this process, also behind the ``kdc101emu://NAME`` URL that
+:func:`register_emulator` makes) and :class:`Kdc101TcpServer`, which the driver opens as
+``socket://127.0.0.1:PORT`` (``lcn emulator kdc101``)."""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+
+from lcn_core.rig.apt import codec
+from lcn_core.rig.apt.codec import FrameReader
+from lcn_core.rig.apt.emulator import Kdc101Model
+from lcn_core.rig.tcp_device import TcpDevice
+
+EMULATORS: dict[str, Kdc101Model] = {}  # what kdc101emu://NAME opens
+
+
+def register_emulator(name: str, model: Kdc101Model) -> str:
+    """Make ``model`` reachable as ``kdc101emu://NAME`` through pyserial; returns the URL."""
+    import serial
+
+    if "lcn_core.rig.apt" not in serial.protocol_handler_packages:
+        serial.protocol_handler_packages.append("lcn_core.rig.apt")
+    EMULATORS[name] = model
+    return f"kdc101emu://{name}"
+
+
+class EmulatedPort:
+    """A pyserial-compatible port on a :class:`Kdc101Model`, in this process (no sockets)."""
+
+    def __init__(self, model: Kdc101Model, timeout: float | None = 0.1) -> None:
+        self.model = model
+        self.timeout = timeout
+        self.is_open = True
+        self.rts = False
+        self._reader = FrameReader()
+        self._out = bytearray()
+        self._lock = threading.Lock()
+
+    def _check(self) -> None:
+        import serial
+
+        if self.model.disconnected or not self.is_open:
+            self.is_open = self.is_open and not self.model.disconnected
+            raise serial.SerialException("device disconnected (emulated)")
+
+    def write(self, data: bytes) -> int:
+        self._check()
+        with self._lock:
+            for frame in self._reader.feed(bytes(data)):
+                for reply in self.model.handle(frame):
+                    self._out += reply.encode()
+        return len(data)
+
+    def read(self, size: int = 1) -> bytes:
+        deadline = time.monotonic() + (self.timeout or 0)
+        while True:
+            self._check()
+            with self._lock:
+                for frame in self.model.advance():
+                    self._out += frame.encode()
+                if self._out:
+                    chunk = bytes(self._out[:size])
+                    del self._out[:size]
+                    return chunk
+            if time.monotonic() >= deadline:
+                return b""
+            time.sleep(0.001)  # the device's own pace: fine enough, and leaves the CPU to others
+
+    @property
+    def in_waiting(self) -> int:
+        with self._lock:
+            return len(self._out)
+
+    def reset_input_buffer(self) -> None:
+        with self._lock:
+            self._out.clear()
+
+    def reset_output_buffer(self) -> None:
+        return None
+
+    def flush(self) -> None:
+        return None
+
+    def close(self) -> None:
+        self.is_open = False
+
+
+class Kdc101TcpServer(TcpDevice):
+    """The emulator as a TCP server (one client at a time): ``socket://HOST:PORT`` for the driver."""
+
+    def __init__(self, model: Kdc101Model, host: str = "127.0.0.1", port: int = 0) -> None:
+        super().__init__("kdc101-emulator", host, port)
+        self.model = model
+
+    def talk(self, connection: socket.socket) -> None:
+        connection.settimeout(0.002)
+        reader = FrameReader()
+        while not self._stop.is_set():
+            if self.model.disconnected:
+                return
+            try:
+                chunk = connection.recv(4096)
+                if not chunk:
+                    return
+                replies = [r for frame in reader.feed(chunk) for r in self.model.handle(frame)]
+            except TimeoutError:
+                replies = []
+            except (OSError, codec.CodecError):
+                return
+            replies += self.model.advance()
+            if replies:
+                try:
+                    connection.sendall(b"".join(frame.encode() for frame in replies))
+                except OSError:
+                    return
