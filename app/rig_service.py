@@ -21,6 +21,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from app.config import Settings
 from app.db import repository
 from lcn_core.errors import ConfigError
+from lcn_core.identification.fires import Fire
 from lcn_core.rig.errors import RigError, RigRefused
 from lcn_core.rig.hardware import HardwareRig
 from lcn_core.rig.laser import LaserSource
@@ -204,7 +205,26 @@ class RigService:
     def fire(self, lease_id: str | None, actor: str, leg: int, duration_s: float) -> FireResult:
         """The thesis's ``set_k``: aim at leg ``leg`` (1, 2, 3), settle, laser on for ``duration_s``."""
         arguments = {"leg": leg, "duration_s": duration_s}
-        return self._execute("fire", lease_id, actor, arguments, lambda rig: rig.fire(leg, duration_s))
+        result = self._execute("fire", lease_id, actor, arguments, lambda rig: rig.fire(leg, duration_s))
+        self.log_fire(result, duration_s, actor)
+        return result
+
+    def log_fire(self, result: FireResult, duration_s: float, source: str, run_id: int | None = None) -> None:
+        """Keep a fire in the fire log, as identification reads it (simulator units, degrees);
+        a fire with no pose before or after measured nothing and is not kept."""
+        if result.pose_before is None or result.pose_after is None:
+            return
+        to_sim = self.rig.workspace.to_sim
+        fire = Fire(
+            result.leg,
+            *to_sim(*result.pose_before.middle),
+            result.pose_before.angle_deg,
+            *to_sim(*result.pose_after.middle),
+            result.pose_after.angle_deg,
+            on_time_s=duration_s,
+        )
+        with self.factory.begin() as session:
+            repository.add_fires(session, [fire], source, run_id=run_id, hit=result.hit)
 
     def home(self, lease_id: str | None, actor: str) -> list[float]:
         return self._execute("home", lease_id, actor, {}, lambda rig: rig.home())

@@ -18,6 +18,7 @@ from fastapi.testclient import TestClient
 from sqlalchemy import select as sql_select
 
 from app.config import Settings
+from app.db import repository
 from app.db.models import AuditEntry
 from app.main import create_app
 from tests.serving import lcn_serve
@@ -222,6 +223,9 @@ def test_a_deploy_run_is_recorded_cancellable_and_replayable(tmp_path):
         replays = [api.get(f"/api/runs/{run['id']}/trajectories/{i}").json() for i in range(3)]
         assert len(fires) == sum(1 for r in replays for pose in r["poses"] if pose["action"] is not None)
         assert all(actor == "deployer" for actor, _, _ in fires)
+        with api.app.state.factory.begin() as session:  # and each is a measurement in the fire log
+            logged = repository.fires_of(session, [run["id"]])
+        assert len(logged) == len(fires) and all(f.on_time_s == 0.01 for f in logged)
 
         long = api.post("/api/rig/runs", json={**launch, "episodes": 200})
         time.sleep(1.0)

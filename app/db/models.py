@@ -197,3 +197,26 @@ class AuditEntry(Base):
     command: Mapped[str] = mapped_column(String(100))
     arguments: Mapped[dict[str, Any]] = mapped_column(default=dict)
     result: Mapped[str] = mapped_column(String(200))
+
+
+class FireRecord(Base):
+    """One fire of a leg on the rig, as a measurement: the pose before and after in simulator
+    units and degrees (what identification reads, docs/identification.md), kept for every fire
+    whoever asked for it (panel, console, API, closed loop) or imported from a lab's CSV."""
+
+    __tablename__ = "fires"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    run_id: Mapped[int | None] = mapped_column(ForeignKey("runs.id", ondelete="SET NULL"), index=True)
+    at: Mapped[datetime] = mapped_column(UtcDateTime(), default=utcnow)
+    source: Mapped[str] = mapped_column(String(100))  # who fired: the audit log's actor, or "csv"
+    leg: Mapped[int] = mapped_column(Integer)  # the thesis's k: 1 left, 2 middle, 3 right
+    hit: Mapped[str | None] = mapped_column(String(16))  # the leg the spot landed on, when known
+    on_time_s: Mapped[float | None] = mapped_column(Float)
+    power_w: Mapped[float | None] = mapped_column(Float)
+    x0: Mapped[float] = mapped_column(Float)
+    y0: Mapped[float] = mapped_column(Float)
+    a0: Mapped[float] = mapped_column(Float)
+    x1: Mapped[float] = mapped_column(Float)
+    y1: Mapped[float] = mapped_column(Float)
+    a1: Mapped[float] = mapped_column(Float)

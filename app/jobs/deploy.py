@@ -90,6 +90,7 @@ def run_closed_loop(
         fire_duration_s=spec.fire_duration_s,
         frame_period_s=spec.frame_period_s,
         should_stop=stop.is_set,
+        on_fire=lambda fired: service.log_fire(fired, spec.fire_duration_s, f"deploy run {run_id}", run_id),
     )
     outcomes: list[LoopOutcome] = []
     try:

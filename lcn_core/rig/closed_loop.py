@@ -23,7 +23,9 @@ from typing import Any
 import numpy as np
 
 from lcn_core.rig.errors import RigCancelled, RigError
-from lcn_core.rl.acting import choose
+from lcn_core.rig.rig import Rig
+from lcn_core.rig.state import FireResult
+from lcn_core.rl.acting import Policy, choose
 from lcn_core.sim import dynamics
 from lcn_core.sim.config import SwimmerConfig, make_config
 from lcn_core.sim.params import thesis_k
@@ -85,8 +87,8 @@ class EdgeRule:
 class ClosedLoop:
     def __init__(
         self,
-        rig: Any,
-        policy: Any,
+        rig: Rig,
+        policy: Policy | EdgeRule,
         observe: Callable[[], RobotPose | None] | None = None,
         transform: WorkspaceTransform | None = None,
         config: SwimmerConfig | None = None,
@@ -95,8 +97,11 @@ class ClosedLoop:
         min_score: float = 0.6,
         clock: Callable[[], float] = time.time,
         should_stop: Callable[[], bool] = lambda: False,
+        on_fire: Callable[[FireResult], None] | None = None,
     ) -> None:
+        """``on_fire``: told of every fire (the fire log keeps them as measurements)."""
         self.rig, self.policy = rig, policy
+        self.on_fire = on_fire
         self.observe = observe or rig.observe
         self.transform = transform or WorkspaceTransform()
         self.config = config or make_config(stage=1)
@@ -146,6 +151,8 @@ class ClosedLoop:
                 record.frame_to_command_ms = (self.clock() - pose.timestamp) * 1000
                 fired = self.rig.fire(thesis_k(action), self.fire_duration_s, pose=pose).wait(60)
                 record.laser_x, record.laser_y = self.transform.to_sim(*fired.spot_mm)
+                if self.on_fire is not None:
+                    self.on_fire(fired)
                 previous_d = d
         except RigCancelled as error:  # a stop, e-stop or disarm: the loop ends here
             result.outcome, result.detail = "stopped", str(error)

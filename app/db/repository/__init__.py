@@ -19,6 +19,7 @@ from app.db.repository.episodes import (
     last_episode,
 )
 from app.db.repository.evaluations import add_evaluation, evaluations_by_run, evaluations_of, run_figures
+from app.db.repository.fires import add_fires, fires_of
 from app.db.repository.provenance import REPO, git_commit, sha256_of
 from app.db.repository.runs import (
     children_of,
@@ -50,6 +51,7 @@ __all__ = [
     "add_artifact",
     "add_episodes",
     "add_evaluation",
+    "add_fires",
     "add_stage",
     "add_trajectory",
     "append_audit",
@@ -66,6 +68,7 @@ __all__ = [
     "evaluations_by_run",
     "evaluations_of",
     "finish_run",
+    "fires_of",
     "get_artifact",
     "get_run",
     "git_commit",

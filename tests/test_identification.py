@@ -1,0 +1,187 @@
+"""Identifying the robot from its fires: the motion model, the thesis's stages as instances of
+it, the fire log the rig keeps, a lab's CSV, and the fit's intervals and warnings."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+
+from app.config import Settings
+from app.db import repository
+from app.main import create_app
+from benchmarks.bench_identify import TRUTHS, simulated_fires
+from lcn_core.errors import ConfigError
+from lcn_core.identification.fires import Fire, decompose, read_fires_csv
+from lcn_core.identification.fit import identify
+from lcn_core.identification.motion import COMPONENTS, LEGS, MotionModel, thesis_model
+from lcn_core.sim import dynamics
+from lcn_core.sim.config import make_config
+
+REPO = Path(__file__).resolve().parent.parent
+TOKEN = "identify-token-0123456789"
+
+
+def test_the_thesis_stages_are_instances_of_the_motion_model():
+    config = make_config(stage=1)
+    one = thesis_model(1)
+    rng = np.random.default_rng(0)
+    for action, leg in enumerate(LEGS):  # stage 1 has no noise: the model and the simulator agree exactly
+        hx, hy = dynamics.heading(30.0)
+        x, y, a, _, _ = dynamics.advance(200.0, 250.0, 30.0, hx, hy, action, (), config)
+        mx, my, ma = one.move(leg, np.array([200.0]), np.array([250.0]), np.array([30.0]), rng)
+        assert (float(mx[0]), float(my[0]), float(ma[0])) == pytest.approx((x, y, a))
+    four = thesis_model(4)
+    assert four.left.pre_turn_deg.to_dict() == {"kind": "uniform", "low": -90.0, "high": 0.0}
+    assert four.middle.post_turn_deg.to_dict() == {
+        "kind": "triangular",
+        "low": -45.0,
+        "mode": 0.0,
+        "high": 45.0,
+    }
+    assert thesis_model(4, "before").middle.pre_turn_deg == four.middle.post_turn_deg
+    assert MotionModel.from_dict(json.loads(json.dumps(four.to_dict()))) == four
+
+
+def test_a_fire_splits_into_turn_advance_turn():
+    # heading 90 (facing -x); turn +30 first, advance 10 along 120, then turn -50
+    a1 = 120.0
+    fire = Fire(2, 0.0, 0.0, 90.0, -10 * math.sin(math.radians(a1)), 10 * math.cos(math.radians(a1)), 70.0)
+    parts = decompose([fire])
+    assert parts["pre_turn_deg"][0] == pytest.approx(30.0)
+    assert parts["advance"][0] == pytest.approx(10.0)
+    assert parts["post_turn_deg"][0] == pytest.approx(-50.0)
+    still = decompose([Fire(1, 5.0, 5.0, 170.0, 5.0, 5.0, -160.0)])  # no move: the turn is all "before"
+    assert still["pre_turn_deg"][0] == pytest.approx(30.0) and math.isnan(still["post_turn_deg"][0])
+
+
+def test_a_known_robot_is_recovered_from_its_fires_within_the_intervals():
+    truth = TRUTHS["drift -25 on forward"]
+    found = identify(simulated_fires(truth, 600, np.random.default_rng(3)))
+    held = total = 0
+    for leg in LEGS:
+        for part in COMPONENTS:
+            true, fit = truth.leg(leg).component(part), found.legs[leg][part]
+            if true.sd == 0 or not fit.determined:
+                continue
+            for (low, high), value in ((fit.mean_ci95, true.mean), (fit.sd_ci95, true.sd)):
+                assert low < high and abs((low + high) / 2 - value) < 2 * (high - low), (leg, part)
+                held += low <= value <= high
+                total += 1
+    assert total == 10 and held >= 9
+    assert found.heldout_loglik["model"] > found.heldout_loglik["thesis"] + 5  # the thesis model is far off
+    middle = found.model.middle
+    assert middle.post_turn_deg.mean == pytest.approx(
+        -25.0, abs=1.5
+    ) and middle.advance.mean == pytest.approx(18, abs=1)
+
+
+def test_too_few_fires_are_named_as_not_determined():
+    fires = simulated_fires(TRUTHS["weak left leg"], 40, np.random.default_rng(1))
+    fires = [f for f in fires if f.leg != 3][:30] + [f for f in fires if f.leg == 3][:4]
+    found = identify(fires)
+    right = found.legs["right"]
+    assert not any(right[part].determined for part in COMPONENTS)
+    assert any(w.startswith("right: 4 fire(s)") and "not determined" in w for w in found.warnings)
+    assert found.legs["middle"]["advance"].determined
+
+
+def test_on_time_trends_are_fitted_where_on_times_vary():
+    rng = np.random.default_rng(2)
+    fires = []
+    for _ in range(200):
+        on = float(rng.choice([0.5, 1.0, 1.5]))
+        turn = 20.0 * on + rng.normal(0, 3)  # a longer pulse turns further
+        fires.append(Fire(1, 250.0, 250.0, 0.0, 250.0, 250.0, turn, on_time_s=on))
+    slope = identify(fires).legs["left"]["pre_turn_deg"].trends["per_on_time_s"]
+    assert slope["slope_ci95"][0] < 20.0 < slope["slope_ci95"][1]
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("leg,x0,y0,a0,x1,y1\n1,0,0,0,0,0\n", "line 1: missing column(s) a1"),
+        ("leg,x0,y0,a0,x1,y1,a1\n1,0,0,0,0,0,5\n4,0,0,0,0,0,5\n", "line 3: leg must be 1, 2 or 3"),
+        ("leg,x0,y0,a0,x1,y1,a1\n2,0,zero,0,0,0,5\n", "line 2: y0 must be a number; got 'zero'"),
+        ("leg,x0,y0,a0,x1,y1,a1\n2,0,0,0,0,nan,5\n", "line 2: y1 must be finite"),
+        ("leg,x0,y0,a0,x1,y1,a1,on_time_s\n2,0,0,0,0,1,5,-1\n", "line 2: on_time_s must be > 0"),
+        ("leg,x0,y0,a0,x1,y1,a1\n", "no fires"),
+    ],
+)
+def test_bad_csv_rows_are_named_with_their_line(tmp_path, text, message):
+    path = tmp_path / "fires.csv"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match="fires") as caught:
+        read_fires_csv(path)
+    assert message in str(caught.value)
+
+
+def _write_fires(path: Path, fires: list[Fire]) -> Path:
+    rows = ["leg,x0,y0,a0,x1,y1,a1"] + [
+        ",".join(str(v) for v in (f.leg, f.x0, f.y0, f.a0, f.x1, f.y1, f.a1)) for f in fires
+    ]
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+def test_lcn_identify_prints_the_fit_as_json_and_saves_the_model(tmp_path):
+    csv = _write_fires(
+        tmp_path / "fires.csv", simulated_fires(TRUTHS["big noisy turns"], 300, np.random.default_rng(5))
+    )
+    out = tmp_path / "model.json"
+    env = {"LCN_DATA_DIR": str(tmp_path / "data"), "PATH": "/usr/bin:/bin"}
+    done = subprocess.run(
+        [sys.executable, "-m", "app.cli", "identify", "--fires", str(csv), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env=env,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout)
+    assert set(report) >= {"legs", "fires", "heldout_loglik"} and report["fires"] == 300
+    assert set(report["legs"]) == set(LEGS)
+    for leg in LEGS:
+        assert set(report["legs"][leg]) == set(COMPONENTS)
+        part = report["legs"][leg]["pre_turn_deg"]
+        assert {"mean", "sd", "mean_ci95", "sd_ci95"} <= set(part) and len(part["mean_ci95"]) == 2
+    assert set(report["heldout_loglik"]) >= {"model", "thesis"}
+    assert MotionModel.load(out).left.pre_turn_deg.mean == pytest.approx(
+        report["legs"]["left"]["pre_turn_deg"]["mean"]
+    )
+    bad = tmp_path / "bad.csv"
+    bad.write_text("leg,x0,y0,a0,x1,y1,a1\n7,0,0,0,0,0,0\n")
+    refused = subprocess.run(
+        [sys.executable, "-m", "app.cli", "identify", "--fires", str(bad)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env=env,
+        timeout=120,
+    )
+    assert refused.returncode == 2 and "line 2: leg must be 1, 2 or 3" in refused.stderr
+
+
+def test_every_fire_on_the_rig_goes_to_the_fire_log(tmp_path):
+    settings = Settings(data_dir=tmp_path, token=TOKEN, run_jobs=False)
+    with TestClient(create_app(settings), base_url="http://127.0.0.1:8000") as api:
+        api.headers["Authorization"] = f"Bearer {TOKEN}"
+        api.headers["X-Rig-Lease"] = api.post("/api/rig/lease", json={"holder": "lab"}).json()["lease_id"]
+        api.post("/api/rig/arm")
+        before = api.get("/api/rig").json()["pose"]
+        fired = api.post("/api/rig/fire", json={"leg": 2, "duration_s": 0.05}).json()
+        assert fired["fire"]["hit"] == "middle"
+        with api.app.state.factory.begin() as session:
+            [fire] = repository.fires_of(session, by_hand=True)
+        workspace = api.app.state.rig.rig.workspace
+        assert (fire.x0, fire.y0) == pytest.approx(workspace.to_sim(*before["middle"]))
+        assert (fire.x1, fire.y1) == pytest.approx(workspace.to_sim(*fired["state"]["pose"]["middle"]))
+        assert fire.leg == 2 and fire.on_time_s == 0.05
+        assert decompose([fire])["advance"][0] == pytest.approx(20.0)  # the thesis's step, in simulator units
