@@ -20,7 +20,7 @@ import numpy as np
 
 from lcn_core.identification.fires import Fire
 from lcn_core.identification.fit import identify
-from lcn_core.identification.motion import COMPONENTS, LEGS, MotionModel, normal_model
+from lcn_core.sim.motion import COMPONENTS, LEGS, MotionModel, normal_model
 
 SIDE_STILL = {"advance": (0.0, 0.0), "post_turn_deg": (0.0, 0.0)}
 TRUTHS = {

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -20,12 +21,13 @@ from benchmarks.bench_identify import TRUTHS, simulated_fires
 from lcn_core.errors import ConfigError
 from lcn_core.identification.fires import Fire, decompose, read_fires_csv
 from lcn_core.identification.fit import identify
-from lcn_core.identification.motion import COMPONENTS, LEGS, MotionModel, thesis_model
 from lcn_core.sim import dynamics
 from lcn_core.sim.config import make_config
+from lcn_core.sim.motion import COMPONENTS, LEGS, MotionModel, thesis_model
 
 REPO = Path(__file__).resolve().parent.parent
 TOKEN = "identify-token-0123456789"
+LCN_EVAL = [sys.executable, "-m", "app.cli", "eval", "greedy:30"]
 
 
 def test_the_thesis_stages_are_instances_of_the_motion_model():
@@ -34,17 +36,12 @@ def test_the_thesis_stages_are_instances_of_the_motion_model():
     rng = np.random.default_rng(0)
     for action, leg in enumerate(LEGS):  # stage 1 has no noise: the model and the simulator agree exactly
         hx, hy = dynamics.heading(30.0)
-        x, y, a, _, _ = dynamics.advance(200.0, 250.0, 30.0, hx, hy, action, (), config)
+        x, y, a, _, _ = dynamics.advance(200.0, 250.0, 30.0, hx, hy, action, (), config.plan())
         mx, my, ma = one.move(leg, np.array([200.0]), np.array([250.0]), np.array([30.0]), rng)
         assert (float(mx[0]), float(my[0]), float(ma[0])) == pytest.approx((x, y, a))
     four = thesis_model(4)
-    assert four.left.pre_turn_deg.to_dict() == {"kind": "uniform", "low": -90.0, "high": 0.0}
-    assert four.middle.post_turn_deg.to_dict() == {
-        "kind": "triangular",
-        "low": -45.0,
-        "mode": 0.0,
-        "high": 45.0,
-    }
+    assert four.left.pre_turn_deg.to_dict() == {"kind": "uniform", "from": 0.0, "to": -90.0}
+    assert four.middle.post_turn_deg.to_dict() == {"kind": "triangular", "centre": 0.0, "half_width": 45.0}
     assert thesis_model(4, "before").middle.pre_turn_deg == four.middle.post_turn_deg
     assert MotionModel.from_dict(json.loads(json.dumps(four.to_dict()))) == four
 
@@ -185,3 +182,92 @@ def test_every_fire_on_the_rig_goes_to_the_fire_log(tmp_path):
         assert (fire.x1, fire.y1) == pytest.approx(workspace.to_sim(*fired["state"]["pose"]["middle"]))
         assert fire.leg == 2 and fire.on_time_s == 0.05
         assert decompose([fire])["advance"][0] == pytest.approx(20.0)  # the thesis's step, in simulator units
+
+
+# -- the simulator on a motion model ---------------------------------------------------------
+def _drift_file(tmp_path: Path) -> Path:
+    return TRUTHS["drift -25 on forward"].save(tmp_path / "drift.json")
+
+
+def test_gymnasium_make_takes_a_motion_model_and_moves_by_it(tmp_path):
+    import gymnasium
+
+    import lcn_core.sim  # noqa: F401 (registers LCNSwimmer-v0)
+    from lcn_core.sim.motion import Distribution, LegMotion
+
+    fixed = MotionModel(
+        left=LegMotion(pre_turn_deg=Distribution.point(-10.0)),
+        middle=LegMotion(Distribution.point(5.0), Distribution.point(7.0), Distribution.point(-3.0)),
+        right=LegMotion(pre_turn_deg=Distribution.point(10.0)),
+        name="fixed",
+    )
+    env = gymnasium.make(
+        "LCNSwimmer-v0", stage=1, model=fixed.save(tmp_path / "fixed.json"), reset_mode="clean"
+    )
+    env.reset(seed=0)
+    x0, y0, a0 = env.unwrapped.pose
+    env.step(1)  # turn 5, advance 7 along the new heading, turn -3
+    x1, y1, a1 = env.unwrapped.pose
+    heading = math.radians(a0 + 5.0)
+    assert (x1, y1, a1) == pytest.approx((x0 - 7 * math.sin(heading), y0 + 7 * math.cos(heading), a0 + 2.0))
+    env.step(0)
+    assert env.unwrapped.pose[2] == pytest.approx(a1 - 10.0)
+
+
+def test_the_scalar_and_batch_paths_agree_on_an_identified_model():
+    from lcn_core.sim import batch
+
+    config = make_config(stage=4, model=TRUTHS["weak left leg"])
+    plan = config.plan()
+    rng = np.random.default_rng(4)
+    n = 200
+    x, y, a = rng.uniform(100, 400, n), rng.uniform(100, 400, n), rng.uniform(-180, 180, n)
+    actions = rng.integers(0, 3, n)
+    u = rng.random((plan.draws_per_step, n))
+    expected = []
+    for i in range(n):
+        h = dynamics.heading(a[i])
+        expected.append(dynamics.advance(x[i], y[i], a[i], *h, int(actions[i]), tuple(u[:, i]), plan))
+    hx, hy = np.empty(n), np.empty(n)
+    batch.heading_into(a, hx, hy, np.empty(n))
+    batch.advance_into(x, y, a, hx, hy, actions, u, plan, (np.empty(n), np.empty(n), np.empty(n)))
+    got = np.stack([x, y, a, hx, hy], axis=1)
+    assert got == pytest.approx(np.array(expected), rel=1e-12, abs=1e-9)  # numpy's and libm's log/cos
+    assert (plan.draws_per_step, plan.middle_offset) == (12, 6)  # left's three normals, then the middle's
+
+
+def test_training_and_evaluation_take_the_model_from_the_cli_and_the_spec(tmp_path):
+    from app.jobs.specs import EvaluateSpec, TrainSpec, registry_config
+
+    model = json.loads(_drift_file(tmp_path).read_text())
+    resolved = registry_config(TrainSpec(stage=4, steps=1000, model=model))["resolved"]
+    drift = resolved["curriculum"]["stages"][0]["motion"]["middle"]["post_turn_deg"]
+    assert drift == {"kind": "normal", "a": -25.0, "b": 5.0}  # the run records the robot it trained for
+    with pytest.raises(ConfigError, match=r"^model\.legs\.left"):
+        registry_config(TrainSpec(stage=4, steps=1000, model={"legs": {}}))
+    registry_config(EvaluateSpec(policy="greedy:30", model=model, episodes=100))
+    env = {"LCN_DATA_DIR": str(tmp_path / "data"), "PATH": "/usr/bin:/bin"}
+    done = subprocess.run(
+        [*LCN_EVAL, "--episodes", "4000", "--max-steps", "20", "--model", str(tmp_path / "drift.json")],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env=env,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    rate = float(re.search(r"greedy:30\s+20\s+[\d,]+\s+([\d.]+)%", done.stdout).group(1))
+    assert 58.0 < rate < 70.0  # the drifting robot (the thesis model's greedy: about 97 %)
+
+
+def test_the_oracle_plans_for_any_model():
+    from lcn_core.rl.oracle import Oracle, OracleSpec
+    from lcn_core.sim.vector_env import SwimmerVectorEnv
+
+    truth = TRUTHS["drift -25 on forward"]
+    starts, _ = SwimmerVectorEnv(num_envs=5000, stage=4, model=truth).reset(seed=7)
+    ceiling = Oracle(OracleSpec(stage=4, horizon=20), model=truth).ceiling(starts)
+    thesis = Oracle(OracleSpec(stage=4, horizon=20)).ceiling(
+        SwimmerVectorEnv(num_envs=5000, stage=4).reset(seed=7)[0]
+    )
+    assert 0.6 < ceiling < 0.85 and thesis > 0.97  # the drift costs a fifth of the episodes

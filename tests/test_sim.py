@@ -365,9 +365,9 @@ def test_batch_math_equals_scalar_math_elementwise(stage, forward_noise):
     for i in range(n):
         h = dynamics.heading(a[i])
         assert h == (hx[i], hy[i])
-        poses.append(dynamics.advance(x[i], y[i], a[i], *h, int(actions[i]), tuple(u[:, i]), cfg))
+        poses.append(dynamics.advance(x[i], y[i], a[i], *h, int(actions[i]), tuple(u[:, i]), cfg.plan()))
     scratch = (np.empty(n), np.empty(n), np.empty(n))
-    batch.advance_into(x, y, a, hx, hy, actions, u, cfg, scratch)
+    batch.advance_into(x, y, a, hx, hy, actions, u, cfg.plan(), scratch)
     xt[:5], yt[:5] = x[:5], y[:5]  # robot exactly on the target: angle 0
     expected = np.array(
         [(*p, *dynamics.measure(p[0], p[1], p[3], p[4], xt[i], yt[i])) for i, p in enumerate(poses)]

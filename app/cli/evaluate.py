@@ -29,6 +29,7 @@ def add(commands: argparse._SubParsersAction) -> None:
     )
     oracle.add_argument("--seed", type=int, default=7)
     oracle.add_argument("--forward-noise", default="after", choices=FORWARD_NOISE_ORDERS)
+    oracle.add_argument("--model", help="plan for this motion model (a JSON file, e.g. lcn identify's)")
     oracle.add_argument("--out", help="write the oracle policy to this file")
     oracle.set_defaults(run=run_oracle)
 
@@ -47,16 +48,19 @@ def run_oracle(args: argparse.Namespace) -> int:
     from lcn_core.rl.evaluation import evaluate, format_results
     from lcn_core.rl.oracle import Oracle, OracleSpec
     from lcn_core.rl.policies import GreedyTurnPolicy, save_policy
+    from lcn_core.sim.motion import MotionModel
     from lcn_core.sim.vector_env import SwimmerVectorEnv
 
+    model = MotionModel.load(args.model) if args.model else None
     spec = OracleSpec(stage=args.stage, horizon=args.max_steps, forward_noise=args.forward_noise)
-    oracle = Oracle(spec)
+    oracle = Oracle(spec, model=model)
     starts, _ = SwimmerVectorEnv(
-        num_envs=args.episodes, stage=args.stage, forward_noise=args.forward_noise
+        num_envs=args.episodes, stage=args.stage, forward_noise=args.forward_noise, model=model
     ).reset(seed=args.seed)
     ceiling = oracle.ceiling(starts)
     policy = oracle.policy(ceiling)
-    print(f"stage {args.stage}, {args.max_steps} steps, forward noise {args.forward_noise!r}")
+    moving = f"model {model.name!r}" if model else f"forward noise {args.forward_noise!r}"
+    print(f"stage {args.stage}, {args.max_steps} steps, {moving}")
     print(f"success ceiling (boundary ignored, so an upper bound): {ceiling:.2%}")
     episodes = {
         "stage": args.stage,
@@ -64,6 +68,7 @@ def run_oracle(args: argparse.Namespace) -> int:
         "max_steps": args.max_steps,
         "seed": args.seed,
         "forward_noise": args.forward_noise,
+        "model": model,
     }
     rows = {"oracle": evaluate(policy, **episodes), "greedy:45": evaluate(GreedyTurnPolicy(45), **episodes)}
     print(format_results(rows))

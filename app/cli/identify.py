@@ -41,7 +41,7 @@ def add(commands: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from lcn_core.identification.fires import read_fires_csv
     from lcn_core.identification.fit import identify
-    from lcn_core.identification.motion import thesis_model
+    from lcn_core.sim.motion import thesis_model
 
     fires = [fire for path in args.fires for fire in read_fires_csv(path)]
     if args.runs or args.by_hand:

@@ -2,7 +2,8 @@
 and help are the spec's own and cannot drift from the API's (docs/architecture.md, "Job specs").
 
 Each field ``some_name`` becomes ``--some-name``: a ``Literal`` gives its choices, a list takes
-one or more values, a pair takes two, a bool is ``--x/--no-x``, an object is JSON. Options
+one or more values, a pair takes two, a bool is ``--x/--no-x``, an object is JSON (inline, or
+the path of a JSON file). Options
 default to "not given", so the spec's own defaults apply; the help shows them.
 """
 
@@ -11,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import types
+from pathlib import Path
 from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
 from pydantic import BaseModel
@@ -32,6 +34,12 @@ def _plain(annotation: Any) -> Any:
 
 
 def _json(text: str) -> Any:
+    """JSON given inline, or the path of a JSON file (``--model model.json``)."""
+    if not text.lstrip().startswith(("{", "[")):
+        try:
+            text = Path(text).read_text()
+        except OSError as error:
+            raise argparse.ArgumentTypeError(f"neither JSON nor a readable file: {error}") from None
     try:
         return json.loads(text)
     except ValueError as error:

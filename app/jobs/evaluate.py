@@ -8,23 +8,30 @@ from collections.abc import Iterator
 from typing import Any
 
 from app.jobs.specs import EvaluateSettings
+from app.jobs.specs.common import motion_model
 from lcn_core.rl.evaluation import EvalResult, evaluate, record_trajectory
 from lcn_core.rl.policies import resolve_policy
 
 
 def env_settings(spec: EvaluateSettings) -> dict[str, Any]:
-    """The environment an evaluation measures in, as the registry records it."""
-    return {"stage": spec.stage, "target": spec.env_target(), "forward_noise": spec.forward_noise}
+    """The environment an evaluation measures in, as the registry records it (a motion model
+    by its name; the run's config holds all of it)."""
+    env = {"stage": spec.stage, "target": spec.env_target(), "forward_noise": spec.forward_noise}
+    if spec.model is not None:
+        env["model"] = motion_model(spec.model).name
+    return env
+
+
+def _env(spec: EvaluateSettings) -> dict[str, Any]:
+    return {**env_settings(spec), "model": motion_model(spec.model)}
 
 
 def results(spec: EvaluateSettings, policy: str) -> Iterator[EvalResult]:
     """One result per step limit as each is measured, all on the same episodes (same seed: the
     same targets and noise)."""
     for limit in spec.max_steps:
-        chooser = resolve_policy(policy, spec.stage, limit, spec.forward_noise)
-        measured = evaluate(
-            chooser, episodes=spec.episodes, max_steps=limit, seed=spec.seed, **env_settings(spec)
-        )
+        chooser = resolve_policy(policy, spec.stage, limit, spec.forward_noise, motion_model(spec.model))
+        measured = evaluate(chooser, episodes=spec.episodes, max_steps=limit, seed=spec.seed, **_env(spec))
         yield measured[limit]
 
 
@@ -32,7 +39,7 @@ def replays(spec: EvaluateSettings, policy: str) -> list[list[dict[str, Any]]]:
     """The first ``trajectories`` episodes at the first step limit, step by step (seeds seed,
     seed + 1, ...)."""
     limit = spec.max_steps[0]
-    chooser = resolve_policy(policy, spec.stage, limit, spec.forward_noise)
+    chooser = resolve_policy(policy, spec.stage, limit, spec.forward_noise, motion_model(spec.model))
     return [
         record_trajectory(
             chooser,
@@ -41,6 +48,7 @@ def replays(spec: EvaluateSettings, policy: str) -> list[list[dict[str, Any]]]:
             max_steps=limit,
             seed=spec.seed + index,
             forward_noise=spec.forward_noise,
+            model=motion_model(spec.model),
         )
         for index in range(spec.trajectories)
     ]

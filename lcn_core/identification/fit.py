@@ -20,7 +20,8 @@ import numpy as np
 from scipy import optimize, stats
 
 from lcn_core.identification.fires import Fire, decompose
-from lcn_core.identification.motion import (
+from lcn_core.identification.likelihood import smoothed_logpdf
+from lcn_core.sim.motion import (
     COMPONENTS,
     LEGS,
     Distribution,
@@ -165,7 +166,7 @@ def loglik(model: MotionModel, parts: dict[str, np.ndarray]) -> float:
             values = parts[c][mine]
             measured = np.isfinite(values)
             logs = np.zeros(len(values))
-            logs[measured] = model.leg(leg).component(c).smoothed_logpdf(values[measured], RESOLUTION[c])
+            logs[measured] = smoothed_logpdf(model.leg(leg).component(c), values[measured], RESOLUTION[c])
             total[mine] += logs
     return float(total.mean()) if len(total) else math.nan
 

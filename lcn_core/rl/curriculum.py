@@ -25,6 +25,7 @@ from typing import Any
 from lcn_core.errors import ConfigError, require_choice, require_int
 from lcn_core.rl.trainer import Callback, StopCriteria, Trainer, TrainResult
 from lcn_core.sim.config import SwimmerConfig, make_config
+from lcn_core.sim.motion import MotionModel
 
 
 @dataclass(frozen=True)
@@ -41,10 +42,15 @@ class CurriculumStage:
     average_window: int = 5
     save_return_threshold: float | None = 100.0
     keep_replay: bool = True
+    motion: MotionModel | None = None  # None: the stage's thesis noise; else the robot it trains for
 
     def env_config(self) -> SwimmerConfig:
         return make_config(
-            stage=self.stage, reward=self.reward, target=self.target, forward_noise=self.forward_noise
+            stage=self.stage,
+            reward=self.reward,
+            target=self.target,
+            forward_noise=self.forward_noise,
+            model=self.motion,
         )
 
     def criteria(self) -> StopCriteria:
@@ -121,6 +127,12 @@ def single_stage(stage: int, episodes: int | None, env_steps: int | None, **kwar
 def with_reward(spec: CurriculumSpec, reward: str) -> CurriculumSpec:
     """``spec`` with every stage learning from ``reward`` (a preset name)."""
     return CurriculumSpec(spec.name, tuple(replace(stage, reward=reward) for stage in spec.stages))
+
+
+def with_motion(spec: CurriculumSpec, motion: MotionModel) -> CurriculumSpec:
+    """``spec`` with every stage's robot moving by ``motion`` (an identified model) instead of
+    the stage's thesis noise; the stages keep their target schedules and budgets."""
+    return CurriculumSpec(spec.name, tuple(replace(stage, motion=motion) for stage in spec.stages))
 
 
 def make_trainer(config: Any, spec: CurriculumSpec, seed: int = 0, **kwargs: Any) -> Trainer:

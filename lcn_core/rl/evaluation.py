@@ -126,7 +126,18 @@ def record_trajectory(
     The first row is the first observation (no action yet) and names the episode's ``target``
     (``target`` may be a schedule name, which picks it).
     """
-    env = SwimmerEnv(stage=stage, target=target, **env_kwargs)
+    config = env_kwargs.pop("config", None)
+    if config is not None:  # a ready config: its schedule, with this episode's target
+        config = make_config(
+            stage=config.stage,
+            reward=config.reward,
+            target=target,
+            forward_noise=config.noise.forward_noise_order,
+            reset_mode=config.reset_mode,
+            params=config.params,
+            model=config.motion,
+        )
+    env = SwimmerEnv(stage=stage, target=target, config=config, **env_kwargs)
     obs, _ = env.reset(seed=seed)
 
     def row(step: int, action: int | None, reward: float, termination: str | None) -> dict[str, Any]:

@@ -34,7 +34,8 @@ from typing import Any
 import numpy as np
 
 from lcn_core.errors import require_choice, require_int, require_range
-from lcn_core.sim.noise import FORWARD_NOISE_ORDERS, STAGES, NoiseSpec, noise_for_stage
+from lcn_core.sim.motion import Distribution, MotionModel, thesis_model
+from lcn_core.sim.noise import FORWARD_NOISE_ORDERS, STAGES
 from lcn_core.sim.params import DEFAULT_PARAMS, SwimmerParams
 
 
@@ -71,23 +72,20 @@ def circulant(samples_deg: np.ndarray, probs: np.ndarray, n_phi: int, angle_step
     return kernel[(j[:, None] - j[None, :]) % n_phi]
 
 
-def _uniform(low: float, high: float, points: int = 2001) -> tuple[np.ndarray, np.ndarray]:
-    return np.linspace(low, high, points), np.full(points, 1.0 / points)
-
-
-def _triangular(half_width: float, points: int = 2001) -> tuple[np.ndarray, np.ndarray]:
-    s = np.linspace(-half_width, half_width, points)
-    p = half_width - np.abs(s)
-    return s, p / p.sum()
+def _moves(distribution: Distribution) -> bool:
+    return not (distribution.kind == "point" and distribution.a == 0.0)
 
 
 class Oracle:
     """Solves the DP once; :attr:`ceiling_table` and :attr:`policy_table` hold the results."""
 
-    def __init__(self, spec: OracleSpec, params: SwimmerParams = DEFAULT_PARAMS) -> None:
+    def __init__(
+        self, spec: OracleSpec, params: SwimmerParams = DEFAULT_PARAMS, model: MotionModel | None = None
+    ) -> None:
+        """``model``: the motion to plan for (default: the spec's thesis stage)."""
         self.spec = spec
         self.params = params
-        self.noise: NoiseSpec = noise_for_stage(spec.stage, spec.forward_noise)
+        self.model = model or thesis_model(spec.stage, spec.forward_noise, params)
         d_max = 2 * params.circle.radius + 3 * params.step_length
         self.d = np.arange(0.0, d_max + spec.d_step, spec.d_step)
         self.n_phi = round(360.0 / spec.angle_step)
@@ -97,53 +95,71 @@ class Oracle:
         self.discounted_value, self.policy_tables = self._sweep(discount=spec.discount)
 
     def _build_operators(self) -> None:
-        noise, params, step = self.noise, self.params, self.spec.angle_step
-        if noise.random_rotation:
-            turn = _uniform(0.0, noise.random_rotation_max_deg)
-        else:
-            turn = (np.array([params.rotation_deg]), np.array([1.0]))
-        self.turn_anticlockwise = circulant(turn[0], turn[1], self.n_phi, step)
-        self.turn_clockwise = circulant(-turn[0], turn[1], self.n_phi, step)
-        if noise.forward_noise:
-            self.forward_turn = circulant(*_triangular(noise.forward_rotation_max_deg), self.n_phi, step)
-        else:
-            self.forward_turn = None
+        """Per leg (action 0 left, 1 middle, 2 right): its turns as circulants over ``phi`` and
+        its advances as moves read off the grid (one per quadrature value of the advance)."""
+        step = self.spec.angle_step
         d, phi = np.meshgrid(self.d, np.radians(self.phi), indexing="ij")
-        rx, ry = d * np.sin(phi), d * np.cos(phi) - params.step_length
+        self.legs = []
+        for leg in self.model.by_action():
+            pre = (
+                circulant(*leg.pre_turn_deg.discretised(), self.n_phi, step)
+                if _moves(leg.pre_turn_deg)
+                else None
+            )
+            post = (
+                circulant(*leg.post_turn_deg.discretised(), self.n_phi, step)
+                if _moves(leg.post_turn_deg)
+                else None
+            )
+            moves = (
+                []
+                if not _moves(leg.advance)
+                else [
+                    (probability, self._move_operator(d, phi, advance))
+                    for advance, probability in zip(*leg.advance.quadrature(), strict=True)
+                ]
+            )
+            self.legs.append((pre, moves, post))
+
+    def _move_operator(self, d: np.ndarray, phi: np.ndarray, advance: float) -> tuple:
+        """Where a move of ``advance`` along the heading takes every grid cell, and whether it arrives."""
+        rx, ry = d * np.sin(phi), d * np.cos(phi) - advance
         moved_d = np.hypot(rx, ry)
         moved_phi = np.degrees(np.arctan2(rx, ry))
-        self.success = moved_d < params.proximity
         pos_d = np.clip(moved_d / self.spec.d_step, 0, len(self.d) - 1 - 1e-9)
-        self._i0 = np.floor(pos_d).astype(np.int64)
-        self._wd = pos_d - self._i0
-        pos_phi = (moved_phi + 180.0) / step
+        i0 = np.floor(pos_d).astype(np.int64)
+        pos_phi = (moved_phi + 180.0) / self.spec.angle_step
         j0 = np.floor(pos_phi)
-        self._wp = pos_phi - j0
-        self._j0 = j0.astype(np.int64) % self.n_phi
-        self._j1 = (self._j0 + 1) % self.n_phi
+        j0i = j0.astype(np.int64) % self.n_phi
+        return moved_d < self.params.proximity, i0, pos_d - i0, j0i, (j0i + 1) % self.n_phi, pos_phi - j0
 
-    def _moved(self, value: np.ndarray) -> np.ndarray:
-        i0, i1 = self._i0, self._i0 + 1
-        wd, wp = self._wd, self._wp
-        return (1 - wd) * ((1 - wp) * value[i0, self._j0] + wp * value[i0, self._j1]) + wd * (
-            (1 - wp) * value[i1, self._j0] + wp * value[i1, self._j1]
+    @staticmethod
+    def _moved(value: np.ndarray, move: tuple) -> np.ndarray:
+        _, i0, wd, j0, j1, wp = move
+        i1 = i0 + 1
+        return (1 - wd) * ((1 - wp) * value[i0, j0] + wp * value[i0, j1]) + wd * (
+            (1 - wp) * value[i1, j0] + wp * value[i1, j1]
         )
+
+    def _leg_value(self, value: np.ndarray, leg: tuple, discount: float) -> np.ndarray:
+        """The expected value of firing this leg: turn before, advance (arriving or not), turn after."""
+        pre, moves, post = leg
+        after = value @ post if post is not None else value
+        if not moves:
+            reached = discount * after
+        elif len(moves) == 1:
+            success = moves[0][1][0]
+            reached = success + (~success) * discount * self._moved(after, moves[0][1])
+        else:
+            reached = sum(p * (m[0] + (~m[0]) * discount * self._moved(after, m)) for p, m in moves)
+        return reached @ pre if pre is not None else reached
 
     def _sweep(self, discount: float) -> tuple[np.ndarray, np.ndarray]:
         """K steps of value iteration; returns V_K and the policies for 1..K steps left."""
         value = np.zeros((len(self.d), self.n_phi))
         policies = np.empty((self.spec.horizon, *value.shape), np.int8)
-        after = self.spec.forward_noise == "after"
         for k in range(self.spec.horizon):
-            if self.forward_turn is not None and after:
-                forward = self.success + (~self.success) * discount * self._moved(value @ self.forward_turn)
-            else:
-                forward = self.success + (~self.success) * discount * self._moved(value)
-                if self.forward_turn is not None:
-                    forward = forward @ self.forward_turn
-            q = np.stack(
-                [discount * value @ self.turn_clockwise, forward, discount * value @ self.turn_anticlockwise]
-            )
+            q = np.stack([self._leg_value(value, leg, discount) for leg in self.legs])
             policies[k] = q.argmax(axis=0)
             value = q.max(axis=0)
         return value, policies

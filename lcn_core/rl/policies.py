@@ -17,6 +17,7 @@ from lcn_core.errors import ConfigError, require_range
 from lcn_core.rl.acting import Policy
 from lcn_core.rl.networks import NetworkSpec, build_q_network
 from lcn_core.rl.safe_load import load_trusted_structure
+from lcn_core.sim.motion import MotionModel
 
 POLICY_FORMAT = "lcn-policy"
 POLICY_VERSION = 1
@@ -159,9 +160,15 @@ def load_policy(path: str | Path) -> Policy:
     return classes[kind].from_file_payload(data["payload"], data.get("meta", {}))
 
 
-def resolve_policy(name: str, stage: int = 4, max_steps: int = 20, forward_noise: str = "after") -> Policy:
+def resolve_policy(
+    name: str,
+    stage: int = 4,
+    max_steps: int = 20,
+    forward_noise: str = "after",
+    model: MotionModel | None = None,
+) -> Policy:
     """A policy file's path or a baseline name (``random``, ``greedy``, ``greedy:DEGREES``,
-    ``oracle``, solved for this stage and step limit) as a policy."""
+    ``oracle``, solved for this stage and step limit, or for the motion ``model``) as a policy."""
     from lcn_core.rl.oracle import Oracle, OracleSpec
 
     if name == "random":
@@ -175,5 +182,7 @@ def resolve_policy(name: str, stage: int = 4, max_steps: int = 20, forward_noise
                 "policy", f"greedy:THRESHOLD needs a number of degrees; got {threshold!r}"
             ) from None
     if name == "oracle":
-        return Oracle(OracleSpec(stage=stage, horizon=max_steps, forward_noise=forward_noise)).policy()
+        return Oracle(
+            OracleSpec(stage=stage, horizon=max_steps, forward_noise=forward_noise), model=model
+        ).policy()
     return load_policy(name)

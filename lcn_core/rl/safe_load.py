@@ -16,6 +16,7 @@ import numpy as np
 import torch
 
 from lcn_core.sim.config import SwimmerConfig
+from lcn_core.sim.motion import Distribution, LegMotion, MotionModel
 from lcn_core.sim.noise import NoiseSpec
 from lcn_core.sim.params import Body, Circle, Pose, SwimmerParams
 from lcn_core.sim.rewards import RewardSpec
@@ -37,6 +38,9 @@ ALLOWED = [
     SwimmerConfig,
     RewardSpec,
     NoiseSpec,
+    MotionModel,
+    LegMotion,
+    Distribution,
     RandomTargets,
     FixedTarget,
     TargetCycle,

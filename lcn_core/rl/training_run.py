@@ -145,7 +145,7 @@ def run_training(
     if not summary.interrupted:
         # the thesis's evaluation listing: target (250, 450), 50 steps, for replay
         target = THESIS_EVALUATION_TARGET
-        rows = record_trajectory(trainer.policy(), target, stage=trainer.env_config.stage, max_steps=50)
+        rows = record_trajectory(trainer.policy(), target, max_steps=50, config=trainer.env_config)
         summary.trajectory = (target, rows)
         final = evaluate(
             trainer.policy(), config=trainer.env_config, episodes=final_eval_episodes, max_steps=20

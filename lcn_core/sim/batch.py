@@ -1,10 +1,9 @@
 """The swimmer math on numpy arrays: the same expressions as :mod:`lcn_core.sim.dynamics`.
 
 Each function works in place on caller-owned float64 arrays and takes scratch buffers, so the
-vector environment's step allocates almost nothing. Branches of the scalar code become masks:
-``np.add(x, dx, out=x, where=forward)`` moves only the forward-stepping envs, and the angle
-increment is the scalar's ``sign * rotation + forward * extra`` evaluated element-wise, so
-both paths round identically.
+vector environment's step allocates almost nothing. A move's parts are the motion plan's values
+per action, taken for each env by its action and evaluated with the scalar's expressions in the
+scalar's order, so both paths round identically.
 """
 
 from __future__ import annotations
@@ -12,9 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from lcn_core.sim.config import SwimmerConfig
-
-SIGN_OF_ACTION = np.array([-1.0, 0.0, 1.0])
-FORWARD_OF_ACTION = np.array([0.0, 1.0, 0.0])
+from lcn_core.sim.motion_plan import MotionPlan
 
 
 def heading_into(a: np.ndarray, hx: np.ndarray, hy: np.ndarray, scratch: np.ndarray) -> None:
@@ -33,43 +30,28 @@ def advance_into(
     hy: np.ndarray,
     actions: np.ndarray,
     u: np.ndarray | None,
-    config: SwimmerConfig,
+    plan: MotionPlan,
     scratch: tuple[np.ndarray, np.ndarray, np.ndarray],
 ) -> None:
-    """Apply ``actions`` (int array) to the poses in place; ``u`` is (draws, n) uniforms."""
-    noise = config.noise
-    step = config.params.step_length
-    da, move, tmp = scratch
-    forward = actions == 1
-    np.take(SIGN_OF_ACTION, actions, out=da)
-    if noise.random_rotation:
-        np.multiply(u[0], noise.random_rotation_max_deg, out=tmp)
-        np.multiply(da, tmp, out=da)
-    else:
-        np.multiply(da, config.params.rotation_deg, out=da)
-    if noise.forward_noise:
-        f = noise.forward_rotation_max_deg
-        np.multiply(u[1], -f, out=tmp)
-        np.multiply(u[2], f, out=move)
-        np.add(tmp, move, out=tmp)
-        np.take(FORWARD_OF_ACTION, actions, out=move)
-        np.multiply(move, tmp, out=tmp)
-        np.add(da, tmp, out=da)
-    if noise.forward_noise_order == "before":
-        np.add(a, da, out=a)
+    """Apply ``actions`` (int array) to the poses in place; ``u`` is (draws, n) uniforms. The
+    scalar :func:`lcn_core.sim.dynamics.advance`'s steps, element-wise."""
+    part, move, tmp = scratch
+    if plan.pre.nonzero:
+        plan.pre.values_into(actions, u, part, tmp)
+        np.add(a, part, out=a)
+        if plan.heading_after_pre:
+            heading_into(a, hx, hy, tmp)
+    if plan.advance.nonzero:
+        plan.advance.values_into(actions, u, part, tmp)
+        np.multiply(part, hx, out=move)
+        np.add(x, move, out=x)
+        np.multiply(part, hy, out=move)
+        np.add(y, move, out=y)
+    if plan.post.nonzero:
+        plan.post.values_into(actions, u, part, tmp)
+        np.add(a, part, out=a)
+    if plan.heading_at_end:
         heading_into(a, hx, hy, tmp)
-        _move_into(x, y, hx, hy, step, forward, move)
-    else:
-        _move_into(x, y, hx, hy, step, forward, move)
-        np.add(a, da, out=a)
-        heading_into(a, hx, hy, tmp)
-
-
-def _move_into(x, y, hx, hy, step: float, forward: np.ndarray, move: np.ndarray) -> None:
-    np.multiply(hx, step, out=move)
-    np.add(x, move, out=x, where=forward)
-    np.multiply(hy, step, out=move)
-    np.add(y, move, out=y, where=forward)
 
 
 def measure_into(

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from lcn_core.errors import ConfigError, require_choice
+from lcn_core.sim.motion import MotionModel, thesis_model
+from lcn_core.sim.motion_plan import MotionPlan, compile_plan
 from lcn_core.sim.noise import DEFAULT_FORWARD_NOISE_ORDER, STAGES, NoiseSpec, noise_for_stage
 from lcn_core.sim.params import DEFAULT_PARAMS, SwimmerParams
 from lcn_core.sim.rewards import DEFAULT_REWARD, RewardSpec, resolve_reward
@@ -23,6 +26,10 @@ class SwimmerConfig:
     stage's forward noise) before the first observation, as Program 2's ``reset`` does;
     ``"clean"`` returns the start pose itself. The pre-step does not count towards the step
     limit.
+
+    ``motion``: how a fire of each leg moves the robot (:mod:`lcn_core.sim.motion`); None, the
+    stage's thesis noise (``noise``) as a motion model. A given model replaces the stage's
+    noise; ``stage`` then only chooses the thesis's target schedule.
     """
 
     stage: int = 1
@@ -31,6 +38,17 @@ class SwimmerConfig:
     schedule: TargetSchedule = field(default_factory=lambda: resolve_schedule(None, 1, DEFAULT_PARAMS))
     reset_mode: str = DEFAULT_RESET_MODE
     params: SwimmerParams = DEFAULT_PARAMS
+    motion: MotionModel | None = None
+
+    def motion_model(self) -> MotionModel:
+        """What the dynamics move the robot by: the given model, or the stage's thesis one."""
+        if self.motion is not None:
+            return self.motion
+        return thesis_model(self.stage, self.noise.forward_noise_order, self.params)
+
+    def plan(self) -> MotionPlan:
+        """The motion model compiled for the dynamics (cached per model)."""
+        return compile_plan(self.motion_model())
 
 
 def make_config(
@@ -40,11 +58,13 @@ def make_config(
     target: Any = None,
     forward_noise: str = DEFAULT_FORWARD_NOISE_ORDER,
     params: SwimmerParams | None = None,
+    model: MotionModel | str | Path | None = None,
 ) -> SwimmerConfig:
     """Validate the environment's keyword arguments into a :class:`SwimmerConfig`.
 
     ``target`` is ``None`` (the stage's thesis schedule), an ``(x, y)`` pair, a schedule name
-    (``"fixed"``, ``"six"``, ``"random"``) or a schedule spec.
+    (``"fixed"``, ``"six"``, ``"random"``) or a schedule spec. ``model``: a motion model (or
+    the path of one's JSON file) that replaces the stage's thesis noise.
     """
     if isinstance(stage, bool) or stage not in STAGES:
         raise ConfigError("stage", f"must be one of 1, 2, 3, 4; got {stage!r}")
@@ -53,6 +73,8 @@ def make_config(
     if not isinstance(params, SwimmerParams):
         raise ConfigError("params", f"must be a SwimmerParams; got {type(params).__name__}")
     require_choice("reset_mode", reset_mode, RESET_MODES)
+    if model is not None and not isinstance(model, MotionModel | str | Path):
+        raise ConfigError("model", f"must be a MotionModel or the path of its JSON file; got {model!r}")
     if not isinstance(reward, str | RewardSpec):
         raise ConfigError("reward", f"must be a preset name or a RewardSpec; got {reward!r}")
     return SwimmerConfig(
@@ -62,4 +84,5 @@ def make_config(
         schedule=resolve_schedule(target, stage, params),
         reset_mode=reset_mode,
         params=params,
+        motion=MotionModel.load(model) if isinstance(model, str | Path) else model,
     )

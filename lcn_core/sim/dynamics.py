@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 
 from lcn_core.sim.config import SwimmerConfig
+from lcn_core.sim.motion_plan import MotionPlan
 from lcn_core.sim.rewards import RewardSpec
 
 OUTCOME_NONE, OUTCOME_TARGET, OUTCOME_BOUNDARY, OUTCOME_TRUNCATED = 0, 1, 2, 3
@@ -41,24 +42,6 @@ def wrap_angle(a_deg: float) -> float:
     return a_deg - 360.0 * math.floor((a_deg + 180.0) / 360.0)
 
 
-def angle_increment(action: int, u: tuple[float, ...], config: SwimmerConfig) -> float:
-    """Change of the body angle caused by ``action`` with this step's uniforms ``u``.
-
-    Written as ``sign * rotation + forward * forward_rotation`` so that the batch code, which
-    cannot branch per element, evaluates exactly the same floating-point expression.
-    """
-    noise = config.noise
-    sign = float(action - 1)
-    rotation = noise.random_rotation_max_deg * u[0] if noise.random_rotation else config.params.rotation_deg
-    forward = 1.0 if action == 1 else 0.0
-    if noise.forward_noise:
-        f = noise.forward_rotation_max_deg
-        extra = -f * u[1] + f * u[2]
-    else:
-        extra = 0.0
-    return sign * rotation + forward * extra
-
-
 def advance(
     x: float,
     y: float,
@@ -67,21 +50,22 @@ def advance(
     hy: float,
     action: int,
     u: tuple[float, ...],
-    config: SwimmerConfig,
+    plan: MotionPlan,
 ) -> tuple[float, float, float, float, float]:
-    """Pose and heading after ``action`` (``position_control``), given the current heading."""
-    da = angle_increment(action, u, config)
-    step = config.params.step_length
-    if config.noise.forward_noise_order == "before":
-        a = a + da
-        hx, hy = heading(a)
-        if action == 1:
-            x, y = x + step * hx, y + step * hy
-        return x, y, a, hx, hy
-    if action == 1:
+    """Pose and heading after ``action`` (``position_control``), given the current heading:
+    the leg's turn before, its advance along the heading then, its turn after (the thesis's
+    stages: :func:`lcn_core.sim.motion.thesis_model`)."""
+    if plan.pre.nonzero:
+        a = a + plan.pre.value(action, u)
+        if plan.heading_after_pre:
+            hx, hy = heading(a)
+    if plan.advance.nonzero:
+        step = plan.advance.value(action, u)
         x, y = x + step * hx, y + step * hy
-    a = a + da
-    hx, hy = heading(a)
+    if plan.post.nonzero:
+        a = a + plan.post.value(action, u)
+    if plan.heading_at_end:
+        hx, hy = heading(a)
     return x, y, a, hx, hy
 
 

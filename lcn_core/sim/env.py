@@ -58,6 +58,9 @@ class SwimmerEnv(gym.Env):
 
     **Noise** (:mod:`lcn_core.sim.noise`): ``stage`` 1 to 4; ``forward_noise`` ``"after"``
     (default) or ``"before"`` orders stage 4's extra forward rotation around the move.
+
+    **Motion** (:mod:`lcn_core.sim.motion`): ``model``, a :class:`MotionModel` or the path of
+    its JSON file (``lcn identify`` writes one), moves the robot instead of the stage's noise.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 5}
@@ -72,15 +75,16 @@ class SwimmerEnv(gym.Env):
         params: Any = None,
         render_mode: str | None = None,
         config: SwimmerConfig | None = None,
+        model: Any = None,
     ) -> None:
-        self.config = config or make_config(stage, reward, reset_mode, target, forward_noise, params)
+        self.config = config or make_config(stage, reward, reset_mode, target, forward_noise, params, model)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ConfigError("render_mode", f"must be None or 'rgb_array'; got {render_mode!r}")
         self.render_mode = render_mode
         self.action_space = spaces.Discrete(3)
         self.observation_space = observation_space(self.config)
-        self._draws = self.config.noise.draws_per_step
-        self._forward_draws = self.config.noise.draws_per_forward
+        self._plan = self.config.plan()
+        self._draws = self._plan.draws_per_step
         self._episode = -1
         self._target: tuple[float, float] | None = None
         self._random_target: tuple[float, float] | None = None
@@ -100,9 +104,10 @@ class SwimmerEnv(gym.Env):
         self._x, self._y, self._a = start.x, start.y, start.a
         self._hx, self._hy = dynamics.heading(self._a)
         if cfg.reset_mode == "thesis":
-            u = (0.0, *self.np_random.random(self._forward_draws).tolist())
+            plan = self._plan  # the middle leg's draws; the side legs' slots are 0
+            u = (0.0,) * plan.middle_offset + tuple(self.np_random.random(plan.middle_draws).tolist())
             self._x, self._y, self._a, self._hx, self._hy = dynamics.advance(
-                self._x, self._y, self._a, self._hx, self._hy, Action.FORWARD, u, cfg
+                self._x, self._y, self._a, self._hx, self._hy, Action.FORWARD, u, plan
             )
         xt, yt = self._target
         self._d, self._angle, _ = dynamics.measure(self._x, self._y, self._hx, self._hy, xt, yt)
@@ -119,7 +124,7 @@ class SwimmerEnv(gym.Env):
         u = self.np_random.random(self._draws).tolist() if self._draws else ()
         pre_d = self._d
         self._x, self._y, self._a, self._hx, self._hy = dynamics.advance(
-            self._x, self._y, self._a, self._hx, self._hy, action, u, cfg
+            self._x, self._y, self._a, self._hx, self._hy, action, u, self._plan
         )
         xt, yt = self._target
         self._d, self._angle, cos_angle = dynamics.measure(self._x, self._y, self._hx, self._hy, xt, yt)

@@ -67,13 +67,14 @@ class SwimmerVectorEnv(gym.vector.VectorEnv):
         max_episode_steps: int = 20,
         render_mode: str | None = None,
         config: SwimmerConfig | None = None,
+        model: Any = None,
         parallel: bool | None = None,
     ) -> None:
         """``parallel``: run the two halves of each step on two threads (default: from
         :data:`PARALLEL_MIN_ENVS` envs on); results are identical either way."""
         self.num_envs = n = require_int("num_envs", num_envs, low=1)
         self.max_episode_steps = require_int("max_episode_steps", max_episode_steps, low=1)
-        self.config = config or make_config(stage, reward, reset_mode, target, forward_noise, params)
+        self.config = config or make_config(stage, reward, reset_mode, target, forward_noise, params, model)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ConfigError("render_mode", f"must be None or 'rgb_array'; got {render_mode!r}")
         self.render_mode = render_mode
@@ -96,6 +97,7 @@ class SwimmerVectorEnv(gym.vector.VectorEnv):
         self._started = False
         start = self.config.params.start
         self._start_heading = dynamics.heading(start.a)
+        self._plan = self.config.plan()
 
     # -- gymnasium API -----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -115,7 +117,7 @@ class SwimmerVectorEnv(gym.vector.VectorEnv):
             raise RuntimeError("step() called before reset()")
         actions = self._check_actions(actions)
         n = self.num_envs
-        draws = self.config.noise.draws_per_step
+        draws = self._plan.draws_per_step
         u = self._np_random.random((draws, n)) if draws else None
         self.pre_d, self.d = self.d, self.pre_d
         obs = np.empty((7, n), np.float32)
@@ -159,7 +161,7 @@ class SwimmerVectorEnv(gym.vector.VectorEnv):
         x, y, a, hx, hy = self.x[s], self.y[s], self.a[s], self.hx[s], self.hy[s]
         d, xt, yt = self.d[s], self.xt[s], self.yt[s]
         us = None if u is None else u[:, s]
-        batch.advance_into(x, y, a, hx, hy, actions[s], us, cfg, scratch)
+        batch.advance_into(x, y, a, hx, hy, actions[s], us, self._plan, scratch)
         batch.measure_into(x, y, hx, hy, xt, yt, d, self.cos_angle[s], obs[1, s], scratch)
         batch.reward_into(
             x, y, d, self.pre_d[s], self.cos_angle[s], cfg, reward[s], outside[s], at_target[s], scratch
@@ -230,12 +232,13 @@ class SwimmerVectorEnv(gym.vector.VectorEnv):
         x, y, a = np.full(k, start.x), np.full(k, start.y), np.full(k, start.a)
         hx, hy = np.full(k, self._start_heading[0]), np.full(k, self._start_heading[1])
         if cfg.reset_mode == "thesis":
-            u = np.zeros((3, k))
-            draws = cfg.noise.draws_per_forward
-            if draws:
-                u[1 : 1 + draws] = self._np_random.random((draws, k))
+            plan = self._plan  # the middle leg's draws; the side legs' slots are 0
+            u = np.zeros((max(plan.draws_per_step, 1), k))
+            if plan.middle_draws:
+                middle = slice(plan.middle_offset, plan.middle_offset + plan.middle_draws)
+                u[middle] = self._np_random.random((plan.middle_draws, k))
             scratch = (np.empty(k), np.empty(k), np.empty(k))
-            batch.advance_into(x, y, a, hx, hy, np.ones(k, np.int64), u, cfg, scratch)
+            batch.advance_into(x, y, a, hx, hy, np.ones(k, np.int64), u, plan, scratch)
         xt, yt = self.xt[rows], self.yt[rows]
         d, c, angle = np.empty(k), np.empty(k), np.empty(k)
         batch.measure_into(x, y, hx, hy, xt, yt, d, c, angle, (np.empty(k), np.empty(k), np.empty(k)))

@@ -11,6 +11,7 @@ from pydantic import BaseModel, ConfigDict, Field, StringConstraints, Validation
 from lcn_core.errors import ConfigError
 from lcn_core.rl.config import PRESETS
 from lcn_core.rl.curriculum import CURRICULA
+from lcn_core.sim.motion import MotionModel
 from lcn_core.sim.noise import FORWARD_NOISE_ORDERS, STAGES
 from lcn_core.sim.rewards import REWARD_PRESETS
 from lcn_core.sim.targets import SCHEDULE_NAMES
@@ -42,6 +43,20 @@ def one_of_policy_or_baseline(cls: type, policy_id: int | None, info: Validation
     if (policy_id is None) == (info.data.get("baseline") is None):
         raise ValueError("give exactly one of policy_id (a registry policy) or baseline")
     return policy_id
+
+
+MotionSetting = Annotated[
+    dict[str, Any] | None,
+    Field(
+        description="The robot's motion model (lcn identify writes one; the CLI takes its file): "
+        "it replaces the stage's thesis noise."
+    ),
+]
+
+
+def motion_model(data: dict[str, Any] | None) -> MotionModel | None:
+    """The motion model a spec names, checked (a ConfigError names the bad part)."""
+    return None if data is None else MotionModel.from_dict(data)
 
 
 class Labels(Strict):

@@ -7,7 +7,17 @@ from typing import Annotated, ClassVar, Literal
 
 from pydantic import Field, ValidationInfo, field_validator
 
-from app.jobs.specs.common import ForwardNoise, Point, PolicyId, ScheduleName, Seed, StageNumber, Strict
+from app.jobs.specs.common import (
+    ForwardNoise,
+    MotionSetting,
+    Point,
+    PolicyId,
+    ScheduleName,
+    Seed,
+    StageNumber,
+    Strict,
+    motion_model,
+)
 from lcn_core.budgets import EVAL_EPISODES
 
 REPLAY_TRAJECTORIES = 3  # an evaluation job's episodes recorded step by step for replay
@@ -29,6 +39,7 @@ class EvaluateSettings(Strict):
     trajectories: int = Field(
         REPLAY_TRAJECTORIES, ge=0, le=50, description="Episodes recorded step by step for replay."
     )
+    model: MotionSetting = None
 
     @field_validator("target")
     @classmethod
@@ -60,6 +71,7 @@ class EvaluateSpec(EvaluateSettings):
         from lcn_core.rl.policies import resolve_policy
         from lcn_core.sim.config import make_config
 
-        make_config(stage=self.stage, target=self.env_target(), forward_noise=self.forward_noise)
+        model = motion_model(self.model)
+        make_config(stage=self.stage, target=self.env_target(), forward_noise=self.forward_noise, model=model)
         if self.policy != "oracle":
-            resolve_policy(self.policy, self.stage, self.max_steps[0], self.forward_noise)
+            resolve_policy(self.policy, self.stage, self.max_steps[0], self.forward_noise, model)

@@ -16,6 +16,7 @@ from pydantic_core import to_jsonable_python
 from app.jobs.specs.common import (
     CurriculumName,
     ForwardNoise,
+    MotionSetting,
     Point,
     PresetName,
     RewardName,
@@ -23,6 +24,7 @@ from app.jobs.specs.common import (
     Seed,
     StageNumber,
     Strict,
+    motion_model,
 )
 from lcn_core.budgets import CHECKPOINT_EVERY, EVAL_EPISODES
 from lcn_core.errors import ConfigError
@@ -32,6 +34,7 @@ from lcn_core.rl.curriculum import (
     CurriculumStage,
     resolve_curriculum,
     single_stage,
+    with_motion,
     with_reward,
 )
 
@@ -122,6 +125,7 @@ class TrainSettings(Strict):
     checkpoint_every: int = Field(
         CHECKPOINT_EVERY, ge=1, le=1_000_000_000, description="Env steps between checkpoints."
     )
+    model: MotionSetting = None
 
     def plan(self) -> TrainPlan:
         """The DQN config and the curriculum, or a ConfigError naming the setting."""
@@ -146,6 +150,9 @@ class TrainSettings(Strict):
         if self.reward is not None:  # one reward variant for every stage (a sweep's usual axis)
             curriculum = with_reward(curriculum, self.reward)
         curriculum = self._with_stage_overrides(curriculum)
+        motion = motion_model(self.model)
+        if motion is not None:  # every stage trains for this robot
+            curriculum = with_motion(curriculum, motion)
         for stage in curriculum.stages:
             stage.criteria()  # budgets validated now, not in the worker
         return TrainPlan(dqn, curriculum)

@@ -1,0 +1,158 @@
+"""A :class:`~lcn_core.sim.motion.MotionModel` compiled for the dynamics: per part of a move
+(turn before, advance, turn after), a value per action computed from the step's uniforms with the
+same expressions, in the same order, in the scalar and the batch path.
+
+Uniforms are drawn at a fixed rate whatever the action, so a seed fixes the noise independently
+of the policy: the side legs share one block of slots (only one leg acts per step), the middle
+leg has the block after it, and within a leg each part takes its distribution's uniforms in
+turn. The thesis's stages come out as the listing's draws: ``U`` for a side leg's turn, then
+``U1, U2`` for the middle leg's (stage 4).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+
+from lcn_core.sim.motion import COMPONENTS, MotionModel
+
+MIDDLE = 1  # the action of the middle leg: the reset's forward pre-step
+
+
+@dataclass(frozen=True)
+class PartPlan:
+    """``value[action] = sum of coef[action] * u[slot] + sum of sd[action] * z(u[slot], u[slot + 1])
+    + base[action]``, each sum in slot order; parts that are 0 for every action are skipped."""
+
+    base: tuple[float, float, float] | None
+    linear: tuple[tuple[int, tuple[float, float, float]], ...]
+    normal: tuple[tuple[int, tuple[float, float, float]], ...]
+    nonzero: bool = field(init=False)  # some action's value can differ from 0
+
+    def __post_init__(self) -> None:
+        # the scalar path's terms per action, zeros left out: adding +-0.0 changes no sum, so
+        # the value is the batch's bit for bit
+        per_action = []
+        for action in range(3):
+            linear = tuple((slot, coef[action]) for slot, coef in self.linear if coef[action] != 0.0)
+            normal = tuple((slot, sd[action]) for slot, sd in self.normal if sd[action] != 0.0)
+            base = 0.0 if self.base is None else self.base[action]
+            per_action.append((linear, normal, base))
+        object.__setattr__(self, "_per_action", tuple(per_action))
+        object.__setattr__(self, "nonzero", self.base is not None or bool(self.linear) or bool(self.normal))
+
+    def value(self, action: int, u: tuple[float, ...]) -> float:
+        """The scalar path's value (plain floats, the batch's expression order)."""
+        linear, normal, base = self._per_action[action]
+        total = None
+        for slot, coef in linear:
+            term = coef * u[slot]
+            total = term if total is None else total + term
+        for slot, sd in normal:
+            term = sd * (math.sqrt(-2.0 * math.log1p(-u[slot])) * math.cos(2.0 * math.pi * u[slot + 1]))
+            total = term if total is None else total + term
+        if total is None:
+            return base
+        return total if base == 0.0 else base + total
+
+    def values_into(
+        self, actions: np.ndarray, u: np.ndarray | None, out: np.ndarray, tmp: np.ndarray
+    ) -> None:
+        """The batch path's values for ``actions`` into ``out``."""
+        first = True
+        for slot, coef in self.linear:
+            np.take(np.asarray(coef), actions, out=tmp if not first else out)
+            if first:
+                np.multiply(out, u[slot], out=out)
+            else:
+                np.multiply(tmp, u[slot], out=tmp)
+                np.add(out, tmp, out=out)
+            first = False
+        for slot, sd in self.normal:
+            target = out if first else tmp
+            np.negative(u[slot], out=target)
+            np.log1p(target, out=target)
+            np.multiply(target, -2.0, out=target)
+            np.sqrt(target, out=target)
+            target *= np.cos(2.0 * math.pi * u[slot + 1])
+            target *= np.take(np.asarray(sd), actions)
+            if not first:
+                np.add(out, tmp, out=out)
+            first = False
+        if self.base is not None:
+            np.take(np.asarray(self.base), actions, out=tmp if not first else out)
+            if not first:
+                np.add(tmp, out, out=out)
+
+
+@dataclass(frozen=True)
+class MotionPlan:
+    pre: PartPlan
+    advance: PartPlan
+    post: PartPlan
+    draws_per_step: int  # uniforms each step, whatever the action
+    middle_offset: int  # where the middle leg's block starts
+    middle_draws: int  # the reset's forward pre-step draws these (the rest are 0)
+    heading_after_pre: bool  # some leg turns before it advances: the move needs the new heading
+    heading_at_end: bool
+
+
+def _uses(leg_parts: list) -> int:
+    return sum(d.uniforms for d in leg_parts)
+
+
+@lru_cache(maxsize=64)
+def compile_plan(model: MotionModel) -> MotionPlan:
+    legs = model.by_action()
+    side_block = max(
+        _uses([legs[0].component(c) for c in COMPONENTS]), _uses([legs[2].component(c) for c in COMPONENTS])
+    )
+    middle_block = _uses([legs[MIDDLE].component(c) for c in COMPONENTS])
+    offsets = (0, side_block, 0)
+    linear: dict[str, dict[int, list[float]]] = {c: {} for c in COMPONENTS}
+    normal: dict[str, dict[int, list[float]]] = {c: {} for c in COMPONENTS}
+    base: dict[str, list[float]] = {c: [0.0, 0.0, 0.0] for c in COMPONENTS}
+    for action, leg in enumerate(legs):
+        slot = offsets[action]
+        for c in COMPONENTS:
+            d = leg.component(c)
+            if d.kind == "point":
+                base[c][action] = d.a
+            elif d.kind == "uniform":
+                linear[c].setdefault(slot, [0.0, 0.0, 0.0])[action] = d.b - d.a
+                base[c][action] = d.a
+            elif d.kind == "triangular":
+                linear[c].setdefault(slot, [0.0, 0.0, 0.0])[action] = -d.b
+                linear[c].setdefault(slot + 1, [0.0, 0.0, 0.0])[action] = d.b
+                base[c][action] = d.a
+            else:
+                normal[c].setdefault(slot, [0.0, 0.0, 0.0])[action] = d.b
+                base[c][action] = d.a
+            slot += d.uniforms
+    parts = {
+        c: PartPlan(
+            base=tuple(base[c]) if any(base[c]) else None,
+            linear=tuple((s, tuple(coef)) for s, coef in sorted(linear[c].items()) if any(coef)),
+            normal=tuple((s, tuple(sd)) for s, sd in sorted(normal[c].items()) if any(sd)),
+        )
+        for c in COMPONENTS
+    }
+    turns_then_moves = any(_maybe_nonzero(leg.pre_turn_deg) and _maybe_nonzero(leg.advance) for leg in legs)
+    return MotionPlan(
+        pre=parts["pre_turn_deg"],
+        advance=parts["advance"],
+        post=parts["post_turn_deg"],
+        draws_per_step=side_block + middle_block,
+        middle_offset=side_block,
+        middle_draws=middle_block,
+        heading_after_pre=turns_then_moves,
+        heading_at_end=parts["post_turn_deg"].nonzero
+        or (parts["pre_turn_deg"].nonzero and not turns_then_moves),
+    )
+
+
+def _maybe_nonzero(distribution) -> bool:
+    return not (distribution.kind == "point" and distribution.a == 0.0)
