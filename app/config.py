@@ -62,6 +62,11 @@ class Settings(BaseSettings):
         "simulated", description="The rig the server owns: the digital twin, real KDC101s and laser, or none."
     )
     rig_stage: int = Field(1, ge=1, le=4, description="Randomness stage of the simulated robot (1 = none).")
+    rig_truth: Path | None = Field(
+        None,
+        description="Simulated rig: a motion model (JSON) its robot moves by instead of the stage's thesis "
+        "noise, hidden from the controllers (docs/identification.md).",
+    )
     rig_x_port: str | None = Field(
         None, description="x-axis KDC101: a device path, a pyserial URL or its serial number (27...)."
     )

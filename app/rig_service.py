@@ -29,6 +29,7 @@ from lcn_core.rig.rig import PoseSource, Rig
 from lcn_core.rig.state import FireResult, RigState
 from lcn_core.rig.status import RigStatus
 from lcn_core.rig.twin import SimulatedRig
+from lcn_core.sim.motion import MotionModel
 from lcn_core.workspace import RobotPose
 
 DASHBOARD_HOLDER = "dashboard"  # the browser panel's tabs and its viser scene: one operator
@@ -91,8 +92,10 @@ def open_rig(settings: Settings) -> Rig | None:
             from lcn_core.vision.synthetic import SyntheticCamera
 
             camera = SyntheticCamera(noise_sigma=4.0)
+        truth = MotionModel.load(settings.rig_truth) if settings.rig_truth else None
         return SimulatedRig(
             stage=settings.rig_stage,
+            truth=truth,
             axis_urls=urls,
             max_on_s=settings.rig_max_on_s,
             camera=camera,

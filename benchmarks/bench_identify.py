@@ -7,14 +7,26 @@ seeds, the share of 95 % intervals (every mean and sd the truth gives a spread t
 true value. Goal: >= 90 %. Also prints the held-out log-likelihood per fire of the fit and of the
 thesis's stage-4 model (higher is better), and the time one identification takes.
 
-Prints a table and a final JSON line ``{"coverage": {truth: share, ...}, "overall": share, ...}``.
+Then (unless ``--skip-training``), for each truth, the controllers a lab could deploy, all
+measured on the truth itself (the twin's hidden robot) at 20 and 50 steps: the ``fast`` preset
+trained on the model identified from the 300 fires, the same training on the true model, the
+oracle's ceiling and its controller on the identified model, the best greedy threshold, and the
+``fast`` policy trained on the thesis's model. Goal: the identified model's policy within 2 pp of
+the true model's and of the identified ceiling, and above the greedy rule and the thesis-model
+policy wherever they fall short of it.
+
+Prints tables and a final JSON line ``{"coverage": {truth: share, ...}, "overall": share,
+"policies": {truth: {controller: {"20": rate, "50": rate}}}, ...}``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import tempfile
 import time
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -74,10 +86,64 @@ def coverage(truth: MotionModel, fires: list[Fire]) -> tuple[int, int]:
     return held, total
 
 
+def trained_policy(model: MotionModel | None, out: Path) -> Any:
+    """The ``fast`` preset trained through the product's path (a training spec), its best policy."""
+    from app.jobs.specs import TrainSpec
+    from app.jobs.train import train
+    from lcn_core.rl.policies import load_policy
+
+    spec = TrainSpec(preset="fast", model=None if model is None else model.to_dict(), seed=0)
+    train(spec, out)
+    return load_policy(out / "policy_best.pt")
+
+
+def success(policy: Any, truth: MotionModel, episodes: int) -> dict[str, float]:
+    from lcn_core.rl.evaluation import evaluate
+
+    measured = evaluate(policy, stage=4, episodes=episodes, max_steps=(20, 50), seed=7, model=truth)
+    return {str(limit): result.success_rate for limit, result in measured.items()}
+
+
+def compare_controllers(episodes: int, work: Path) -> dict[str, dict[str, dict[str, float]]]:
+    from lcn_core.rl.oracle import Oracle, OracleSpec
+    from lcn_core.rl.policies import GreedyTurnPolicy
+    from lcn_core.sim.vector_env import SwimmerVectorEnv
+
+    thesis_policy = trained_policy(None, work / "thesis")
+    table = {}
+    for index, (name, truth) in enumerate(TRUTHS.items()):
+        identified = identify(simulated_fires(truth, 300, np.random.default_rng(100 + index))).model
+        starts, _ = SwimmerVectorEnv(num_envs=episodes, stage=4, model=truth).reset(seed=7)
+        rows = {
+            "identified model, fast": success(
+                trained_policy(identified, work / f"id-{index}"), truth, episodes
+            ),
+            "true model, fast": success(trained_policy(truth, work / f"true-{index}"), truth, episodes),
+        }
+        ceiling, controller = {}, {}
+        for horizon in (20, 50):
+            oracle = Oracle(OracleSpec(stage=4, horizon=horizon), model=identified)
+            ceiling[str(horizon)] = oracle.ceiling(starts)
+            controller[str(horizon)] = success(oracle.policy(), truth, episodes)[str(horizon)]
+        rows["oracle ceiling (identified)"] = ceiling
+        rows["oracle controller (identified)"] = controller
+        greedy = {t: success(GreedyTurnPolicy(t), truth, episodes) for t in (15, 30, 45, 60, 75, 90)}
+        best = max(greedy, key=lambda t: greedy[t]["20"])
+        rows[f"best greedy ({best} deg)"] = greedy[best]
+        rows["thesis model, fast"] = success(thesis_policy, truth, episodes)
+        table[name] = rows
+        print(f"\n{name}: success on the true robot ({episodes:,} episodes)")
+        for controller_name, rates in rows.items():
+            print(f"  {controller_name:<32} @20 {rates['20']:7.2%}   @50 {rates['50']:7.2%}")
+    return table
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--fires", type=int, default=300)
+    parser.add_argument("--episodes", type=int, default=50_000, help="evaluation episodes per controller")
+    parser.add_argument("--skip-training", action="store_true", help="the interval coverage only")
     args = parser.parse_args()
     shares, logliks, seconds = {}, {}, []
     print(f"{'truth':<22} {'intervals':>9} {'hold truth':>10} {'held-out loglik: fit':>21} {'thesis':>8}")
@@ -101,6 +167,10 @@ def main() -> None:
         )
     overall = sum(shares.values()) / len(shares)
     took = float(np.median(seconds) * 1000)
+    policies = {}
+    if not args.skip_training:
+        with tempfile.TemporaryDirectory() as work:
+            policies = compare_controllers(args.episodes, Path(work))
     print(f"overall {overall:.1%} (goal >= 90 %); one identification of {args.fires} fires: {took:.1f} ms")
     print(
         json.dumps(
@@ -111,6 +181,7 @@ def main() -> None:
                 "fires": args.fires,
                 "seeds": args.seeds,
                 "identify_ms": took,
+                "policies": policies,
             }
         )
     )

@@ -15,7 +15,7 @@ from lcn_core.sim.noise import FORWARD_NOISE_ORDERS, STAGES
 def add(commands: argparse._SubParsersAction) -> None:
     identify = commands.add_parser(
         "identify",
-        help="fit the robot's motion from its fires (registry runs and/or a CSV) with 95 % intervals",
+        help="fit the robot's motion from its fires (registry runs and/or a CSV) with 95 %% intervals",
     )
     identify.add_argument(
         "--runs", type=int, nargs="+", default=[], metavar="ID", help="runs whose fires to use"

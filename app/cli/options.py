@@ -71,7 +71,7 @@ def _help(field: FieldInfo) -> str:
     if default is not PydanticUndefined and default is not None and default != []:
         shown = " ".join(map(str, default)) if isinstance(default, list | tuple) else default
         text = f"{text} (default {shown})".strip()
-    return text
+    return text.replace("%", "%%")  # argparse formats help strings with %
 
 
 def add_spec_options(

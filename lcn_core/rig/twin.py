@@ -20,6 +20,7 @@ from lcn_core.rig.apt.kdc101 import Kdc101
 from lcn_core.rig.laser import LaserSource, SimulatedLaser
 from lcn_core.rig.rig import LEGS, PoseSource, Rig
 from lcn_core.rig.steering import LinearSteering, Steering
+from lcn_core.sim.motion import MotionModel
 from lcn_core.sim.params import LEG_NAMES, from_thesis_k
 from lcn_core.workspace import RobotPose, WorkspaceTransform
 
@@ -53,6 +54,7 @@ class SimulatedRig(Rig):
         time_scale: float = 1.0,
         laser: LaserSource | None = None,
         pose_source: PoseSource | None = None,
+        truth: MotionModel | None = None,
     ) -> None:
         """``laser``: the beam gate (default a :class:`SimulatedLaser`; the twin can drive an
         emulated SC10 too). ``camera`` (a :class:`~lcn_core.vision.synthetic.SyntheticCamera`):
@@ -60,7 +62,8 @@ class SimulatedRig(Rig):
         ``time_scale`` > 1 runs the emulated actuators that much faster than real time (for
         long closed-loop tests; the motion profiles stay the same). ``pose_source``: how the
         controller sees the robot (default: the camera's frames if there is a camera, else the
-        simulator's own state)."""
+        simulator's own state). ``truth``: a motion model the robot moves by instead of the
+        stage's thesis noise (a robot that is not the thesis's, for identification on the twin)."""
         from lcn_core.sim.env import SwimmerEnv
 
         self.hit_radius_mm = hit_radius_mm
@@ -90,7 +93,7 @@ class SimulatedRig(Rig):
             max_on_s=max_on_s,
             workspace=workspace,
         )
-        self.env = SwimmerEnv(stage=stage, target=target)
+        self.env = SwimmerEnv(stage=stage, target=target, model=truth)
         self.seed = seed
         self.env.reset(seed=seed)
         self.outcome: str | None = None
