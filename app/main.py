@@ -15,7 +15,19 @@ from fastapi.staticfiles import StaticFiles
 from sqlalchemy.orm import Session, sessionmaker
 
 import lcn_core
-from app.api import analyses, curricula, evaluations, health, jobs, policies, rig, runs, session, sweeps
+from app.api import (
+    analyses,
+    curricula,
+    evaluations,
+    health,
+    identifications,
+    jobs,
+    policies,
+    rig,
+    runs,
+    session,
+    sweeps,
+)
 from app.api.cache import RunAnswerCache
 from app.api.errors import install_error_handlers
 from app.api.security import AccessGuard, Credentials, load_or_create_token
@@ -116,6 +128,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         jobs,
         curricula,
         evaluations,
+        identifications,
         policies,
         rig,
         analyses,

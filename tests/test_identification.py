@@ -271,3 +271,41 @@ def test_the_oracle_plans_for_any_model():
         SwimmerVectorEnv(num_envs=5000, stage=4).reset(seed=7)[0]
     )
     assert 0.6 < ceiling < 0.85 and thesis > 0.97  # the drift costs a fifth of the episodes
+
+
+# -- the identification job ------------------------------------------------------------------
+def test_an_identification_job_fits_the_fire_log_and_fires_given_and_the_api_shows_it(tmp_path):
+    from app.jobs.runner import JobRunner
+
+    settings = Settings(data_dir=tmp_path, token=TOKEN, run_jobs=False)
+    with TestClient(create_app(settings), base_url="http://127.0.0.1:8000") as api:
+        api.headers["Authorization"] = f"Bearer {TOKEN}"
+        api.headers["X-Rig-Lease"] = api.post("/api/rig/lease", json={"holder": "lab"}).json()["lease_id"]
+        api.post("/api/rig/arm")
+        for leg in (2, 2, 1):
+            assert api.post("/api/rig/fire", json={"leg": leg, "duration_s": 0.02}).status_code == 200
+        given = [vars(f) for f in simulated_fires(TRUTHS["weak left leg"], 120, np.random.default_rng(9))]
+        nothing = api.post("/api/identifications", json={})
+        assert nothing.status_code == 422 and "nothing to fit" in nothing.json()["message"]
+        bad = api.post("/api/identifications", json={"fires": [{**given[0], "leg": 5}]})
+        assert bad.status_code == 422 and bad.json()["fields"][0]["field"] == "fires.0.leg"
+        launched = api.post(
+            "/api/identifications", json={"by_hand": True, "fires": given, "name": "lab robot"}
+        )
+        assert launched.status_code == 202, launched.text
+        run_id = launched.json()["id"]
+        runner = JobRunner(
+            settings.model_copy(update={"run_jobs": True}), api.app.state.factory, poll_interval=0.2
+        )
+        assert runner.wait_for(run_id, ("succeeded", "failed"), timeout=120) == "succeeded"
+        body = api.get(f"/api/identifications/{run_id}").json()
+        assert body["run"]["kind"] == "identify" and body["request"]["fires_given"] == 120
+        assert body["report"]["fires"] == 123  # the three fired by hand, then the 120 given
+        assert body["report"]["legs"]["middle"]["advance"]["fires"] > 0
+        model = MotionModel.from_dict(body["model"])
+        assert model.middle.advance.kind == "normal"
+        # the fitted model is what a training launch takes
+        checked = api.post("/api/runs/validate", json={"stage": 4, "steps": 1000, "model": body["model"]})
+        assert checked.status_code == 200, checked.text
+        listed = api.get("/api/identifications").json()
+        assert [item["id"] for item in listed["items"]] == [run_id]

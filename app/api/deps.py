@@ -101,8 +101,12 @@ def visible_run(session: Session, run_id: int, kind: str | None = None) -> Run:
     """The run, or 404 when it does not exist, was deleted, or is not of ``kind``."""
     run = repository.get_run(session, run_id)
     if run is None or run.deleted_at is not None or (kind is not None and run.kind != kind):
-        what = {"train": "train run", "evaluate": "evaluation", "analysis": "analysis", "sweep": "sweep"}.get(
-            kind or "", "run"
-        )
+        what = {
+            "train": "train run",
+            "evaluate": "evaluation",
+            "analysis": "analysis",
+            "sweep": "sweep",
+            "identify": "identification",
+        }.get(kind or "", "run")
         raise NotFound(f"no {what} {run_id}")
     return run

@@ -8,7 +8,6 @@ import argparse
 import json
 import sys
 
-from lcn_core.errors import ConfigError
 from lcn_core.sim.noise import FORWARD_NOISE_ORDERS, STAGES
 
 
@@ -39,23 +38,33 @@ def add(commands: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from app.jobs import identify
+    from app.jobs.specs import IdentifySettings, parse
     from lcn_core.identification.fires import read_fires_csv
-    from lcn_core.identification.fit import identify
-    from lcn_core.sim.motion import thesis_model
 
-    fires = [fire for path in args.fires for fire in read_fires_csv(path)]
-    if args.runs or args.by_hand:
+    given = [vars(fire) for path in args.fires for fire in read_fires_csv(path)]
+    settings = parse(
+        IdentifySettings,
+        {
+            "runs": args.runs,
+            "by_hand": args.by_hand,
+            "fires": given,
+            "thesis_stage": args.thesis_stage,
+            "forward_noise": args.forward_noise,
+        },
+    )
+    session = None
+    if settings.runs or settings.by_hand:
         from app.config import Settings
-        from app.db import repository
         from app.db.session import open_registry
 
         _, factory = open_registry(Settings())
         with factory.begin() as session:
-            fires += repository.fires_of(session, args.runs, by_hand=args.by_hand)
-    if not fires:
-        raise ConfigError("fires", "no fires to fit: give --fires FILE.csv, --runs ID ... or --by-hand")
-    found = identify(fires, thesis=thesis_model(args.thesis_stage, args.forward_noise))
+            fires = identify.gather(settings, session)
+    else:
+        fires = identify.gather(settings, None)
+    found = identify.fit(settings, fires)
     found.model.save(args.out)
     print(json.dumps(found.to_dict(), indent=2))
-    print(f"the fitted model is in {args.out} (lcn train --model takes it once #19 lands)", file=sys.stderr)
+    print(f"the fitted model is in {args.out} (lcn train --model {args.out} trains for it)", file=sys.stderr)
     return 0

@@ -3,7 +3,7 @@ CLI's choices, the runner and the sweeps import them). No SQLAlchemy here, so th
 
 from __future__ import annotations
 
-RUN_KINDS = ("train", "evaluate", "deploy", "analysis", "sweep")
+RUN_KINDS = ("train", "evaluate", "deploy", "analysis", "sweep", "identify")
 RUN_STATUSES = ("queued", "running", "succeeded", "failed", "cancelled", "interrupted")
 ACTIVE_STATUSES = ("queued", "running")  # not ended yet
 FINISHED_STATUSES = ("succeeded", "failed", "cancelled", "interrupted")  # final: see finish_run

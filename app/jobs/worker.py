@@ -21,7 +21,7 @@ from app.config import Settings
 from app.db import repository
 from app.db.session import open_registry
 from app.jobs.heartbeat import ORPHAN_EXIT_CODE, WorkerHeartbeat
-from app.jobs.specs import AnalysisSpec, EvaluateSpec, TrainSpec, from_registry
+from app.jobs.specs import AnalysisSpec, EvaluateSpec, IdentifySpec, TrainSpec, from_registry
 from app.jobs.train import train
 from app.recorded_training import RecordedTraining
 from lcn_core.errors import ConfigError
@@ -102,6 +102,35 @@ def run_analysis(
     return 0
 
 
+def run_identification(
+    factory: sessionmaker[Session],
+    run_id: int,
+    spec: IdentifySpec,
+    out_dir: Path,
+    data_dir: Path,
+    beat: WorkerHeartbeat,
+) -> int:
+    """An identification: the fires gathered and fitted, identification.json and model.json in
+    the run's folder, both in the registry (the report's figures on the model's row)."""
+    beat.on_orphaned = lambda: os._exit(ORPHAN_EXIT_CODE)
+    from app.jobs import identify
+
+    try:
+        with factory.begin() as session:
+            fires = identify.gather(spec, session)
+        found = identify.fit(spec, fires, name=f"identified (run {run_id})")
+        report, model = identify.write(found, out_dir)
+        with factory.begin() as session:
+            repository.add_artifact(
+                session, run_id, "model", "motion", model, data_dir, metrics=found.to_dict()
+            )
+            repository.add_artifact(session, run_id, "identification", "report", report, data_dir)
+            repository.finish_run(session, run_id, "succeeded", exit_code=0)
+    except Exception as error:  # recorded on the run; the traceback goes to the log
+        return fail_run(factory, run_id, error)
+    return 0
+
+
 def policy_reference(policy: str, data_dir: Path) -> str:
     """A baseline's name, or a policy file's path inside the data directory (not the server's
     absolute path, which API clients have no use for)."""
@@ -144,6 +173,10 @@ def run_job(run_id: int, settings: Settings, factory: sessionmaker[Session] | No
             return run_evaluation(factory, run_id, spec, settings.data_dir, beat)
         if isinstance(spec, AnalysisSpec):
             return run_analysis(factory, run_id, spec, settings.run_dir(run_id), settings.data_dir, beat)
+        if isinstance(spec, IdentifySpec):
+            return run_identification(
+                factory, run_id, spec, settings.run_dir(run_id), settings.data_dir, beat
+            )
         if isinstance(spec, TrainSpec):
             return run_train(factory, run_id, spec, settings, stop, beat)
         return fail_run(factory, run_id, ConfigError("job", f"a {spec.job} job does not run in a worker"))

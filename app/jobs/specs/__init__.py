@@ -16,16 +16,18 @@ from app.jobs.specs.analysis import AnalysisSettings, AnalysisSpec
 from app.jobs.specs.common import Labels, parse
 from app.jobs.specs.deploy import DeploySettings, DeploySpec
 from app.jobs.specs.evaluate import EvaluateSettings, EvaluateSpec
+from app.jobs.specs.identify import IdentifySettings, IdentifySpec
 from app.jobs.specs.sweep import SweepSettings, SweepSpec
 from app.jobs.specs.train import TrainSettings, TrainSpec
 from lcn_core.errors import require_choice
 
-WorkerSpec = TrainSpec | EvaluateSpec | AnalysisSpec  # the kinds a worker process runs
+WorkerSpec = TrainSpec | EvaluateSpec | AnalysisSpec | IdentifySpec  # the kinds a worker process runs
 JobSpec = WorkerSpec | DeploySpec | SweepSpec
 SPECS: dict[str, type[JobSpec]] = {
     "train": TrainSpec,
     "evaluate": EvaluateSpec,
     "analysis": AnalysisSpec,
+    "identify": IdentifySpec,
     "deploy": DeploySpec,
     "sweep": SweepSpec,
 }
@@ -44,7 +46,7 @@ def registry_config(spec: JobSpec) -> dict[str, Any]:
     config = spec.model_dump(mode="json")
     if isinstance(spec, TrainSpec):
         config["resolved"] = spec.plan().resolved()
-    elif isinstance(spec, EvaluateSpec | AnalysisSpec):
+    elif isinstance(spec, EvaluateSpec | AnalysisSpec | IdentifySpec):
         spec.check()
     return config
 
@@ -62,6 +64,8 @@ __all__ = [
     "DeploySpec",
     "EvaluateSettings",
     "EvaluateSpec",
+    "IdentifySettings",
+    "IdentifySpec",
     "JobSpec",
     "Labels",
     "SweepSettings",
