@@ -8,6 +8,7 @@ import math
 import re
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -258,6 +259,8 @@ def test_training_and_evaluation_take_the_model_from_the_cli_and_the_spec(tmp_pa
     assert done.returncode == 0, done.stderr
     rate = float(re.search(r"greedy:30\s+20\s+[\d,]+\s+([\d.]+)%", done.stdout).group(1))
     assert 58.0 < rate < 70.0  # the drifting robot (the thesis model's greedy: about 97 %)
+    top = float(re.search(r"oracle ceiling on this model within 20 steps: ([\d.]+)%", done.stdout).group(1))
+    assert rate < top < 85.0  # the oracle's ceiling for this robot, beside the evaluation
 
 
 def test_the_oracle_plans_for_any_model():
@@ -309,3 +312,40 @@ def test_an_identification_job_fits_the_fire_log_and_fires_given_and_the_api_sho
         assert checked.status_code == 200, checked.text
         listed = api.get("/api/identifications").json()
         assert [item["id"] for item in listed["items"]] == [run_id]
+
+
+@pytest.mark.slow
+def test_explore_on_a_twin_whose_robot_is_not_the_thesis_then_identify_it(tmp_path):
+    """The whole loop without hardware: a hidden robot, the explore controller, the fire log,
+    the identification: the drift it finds is the hidden one."""
+    from app.jobs.runner import JobRunner
+
+    truth = TRUTHS["drift -25 on forward"].save(tmp_path / "truth.json")
+    settings = Settings(
+        data_dir=tmp_path, token=TOKEN, run_jobs=False, rig_stage=4, rig_truth=truth, rig_time_scale=50.0
+    )
+    with TestClient(create_app(settings), base_url="http://127.0.0.1:8000") as api:
+        api.headers["Authorization"] = f"Bearer {TOKEN}"
+        api.headers["X-Rig-Lease"] = api.post("/api/rig/lease", json={"holder": "lab"}).json()["lease_id"]
+        api.post("/api/rig/arm")
+        explore = {"baseline": "explore", "episodes": 4, "max_steps": 60, "fire_duration_s": 0.005}
+        run = api.post("/api/rig/runs", json={**explore, "frame_period_s": 5.0, "targets": [[45.0, 58.0]]})
+        assert run.status_code == 202, run.text
+        deploy_id = run.json()["id"]
+        deadline = time.monotonic() + 240
+        while (detail := api.get(f"/api/runs/{deploy_id}").json())["status"] == "running":
+            assert time.monotonic() < deadline, "the exploration did not end"
+            time.sleep(0.5)
+        assert detail["status"] == "succeeded", detail["error"]
+        launched = api.post("/api/identifications", json={"runs": [deploy_id]}).json()
+        runner = JobRunner(
+            settings.model_copy(update={"run_jobs": True}), api.app.state.factory, poll_interval=0.2
+        )
+        assert runner.wait_for(launched["id"], ("succeeded", "failed"), timeout=120) == "succeeded"
+        report = api.get(f"/api/identifications/{launched['id']}").json()["report"]
+    assert report["fires"] >= 150
+    drift = report["legs"]["middle"]["post_turn_deg"]
+    low, high = drift["mean_ci95"]
+    assert low - 2.0 < -25.0 < high + 2.0  # the hidden drift, found (the aim lands where the tracker says)
+    advance = report["legs"]["middle"]["advance"]
+    assert advance["mean"] == pytest.approx(18.0, abs=1.5)

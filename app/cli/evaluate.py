@@ -35,12 +35,14 @@ def add(commands: argparse._SubParsersAction) -> None:
 
 
 def run_eval(args: argparse.Namespace) -> int:
-    from app.jobs.evaluate import results
+    from app.jobs.evaluate import ceiling, results
     from lcn_core.rl.evaluation import format_results
 
     spec = spec_from_args(EvaluateSettings, args)
     measured = dict(zip(spec.max_steps, results(spec, args.policy), strict=True))
     print(format_results({args.policy: measured}))
+    for limit in spec.max_steps if spec.model is not None else ():
+        print(f"oracle ceiling on this model within {limit} steps: {ceiling(spec, limit):.2%}")
     return 0
 
 

@@ -17,6 +17,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from app.db import repository
 from app.jobs.specs import DeploySpec, registry_config
 from app.rig_service import RigService
+from lcn_core.identification.explore import ExploreRule
 from lcn_core.rig.closed_loop import ClosedLoop, EdgeRule, LoopOutcome
 from lcn_core.rig.errors import RigError, RigRefused
 from lcn_core.rig.rig import Rig
@@ -29,6 +30,8 @@ def controller(spec: DeploySpec, stage: int) -> Policy | EdgeRule:
 
     if spec.baseline == "edge":
         return EdgeRule()
+    if spec.baseline == "explore":
+        return ExploreRule(spec.seed)
     return resolve_policy(spec.policy, stage, spec.max_steps)
 
 

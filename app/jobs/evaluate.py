@@ -35,6 +35,24 @@ def results(spec: EvaluateSettings, policy: str) -> Iterator[EvalResult]:
         yield measured[limit]
 
 
+def ceiling(spec: EvaluateSettings, limit: int) -> float | None:
+    """The oracle's success ceiling within ``limit`` steps on the spec's motion model (on its
+    episodes' first observations), reported beside an evaluation on that model; None without one."""
+    from lcn_core.rl.oracle import Oracle, OracleSpec
+    from lcn_core.sim.vector_env import SwimmerVectorEnv
+
+    model = motion_model(spec.model)
+    if model is None:
+        return None
+    starts, _ = SwimmerVectorEnv(
+        num_envs=spec.episodes, stage=spec.stage, target=spec.env_target(), model=model
+    ).reset(seed=spec.seed)
+    oracle = Oracle(
+        OracleSpec(stage=spec.stage, horizon=limit, forward_noise=spec.forward_noise), model=model
+    )
+    return oracle.ceiling(starts)
+
+
 def replays(spec: EvaluateSettings, policy: str) -> list[list[dict[str, Any]]]:
     """The first ``trajectories`` episodes at the first step limit, step by step (seeds seed,
     seed + 1, ...)."""

@@ -48,9 +48,13 @@ def run_evaluation(
     try:
         env = evaluate.env_settings(spec)
         for result in evaluate.results(spec, spec.policy):
+            top = evaluate.ceiling(
+                spec, result.max_steps
+            )  # on a motion model: the oracle's ceiling beside it
             with factory.begin() as session:  # each step limit kept as soon as it is measured
                 reference = policy_reference(spec.policy, data_dir)
-                repository.add_evaluation(session, result, reference, env, run_id, spec.policy_id)
+                recorded = env if top is None else {**env, "ceiling": top}
+                repository.add_evaluation(session, result, reference, recorded, run_id, spec.policy_id)
         for rows in evaluate.replays(spec, spec.policy):
             with factory.begin() as session:
                 limit = spec.max_steps[0]

@@ -112,7 +112,8 @@ class DeployLaunch(DeploySettings, Labels):
     baseline: Controller | None = Field(
         None,
         description="A controller instead of a policy: the greedy turn rule, random, the oracle, "
-        "or the film swimmer's edge rule (Algorithm 1).",
+        "the film swimmer's edge rule (Algorithm 1), or explore (collects fires for identification, "
+        "keeping the robot well inside the workspace).",
     )
     policy_id: PolicyId | None = Field(None, validate_default=True)
 

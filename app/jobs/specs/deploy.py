@@ -9,7 +9,7 @@ from pydantic import Field
 
 from app.jobs.specs.common import Point, PolicyId, Seed, Strict
 
-CONTROLLERS = ("greedy", "random", "oracle", "edge")  # what may run instead of a trained policy
+CONTROLLERS = ("greedy", "random", "oracle", "edge", "explore")  # what may run instead of a trained policy
 Controller = Literal[CONTROLLERS]  # type: ignore[valid-type]
 
 
