@@ -310,6 +310,15 @@ def test_an_identification_job_fits_the_fire_log_and_fires_given_and_the_api_sho
         # the fitted model is what a training launch takes
         checked = api.post("/api/runs/validate", json={"stage": 4, "steps": 1000, "model": body["model"]})
         assert checked.status_code == 200, checked.text
+        by_run = api.post("/api/runs/validate", json={"stage": 4, "steps": 1000, "model_run": run_id})
+        assert by_run.status_code == 200, by_run.text  # or named by the identification that fitted it
+        assert (
+            by_run.json()["resolved"]["curriculum"]["stages"][0]["motion"]["name"]
+            == f"identified (run {run_id})"
+        )
+        both = api.post("/api/runs/validate", json={"stage": 4, "model": body["model"], "model_run": run_id})
+        assert both.status_code == 422 and both.json()["fields"][0]["field"] == "model_run"
+        assert api.post("/api/evaluations", json={"baseline": "greedy", "model_run": 999}).status_code == 404
         listed = api.get("/api/identifications").json()
         assert [item["id"] for item in listed["items"]] == [run_id]
 
@@ -322,7 +331,7 @@ def test_explore_on_a_twin_whose_robot_is_not_the_thesis_then_identify_it(tmp_pa
 
     truth = TRUTHS["drift -25 on forward"].save(tmp_path / "truth.json")
     settings = Settings(
-        data_dir=tmp_path, token=TOKEN, run_jobs=False, rig_stage=4, rig_truth=truth, rig_time_scale=50.0
+        data_dir=tmp_path, token=TOKEN, run_jobs=False, rig_stage=4, rig_truth=truth, rig_time_scale=20.0
     )
     with TestClient(create_app(settings), base_url="http://127.0.0.1:8000") as api:
         api.headers["Authorization"] = f"Bearer {TOKEN}"

@@ -469,3 +469,18 @@ def test_the_hardware_rig_composes_real_drivers_laser_and_pose_source():
         device.close()
         for server in servers:
             server.close()
+
+
+def test_a_fast_twin_still_hears_the_end_of_every_move():
+    """A cube stops its unsolicited messages, an end of move among them, after 50 without a
+    keepalive. A twin 50 times faster than real time makes 50 moves well within a real second, so
+    with a keepalive once a real second its 51st move never ended (a closed loop timed out under
+    load); the keepalive runs on the emulators' clock now."""
+    from lcn_core.rig.twin import SimulatedRig
+
+    rig = SimulatedRig(stage=1, time_scale=50.0)
+    try:
+        for i in range(80):
+            rig.goto(40.0 + (i % 2) * 0.2, 30.0).wait(3.0)
+    finally:
+        rig.close()

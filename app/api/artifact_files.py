@@ -1,16 +1,22 @@
 """The file behind a registry artifact, which must lie inside ``LCN_DATA_DIR``.
 
-Not a router: evaluations, downloads and closed-loop runs all resolve files here.
+Not a router: evaluations, downloads, closed-loop runs and launches on an identified model all
+resolve files here.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
+from typing import Any
+
+from sqlalchemy.orm import Session
 
 from app.api.errors import NotFound
 from app.config import Settings
 from app.db import repository
 from app.db.models import Artifact
+from app.jobs.identify import MODEL
 
 
 def policy_file(session, settings: Settings, policy_id: int) -> str:
@@ -31,3 +37,15 @@ def artifact_path(settings: Settings, artifact: Artifact):
     if not path.is_relative_to(root):
         raise NotFound(f"{artifact.kind} {artifact.id}'s file lies outside the data directory; refused")
     return path
+
+
+def identified_model(session: Session, settings: Settings, run_id: int) -> dict[str, Any]:
+    """The motion model an identification run fitted (its model.json), for a launch's ``model``."""
+    run = repository.get_run(session, run_id)
+    if run is None or run.kind != "identify" or run.deleted_at is not None:
+        raise NotFound(f"no identification {run_id} (see GET /api/identifications)")
+    path = settings.run_dir(run_id) / MODEL
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        raise NotFound(f"identification {run_id} has no fitted model (it is {run.status})") from None

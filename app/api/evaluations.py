@@ -7,7 +7,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query
 
-from app.api.artifact_files import policy_file
+from app.api.artifact_files import identified_model, policy_file
 from app.api.deps import AppSettings, Index, Registry, RunId, Runner, visible_run
 from app.api.errors import responses
 from app.api.schemas.evaluations import EvaluationLaunch, EvaluationOut
@@ -24,7 +24,9 @@ async def launch_evaluation(body: EvaluationLaunch, runner: Runner, settings: Ap
     """Queue an evaluation job: success rate with its 95 % interval per step limit."""
     with runner.session() as session:
         policy = body.baseline or policy_file(session, settings, body.policy_id)
-    spec = body.spec(policy)
+        spec = body.spec(policy)
+        if body.model_run is not None:
+            spec = spec.model_copy(update={"model": identified_model(session, settings, body.model_run)})
     run_id = runner.submit(spec, name=body.name or spec.default_name(), tags=body.tags)
     with runner.session() as session:
         return run_out(repository.get_run(session, run_id))

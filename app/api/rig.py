@@ -17,7 +17,7 @@ from typing import Annotated, Any, TypeVar
 from fastapi import APIRouter, Header, Query, Response
 from starlette.concurrency import run_in_threadpool
 
-from app.api.artifact_files import policy_file
+from app.api.artifact_files import identified_model, policy_file
 from app.api.deps import Actor, AppSettings, Factory, Registry, RigAfterBody, RigControl
 from app.api.errors import Conflict, Unavailable, responses
 from app.api.schemas.rig import (
@@ -223,8 +223,9 @@ async def launch_deploy(
     service = slot.get()
     with factory.begin() as session:
         policy = body.baseline or policy_file(session, settings, body.policy_id)
-    run_id = await controlling(
-        deploy.launch, service, factory, body.spec(policy), lease_id, body.name, body.tags
-    )
+        spec = body.spec(policy)
+        if body.model_run is not None:
+            spec = spec.model_copy(update={"model": identified_model(session, settings, body.model_run)})
+    run_id = await controlling(deploy.launch, service, factory, spec, lease_id, body.name, body.tags)
     with factory.begin() as session:
         return run_out(repository.get_run(session, run_id))

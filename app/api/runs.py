@@ -9,8 +9,10 @@ from typing import Annotated, Any
 import orjson
 from fastapi import APIRouter, Header, Query, Request, Response
 from fastapi.responses import StreamingResponse
+from sqlalchemy.orm import Session
 
 from app.api import events
+from app.api.artifact_files import identified_model
 from app.api.deps import AppSettings, Cache, Factory, Index, Registry, RunId, Runner, visible_run
 from app.api.errors import responses
 from app.api.schemas.runs import (
@@ -29,16 +31,26 @@ from app.api.schemas.runs import (
 )
 from app.api.trajectories import summaries, trajectory_out
 from app.api.views import artifact_out, episode_out, run_out, run_page, run_summary
+from app.config import Settings
 from app.db import repository
+from app.jobs.specs import TrainSpec
 from app.jobs.specs.common import Tag
 
 router = APIRouter(prefix="/api/runs", tags=["runs"], responses=responses(401, 422))
 
 
+def train_spec(body: RunLaunch, session: Session, settings: Settings) -> TrainSpec:
+    """The launch's job, with the model an identification fitted when it names one."""
+    spec = body.spec()
+    if body.model_run is None:
+        return spec
+    return spec.model_copy(update={"model": identified_model(session, settings, body.model_run)})
+
+
 @router.post("", status_code=202, response_model=RunOut, responses=responses(422))
-async def launch_run(body: RunLaunch, runner: Runner) -> RunOut:
+async def launch_run(body: RunLaunch, runner: Runner, session: Registry, settings: AppSettings) -> RunOut:
     """Queue a training run; it starts when a job slot is free (``GET /api/jobs``)."""
-    run_id = runner.submit_training(body.spec(), name=body.name, tags=body.tags)
+    run_id = runner.submit_training(train_spec(body, session, settings), name=body.name, tags=body.tags)
     with runner.session() as session:
         return run_out(repository.get_run(session, run_id))
 
@@ -50,10 +62,12 @@ async def launch_schema() -> dict[str, Any]:
 
 
 @router.post("/validate", response_model=Validation, responses=responses(422))
-async def validate_launch(body: RunLaunch) -> Validation:
+async def validate_launch(body: RunLaunch, session: Registry, settings: AppSettings) -> Validation:
     """Check a launch request as ``POST /api/runs`` would, and show every setting it resolves to,
     without queuing anything."""
-    return Validation(valid=True, kind="train", resolved=body.spec().plan().resolved())
+    return Validation(
+        valid=True, kind="train", resolved=train_spec(body, session, settings).plan().resolved()
+    )
 
 
 @router.get("", response_model=RunPage, responses=responses(422))

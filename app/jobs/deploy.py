@@ -16,6 +16,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from app.db import repository
 from app.jobs.specs import DeploySpec, registry_config
+from app.jobs.specs.common import motion_model
 from app.rig_service import RigService
 from lcn_core.identification.explore import ExploreRule
 from lcn_core.rig.closed_loop import ClosedLoop, EdgeRule, LoopOutcome
@@ -32,7 +33,7 @@ def controller(spec: DeploySpec, stage: int) -> Policy | EdgeRule:
         return EdgeRule()
     if spec.baseline == "explore":
         return ExploreRule(spec.seed)
-    return resolve_policy(spec.policy, stage, spec.max_steps)
+    return resolve_policy(spec.policy, stage, spec.max_steps, model=motion_model(spec.model))
 
 
 def launch(

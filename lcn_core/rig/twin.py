@@ -80,8 +80,13 @@ class SimulatedRig(Rig):
                 self.models.append(model)
                 urls.append(register_emulator(f"twin{twin}-{name}", model))
             axis_urls = tuple(urls)
+        # the keepalive on the emulators' clock: a cube stops its unsolicited messages (an end of
+        # move among them) after 50 without one, and a twin running faster than real time makes
+        # 50 moves well within a real second
+        keepalive_s = 1.0 / time_scale
         axes = tuple(
-            Kdc101(url, name=name).connect() for url, name in zip(axis_urls, ("x", "y"), strict=True)
+            Kdc101(url, name=name, keepalive_s=keepalive_s).connect()
+            for url, name in zip(axis_urls, ("x", "y"), strict=True)
         )
         for axis in axes:
             axis.enable()

@@ -8,7 +8,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from app.jobs.specs import DeploySettings, DeploySpec, Labels
-from app.jobs.specs.common import PolicyId, Strict, one_of_policy_or_baseline
+from app.jobs.specs.common import ModelRun, PolicyId, Strict, one_model, one_of_policy_or_baseline
 from app.jobs.specs.deploy import Controller
 from lcn_core.rig.laser import STATES as INTERLOCK_STATES
 
@@ -109,6 +109,10 @@ class LeaseOut(BaseModel):
 class DeployLaunch(DeploySettings, Labels):
     """A closed-loop run on the rig: a policy (or a controller) fires the legs it chooses."""
 
+    model_run: ModelRun = None
+
+    _one_model = field_validator("model_run")(one_model)
+
     baseline: Controller | None = Field(
         None,
         description="A controller instead of a policy: the greedy turn rule, random, the oracle, "
@@ -120,4 +124,6 @@ class DeployLaunch(DeploySettings, Labels):
     _one_policy = field_validator("policy_id")(one_of_policy_or_baseline)
 
     def spec(self, policy: str) -> DeploySpec:
-        return DeploySpec.model_validate({**self.model_dump(exclude={"name", "tags"}), "policy": policy})
+        return DeploySpec.model_validate(
+            {**self.model_dump(exclude={"name", "tags", "model_run"}), "policy": policy}
+        )

@@ -5,10 +5,11 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from app.db.statuses import RUN_KINDS, RUN_STATUSES
 from app.jobs.specs import Labels, TrainSettings, TrainSpec
+from app.jobs.specs.common import ModelRun, one_model
 
 RunStatus = Literal[RUN_STATUSES]  # the owner's tuple: app/db/statuses.py
 
@@ -168,5 +169,9 @@ class Validation(BaseModel):
 class RunLaunch(TrainSettings, Labels):
     """A training run to queue: the job's settings (app/jobs/specs/train.py), a name and tags."""
 
+    model_run: ModelRun = None
+
+    _one_model = field_validator("model_run")(one_model)
+
     def spec(self) -> TrainSpec:
-        return TrainSpec.model_validate(self.model_dump(exclude={"name", "tags"}))
+        return TrainSpec.model_validate(self.model_dump(exclude={"name", "tags", "model_run"}))

@@ -54,6 +54,23 @@ MotionSetting = Annotated[
 ]
 
 
+ModelRun = Annotated[
+    int | None,
+    Field(
+        ge=1,
+        le=2**31 - 1,
+        description="An identification run whose fitted model to use as `model` (the API resolves it).",
+    ),
+]
+
+
+def one_model(cls: type, model_run: int | None, info: ValidationInfo) -> int | None:
+    """A launch names its motion model inline or by its identification run, not both."""
+    if model_run is not None and info.data.get("model") is not None:
+        raise ValueError("give model or model_run, not both")
+    return model_run
+
+
 def motion_model(data: dict[str, Any] | None) -> MotionModel | None:
     """The motion model a spec names, checked (a ConfigError names the bad part)."""
     return None if data is None else MotionModel.from_dict(data)

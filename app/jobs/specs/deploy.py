@@ -7,7 +7,7 @@ from typing import ClassVar, Literal
 
 from pydantic import Field
 
-from app.jobs.specs.common import Point, PolicyId, Seed, Strict
+from app.jobs.specs.common import MotionSetting, Point, PolicyId, Seed, Strict
 
 CONTROLLERS = ("greedy", "random", "oracle", "edge", "explore")  # what may run instead of a trained policy
 Controller = Literal[CONTROLLERS]  # type: ignore[valid-type]
@@ -25,6 +25,9 @@ class DeploySettings(Strict):
         None, max_length=100, description="Targets in mm, in turn (default: the marker)."
     )
     seed: Seed = 0
+    model: MotionSetting = Field(
+        None, description="The robot's motion model the oracle baseline plans for (default: the rig's stage)."
+    )
 
 
 class DeploySpec(DeploySettings):
