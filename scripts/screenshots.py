@@ -44,14 +44,32 @@ def prepare(api: RigClient) -> dict[str, int]:
             "grid": {"dqn.lr": [0.0005, 0.002], "seed": [0, 1, 2]},
         },
     )["run"]["id"]
-    for run_id in (first, second, evaluation, analysis, sweep):
+    identification = prepare_identification(api)
+    for run_id in (first, second, evaluation, analysis, sweep, identification):
         api.wait_run(run_id)
     api.take_lease("dashboard", join=True)
     api.call("POST", "/api/rig/reset", {})
     api.call("POST", "/api/rig/arm", {})
     for leg in (2, 1, 2):
         api.call("POST", "/api/rig/fire", {"leg": leg, "duration_s": 0.3})
-    return {"first": first, "second": second, "evaluation": evaluation, "analysis": analysis, "sweep": sweep}
+    return {
+        "first": first,
+        "second": second,
+        "evaluation": evaluation,
+        "analysis": analysis,
+        "sweep": sweep,
+        "identification": identification,
+    }
+
+
+def prepare_identification(api: RigClient) -> int:
+    """An identification of 300 fires of a robot that drifts on every forward move."""
+    import numpy as np
+
+    from benchmarks.bench_identify import TRUTHS, simulated_fires
+
+    fires = [vars(f) for f in simulated_fires(TRUTHS["drift -25 on forward"], 300, np.random.default_rng(1))]
+    return api.call("POST", "/api/identifications", {"fires": fires, "name": "a drifting robot"})["id"]
 
 
 def prepare_analysis(api: RigClient) -> int:
@@ -90,6 +108,8 @@ def pages(ids: dict[str, int] | None, api: RigClient) -> list[tuple[str, str, st
         ids["analysis"] = analyses[0]["id"] if analyses else 1
         sweeps = api.call("GET", "/api/sweeps?limit=1")["items"]
         ids["sweep"] = sweeps[0]["id"] if sweeps else 1
+        identifications = api.call("GET", "/api/identifications?limit=1")["items"]
+        ids["identification"] = identifications[0]["id"] if identifications else 1
     return [
         ("01-runs.png", "#/runs", "#runs-table tbody tr"),
         ("02-run-detail.png", f"#/run/{ids['first']}", "#curves canvas"),
@@ -101,6 +121,7 @@ def pages(ids: dict[str, int] | None, api: RigClient) -> list[tuple[str, str, st
         ("08-viser.png", "/viser/", "text=Fire middle"),
         ("09-bending.png", f"#/analyse/{ids['analysis']}", "#analysis-chart canvas"),
         ("10-sweep.png", f"#/sweep/{ids['sweep']}", "#sweep-children .ci-dot"),
+        ("11-identify.png", f"#/identify/{ids['identification']}", "#ident-table"),
     ]
 
 
@@ -120,6 +141,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--prepare", action="store_true", help="first create runs, an evaluation, rig activity"
     )
+    parser.add_argument(
+        "--only", nargs="+", metavar="NAME", help="only these pictures (e.g. 11-identify.png)"
+    )
     args = parser.parse_args(argv)
     from playwright.sync_api import sync_playwright
 
@@ -131,6 +155,8 @@ def main(argv: list[str] | None = None) -> int:
         page = browser.new_page(viewport={"width": 1280, "height": 800})
         page.goto(f"{args.url}/?token={args.token}")
         for name, address, ready in pages(ids, api):
+            if args.only and name not in args.only:
+                continue
             page.goto(f"{args.url}/{address}" if address.startswith("#") else args.url + address)
             page.locator(ready).first.wait_for(timeout=30_000)
             if "viser" in address or "rig" in address:

@@ -316,3 +316,33 @@ def test_analyse_a_bending_strip_video_with_two_clicks(page, tmp_path):
     assert lit == pytest.approx(150.0, rel=0.1)
     expect(page.locator("#analysis-rms")).to_be_visible()
     assert page.locator("#analysis-chart canvas").count() >= 1
+
+
+def test_identify_a_robot_from_a_csv_and_train_on_it(page, tmp_path):
+    from benchmarks.bench_identify import TRUTHS, simulated_fires
+
+    fires = simulated_fires(TRUTHS["drift -25 on forward"], 240, np.random.default_rng(3))
+    rows = ["leg,x0,y0,a0,x1,y1,a1"] + [
+        ",".join(f"{v:.4f}" for v in (f.x0, f.y0, f.a0, f.x1, f.y1, f.a1)).join([f"{f.leg},", ""])
+        for f in fires
+    ]
+    bad = tmp_path / "bad.csv"
+    bad.write_text("leg,x0,y0,a0,x1,y1,a1\n2,0,0,0,0,zero,5\n")
+    page.goto(page.url.split("#")[0] + "#/identify")
+    page.locator("#ident-csv").set_input_files(str(bad))
+    page.get_by_role("button", name="Identify").click()
+    expect(page.locator("#ident-form .notice")).to_contain_text("line 2: y1 must be a number")
+    good = tmp_path / "fires.csv"
+    good.write_text("\n".join(rows) + "\n")
+    page.locator("#ident-csv").set_input_files(str(good))
+    page.get_by_role("button", name="Identify").click()
+    table = page.locator("#ident-table")
+    expect(table).to_be_visible(timeout=90_000)
+    middle_post = table.locator("tr", has_text="middle").filter(has_text="turn after")
+    mean = float(middle_post.locator("td").nth(3).inner_text())
+    assert mean == pytest.approx(-25.0, abs=2.0)  # the drift, read off the page
+    assert page.locator(".ident-hist").count() == 9
+    expect(page.locator("#ident-result .notice[data-kind=warning]").first).to_contain_text("not determined")
+    page.screenshot(path=str(tmp_path / "identify.png"))
+    page.get_by_role("button", name="Train on this model").click()
+    expect(page).to_have_url(re.compile(r"#/run/\d+"), timeout=30_000)

@@ -39,5 +39,5 @@ def write(found: Identification, out_dir: Path) -> tuple[Path, Path]:
     """The report (identification.json) and the fitted model (model.json) in ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     report = out_dir / REPORT
-    report.write_text(json.dumps(found.to_dict(), indent=2))
+    report.write_text(json.dumps(found.to_dict(with_measurements=True)))
     return report, found.model.save(out_dir / MODEL)

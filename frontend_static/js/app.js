@@ -14,8 +14,9 @@ import * as rig from "./pages/rig.js";
 import * as replay from "./pages/replay.js";
 import * as analyse from "./pages/analyse.js";
 import * as sweep from "./pages/sweep.js";
+import * as identify from "./pages/identify.js";
 
-const PAGES = { runs, run, sweep, compare, launch, evaluate, rig, replay, analyse };
+const PAGES = { runs, run, sweep, compare, launch, evaluate, rig, replay, analyse, identify };
 const view = document.getElementById("view");
 let cleanup = null;
 

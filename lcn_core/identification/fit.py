@@ -66,14 +66,22 @@ class Identification:
     heldout_loglik: dict[str, Any]
     warnings: list[str]
     model: MotionModel
+    measured: dict[str, dict[str, list[float]]] = field(default_factory=dict)  # per leg and part
+    thesis: MotionModel | None = None
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
+    def to_dict(self, with_measurements: bool = False) -> dict[str, Any]:
+        """The fit as JSON; ``with_measurements``: also every measured value and the thesis model
+        (what a histogram of the fit against the thesis needs)."""
+        out = {
             "legs": {leg: {c: fit.to_dict() for c, fit in parts.items()} for leg, parts in self.legs.items()},
             "fires": self.fires,
             "heldout_loglik": self.heldout_loglik,
             "warnings": self.warnings,
         }
+        if with_measurements:
+            out["measured"] = self.measured
+            out["thesis"] = None if self.thesis is None else self.thesis.to_dict()
+        return out
 
 
 def mean_interval(values: np.ndarray) -> tuple[float, float]:
@@ -200,4 +208,10 @@ def identify(
         scores["model"] = loglik(_model(_fit_legs(train), name), test)
         scores["thesis"] = loglik(thesis, test)
         scores["thesis_model"] = thesis.name
-    return Identification(legs, len(parts["leg"]), scores, warnings, _model(legs, name))
+    measured = {
+        leg: {
+            c: [round(float(v), 4) for v in parts[c][parts["leg"] == k] if np.isfinite(v)] for c in COMPONENTS
+        }
+        for k, leg in enumerate(LEGS, start=1)
+    }
+    return Identification(legs, len(parts["leg"]), scores, warnings, _model(legs, name), measured, thesis)

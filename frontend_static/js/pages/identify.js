@@ -1,0 +1,168 @@
+// Identify: the robot's motion fitted from its own fires (the fire log's runs, fires by hand, or
+// a lab's CSV), each leg's measured turns and advances as histograms with the fitted density and
+// the thesis's beside them, the parameters with their 95 % intervals, and "Train on this model".
+
+import { get, post } from "../api.js";
+import { clear, el, fmtNumber, notice, statusBadge } from "../dom.js";
+
+const FINISHED = new Set(["succeeded", "failed", "cancelled", "interrupted"]);
+const PARTS = { pre_turn_deg: "turn before (deg)", advance: "advance (units)", post_turn_deg: "turn after (deg)" };
+const LEGS = ["left", "middle", "right"];
+const COLUMNS = ["leg", "x0", "y0", "a0", "x1", "y1", "a1"];
+
+// A lab's CSV as the API's fires; a bad row is named with its line, as `lcn identify` does.
+export function parseFires(text) {
+  const lines = text.trim().split(/\r?\n/);
+  const header = lines[0].split(",").map((h) => h.trim());
+  const missing = COLUMNS.filter((c) => !header.includes(c));
+  if (missing.length) throw new Error(`line 1: missing column(s) ${missing.join(", ")}`);
+  return lines.slice(1).filter((line) => line.trim()).map((line, i) => {
+    const cells = line.split(",").map((c) => c.trim());
+    const fire = {};
+    header.forEach((name, j) => {
+      if (!COLUMNS.includes(name) && name !== "on_time_s" && name !== "power_w") return;
+      if (cells[j] === undefined || cells[j] === "") { if (COLUMNS.includes(name)) throw new Error(`line ${i + 2}: ${name} is empty`); return; }
+      const value = Number(cells[j]);
+      if (!Number.isFinite(value)) throw new Error(`line ${i + 2}: ${name} must be a number; got '${cells[j]}'`);
+      fire[name] = value;
+    });
+    if (![1, 2, 3].includes(fire.leg)) throw new Error(`line ${i + 2}: leg must be 1, 2 or 3 (the thesis's k)`);
+    return fire;
+  });
+}
+
+function density(dist, x) {
+  if (!dist) return 0;
+  if (dist.kind === "normal") return Math.exp(-0.5 * ((x - dist.mean) / dist.sd) ** 2) / (dist.sd * Math.sqrt(2 * Math.PI));
+  if (dist.kind === "uniform") {
+    const low = Math.min(dist.from, dist.to), high = Math.max(dist.from, dist.to);
+    return x >= low && x <= high && high > low ? 1 / (high - low) : 0;
+  }
+  if (dist.kind === "triangular") {
+    const h = dist.half_width;
+    return h > 0 ? Math.max(0, h - Math.abs(x - dist.centre)) / (h * h) : 0;
+  }
+  return 0; // a point: drawn as a line
+}
+
+function histogram(values, fitted, thesis, label) {
+  const canvas = el("canvas", { class: "ident-hist", width: 300, height: 170, "aria-label": label });
+  const ctx = canvas.getContext("2d");
+  const points = [fitted, thesis].filter((d) => d && d.kind === "point").map((d) => d.value);
+  const all = values.concat(points);
+  if (!all.length) { ctx.fillText("not measured", 110, 85); return canvas; }
+  let low = Math.min(...all), high = Math.max(...all);
+  if (high - low < 1) { low -= 1; high += 1; }
+  const pad = (high - low) * 0.1;
+  low -= pad; high += pad;
+  const bins = 24, width = (high - low) / bins, counts = new Array(bins).fill(0);
+  for (const v of values) counts[Math.min(bins - 1, Math.floor((v - low) / width))] += 1;
+  const area = values.length * width || 1;
+  const curve = (dist) => Array.from({ length: 121 }, (_, i) => low + ((high - low) * i) / 120).map((x) => [x, density(dist, x)]);
+  const top = Math.max(...counts.map((c) => c / area), ...curve(fitted).map((p) => p[1]), ...curve(thesis).map((p) => p[1]), 1e-9);
+  const X = (x) => 10 + ((x - low) / (high - low)) * 280, Y = (y) => 150 - (y / top) * 135;
+  ctx.fillStyle = "#c9d6ea";
+  counts.forEach((c, i) => { const y = Y(c / area); ctx.fillRect(X(low + i * width), y, (280 / bins) - 1, 150 - y); });
+  const draw = (dist, colour, dash) => {
+    if (!dist) return;
+    ctx.strokeStyle = colour; ctx.setLineDash(dash); ctx.lineWidth = 2; ctx.beginPath();
+    if (dist.kind === "point") { ctx.moveTo(X(dist.value), 150); ctx.lineTo(X(dist.value), 15); }
+    else curve(dist).forEach(([x, y], i) => (i ? ctx.lineTo(X(x), Y(y)) : ctx.moveTo(X(x), Y(y))));
+    ctx.stroke(); ctx.setLineDash([]);
+  };
+  draw(fitted, "#1c5fd1", []);
+  draw(thesis, "#c0392b", [5, 4]);
+  ctx.fillStyle = "#333"; ctx.font = "11px sans-serif";
+  ctx.fillText(fmtNumber(low + pad, 1), 8, 165); ctx.fillText(fmtNumber(high - pad, 1), 250, 165);
+  return canvas;
+}
+
+function interval(pair, digits = 2) { return pair ? `[${fmtNumber(pair[0], digits)}, ${fmtNumber(pair[1], digits)}]` : "–"; }
+
+function showFit(box, result) {
+  const { report, model } = result;
+  const table = el("table", { id: "ident-table" },
+    el("thead", {}, el("tr", {}, ["Leg", "Part", "Fires", "Mean", "95 % interval", "SD", "95 % interval", ""].map((h) => el("th", {}, h)))),
+    el("tbody", {}, LEGS.flatMap((leg) => Object.keys(PARTS).map((part) => {
+      const p = report.legs[leg][part];
+      return el("tr", { "data-determined": String(p.determined) },
+        el("td", {}, leg), el("td", {}, PARTS[part]), el("td", { class: "num" }, p.fires),
+        el("td", { class: "num" }, fmtNumber(p.mean)), el("td", { class: "num" }, interval(p.mean_ci95)),
+        el("td", { class: "num" }, fmtNumber(p.sd)), el("td", { class: "num" }, interval(p.sd_ci95)),
+        el("td", {}, p.determined ? "" : "not determined"));
+    }))));
+  const grid = el("div", { class: "ident-grid" });
+  for (const leg of LEGS) {
+    for (const part of Object.keys(PARTS)) {
+      const fitted = model.legs[leg][part], thesis = report.thesis ? report.thesis.legs[leg][part] : null;
+      grid.append(el("figure", {}, histogram(report.measured[leg][part], fitted, thesis, `${leg} ${part}`),
+        el("figcaption", {}, `${leg}: ${PARTS[part]}`)));
+    }
+  }
+  const ll = report.heldout_loglik;
+  box.append(
+    el("p", {}, `${report.fires} fires. Held-out log-likelihood per fire: the fit ${fmtNumber(ll.model)}, `
+      + `the thesis's model ${fmtNumber(ll.thesis)} (higher is better).`),
+    el("p", { class: "muted" }, "Bars: the measured values; blue: the fitted density; red, dashed: the thesis's."),
+    ...report.warnings.map((w) => el("p", { class: "notice", "data-kind": "warning" }, w)),
+    grid, table);
+}
+
+async function follow(box, runId, info) {
+  for (;;) {
+    const result = await get(`/api/identifications/${runId}`);
+    const run = result.run;
+    clear(box, el("h2", {}, `Identification #${run.id} `, statusBadge(run.status)));
+    if (run.error) box.append(el("p", { class: "notice", "data-kind": "error" }, run.error));
+    if (!FINISHED.has(run.status)) { box.append(el("p", { class: "muted" }, "Fitting…")); await new Promise((r) => setTimeout(r, 800)); continue; }
+    if (run.status !== "succeeded") return;
+    const train = el("button", { type: "button", id: "ident-train" }, "Train on this model");
+    train.addEventListener("click", async () => {
+      train.disabled = true;
+      try {
+        const launched = await post("/api/runs", { preset: "fast", model_run: run.id, name: `fast on identification ${run.id}` });
+        location.hash = `#/run/${launched.id}`;
+      } catch (error) { info.show(error.message, "error"); train.disabled = false; }
+    });
+    box.append(train);
+    showFit(box, result);
+    info.show("");
+    return;
+  }
+}
+
+export async function render(root, args) {
+  const runs = el("input", { name: "runs", id: "ident-runs", placeholder: "e.g. 12, 15" });
+  const byHand = el("input", { type: "checkbox", name: "by_hand", id: "ident-by-hand" });
+  const file = el("input", { type: "file", accept: ".csv,text/csv", id: "ident-csv" });
+  const info = notice();
+  const result = el("div", { class: "card", id: "ident-result", hidden: true });
+  const submit = async (event) => {
+    event.preventDefault();
+    const ids = runs.value.split(",").map((s) => s.trim()).filter(Boolean).map(Number);
+    if (ids.some((n) => !Number.isInteger(n) || n < 1)) { info.show("Runs: run ids (whole numbers), separated by commas.", "error"); return; }
+    let fires = [];
+    if (file.files.length) {
+      try { fires = parseFires(await file.files[0].text()); }
+      catch (error) { info.show(`${file.files[0].name} ${error.message}`, "error"); return; }
+    }
+    try {
+      const run = await post("/api/identifications", { runs: ids, by_hand: byHand.checked, fires });
+      result.hidden = false;
+      info.show("Queued.");
+      await follow(result, run.id, info);
+    } catch (error) { info.show(error.message, "error"); }
+  };
+  const form = el("form", { class: "card", id: "ident-form" },
+    el("h2", {}, "Identify the robot from its fires"),
+    el("p", { class: "muted" }, "Every fire on the rig is kept with the pose before and after. Choose closed-loop runs "
+      + "(an explore run collects fires safely), the fires fired by hand, or a CSV "
+      + "(leg,x0,y0,a0,x1,y1,a1[,on_time_s,power_w]; simulator units and degrees)."),
+    el("div", { class: "toolbar" },
+      el("label", {}, "Runs", runs), el("label", { class: "inline" }, byHand, "and the fires fired by hand"),
+      el("label", {}, "CSV", file), el("button", { type: "submit" }, "Identify")),
+    info);
+  form.addEventListener("submit", submit);
+  clear(root, form, result);
+  if (args[0]) { result.hidden = false; await follow(result, Number(args[0]), info); }
+}
