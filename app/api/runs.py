@@ -47,7 +47,7 @@ def train_spec(body: RunLaunch, session: Session, settings: Settings) -> TrainSp
     return spec.model_copy(update={"model": identified_model(session, settings, body.model_run)})
 
 
-@router.post("", status_code=202, response_model=RunOut, responses=responses(422))
+@router.post("", status_code=202, response_model=RunOut, responses=responses(404, 422))
 async def launch_run(body: RunLaunch, runner: Runner, session: Registry, settings: AppSettings) -> RunOut:
     """Queue a training run; it starts when a job slot is free (``GET /api/jobs``)."""
     run_id = runner.submit_training(train_spec(body, session, settings), name=body.name, tags=body.tags)
@@ -61,7 +61,7 @@ async def launch_schema() -> dict[str, Any]:
     return RunLaunch.model_json_schema()
 
 
-@router.post("/validate", response_model=Validation, responses=responses(422))
+@router.post("/validate", response_model=Validation, responses=responses(404, 422))
 async def validate_launch(body: RunLaunch, session: Registry, settings: AppSettings) -> Validation:
     """Check a launch request as ``POST /api/runs`` would, and show every setting it resolves to,
     without queuing anything."""
