@@ -28,7 +28,13 @@ from lcn_core.sim.motion import COMPONENTS, LEGS, MotionModel, thesis_model
 
 REPO = Path(__file__).resolve().parent.parent
 TOKEN = "identify-token-0123456789"
-LCN_EVAL = [sys.executable, "-m", "app.cli", "eval", "greedy:30"]
+
+
+def run_lcn(data: Path, *args: str) -> subprocess.CompletedProcess:
+    """``lcn ARGS`` in a process of its own, on a data folder of the test's."""
+    env = {"LCN_DATA_DIR": str(data), "PATH": "/usr/bin:/bin"}
+    command = [sys.executable, "-m", "app.cli", *args]
+    return subprocess.run(command, capture_output=True, text=True, cwd=REPO, env=env, timeout=120)
 
 
 def test_the_thesis_stages_are_instances_of_the_motion_model():
@@ -133,15 +139,7 @@ def test_lcn_identify_prints_the_fit_as_json_and_saves_the_model(tmp_path):
         tmp_path / "fires.csv", simulated_fires(TRUTHS["big noisy turns"], 300, np.random.default_rng(5))
     )
     out = tmp_path / "model.json"
-    env = {"LCN_DATA_DIR": str(tmp_path / "data"), "PATH": "/usr/bin:/bin"}
-    done = subprocess.run(
-        [sys.executable, "-m", "app.cli", "identify", "--fires", str(csv), "--out", str(out)],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-        env=env,
-        timeout=120,
-    )
+    done = run_lcn(tmp_path / "data", "identify", "--fires", str(csv), "--out", str(out))
     assert done.returncode == 0, done.stderr
     report = json.loads(done.stdout)
     assert set(report) >= {"legs", "fires", "heldout_loglik"} and report["fires"] == 300
@@ -156,14 +154,7 @@ def test_lcn_identify_prints_the_fit_as_json_and_saves_the_model(tmp_path):
     )
     bad = tmp_path / "bad.csv"
     bad.write_text("leg,x0,y0,a0,x1,y1,a1\n7,0,0,0,0,0,0\n")
-    refused = subprocess.run(
-        [sys.executable, "-m", "app.cli", "identify", "--fires", str(bad)],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-        env=env,
-        timeout=120,
-    )
+    refused = run_lcn(tmp_path / "data", "identify", "--fires", str(bad))
     assert refused.returncode == 2 and "line 2: leg must be 1, 2 or 3" in refused.stderr
 
 
@@ -247,14 +238,17 @@ def test_training_and_evaluation_take_the_model_from_the_cli_and_the_spec(tmp_pa
     with pytest.raises(ConfigError, match=r"^model\.legs\.left"):
         registry_config(TrainSpec(stage=4, steps=1000, model={"legs": {}}))
     registry_config(EvaluateSpec(policy="greedy:30", model=model, episodes=100))
-    env = {"LCN_DATA_DIR": str(tmp_path / "data"), "PATH": "/usr/bin:/bin"}
-    done = subprocess.run(
-        [*LCN_EVAL, "--episodes", "4000", "--max-steps", "20", "--model", str(tmp_path / "drift.json")],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-        env=env,
-        timeout=120,
+    drift_file = str(tmp_path / "drift.json")
+    done = run_lcn(
+        tmp_path / "data",
+        "eval",
+        "greedy:30",
+        "--episodes",
+        "4000",
+        "--max-steps",
+        "20",
+        "--model",
+        drift_file,
     )
     assert done.returncode == 0, done.stderr
     rate = float(re.search(r"greedy:30\s+20\s+[\d,]+\s+([\d.]+)%", done.stdout).group(1))
