@@ -53,8 +53,7 @@ def run(args: argparse.Namespace) -> int:
             "forward_noise": args.forward_noise,
         },
     )
-    session = None
-    if settings.runs or settings.by_hand:
+    if settings.runs or settings.by_hand:  # the fire log is read from the registry
         from app.config import Settings
         from app.db.session import open_registry
 
