@@ -310,6 +310,12 @@ def test_an_identification_job_fits_the_fire_log_and_fires_given_and_the_api_sho
             by_run.json()["resolved"]["curriculum"]["stages"][0]["motion"]["name"]
             == f"identified (run {run_id})"
         )
+        robust = {"stage": 4, "steps": 1000, "model_run": run_id, "model_samples": 6}
+        robust_check = api.post("/api/runs/validate", json=robust)
+        assert robust_check.status_code == 200, robust_check.text  # robots drawn from its intervals
+        assert len(robust_check.json()["resolved"]["curriculum"]["stages"][0]["motion"]["variants"]) == 6
+        alone = api.post("/api/runs/validate", json={"stage": 4, "model_samples": 6})
+        assert alone.status_code == 422 and alone.json()["fields"][0]["field"] == "model_samples"
         both = api.post("/api/runs/validate", json={"stage": 4, "model": body["model"], "model_run": run_id})
         assert both.status_code == 422 and both.json()["fields"][0]["field"] == "model_run"
         assert api.post("/api/evaluations", json={"baseline": "greedy", "model_run": 999}).status_code == 404

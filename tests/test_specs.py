@@ -75,7 +75,9 @@ def test_the_cli_options_are_the_specs_settings(command, settings, skipped, posi
         if name in skipped:
             continue
         assert f"--{name.replace('_', '-')}" in options[name].option_strings, name
-        assert (field.description or "") in (options[name].help or ""), name
+        assert (field.description or "").replace("%", "%%") in (options[name].help or ""), (
+            name
+        )  # argparse formats help
     # no option given: exactly the spec's (and so the API's) defaults
     assert spec_from_args(settings, parser.parse_args(positional)) == settings()
 

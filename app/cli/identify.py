@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         fires = identify.gather(settings, None)
     found = identify.fit(settings, fires)
-    found.model.save(args.out)
+    found.save_model(args.out)
     print(json.dumps(found.to_dict(), indent=2))
     print(f"the fitted model is in {args.out} (lcn train --model {args.out} trains for it)", file=sys.stderr)
     return 0

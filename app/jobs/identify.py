@@ -40,4 +40,4 @@ def write(found: Identification, out_dir: Path) -> tuple[Path, Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     report = out_dir / REPORT
     report.write_text(json.dumps(found.to_dict(with_measurements=True)))
-    return report, found.model.save(out_dir / MODEL)
+    return report, found.save_model(out_dir / MODEL)

@@ -11,9 +11,11 @@ maximised out; for the sd, with the mean at its fit).
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -81,6 +83,21 @@ class Identification:
         if with_measurements:
             out["measured"] = self.measured
             out["thesis"] = None if self.thesis is None else self.thesis.to_dict()
+        return out
+
+    def model_dict(self) -> dict[str, Any]:
+        """The fitted model's JSON carrying every part's interval (``intervals``), so a training
+        can draw plausible models from the one file (``MotionModel.from_dict`` ignores them)."""
+        keep = ("mean", "sd", "mean_ci95", "sd_ci95", "determined", "fires")
+        intervals = {
+            leg: {part: {key: fit.to_dict()[key] for key in keep} for part, fit in parts.items()}
+            for leg, parts in self.legs.items()
+        }
+        return {**self.model.to_dict(), "intervals": intervals}
+
+    def save_model(self, path: str | Path) -> Path:
+        out = Path(path)
+        out.write_text(json.dumps(self.model_dict(), indent=2))
         return out
 
 

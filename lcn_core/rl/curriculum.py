@@ -25,7 +25,7 @@ from typing import Any
 from lcn_core.errors import ConfigError, require_choice, require_int
 from lcn_core.rl.trainer import Callback, StopCriteria, Trainer, TrainResult
 from lcn_core.sim.config import SwimmerConfig, make_config
-from lcn_core.sim.motion import MotionModel
+from lcn_core.sim.motion import MotionEnsemble, MotionModel
 
 
 @dataclass(frozen=True)
@@ -42,7 +42,9 @@ class CurriculumStage:
     average_window: int = 5
     save_return_threshold: float | None = 100.0
     keep_replay: bool = True
-    motion: MotionModel | None = None  # None: the stage's thesis noise; else the robot it trains for
+    motion: MotionModel | MotionEnsemble | None = (
+        None  # None: the stage's thesis noise; else the robot(s) it trains for
+    )
 
     def env_config(self) -> SwimmerConfig:
         return make_config(
@@ -129,7 +131,7 @@ def with_reward(spec: CurriculumSpec, reward: str) -> CurriculumSpec:
     return CurriculumSpec(spec.name, tuple(replace(stage, reward=reward) for stage in spec.stages))
 
 
-def with_motion(spec: CurriculumSpec, motion: MotionModel) -> CurriculumSpec:
+def with_motion(spec: CurriculumSpec, motion: MotionModel | MotionEnsemble) -> CurriculumSpec:
     """``spec`` with every stage's robot moving by ``motion`` (an identified model) instead of
     the stage's thesis noise; the stages keep their target schedules and budgets."""
     return CurriculumSpec(spec.name, tuple(replace(stage, motion=motion) for stage in spec.stages))

@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from lcn_core.sim.config import SwimmerConfig
-from lcn_core.sim.motion import Distribution, LegMotion, MotionModel
+from lcn_core.sim.motion import Distribution, LegMotion, MotionEnsemble, MotionModel
 from lcn_core.sim.noise import NoiseSpec
 from lcn_core.sim.params import Body, Circle, Pose, SwimmerParams
 from lcn_core.sim.rewards import RewardSpec
@@ -39,6 +39,7 @@ ALLOWED = [
     RewardSpec,
     NoiseSpec,
     MotionModel,
+    MotionEnsemble,
     LegMotion,
     Distribution,
     RandomTargets,

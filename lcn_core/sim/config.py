@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from lcn_core.errors import ConfigError, require_choice
-from lcn_core.sim.motion import MotionModel, thesis_model
+from lcn_core.sim.motion import MotionEnsemble, MotionModel, load_motion, thesis_model
 from lcn_core.sim.motion_plan import MotionPlan, compile_plan
 from lcn_core.sim.noise import DEFAULT_FORWARD_NOISE_ORDER, STAGES, NoiseSpec, noise_for_stage
 from lcn_core.sim.params import DEFAULT_PARAMS, SwimmerParams
@@ -29,7 +29,8 @@ class SwimmerConfig:
 
     ``motion``: how a fire of each leg moves the robot (:mod:`lcn_core.sim.motion`); None, the
     stage's thesis noise (``noise``) as a motion model. A given model replaces the stage's
-    noise; ``stage`` then only chooses the thesis's target schedule.
+    noise; ``stage`` then only chooses the thesis's target schedule. A
+    :class:`~lcn_core.sim.motion.MotionEnsemble` moves each episode by one of its variants.
     """
 
     stage: int = 1
@@ -38,17 +39,20 @@ class SwimmerConfig:
     schedule: TargetSchedule = field(default_factory=lambda: resolve_schedule(None, 1, DEFAULT_PARAMS))
     reset_mode: str = DEFAULT_RESET_MODE
     params: SwimmerParams = DEFAULT_PARAMS
-    motion: MotionModel | None = None
+    motion: MotionModel | MotionEnsemble | None = None
 
     def motion_model(self) -> MotionModel:
-        """What the dynamics move the robot by: the given model, or the stage's thesis one."""
+        """The robot the dynamics move by: the given model (an ensemble's nominal one), or the
+        stage's thesis one; what an oracle plans for."""
+        if isinstance(self.motion, MotionEnsemble):
+            return self.motion.nominal
         if self.motion is not None:
             return self.motion
         return thesis_model(self.stage, self.noise.forward_noise_order, self.params)
 
     def plan(self) -> MotionPlan:
-        """The motion model compiled for the dynamics (cached per model)."""
-        return compile_plan(self.motion_model())
+        """The motion (every variant of an ensemble) compiled for the dynamics (cached per model)."""
+        return compile_plan(self.motion if isinstance(self.motion, MotionEnsemble) else self.motion_model())
 
 
 def make_config(
@@ -58,7 +62,7 @@ def make_config(
     target: Any = None,
     forward_noise: str = DEFAULT_FORWARD_NOISE_ORDER,
     params: SwimmerParams | None = None,
-    model: MotionModel | str | Path | None = None,
+    model: MotionModel | MotionEnsemble | str | Path | None = None,
 ) -> SwimmerConfig:
     """Validate the environment's keyword arguments into a :class:`SwimmerConfig`.
 
@@ -73,8 +77,10 @@ def make_config(
     if not isinstance(params, SwimmerParams):
         raise ConfigError("params", f"must be a SwimmerParams; got {type(params).__name__}")
     require_choice("reset_mode", reset_mode, RESET_MODES)
-    if model is not None and not isinstance(model, MotionModel | str | Path):
-        raise ConfigError("model", f"must be a MotionModel or the path of its JSON file; got {model!r}")
+    if model is not None and not isinstance(model, MotionModel | MotionEnsemble | str | Path):
+        raise ConfigError(
+            "model", f"must be a MotionModel, a MotionEnsemble or the path of its JSON file; got {model!r}"
+        )
     if not isinstance(reward, str | RewardSpec):
         raise ConfigError("reward", f"must be a preset name or a RewardSpec; got {reward!r}")
     return SwimmerConfig(
@@ -84,5 +90,5 @@ def make_config(
         schedule=resolve_schedule(target, stage, params),
         reset_mode=reset_mode,
         params=params,
-        motion=MotionModel.load(model) if isinstance(model, str | Path) else model,
+        motion=load_motion(model) if isinstance(model, str | Path) else model,
     )

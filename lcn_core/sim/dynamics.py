@@ -54,7 +54,8 @@ def advance(
 ) -> tuple[float, float, float, float, float]:
     """Pose and heading after ``action`` (``position_control``), given the current heading:
     the leg's turn before, its advance along the heading then, its turn after (the thesis's
-    stages: :func:`lcn_core.sim.motion.thesis_model`)."""
+    stages: :func:`lcn_core.sim.motion.thesis_model`). For an ensemble's plan ``action`` is the
+    index ``3 variant + action``."""
     if plan.pre.nonzero:
         a = a + plan.pre.value(action, u)
         if plan.heading_after_pre:

@@ -85,6 +85,7 @@ class SwimmerEnv(gym.Env):
         self.observation_space = observation_space(self.config)
         self._plan = self.config.plan()
         self._draws = self._plan.draws_per_step
+        self._variant = 0  # an ensemble's robot for this episode (drawn at each reset)
         self._episode = -1
         self._target: tuple[float, float] | None = None
         self._random_target: tuple[float, float] | None = None
@@ -103,11 +104,13 @@ class SwimmerEnv(gym.Env):
         start = cfg.params.start
         self._x, self._y, self._a = start.x, start.y, start.a
         self._hx, self._hy = dynamics.heading(self._a)
+        if self._plan.variants > 1:
+            self._variant = int(self.np_random.integers(self._plan.variants))
         if cfg.reset_mode == "thesis":
             plan = self._plan  # the middle leg's draws; the side legs' slots are 0
             u = (0.0,) * plan.middle_offset + tuple(self.np_random.random(plan.middle_draws).tolist())
             self._x, self._y, self._a, self._hx, self._hy = dynamics.advance(
-                self._x, self._y, self._a, self._hx, self._hy, Action.FORWARD, u, plan
+                self._x, self._y, self._a, self._hx, self._hy, 3 * self._variant + Action.FORWARD, u, plan
             )
         xt, yt = self._target
         self._d, self._angle, _ = dynamics.measure(self._x, self._y, self._hx, self._hy, xt, yt)
@@ -124,7 +127,7 @@ class SwimmerEnv(gym.Env):
         u = self.np_random.random(self._draws).tolist() if self._draws else ()
         pre_d = self._d
         self._x, self._y, self._a, self._hx, self._hy = dynamics.advance(
-            self._x, self._y, self._a, self._hx, self._hy, action, u, self._plan
+            self._x, self._y, self._a, self._hx, self._hy, 3 * self._variant + action, u, self._plan
         )
         xt, yt = self._target
         self._d, self._angle, cos_angle = dynamics.measure(self._x, self._y, self._hx, self._hy, xt, yt)

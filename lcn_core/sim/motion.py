@@ -212,12 +212,57 @@ class MotionModel:
 
     @classmethod
     def load(cls, path: str | Path) -> MotionModel:
-        try:
-            return cls.from_dict(json.loads(Path(path).read_text()))
-        except OSError as error:
-            raise ConfigError("model", f"cannot read {path}: {error.strerror or error}") from None
-        except ValueError as error:
-            raise ConfigError("model", f"{path} is not JSON: {error}") from None
+        return cls.from_dict(read_model_file(path))
+
+
+def read_model_file(path: str | Path) -> Any:
+    """A model file's JSON, or a ConfigError naming the ``model`` setting."""
+    try:
+        return json.loads(Path(path).read_text())
+    except OSError as error:
+        raise ConfigError("model", f"cannot read {path}: {error.strerror or error}") from None
+    except ValueError as error:
+        raise ConfigError("model", f"{path} is not JSON: {error}") from None
+
+
+@dataclass(frozen=True)
+class MotionEnsemble:
+    """Plausible robots, one per episode: each episode moves by a variant drawn at its reset, so
+    a policy trained on it is robust to what the fires have not pinned down
+    (:func:`lcn_core.identification.uncertainty.plausible_models` draws them from a fit's
+    intervals). ``nominal`` (the fit itself) is what the oracle and the reports plan for."""
+
+    nominal: MotionModel
+    variants: tuple[MotionModel, ...]
+
+    def __post_init__(self) -> None:
+        if not self.variants:
+            raise ConfigError("variants", "must hold at least one model")
+
+    @property
+    def name(self) -> str:
+        return f"{self.nominal.name} ({len(self.variants)} plausible variants)"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {**self.nominal.to_dict(), "variants": [m.to_dict() for m in self.variants]}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> MotionEnsemble:
+        variants = data.get("variants") if isinstance(data, dict) else None
+        if not isinstance(variants, list) or not variants:
+            raise ConfigError("model.variants", "must be a non-empty list of models")
+        return cls(MotionModel.from_dict(data), tuple(MotionModel.from_dict(v) for v in variants))
+
+
+def motion_from_dict(data: Any) -> MotionModel | MotionEnsemble:
+    """A model's JSON, or an ensemble's (a model with ``variants``)."""
+    if isinstance(data, dict) and "variants" in data:
+        return MotionEnsemble.from_dict(data)
+    return MotionModel.from_dict(data)
+
+
+def load_motion(path: str | Path) -> MotionModel | MotionEnsemble:
+    return motion_from_dict(read_model_file(path))
 
 
 def thesis_model(

@@ -7,6 +7,11 @@ of the policy: the side legs share one block of slots (only one leg acts per ste
 leg has the block after it, and within a leg each part takes its distribution's uniforms in
 turn. The thesis's stages come out as the listing's draws: ``U`` for a side leg's turn, then
 ``U1, U2`` for the middle leg's (stage 4).
+
+A :class:`~lcn_core.sim.motion.MotionEnsemble` compiles into one plan whose tables hold a value
+per (variant, action): an env moving by variant ``v`` looks its leg up at ``3 v + action``, so
+the episodes of many plausible robots are stepped by the same numpy calls. A single model is the
+ensemble of one (index = action), so its plan and its episodes are what they always were.
 """
 
 from __future__ import annotations
@@ -17,26 +22,28 @@ from functools import lru_cache
 
 import numpy as np
 
-from lcn_core.sim.motion import COMPONENTS, MotionModel
+from lcn_core.sim.motion import COMPONENTS, MotionEnsemble, MotionModel
 
 MIDDLE = 1  # the action of the middle leg: the reset's forward pre-step
 
 
 @dataclass(frozen=True)
 class PartPlan:
-    """``value[action] = sum of coef[action] * u[slot] + sum of sd[action] * z(u[slot], u[slot + 1])
-    + base[action]``, each sum in slot order; parts that are 0 for every action are skipped."""
+    """``value[i] = sum of coef[i] * u[slot] + sum of sd[i] * z(u[slot], u[slot + 1]) + base[i]``,
+    each sum in slot order, for the index ``i = 3 variant + action``; parts that are 0 for every
+    index are skipped."""
 
-    base: tuple[float, float, float] | None
-    linear: tuple[tuple[int, tuple[float, float, float]], ...]
-    normal: tuple[tuple[int, tuple[float, float, float]], ...]
+    base: tuple[float, ...] | None
+    linear: tuple[tuple[int, tuple[float, ...]], ...]
+    normal: tuple[tuple[int, tuple[float, ...]], ...]
+    size: int = 3  # indices: 3 per variant
     nonzero: bool = field(init=False)  # some action's value can differ from 0
 
     def __post_init__(self) -> None:
         # the scalar path's terms per action, zeros left out: adding +-0.0 changes no sum, so
         # the value is the batch's bit for bit
         per_action = []
-        for action in range(3):
+        for action in range(self.size):
             linear = tuple((slot, coef[action]) for slot, coef in self.linear if coef[action] != 0.0)
             normal = tuple((slot, sd[action]) for slot, sd in self.normal if sd[action] != 0.0)
             base = 0.0 if self.base is None else self.base[action]
@@ -45,7 +52,8 @@ class PartPlan:
         object.__setattr__(self, "nonzero", self.base is not None or bool(self.linear) or bool(self.normal))
 
     def value(self, action: int, u: tuple[float, ...]) -> float:
-        """The scalar path's value (plain floats, the batch's expression order)."""
+        """The scalar path's value for the index ``action`` (plain floats, the batch's expression
+        order)."""
         linear, normal, base = self._per_action[action]
         total = None
         for slot, coef in linear:
@@ -61,7 +69,7 @@ class PartPlan:
     def values_into(
         self, actions: np.ndarray, u: np.ndarray | None, out: np.ndarray, tmp: np.ndarray
     ) -> None:
-        """The batch path's values for ``actions`` into ``out``."""
+        """The batch path's values for the indices ``actions`` into ``out``."""
         first = True
         for slot, coef in self.linear:
             np.take(np.asarray(coef), actions, out=tmp if not first else out)
@@ -98,6 +106,7 @@ class MotionPlan:
     middle_draws: int  # the reset's forward pre-step draws these (the rest are 0)
     heading_after_pre: bool  # some leg turns before it advances: the move needs the new heading
     heading_at_end: bool
+    variants: int = 1  # models in the tables (an ensemble's); index = 3 variant + action
 
 
 def _uses(leg_parts: list) -> int:
@@ -105,42 +114,48 @@ def _uses(leg_parts: list) -> int:
 
 
 @lru_cache(maxsize=64)
-def compile_plan(model: MotionModel) -> MotionPlan:
-    legs = model.by_action()
+def compile_plan(model: MotionModel | MotionEnsemble) -> MotionPlan:
+    variants = model.variants if isinstance(model, MotionEnsemble) else (model,)
+    size = 3 * len(variants)
+    all_legs = [m.by_action() for m in variants]
     side_block = max(
-        _uses([legs[0].component(c) for c in COMPONENTS]), _uses([legs[2].component(c) for c in COMPONENTS])
+        _uses([legs[side].component(c) for c in COMPONENTS]) for legs in all_legs for side in (0, 2)
     )
-    middle_block = _uses([legs[MIDDLE].component(c) for c in COMPONENTS])
+    middle_block = max(_uses([legs[MIDDLE].component(c) for c in COMPONENTS]) for legs in all_legs)
     offsets = (0, side_block, 0)
     linear: dict[str, dict[int, list[float]]] = {c: {} for c in COMPONENTS}
     normal: dict[str, dict[int, list[float]]] = {c: {} for c in COMPONENTS}
-    base: dict[str, list[float]] = {c: [0.0, 0.0, 0.0] for c in COMPONENTS}
-    for action, leg in enumerate(legs):
-        slot = offsets[action]
-        for c in COMPONENTS:
-            d = leg.component(c)
-            if d.kind == "point":
-                base[c][action] = d.a
-            elif d.kind == "uniform":
-                linear[c].setdefault(slot, [0.0, 0.0, 0.0])[action] = d.b - d.a
-                base[c][action] = d.a
-            elif d.kind == "triangular":
-                linear[c].setdefault(slot, [0.0, 0.0, 0.0])[action] = -d.b
-                linear[c].setdefault(slot + 1, [0.0, 0.0, 0.0])[action] = d.b
-                base[c][action] = d.a
-            else:
-                normal[c].setdefault(slot, [0.0, 0.0, 0.0])[action] = d.b
-                base[c][action] = d.a
-            slot += d.uniforms
+    base: dict[str, list[float]] = {c: [0.0] * size for c in COMPONENTS}
+    for variant, legs in enumerate(all_legs):
+        for action, leg in enumerate(legs):
+            index, slot = 3 * variant + action, offsets[action]
+            for c in COMPONENTS:
+                d = leg.component(c)
+                if d.kind == "point":
+                    base[c][index] = d.a
+                elif d.kind == "uniform":
+                    linear[c].setdefault(slot, [0.0] * size)[index] = d.b - d.a
+                    base[c][index] = d.a
+                elif d.kind == "triangular":
+                    linear[c].setdefault(slot, [0.0] * size)[index] = -d.b
+                    linear[c].setdefault(slot + 1, [0.0] * size)[index] = d.b
+                    base[c][index] = d.a
+                else:
+                    normal[c].setdefault(slot, [0.0] * size)[index] = d.b
+                    base[c][index] = d.a
+                slot += d.uniforms
     parts = {
         c: PartPlan(
             base=tuple(base[c]) if any(base[c]) else None,
             linear=tuple((s, tuple(coef)) for s, coef in sorted(linear[c].items()) if any(coef)),
             normal=tuple((s, tuple(sd)) for s, sd in sorted(normal[c].items()) if any(sd)),
+            size=size,
         )
         for c in COMPONENTS
     }
-    turns_then_moves = any(_maybe_nonzero(leg.pre_turn_deg) and _maybe_nonzero(leg.advance) for leg in legs)
+    turns_then_moves = any(
+        _maybe_nonzero(leg.pre_turn_deg) and _maybe_nonzero(leg.advance) for legs in all_legs for leg in legs
+    )
     return MotionPlan(
         pre=parts["pre_turn_deg"],
         advance=parts["advance"],
@@ -151,6 +166,7 @@ def compile_plan(model: MotionModel) -> MotionPlan:
         heading_after_pre=turns_then_moves,
         heading_at_end=parts["post_turn_deg"].nonzero
         or (parts["pre_turn_deg"].nonzero and not turns_then_moves),
+        variants=len(variants),
     )
 
 

@@ -90,6 +90,7 @@ class SwimmerVectorEnv(gym.vector.VectorEnv):
         self._reward = f64()
         self.steps = np.zeros(n, np.int64)
         self.episode = np.zeros(n, np.int64)
+        self.variant = np.zeros(n, np.int64)  # each env's robot of an ensemble (drawn at its reset)
         self._obs = np.zeros((7, n), np.float32)
         if parallel is None:
             parallel = n >= PARALLEL_MIN_ENVS
@@ -161,7 +162,8 @@ class SwimmerVectorEnv(gym.vector.VectorEnv):
         x, y, a, hx, hy = self.x[s], self.y[s], self.a[s], self.hx[s], self.hy[s]
         d, xt, yt = self.d[s], self.xt[s], self.yt[s]
         us = None if u is None else u[:, s]
-        batch.advance_into(x, y, a, hx, hy, actions[s], us, self._plan, scratch)
+        indices = actions[s] if self._plan.variants == 1 else 3 * self.variant[s] + actions[s]
+        batch.advance_into(x, y, a, hx, hy, indices, us, self._plan, scratch)
         batch.measure_into(x, y, hx, hy, xt, yt, d, self.cos_angle[s], obs[1, s], scratch)
         batch.reward_into(
             x, y, d, self.pre_d[s], self.cos_angle[s], cfg, reward[s], outside[s], at_target[s], scratch
@@ -203,6 +205,7 @@ class SwimmerVectorEnv(gym.vector.VectorEnv):
         "yt",
         "steps",
         "episode",
+        "variant",
         "_obs",
     )
 
@@ -217,6 +220,9 @@ class SwimmerVectorEnv(gym.vector.VectorEnv):
         if state["x"].shape != (self.num_envs,):
             raise ConfigError("state", f"is for {state['x'].shape[0]} envs, this env has {self.num_envs}")
         for name in self._STATE_ARRAYS:
+            if name == "variant" and name not in state:  # a checkpoint from before ensembles
+                self.variant = np.zeros(self.num_envs, np.int64)
+                continue
             setattr(self, name, state[name].copy())
         self._np_random.bit_generator.state = state["rng"]
         self._started = state["started"]
@@ -228,17 +234,20 @@ class SwimmerVectorEnv(gym.vector.VectorEnv):
         cfg = self.config
         k = rows.size
         self._assign_targets(rows, targets, first)
+        plan = self._plan
+        if plan.variants > 1:
+            self.variant[rows] = self._np_random.integers(plan.variants, size=k)
         start = cfg.params.start
         x, y, a = np.full(k, start.x), np.full(k, start.y), np.full(k, start.a)
         hx, hy = np.full(k, self._start_heading[0]), np.full(k, self._start_heading[1])
-        if cfg.reset_mode == "thesis":
-            plan = self._plan  # the middle leg's draws; the side legs' slots are 0
+        if cfg.reset_mode == "thesis":  # the middle leg's draws; the side legs' slots are 0
             u = np.zeros((max(plan.draws_per_step, 1), k))
             if plan.middle_draws:
                 middle = slice(plan.middle_offset, plan.middle_offset + plan.middle_draws)
                 u[middle] = self._np_random.random((plan.middle_draws, k))
             scratch = (np.empty(k), np.empty(k), np.empty(k))
-            batch.advance_into(x, y, a, hx, hy, np.ones(k, np.int64), u, plan, scratch)
+            forward = 3 * self.variant[rows] + 1
+            batch.advance_into(x, y, a, hx, hy, forward, u, plan, scratch)
         xt, yt = self.xt[rows], self.yt[rows]
         d, c, angle = np.empty(k), np.empty(k), np.empty(k)
         batch.measure_into(x, y, hx, hy, xt, yt, d, c, angle, (np.empty(k), np.empty(k), np.empty(k)))

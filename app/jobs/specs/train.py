@@ -28,6 +28,7 @@ from app.jobs.specs.common import (
 )
 from lcn_core.budgets import CHECKPOINT_EVERY, EVAL_EPISODES
 from lcn_core.errors import ConfigError
+from lcn_core.identification.uncertainty import MAX_MODEL_SAMPLES, plausible_models
 from lcn_core.rl.config import DQNConfig, preset_reward, resolve_preset
 from lcn_core.rl.curriculum import (
     CurriculumSpec,
@@ -126,6 +127,14 @@ class TrainSettings(Strict):
         CHECKPOINT_EVERY, ge=1, le=1_000_000_000, description="Env steps between checkpoints."
     )
     model: MotionSetting = None
+    model_samples: int = Field(
+        0,
+        ge=0,
+        le=MAX_MODEL_SAMPLES,
+        description="Train on this many robots drawn from the identified model's 95 % intervals, one "
+        "per episode, so the policy is robust to what the fires have not pinned down (0: the fitted "
+        "model alone). Needs `model` (or `model_run`) from an identification.",
+    )
 
     def plan(self) -> TrainPlan:
         """The DQN config and the curriculum, or a ConfigError naming the setting."""
@@ -151,7 +160,13 @@ class TrainSettings(Strict):
             curriculum = with_reward(curriculum, self.reward)
         curriculum = self._with_stage_overrides(curriculum)
         motion = motion_model(self.model)
-        if motion is not None:  # every stage trains for this robot
+        if self.model_samples:
+            if self.model is None:
+                raise ConfigError(
+                    "model_samples", "needs a model from an identification (model or model_run)"
+                )
+            motion = plausible_models(self.model, self.model_samples, seed=self.seed)
+        if motion is not None:  # every stage trains for this robot (or these)
             curriculum = with_motion(curriculum, motion)
         for stage in curriculum.stages:
             stage.criteria()  # budgets validated now, not in the worker
