@@ -11,9 +11,10 @@ Then (unless ``--skip-training``), for each truth, the controllers a lab could d
 measured on the truth itself (the twin's hidden robot) at 20 and 50 steps: the ``fast`` preset
 trained on the model identified from the 300 fires, the same training on the true model, the
 oracle's ceiling and its controller on the identified model, the best greedy threshold, and the
-``fast`` policy trained on the thesis's model. Goal: the identified model's policy within 2 pp of
-the true model's and of the identified ceiling, and above the greedy rule and the thesis-model
-policy wherever they fall short of it.
+``fast`` policy trained on the thesis's model; and the same training on 16 plausible robots drawn
+from the fit's intervals (``model_samples``, one robot per episode). Goal: the identified model's
+policy within 2 pp of the true model's and of the identified ceiling, and above the greedy rule
+and the thesis-model policy wherever they fall short of it.
 
 Prints tables and a final JSON line ``{"coverage": {truth: share, ...}, "overall": share,
 "policies": {truth: {controller: {"20": rate, "50": rate}}}, ...}``.
@@ -34,6 +35,7 @@ from lcn_core.identification.fires import Fire
 from lcn_core.identification.fit import identify
 from lcn_core.sim.motion import COMPONENTS, LEGS, MotionModel, normal_model
 
+ROBUST_SAMPLES = 16  # plausible robots drawn from the fit's intervals (the Identify page's choice)
 SIDE_STILL = {"advance": (0.0, 0.0), "post_turn_deg": (0.0, 0.0)}
 TRUTHS = {
     "drift -25 on forward": normal_model(
@@ -86,13 +88,15 @@ def coverage(truth: MotionModel, fires: list[Fire]) -> tuple[int, int]:
     return held, total
 
 
-def trained_policy(model: MotionModel | None, out: Path) -> Any:
-    """The ``fast`` preset trained through the product's path (a training spec), its best policy."""
+def trained_policy(model: MotionModel | dict | None, out: Path, model_samples: int = 0) -> Any:
+    """The ``fast`` preset trained through the product's path (a training spec), its best policy;
+    ``model`` a model or an identified model's JSON (with intervals, for ``model_samples``)."""
     from app.jobs.specs import TrainSpec
     from app.jobs.train import train
     from lcn_core.rl.policies import load_policy
 
-    spec = TrainSpec(preset="fast", model=None if model is None else model.to_dict(), seed=0)
+    data = model.to_dict() if isinstance(model, MotionModel) else model
+    spec = TrainSpec(preset="fast", model=data, model_samples=model_samples, seed=0)
     train(spec, out)
     return load_policy(out / "policy_best.pt")
 
@@ -112,12 +116,15 @@ def compare_controllers(episodes: int, work: Path) -> dict[str, dict[str, dict[s
     thesis_policy = trained_policy(None, work / "thesis")
     table = {}
     for index, (name, truth) in enumerate(TRUTHS.items()):
-        identified = identify(simulated_fires(truth, 300, np.random.default_rng(100 + index))).model
+        found = identify(simulated_fires(truth, 300, np.random.default_rng(100 + index)))
+        identified = found.model
         starts, _ = SwimmerVectorEnv(num_envs=episodes, stage=4, model=truth).reset(seed=7)
+        robust = trained_policy(found.model_dict(), work / f"robust-{index}", ROBUST_SAMPLES)
         rows = {
             "identified model, fast": success(
                 trained_policy(identified, work / f"id-{index}"), truth, episodes
             ),
+            f"identified, robust ({ROBUST_SAMPLES} plausible)": success(robust, truth, episodes),
             "true model, fast": success(trained_policy(truth, work / f"true-{index}"), truth, episodes),
         }
         ceiling, controller = {}, {}

@@ -344,5 +344,9 @@ def test_identify_a_robot_from_a_csv_and_train_on_it(page, tmp_path):
     assert page.locator(".ident-hist").count() == 9
     expect(page.locator("#ident-result .notice[data-kind=warning]").first).to_contain_text("not determined")
     page.screenshot(path=str(tmp_path / "identify.png"))
+    page.locator("#ident-robust").check()  # robust: 16 robots drawn from the intervals
     page.get_by_role("button", name="Train on this model").click()
     expect(page).to_have_url(re.compile(r"#/run/\d+"), timeout=30_000)
+    run_id = int(page.url.rsplit("/", 1)[1])
+    run = page.evaluate(f"fetch('/api/runs/{run_id}').then(r => r.json())")
+    assert run["config"]["model_samples"] == 16 and run["name"].endswith("robust")

@@ -8,6 +8,7 @@ import { clear, el, fmtNumber, notice, statusBadge } from "../dom.js";
 const FINISHED = new Set(["succeeded", "failed", "cancelled", "interrupted"]);
 const PARTS = { pre_turn_deg: "turn before (deg)", advance: "advance (units)", post_turn_deg: "turn after (deg)" };
 const LEGS = ["left", "middle", "right"];
+const ROBUST_SAMPLES = 16;
 const COLUMNS = ["leg", "x0", "y0", "a0", "x1", "y1", "a1"];
 
 // A lab's CSV as the API's fires; a bad row is named with its line, as `lcn identify` does.
@@ -117,14 +118,18 @@ async function follow(box, runId, info) {
     if (!FINISHED.has(run.status)) { box.append(el("p", { class: "muted" }, "Fitting…")); await new Promise((r) => setTimeout(r, 800)); continue; }
     if (run.status !== "succeeded") return;
     const train = el("button", { type: "button", id: "ident-train" }, "Train on this model");
+    // robust: each episode moves by one of 16 robots drawn from the fit's intervals
+    const robust = el("input", { type: "checkbox", id: "ident-robust" });
     train.addEventListener("click", async () => {
       train.disabled = true;
+      const body = { preset: "fast", model_run: run.id, name: `fast on identification ${run.id}` };
+      if (robust.checked) Object.assign(body, { model_samples: ROBUST_SAMPLES, name: `${body.name}, robust` });
       try {
-        const launched = await post("/api/runs", { preset: "fast", model_run: run.id, name: `fast on identification ${run.id}` });
+        const launched = await post("/api/runs", body);
         location.hash = `#/run/${launched.id}`;
       } catch (error) { info.show(error.message, "error"); train.disabled = false; }
     });
-    box.append(train);
+    box.append(el("p", {}, train, " ", el("label", {}, robust, ` robust: train on ${ROBUST_SAMPLES} plausible robots drawn from the intervals`)));
     showFit(box, result);
     info.show("");
     return;
