@@ -367,3 +367,64 @@ def test_a_hardware_rig_can_see_through_the_vision_link():
         controller.close()
         for server in servers:
             server.close()
+
+
+def _thesis_controller(listener: socket.socket, requests: int) -> list[tuple[float, ...]]:
+    """The MATLAB controller's side, as the thesis's listing does it: for each pose, wait for the
+    vision program's connection, write ``send``, read 8 doubles, close the connection."""
+    replies = []
+    for _ in range(requests):
+        connection, _ = listener.accept()
+        with connection:
+            connection.settimeout(20)
+            connection.sendall(b"send")
+            data = b""
+            while len(data) < REPLY.size:
+                chunk = connection.recv(REPLY.size - len(data))
+                assert chunk, "the vision program closed before its reply"
+                data += chunk
+            replies.append(REPLY.unpack(data))
+    return replies
+
+
+def test_lcn_vision_link_answers_a_thesis_style_controller_over_a_real_socket():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from lcn_core.vision.synthetic import WanderingRobot
+
+    listener = socket.create_server(("127.0.0.1", 0))
+    listener.settimeout(60)
+    port = listener.getsockname()[1]
+    command = [sys.executable, "-m", "app.cli", "vision", "link", "--connect", f"127.0.0.1:{port}"]
+    repo = Path(__file__).resolve().parent.parent
+    link = subprocess.Popen(
+        [*command, "--synthetic", "--answers", "3"], cwd=repo, stdout=subprocess.PIPE, text=True
+    )
+    try:
+        replies = _thesis_controller(listener, 3)  # three requests, three connections
+        assert link.wait(timeout=30) == 0
+    finally:
+        link.kill()
+        listener.close()
+    out = link.stdout.read()
+    assert f"answering the controller at 127.0.0.1:{port}" in out and "3 requests answered" in out
+    robot, robot_shape = WanderingRobot(), SyntheticCamera().shape
+    for xl, yl, x, y, xr, yr, angle, check in replies:
+        assert check == 99.0
+        assert math.dist((x, y), robot.centre_mm) == pytest.approx(robot.radius_mm, abs=0.2)  # on its circle
+        left, _, right = robot_shape.legs(x, y, angle)  # the side legs where the body puts them
+        assert math.dist((xl, yl), left) < 0.2 and math.dist((xr, yr), right) < 0.2
+    for bad, message in [
+        (["--connect", "4000", "--synthetic"], "connect: must be HOST:PORT"),
+        (["--connect", "127.0.0.1:70000", "--synthetic"], "connect port: must be"),
+        (["--connect", "127.0.0.1:4000", "--camera", "0"], "calibration: --camera needs --calibration"),
+    ]:
+        refused = subprocess.run(
+            [sys.executable, "-m", "app.cli", "vision", "link", *bad],
+            cwd=repo,
+            capture_output=True,
+            text=True,
+        )
+        assert refused.returncode == 2 and message in refused.stderr, refused.stderr

@@ -1,5 +1,5 @@
-"""``lcn emulator`` (a device emulator as a TCP server), ``lcn vision calibrate`` (the camera
-from the dot grid) and ``lcn console`` (fire legs by hand from the terminal)."""
+"""``lcn emulator`` (a device emulator as a TCP server) and ``lcn console`` (fire legs by hand
+from the terminal)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,6 @@ import argparse
 import os
 
 from lcn_core.errors import ConfigError, require_int, require_range
-from lcn_core.workspace import GRID_PITCH_MM
 
 EMULATED_DEVICES = ("kdc101", "sc10", "line")
 
@@ -23,27 +22,6 @@ def add(commands: argparse._SubParsersAction) -> None:
         "--port", type=int, default=4101, help="TCP port; the driver opens socket://HOST:PORT"
     )
     emulator.set_defaults(run=run_emulator)
-
-    vision = commands.add_parser(
-        "vision", help="camera calibration from the dot grid (images or a live camera)"
-    )
-    vision.add_argument("action", choices=("calibrate",))
-    vision.add_argument("--images", nargs="*", default=[], help="image files of the dot grid")
-    vision.add_argument("--camera", help="a camera index or device to grab frames from instead")
-    vision.add_argument("--frames", type=int, default=5, help="frames to grab from --camera")
-    vision.add_argument("--columns", type=int, default=6, help="dots per row of the grid")
-    vision.add_argument("--rows", type=int, default=5, help="rows of dots")
-    vision.add_argument("--pitch", type=float, default=GRID_PITCH_MM, help="dot spacing, mm")
-    vision.add_argument(
-        "--origin",
-        type=float,
-        nargs=2,
-        default=(0.0, 0.0),
-        metavar=("X", "Y"),
-        help="workspace mm of the bottom-left dot",
-    )
-    vision.add_argument("--out", default="calibration.json", help="where to save the calibration (JSON)")
-    vision.set_defaults(run=run_vision)
 
     console = commands.add_parser(
         "console", help="fire legs by hand from the terminal (keys 1, 2, 3; space = e-stop)"
@@ -85,38 +63,6 @@ def run_emulator(args: argparse.Namespace) -> int:
         pass
     finally:
         server.close()
-    return 0
-
-
-def run_vision(args: argparse.Namespace) -> int:
-    import cv2
-
-    from lcn_core.vision.calibration import calibrate
-    from lcn_core.vision.sources import OpenCVSource, grab
-
-    if args.camera is not None:
-        source = OpenCVSource(int(args.camera) if args.camera.isdigit() else args.camera)
-        try:
-            images = grab(source, args.frames)
-        finally:
-            source.close()
-    else:
-        images = []
-        for path in args.images:
-            image = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
-            if image is None:
-                raise ConfigError("images", f"{path} is not an image OpenCV can read")
-            images.append(image)
-    if not images:
-        raise ConfigError("images", "give --images FILE ... or --camera INDEX")
-    calibration = calibrate(images, (args.columns, args.rows), args.pitch, origin_mm=tuple(args.origin))
-    calibration.save(args.out)
-    print(
-        f"calibrated from {len(images)} image(s): "
-        f"reprojection error {calibration.reprojection_error_px:.3f} px, "
-        f"{calibration.px_per_mm():.3f} px/mm at the centre, radial k1 {calibration.distortion[0]:+.4f}"
-    )
-    print(f"saved to {args.out}")
     return 0
 
 

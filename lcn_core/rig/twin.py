@@ -108,11 +108,9 @@ class SimulatedRig(Rig):
         self.shape = camera.shape if camera is not None else RobotShape()  # where the legs are, in mm
         self.camera, self.tracker, self.last_track = camera, None, None
         if camera is not None:
-            from lcn_core.vision.calibration import calibrate
-            from lcn_core.vision.tracking import Tracker
+            from lcn_core.vision.tracking import synthetic_tracker
 
-            grid, dots = camera.render_grid()
-            self.tracker = Tracker(calibrate([grid], origin_mm=tuple(dots[-6])), shape=camera.shape)
+            self.tracker = synthetic_tracker(camera)
 
     @property
     def stage(self) -> int:

@@ -217,3 +217,20 @@ class SyntheticSource:
         image = self.camera.render(pose, self.target_of())
         self.index += 1
         return Frame(image, time.monotonic(), self.index)
+
+
+@dataclass(frozen=True)
+class WanderingRobot:
+    """A robot that swims slowly round a circle in the camera's view: something for a dry run
+    of the vision program to track (``lcn vision link --synthetic``)."""
+
+    centre_mm: tuple[float, float] = (45.0, 35.0)
+    radius_mm: float = 5.0
+    period_s: float = 60.0
+
+    def pose(self, t: float) -> tuple[float, float, float]:
+        """(x mm, y mm, heading deg) at ``t`` seconds: heading along the circle."""
+        phase = 2.0 * math.pi * t / self.period_s
+        x = self.centre_mm[0] + self.radius_mm * math.cos(phase)
+        y = self.centre_mm[1] + self.radius_mm * math.sin(phase)
+        return x, y, math.degrees(phase)

@@ -260,3 +260,12 @@ def tracked_pose_source(source: object, tracker: Tracker, timeout_s: float = 1.0
         return tracker.track(frame.image, timestamp=exposed).pose
 
     return pose
+
+
+def synthetic_tracker(camera) -> Tracker:
+    """A tracker for a :class:`~lcn_core.vision.synthetic.SyntheticCamera`, calibrated on the
+    camera's own dot grid (the twin's camera and ``lcn vision link --synthetic``)."""
+    from lcn_core.vision.calibration import calibrate
+
+    grid, dots = camera.render_grid()
+    return Tracker(calibrate([grid], origin_mm=tuple(dots[-6])), shape=camera.shape)
