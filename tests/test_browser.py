@@ -106,19 +106,44 @@ def test_launch_a_short_curriculum_and_watch_it_live(page, rest):
     form.get_by_role("button", name="Launch").click()
     page.wait_for_url(re.compile(r"#/run/\d+$"))
     run_id = int(page.url.rsplit("/", 1)[1])
-    # episodes arrive over server-sent events while the run trains: the counter says "(live)"
+    # episodes arrive over server-sent events while the run trains: the counter says "(live)" while it runs
     expect(page.locator("#live-count")).to_contain_text("(live)", timeout=90_000)
-    expect(page.locator("#episodes tbody tr").first).to_be_visible()
+    expect(page.locator("#episodes tbody tr").first).to_be_visible(timeout=90_000)
     assert page.locator("#curves canvas").count() >= 1
-    first = int(page.locator("#live-count").inner_text().split()[0])
+    first = int(page.locator("#live-count").inner_text().split()[0].replace(",", ""))
     page.wait_for_function(
-        f"parseInt(document.querySelector('#live-count').textContent) > {first}", timeout=60_000
+        f"parseInt(document.querySelector('#live-count').textContent.replace(/,/g, '')) > {first}",
+        timeout=60_000,
     )
     assert rest.call("GET", f"/api/runs/{run_id}")["status"] == "running"
+    # the run card counts live, as the chart does
+    count = lambda selector: int(page.locator(selector).inner_text().split()[0].replace(",", ""))  # noqa: E731
+    shown = count("#fact-episodes")
+    assert shown >= first and count("#fact-env-steps") > 0
+    page.wait_for_function(
+        f"parseInt(document.querySelector('#fact-episodes').textContent.replace(/,/g, '')) > {shown}",
+        timeout=60_000,
+    )
+    # smoothing: a rolling mean of 50 episodes by default, none at the slider's left end
+    drawn = "(i) => document.querySelector('#curves').trainingChart.plot.data[i]"
+    raw, smooth = page.evaluate(f"[({drawn})(1), ({drawn})(2)]")
+    assert len(raw) == len(smooth) > 50 and raw != smooth
+    assert max(smooth[50:]) - min(smooth[50:]) < max(raw[50:]) - min(raw[50:])  # smoother than raw
+    page.locator("#curves-smoothing").fill("0")
+    expect(page.locator("#curves-smoothing-value")).to_have_text("none")
+    raw, smooth = page.evaluate(f"[({drawn})(1), ({drawn})(2)]")
+    assert smooth[: len(raw) - 5] == raw[: len(raw) - 5]  # (the live tail may have grown between reads)
+    success = page.evaluate(f"({drawn})(3)")
+    assert all(v is None or 0.0 <= v <= 1.0 for v in success)  # the rolling success rate
+    page.locator("#curves-x").select_option("env_steps")
+    steps = page.evaluate(f"({drawn})(0)")
+    assert steps == sorted(steps) and steps[-1] > len(steps)  # env steps, not episode numbers
     page.get_by_role("button", name="Cancel").click()
     expect(page.locator("h1 .badge")).to_have_text(re.compile("cancel"), timeout=60_000)
     final = rest.wait_run(run_id)
     assert final["status"] in ("cancelled", "interrupted") and final["episode_count"] > first
+    expect(page.locator("#live-count")).not_to_contain_text("(live)")  # the label is true once it ended
+    assert count("#fact-episodes") == final["episode_count"]
     expect(page.get_by_role("button", name="Resume from checkpoint")).to_be_visible()
 
 
@@ -258,6 +283,14 @@ def test_compare_two_runs(page, rest):
     assert any(row.startswith("seed") and "3" in row and "4" in row for row in rows)
     assert not any("gamma" in row for row in rows)  # the same in both: not shown
     assert page.locator("#compare-chart canvas").count() >= 1
+    # the same smoothing and x axis as a run's curves
+    drawn = "(i) => document.querySelector('#compare-chart').compareChart.data[i]"
+    smooth = page.evaluate(f"({drawn})(1)")
+    page.locator("#compare-reward-smoothing").fill("0")
+    assert page.evaluate(f"({drawn})(1)") != smooth
+    page.locator("#compare-reward-x").select_option("env_steps")
+    x = page.evaluate(f"({drawn})(0)")
+    assert x == sorted(x) and x[-1] > 30  # env steps of 30-episode runs
     expect(page.locator("#compare-summary")).to_contain_text("compare 3")
 
 

@@ -3,7 +3,7 @@
 
 import { get, query } from "../api.js";
 import { el, fmtRate, statusBadge } from "../dom.js";
-import { compareChart } from "../charts.js";
+import { CompareChart } from "../charts.js";
 
 export function flatten(value, prefix = "", out = {}) {
   if (value && typeof value === "object" && !Array.isArray(value)) {
@@ -24,7 +24,7 @@ export async function render(root, _args, params) {
   }
   const runs = await Promise.all(ids.map(async (id) => {
     const [detail, series] = await Promise.all([get(`/api/runs/${id}`), get(`/api/runs/${id}/episodes${query({ max_points: 1000 })}`)]);
-    return { ...detail, episodes: series.episodes };
+    return { ...detail, episodes: series.episodes, bucket: series.bucket };
   }));
   const flat = runs.map((r) => flatten(r.config));
   const keys = [...new Set(flat.flatMap((f) => Object.keys(f)))].sort();
@@ -48,6 +48,9 @@ export async function render(root, _args, params) {
         el("thead", {}, el("tr", {}, el("th", {}, "Setting"), runs.map((r) => el("th", {}, `#${r.id}`)))),
         el("tbody", {}, differing.map((k) => el("tr", {}, el("td", {}, k), flat.map((f) => el("td", { class: "changed" }, JSON.stringify(f[k]) ?? "–"))))))
       : el("p", {}, "The runs have the same settings."));
-  const plots = [compareChart(chartBox, runs), compareChart(successBox, runs, "success", "Success (average of last 5)")];
+  const plots = [
+    new CompareChart(chartBox, runs, "episode_return", "Reward (rolling mean)", "compare-reward"),
+    new CompareChart(successBox, runs, "success", "Success rate (rolling)", "compare-success"),
+  ];
   return () => plots.forEach((p) => p.destroy());
 }

@@ -9,11 +9,15 @@ const LIVE = new Set(["queued", "running"]);
 const RESUMABLE = new Set(["failed", "cancelled", "interrupted"]);
 const PLOT_POINTS = 2000;
 
+const fmtCount = (n) => Number(n).toLocaleString("en-US");
+
 function facts(run) {
   const rows = [
     ["Kind", run.kind], ["Status", statusBadge(run.status)], ["Created", fmtTime(run.created_at)],
     ["Started", fmtTime(run.started_at)], ["Finished", fmtTime(run.finished_at)],
-    ["Episodes", run.episode_count], ["Version", `${run.package_version}${run.git_commit ? ` (${run.git_commit.slice(0, 8)})` : ""}`],
+    ["Episodes", el("span", { id: "fact-episodes" }, fmtCount(run.episode_count))],
+    ["Env steps", el("span", { id: "fact-env-steps" }, fmtCount(run.last_episode?.env_steps ?? 0))],
+    ["Version", `${run.package_version}${run.git_commit ? ` (${run.git_commit.slice(0, 8)})` : ""}`],
   ];
   if (run.parent_id) rows.push(["Sweep", el("a", { href: `#/sweep/${run.parent_id}` }, `#${run.parent_id}`)]);
   if (run.resumed_from_id) rows.push(["Resumed from", el("a", { href: `#/run/${run.resumed_from_id}` }, `#${run.resumed_from_id}`)]);
@@ -93,18 +97,28 @@ export async function render(root, args) {
 
   // curves: what exists now (averaged if long), then every new episode over server-sent events
   const series = await get(`/api/runs/${runId}/episodes${query({ max_points: PLOT_POINTS })}`);
-  const chart = new TrainingChart(chartBox, series.bucket > 1 ? `Training (${series.bucket} episodes per point)` : "Training");
-  chart.append(series.episodes);
+  const chart = new TrainingChart(chartBox, series.bucket > 1 ? `Training (first ${fmtCount(series.total)} episodes ${series.bucket} to a point)` : "Training");
+  chart.append(series.episodes, series.bucket);
   let recent = series.episodes.slice(-15);
   clear(episodesBox, episodesTable(recent));
-  live.textContent = `${series.total} episodes`;
+  // the counts the page shows, live while the run is (the card's and the chart's are the same)
+  const counts = () => {
+    const episodes = Math.max(chart.episodes, run.episode_count);
+    live.textContent = `${fmtCount(episodes)} episodes${LIVE.has(run.status) ? " (live)" : ""}`;
+    const shown = document.getElementById("fact-episodes");
+    if (shown) shown.textContent = fmtCount(episodes);
+    const steps = document.getElementById("fact-env-steps");
+    if (steps && chart.envSteps) steps.textContent = fmtCount(Math.max(chart.envSteps, run.last_episode?.env_steps ?? 0));
+  };
+  const refreshAll = () => refresh().then(counts).catch((e) => info.error(e));
+  counts();
   let source = null;
   if (LIVE.has(run.status) || series.total === 0) {
     source = new EventSource(`/api/runs/${runId}/events${query({ since: series.end })}`);
     let pending = [];
     source.addEventListener("episode", (event) => { pending.push(JSON.parse(event.data)); });
-    source.addEventListener("status", () => refresh().catch((e) => info.error(e)));
-    source.addEventListener("end", () => { source.close(); refresh().catch((e) => info.error(e)); });
+    source.addEventListener("status", refreshAll);
+    source.addEventListener("end", () => { source.close(); refreshAll(); });
     source.onerror = () => info.show("Live updates interrupted; reconnecting…");
     const flush = setInterval(() => {
       if (!pending.length) return;
@@ -112,7 +126,7 @@ export async function render(root, args) {
       recent = recent.concat(pending).slice(-15);
       pending = [];
       clear(episodesBox, episodesTable(recent));
-      live.textContent = `${chart.points} episodes (live)`;
+      counts();
     }, 250);
     source.flushTimer = flush;
   }
