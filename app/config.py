@@ -9,9 +9,10 @@ variables, a ``.env`` file in the working folder, then the TOML file named by ``
 from __future__ import annotations
 
 import ipaddress
+import json
 import os
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import (
@@ -173,6 +174,13 @@ class Settings(BaseSettings):
     def run_dir(self, run_id: int) -> Path:
         """A run's folder (policies, checkpoints, history, log): the one place it is spelled."""
         return Path(self.data_dir) / "runs" / f"run-{run_id}"
+
+    def run_summary(self, run_id: int) -> dict[str, Any] | None:
+        """The run's ``summary.json`` (what its job kept of the result), or None before it has one."""
+        try:
+            return json.loads((self.run_dir(run_id) / "summary.json").read_text())
+        except (OSError, ValueError):
+            return None
 
     def is_loopback(self) -> bool:
         if self.host in LOOPBACK_NAMES:

@@ -212,6 +212,10 @@ def test_analyse_an_uploaded_video_through_the_api(api, tmp_path):
     plot = api.get(downloads["plot"])
     assert plot.status_code == 200 and plot.content[:4] == b"\x89PNG"
     assert api.get(downloads["angles"]).text.startswith("frame,time_s,angle_deg,found")
+    report = api.get(f"/api/runs/{run['id']}/report")  # the lab notebook's page: the curve and the fit
+    assert report.status_code == 200 and report.headers["content-type"].startswith("text/html")
+    assert 'aria-label="Strip angle"' in report.text and "fitted model" in report.text
+    assert "lit_rate_deg_s" in report.text and "<script" not in report.text
 
 
 def test_bad_uploads_are_refused_and_a_short_series_fails_in_words(api):

@@ -292,6 +292,20 @@ def test_compare_two_runs(page, rest):
     x = page.evaluate(f"({drawn})(0)")
     assert x == sorted(x) and x[-1] > 30  # env steps of 30-episode runs
     expect(page.locator("#compare-summary")).to_contain_text("compare 3")
+    # a run's report for the lab notebook: its figures drawn, nothing fetched from elsewhere
+    page.goto(page.url.split("#")[0] + f"#/run/{ids[0]}")
+    fetched: list[str] = []
+    page.context.on("request", lambda request: fetched.append(request.url))
+    with page.expect_popup() as opened:
+        page.locator("#run-report").click()
+    report = opened.value
+    report.wait_for_load_state()
+    expect(report.get_by_role("heading", name=f"Run #{ids[0]}: compare 3")).to_be_visible()
+    figures = report.locator("svg.figure")
+    assert figures.count() >= 3  # two training curves and a recorded episode
+    assert all(figures.nth(i).bounding_box()["width"] > 200 for i in range(figures.count()))
+    assert not [url for url in fetched if not url.startswith(page.url.split("#")[0].rstrip("/"))]
+    report.close()
 
 
 def test_launch_a_sweep_and_rank_its_children(page, rest):

@@ -31,9 +31,10 @@ from app.api.deps import AppSettings, Registry, RunId, Runner, visible_run
 from app.api.errors import Invalid, NotFound, responses
 from app.api.schemas.analyses import AnalysisLaunch, AnalysisOut, UploadOut
 from app.api.schemas.runs import RunOut
-from app.api.views import run_out, run_summary
+from app.api.views import run_out
 from app.config import Settings
 from app.db import repository
+from app.jobs import analysis
 from lcn_core.errors import ConfigError
 from lcn_core.vision import bending
 
@@ -176,21 +177,8 @@ async def get_analysis(run_id: RunId, session: Registry, settings: AppSettings) 
     """The run, its request, the angle series, the figures and the fitted model with its curve
     (null until the job has finished)."""
     run = visible_run(session, run_id, kind="analysis")
-    summary = (run_summary(settings, run_id) or {}).get("analysis")
-    series = curve = None
-    angles = settings.run_dir(run_id) / "angles.csv"
-    if angles.is_file():
-        measured = bending.AngleSeries.read_csv(angles)
-        series = {
-            "time_s": measured.time_s.tolist(),
-            "angle_deg": [
-                None if not ok else float(a) for a, ok in zip(measured.angle_deg, measured.found, strict=True)
-            ],
-            "found": measured.found.tolist(),
-        }
-        if summary and summary.get("model"):
-            model = bending.StripModel(**summary["model"]["parameters"])
-            curve = model.angle(measured.time_s, summary["model"]["schedule"]).tolist()
+    summary = (settings.run_summary(run_id) or {}).get("analysis")
+    series, curve = analysis.stored_curves(settings.run_dir(run_id), summary)
     return AnalysisOut(
         run=run_out(run),
         request=run.config,

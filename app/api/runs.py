@@ -8,7 +8,8 @@ from typing import Annotated, Any
 
 import orjson
 from fastapi import APIRouter, Header, Query, Request, Response
-from fastapi.responses import StreamingResponse
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import HTMLResponse, StreamingResponse
 from sqlalchemy.orm import Session
 
 from app.api import events
@@ -30,7 +31,7 @@ from app.api.schemas.runs import (
     Validation,
 )
 from app.api.trajectories import summaries, trajectory_out
-from app.api.views import artifact_out, episode_out, run_out, run_page, run_summary
+from app.api.views import artifact_out, episode_out, run_out, run_page
 from app.config import Settings
 from app.db import repository
 from app.jobs.specs import TrainSpec
@@ -103,12 +104,28 @@ async def get_run(run_id: RunId, session: Registry, settings: AppSettings, cache
             evaluations=[
                 EvaluationResultOut.model_validate(e) for e in repository.evaluations_of(session, run_id)
             ],
-            summary=run_summary(settings, run_id),
+            summary=settings.run_summary(run_id),
             trajectories=summaries(session, run_id),
         )
         body = detail.model_dump_json().encode()
         cache.put(run_id, "detail", run.status, body)
     return Response(body, media_type="application/json")
+
+
+@router.get(
+    "/{run_id}/report",
+    response_class=HTMLResponse,
+    responses={200: {"content": {"text/html": {}}, "description": "the report"}, **responses(404)},
+)
+async def get_report(run_id: RunId, session: Registry, settings: AppSettings) -> HTMLResponse:
+    """The run as one self-contained HTML page for the lab notebook (figures inline, no network):
+    settings, version, the model it trained on, curves, evaluations with the oracle's ceiling,
+    recorded episodes; an analysis's angle curve and fit (``lcn report`` writes the same)."""
+    from app.reports.run_report import run_report
+
+    run = visible_run(session, run_id)
+    page = await run_in_threadpool(run_report, session, settings, run)  # the ceilings take a moment
+    return HTMLResponse(page, headers={"Content-Disposition": f'inline; filename="run-{run_id}-report.html"'})
 
 
 @router.get("/{run_id}/episodes", response_model=EpisodeSeries, responses=responses(404, 422))

@@ -6,11 +6,9 @@ through these functions, so no router needs to import another.
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 from app.api.schemas.runs import ArtifactOut, RunListItem, RunOut, RunPage
-from app.config import Settings
 from app.db import repository
 from app.db.models import Artifact, EpisodeMetric, Run
 
@@ -51,11 +49,3 @@ def list_item(run: Run, stage: int | None, success_rate: float | None) -> RunLis
     if stage is None and isinstance(run.config.get("stage"), int):
         stage = run.config["stage"]
     return RunListItem(**run_out(run).model_dump(), stage=stage, success_rate=success_rate)
-
-
-def run_summary(settings: Settings, run_id: int) -> dict[str, Any] | None:
-    path = settings.run_dir(run_id) / "summary.json"
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None

@@ -1,4 +1,5 @@
-"""``lcn db`` (the registry's schema) and ``lcn runs`` (list the runs, show one)."""
+"""``lcn db`` (the registry's schema), ``lcn runs`` (list the runs, show one) and ``lcn report``
+(a run as one HTML page for the lab notebook)."""
 
 from __future__ import annotations
 
@@ -23,6 +24,13 @@ def add(commands: argparse._SubParsersAction) -> None:
     show = actions.add_parser("show", help="one run in full")
     show.add_argument("run_id", type=int)
     runs.set_defaults(run=run_runs)
+
+    report = commands.add_parser(
+        "report", help="a run as one self-contained HTML page (settings, curves, evaluations, episodes)"
+    )
+    report.add_argument("run_id", type=int, metavar="RUN")
+    report.add_argument("--out", help="where to write it (default run-RUN-report.html)")
+    report.set_defaults(run=run_report)
 
 
 def run_db(args: argparse.Namespace) -> int:
@@ -79,4 +87,25 @@ def run_runs(args: argparse.Namespace) -> int:
                 f"success@{evaluation.max_steps} {evaluation.success_rate:.2%} "
                 f"[{evaluation.ci_low:.2%}, {evaluation.ci_high:.2%}] over {evaluation.episodes:,} episodes"
             )
+    return 0
+
+
+def run_report(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from app.config import Settings
+    from app.db import repository
+    from app.db.session import open_registry
+    from app.reports.run_report import run_report as report
+
+    settings = Settings()
+    _, factory = open_registry(settings)
+    with factory.begin() as session:
+        run = repository.get_run(session, args.run_id)
+        if run is None or run.deleted_at is not None:
+            raise ConfigError("run", f"no run {args.run_id} in the registry (lcn runs list)")
+        page = report(session, settings, run)
+    out = Path(args.out or f"run-{args.run_id}-report.html")
+    out.write_text(page)
+    print(f"run {args.run_id}'s report is in {out} ({len(page) / 1024:.0f} KiB, self-contained)")
     return 0

@@ -49,3 +49,24 @@ def analyse(settings: AnalysisSettings, series: bending.AngleSeries) -> Analysis
         schedule = [(figures.light_on_s, figures.light_off_s)]
         fit = bending.fit_model(series, schedule, contact=settings.contact)
     return Analysis(series, figures, fit)
+
+
+def stored_curves(run_dir: Path, summary: dict | None) -> tuple[dict | None, list[float] | None]:
+    """A finished analysis's angle series (``angles.csv``: time, angle or None where the strip
+    was not found) and its fitted model's curve at the same times, for the API and the report."""
+    angles = run_dir / "angles.csv"
+    if not angles.is_file():
+        return None, None
+    measured = bending.AngleSeries.read_csv(angles)
+    series = {
+        "time_s": measured.time_s.tolist(),
+        "angle_deg": [
+            None if not ok else float(a) for a, ok in zip(measured.angle_deg, measured.found, strict=True)
+        ],
+        "found": measured.found.tolist(),
+    }
+    curve = None
+    if summary and summary.get("model"):
+        model = bending.StripModel(**summary["model"]["parameters"])
+        curve = model.angle(measured.time_s, summary["model"]["schedule"]).tolist()
+    return series, curve

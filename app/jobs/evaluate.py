@@ -11,6 +11,7 @@ from app.jobs.specs import EvaluateSettings
 from app.jobs.specs.common import motion_model
 from lcn_core.rl.evaluation import EvalResult, evaluate, record_trajectory
 from lcn_core.rl.policies import resolve_policy
+from lcn_core.sim.motion import MotionModel
 
 
 def env_settings(spec: EvaluateSettings) -> dict[str, Any]:
@@ -38,18 +39,34 @@ def results(spec: EvaluateSettings, policy: str) -> Iterator[EvalResult]:
 def ceiling(spec: EvaluateSettings, limit: int) -> float | None:
     """The oracle's success ceiling within ``limit`` steps on the spec's motion model (on its
     episodes' first observations), reported beside an evaluation on that model; None without one."""
-    from lcn_core.rl.oracle import Oracle, OracleSpec
-    from lcn_core.sim.vector_env import SwimmerVectorEnv
-
     model = motion_model(spec.model)
     if model is None:
         return None
-    starts, _ = SwimmerVectorEnv(
-        num_envs=spec.episodes, stage=spec.stage, target=spec.env_target(), model=model
-    ).reset(seed=spec.seed)
-    oracle = Oracle(
-        OracleSpec(stage=spec.stage, horizon=limit, forward_noise=spec.forward_noise), model=model
+    return oracle_ceiling(
+        spec.stage, spec.env_target(), spec.forward_noise, model, spec.episodes, spec.seed, limit
     )
+
+
+def oracle_ceiling(
+    stage: int,
+    target: Any,
+    forward_noise: str,
+    model: MotionModel | None,
+    episodes: int,
+    seed: int,
+    limit: int,
+) -> float:
+    """The best success any controller can reach within ``limit`` steps from the first
+    observations of ``episodes`` episodes (seed ``seed``) of this environment (``model`` None:
+    the stage's thesis noise)."""
+    from lcn_core.rl.oracle import Oracle, OracleSpec
+    from lcn_core.sim.vector_env import SwimmerVectorEnv
+
+    env = SwimmerVectorEnv(
+        num_envs=episodes, stage=stage, target=target, forward_noise=forward_noise, model=model
+    )
+    starts, _ = env.reset(seed=seed)
+    oracle = Oracle(OracleSpec(stage=stage, horizon=limit, forward_noise=forward_noise), model=model)
     return oracle.ceiling(starts)
 
 

@@ -77,6 +77,7 @@ export async function render(root, args) {
     } }, "Resume from checkpoint");
     return el("div", { class: "toolbar" },
       LIVE.has(run.status) ? cancel : null,
+      el("a", { href: `/api/runs/${runId}/report`, target: "_blank", id: "run-report" }, "Report for the lab notebook"),
       run.kind === "train" && RESUMABLE.has(run.status) ? resume : null,
       run.kind === "evaluate" || run.kind === "deploy" ? el("a", { href: `#/replay?run=${runId}` }, "Replay its episodes") : null,
       run.kind === "analysis" ? el("a", { href: `#/analyse/${runId}` }, "The angle curve and the model fit") : null);
