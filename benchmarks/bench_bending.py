@@ -5,7 +5,12 @@
 2. The thesis's described strip (section 5.1: on at 1.5 s, 137 deg/s to 242 degrees, off at
    5.0 s, 8 deg/s back): the rates the analysis recovers, as ratios to the described ones, and the
    fitted model's RMS error as a fraction of the total bend.
-3. Measuring speed in frames per second, against decoding the same video alone (the baseline:
+3. The model fit on synthetic strips made by the model itself (contact with the substrate, 1.5
+   degree frame noise, a 34 s relaxation tail), ``--seeds`` each: the share of 95 % intervals that
+   hold the true value (goal about 95 %), how often a straight part's time constant is rightly
+   reported not determined, the worst RMS error as a share of the bend's range (goal < 3 %), and
+   the time one fit (with its profile intervals) takes.
+4. Measuring speed in frames per second, against decoding the same video alone (the baseline:
    the ratio is what finding the strip and its tip adds).
 
 Final JSON line with the figures.
@@ -21,8 +26,18 @@ from pathlib import Path
 
 import numpy as np
 
-from lcn_core.vision.bending import AngleSeries, analyse, fit_model, measure_angles, read_frames
-from lcn_core.vision.synthetic_strips import StripGeometry, render_strip, thesis_curve, write_video
+from lcn_core.vision.bending import AngleSeries, analyse, measure_angles, read_frames
+from lcn_core.vision.strip_model import fit_model
+from lcn_core.vision.synthetic_strips import (
+    LIGHT,
+    StripGeometry,
+    render_strip,
+    strip_curve,
+    synthetic_strips,
+    thesis_curve,
+    true_values,
+    write_video,
+)
 
 GEOMETRY = StripGeometry(base=(240.0, 240.0), axis_deg=90.0)
 
@@ -59,7 +74,7 @@ def thesis_figures() -> dict[str, float]:
         t, thesis_curve(t) + np.random.default_rng(0).normal(0.0, 0.5, len(t)), np.ones(len(t), bool)
     )
     figures = analyse(series)
-    fit = fit_model(series, [(figures.light_on_s, figures.light_off_s)])
+    fit = fit_model(t, series.angle_deg, figures.light_on_s, 5.0, contact=True)  # the text's light-off
     return {
         "lit_rate_deg_s": round(figures.lit_rate_deg_s, 2),
         "lit_rate_ratio_to_137": round(figures.lit_rate_deg_s / 137.0, 4),
@@ -71,9 +86,49 @@ def thesis_figures() -> dict[str, float]:
     }
 
 
+def fit_recovery(seeds: int) -> dict[str, dict]:
+    out = {}
+    for name, truth in synthetic_strips().items():
+        held = total = straight_named = straight = 0
+        worst_rms, seconds = 0.0, []
+        truths = true_values(truth)
+        for seed in range(seeds):
+            t, angles = strip_curve(truth, seed)
+            started = time.perf_counter()
+            fit = fit_model(
+                t, angles, LIGHT[0], contact=truth.contact_deg is not None, plateau_end_s=LIGHT[1] + 2
+            )
+            seconds.append(time.perf_counter() - started)
+            worst_rms = max(worst_rms, fit.rms_deg / float(np.ptp(truth.angle(t, [LIGHT]))))
+            for key, p in fit.parameters.items():
+                if truths[key] is None:
+                    straight += 1
+                    straight_named += not p.determined
+                elif p.determined:
+                    low, high = p.ci95
+                    held += low <= truths[key] <= high
+                    total += 1
+        out[name] = {
+            "intervals": total,
+            "coverage": round(held / max(total, 1), 4),
+            "straight_parts_not_determined": f"{straight_named}/{straight}",
+            "worst_rms_fraction_of_range": round(worst_rms, 4),
+            "fit_s_median": round(float(np.median(seconds)), 2),
+        }
+        r = out[name]
+        print(
+            f"fit on {name:<27} {seeds} seeds: {r['coverage']:6.1%} of {total} intervals hold the truth, "
+            f"straight parts not determined {r['straight_parts_not_determined']}, worst RMS "
+            f"{100 * worst_rms:.2f} % of the range, {r['fit_s_median']} s a fit",
+            flush=True,
+        )
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=300)
+    parser.add_argument("--seeds", type=int, default=20, help="synthetic curves per hidden strip")
     args = parser.parse_args()
     report: dict = {"sweeps": {}}
     with tempfile.TemporaryDirectory() as folder:
@@ -100,6 +155,7 @@ def main() -> None:
         f"relaxing {thesis['relax_rate_deg_s']} deg/s ({thesis['relax_rate_ratio_to_8']} of 8), "
         f"fit RMS {thesis['fit_rms_deg']} deg ({100 * thesis['fit_rms_fraction_of_bend']:.2f} % of the bend)"
     )
+    report["fit_recovery"] = fit_recovery(args.seeds)
     print(json.dumps(report))
 
 

@@ -16,14 +16,21 @@ from app.config import Settings
 from lcn_core.errors import ConfigError
 from lcn_core.vision.bending import (
     AngleSeries,
-    StripModel,
     analyse,
-    fit_model,
     measure_angles,
     read_frames,
     strip_angle,
 )
-from lcn_core.vision.synthetic_strips import StripGeometry, render_strip, thesis_curve, write_video
+from lcn_core.vision.strip_model import fit_model
+from lcn_core.vision.synthetic_strips import (
+    StripGeometry,
+    render_strip,
+    strip_curve,
+    synthetic_strips,
+    thesis_curve,
+    true_values,
+    write_video,
+)
 from tests.test_api import TOKEN, client_for, wait_status
 
 GEOMETRY = StripGeometry(base=(240.0, 260.0), axis_deg=90.0)
@@ -96,28 +103,70 @@ def test_the_thesis_curve_analysed_and_fitted():
     assert figures.relax_rate_deg_s == pytest.approx(8.0, rel=0.10)
     assert figures.time_to_relax_s == pytest.approx((242.0 - 5.0) / 8.0, rel=0.05)
 
-    fit = fit_model(series, [(figures.light_on_s, figures.light_off_s)])
-    assert fit.rms_deg < 0.05 * figures.total_bend_deg
-    assert set(fit.uncertainty) >= {"tau_heat_s", "tau_cool_s", "amplitude_deg"}
-    assert all(np.isfinite(v) and v > 0 for v in fit.uncertainty.values())
+    # the text gives the light-off (5.0 s). Its strip rises straight to the substrate and leaves it
+    # the moment the light goes off, which no heating strip does (it keeps heating while held):
+    # the model comes within 3 % of the bend all the same and says where it does not fit
+    fit = fit_model(t, noisy, figures.light_on_s, 5.0, contact=True)
+    assert fit.rms_deg < 0.03 * figures.total_bend_deg
+    p = fit.parameters
+    assert p["contact_deg"].value == pytest.approx(242.0, abs=3.0)
+    assert p["relax_rate_deg_s"].value == pytest.approx(8.0, rel=0.1)
+    assert fit.light_off_s == 5.0 and "light_off_s" not in p  # given, not fitted
+    assert any(w.startswith("baseline_deg: the fit puts the baseline") for w in fit.warnings)
     # another light schedule: a shorter flash bends less, and the strip still relaxes
     short = fit.model.angle(t, [(1.5, 2.0)])
-    assert short.max() - fit.model.start_deg < 0.8 * figures.total_bend_deg
-    assert abs(short[-1] - fit.model.start_deg) < 10.0
+    assert short.max() - fit.model.baseline_deg < 0.8 * figures.total_bend_deg
+    assert abs(short[-1] - fit.model.baseline_deg) < 10.0
 
 
-def test_the_fit_recovers_a_models_own_parameters():
-    truth = StripModel(
-        start_deg=3.0, amplitude_deg=200.0, half_heat=0.4, steepness=2.5, tau_heat_s=1.2, tau_cool_s=8.0
-    )
-    t = np.arange(0.0, 30.0, 0.05)
-    schedule = [(1.0, 4.0)]
-    angles = truth.angle(t, schedule) + np.random.default_rng(1).normal(0.0, 1.0, len(t))
-    fit = fit_model(AngleSeries(t, angles, np.ones(len(t), bool)), schedule)
-    assert fit.rms_deg == pytest.approx(1.0, rel=0.15)  # down to the noise
-    for name in ("tau_heat_s", "tau_cool_s", "amplitude_deg"):
-        value, error = getattr(fit.model, name), fit.uncertainty[name]
-        assert abs(value - getattr(truth, name)) < 4 * error + 0.05 * getattr(truth, name), name
+SYNTHETIC_STRIPS = synthetic_strips()
+
+
+def test_the_old_fit_reported_an_undetermined_amplitude_to_eight_digits():
+    """The finding, on the kind of curve it named: the light-off lagged the plateau's end, and
+    no parameter is now reported with an interval it does not have."""
+    truth = SYNTHETIC_STRIPS["contact, cooling"]
+    t, angles = strip_curve(truth, seed=0)
+    figures = analyse(AngleSeries(t, angles, np.ones(len(t), bool)))
+    assert figures.light_off_s > 6.5  # the curve's plateau ends after the light went off
+    fit = fit_model(t, angles, figures.light_on_s, contact=True, plateau_end_s=figures.light_off_s)
+    assert fit.light_off_s == pytest.approx(6.0, abs=0.1)  # found from the model: when it leaves
+    assert fit.parameters["baseline_deg"].value == pytest.approx(51.0, abs=0.5)  # the flat start
+    for name, p in fit.parameters.items():
+        low, high = p.ci95
+        assert p.determined == (low is not None and high is not None), name
+        if p.determined:  # an interval as wide as the data allows, never a 1e-8 one on a huge value
+            assert high - low > 1e-4 * abs(p.value), name
+    assert fit.rms_deg < 0.03 * figures.total_bend_deg
+
+
+@pytest.mark.parametrize("name", SYNTHETIC_STRIPS)
+def test_the_fit_recovers_synthetic_strips_within_its_intervals(name):
+    truth = SYNTHETIC_STRIPS[name]
+    t, angles = strip_curve(truth, seed=3)
+    fit = fit_model(t, angles, 2.0, contact=truth.contact_deg is not None, plateau_end_s=8.0)
+    assert fit.rms_deg < 0.03 * np.ptp(truth.angle(t, [(2.0, 6.0)]))
+    assert fit.rms_deg == pytest.approx(1.5, rel=0.1)  # down to the frame noise
+    truths = true_values(truth)
+    for key, p in fit.parameters.items():
+        true = truths[key]
+        if true is None:  # a straight part: its time constant cannot be determined
+            assert not p.determined and p.value is None and p.ci95[1] is None, key
+            assert any(key in w and "not determined" in w for w in fit.warnings), key
+        else:
+            low, high = p.ci95
+            assert p.determined and low <= true <= high, (key, p)
+
+
+def test_a_straight_rise_to_the_substrate_leaves_the_saturation_not_determined():
+    t, angles = strip_curve(SYNTHETIC_STRIPS["contact, straight rise"], seed=1)
+    fit = fit_model(t, angles, 2.0, contact=True, plateau_end_s=8.0)
+    saturation = fit.parameters["saturation_deg"]
+    assert not saturation.determined and saturation.value is None
+    assert saturation.ci95[0] > 240.0 and saturation.ci95[1] is None  # at least past the substrate
+    assert "saturation_deg: not determined" in fit.warnings[0]
+    assert fit.parameters["light_off_s"].determined  # the plateau's end still fixes the light-off
+    assert abs(fit.light_off_s - 6.0) < 0.15
 
 
 def test_lcn_bend_on_a_video_file(tmp_path):

@@ -53,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
             predicted = result.fit.model.angle(series.time_s, [(on, off)])
             report["prediction"] = {
                 "schedule": [on, off],
-                "peak_deg": float(predicted.max() - result.fit.model.start_deg),
+                "peak_deg": float(abs(predicted - result.fit.model.baseline_deg).max()),
             }
     bending.plot_png(series, args.plot, result.figures, result.fit)
     print(json.dumps(report, indent=2))

@@ -9,14 +9,14 @@ from pathlib import Path
 
 from app.jobs.specs import AnalysisSettings
 from lcn_core.errors import ConfigError
-from lcn_core.vision import bending
+from lcn_core.vision import bending, strip_model
 
 
 @dataclass(frozen=True)
 class Analysis:
     series: bending.AngleSeries
     figures: bending.BendFigures
-    fit: bending.ModelFit | None
+    fit: strip_model.ModelFit | None
 
     def summary(self) -> dict:
         """What the registry and summary.json keep of it."""
@@ -42,12 +42,21 @@ def measure(settings: AnalysisSettings, source: Path) -> bending.AngleSeries:
 
 
 def analyse(settings: AnalysisSettings, series: bending.AngleSeries) -> Analysis:
-    """The figures (light on and off found from the curve unless given) and, with ``fit``, the model."""
+    """The figures (light on and off found from the curve unless given) and, with ``fit``, the
+    model; its light-off is the one given, or fitted (the curve's plateau end only bounds it: a
+    strip held at the substrate leaves it after the light went off)."""
     figures = bending.analyse(series, settings.light_on_s, settings.light_off_s)
     fit = None
     if settings.fit:
-        schedule = [(figures.light_on_s, figures.light_off_s)]
-        fit = bending.fit_model(series, schedule, contact=settings.contact)
+        found = series.found
+        fit = strip_model.fit_model(
+            series.time_s[found],
+            series.angle_deg[found],
+            figures.light_on_s,
+            settings.light_off_s,
+            contact=settings.contact,
+            plateau_end_s=figures.light_off_s,
+        )
     return Analysis(series, figures, fit)
 
 
@@ -67,6 +76,6 @@ def stored_curves(run_dir: Path, summary: dict | None) -> tuple[dict | None, lis
     }
     curve = None
     if summary and summary.get("model"):
-        model = bending.StripModel(**summary["model"]["parameters"])
+        model = strip_model.StripModel(**summary["model"]["parameters"])
         curve = model.angle(measured.time_s, summary["model"]["schedule"]).tolist()
     return series, curve

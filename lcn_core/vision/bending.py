@@ -7,17 +7,14 @@ continuous). ``axis_deg`` gives the fixed axis the same way (0 = image right, 90
 thesis's vertical axis). A frame where no strip touches the base is marked not found and gets no
 angle: it is never guessed.
 
-The model: a temperature-like heat ``h`` in [0, 1] follows the light with first-order heating
-(``tau_heat_s``) and cooling (``tau_cool_s``); the bend responds with a saturating (Hill) curve,
-``angle = start + amplitude * x / (1 + x)``, ``x = (h / half_heat) ** steepness``; optional contact
-with the substrate caps the bend at ``contact_deg``.
+The photothermal model and its fit are :mod:`lcn_core.vision.strip_model`'s.
 """
 
 from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -25,6 +22,7 @@ import cv2
 import numpy as np
 
 from lcn_core.errors import ConfigError
+from lcn_core.vision.strip_model import ModelFit
 
 MIN_STRIP_PIXELS = 60
 NEAR_BASE_PX = 12  # the strip must touch a disc of this radius around the base point
@@ -221,100 +219,6 @@ def analyse(
         time_to_saturate_s=t_sat - light_on_s,
         time_to_relax_s=None if t_back is None else t_back - light_off_s,
     )
-
-
-# -- the photothermal model --------------------------------------------------------------------
-@dataclass(frozen=True)
-class StripModel:
-    start_deg: float = 0.0
-    amplitude_deg: float = 250.0
-    half_heat: float = 0.5
-    steepness: float = 2.0
-    tau_heat_s: float = 1.5
-    tau_cool_s: float = 15.0
-    contact_deg: float | None = None  # the bend where the strip meets the substrate (None: free)
-
-    def heat(self, time_s: np.ndarray, schedule: Sequence[tuple[float, float]]) -> np.ndarray:
-        """The heat at each time for light periods ``[(on_s, off_s), ...]`` (exact per step)."""
-        time_s = np.asarray(time_s, float)
-        heat, h = np.zeros_like(time_s), 0.0
-        for i in range(1, len(time_s)):
-            t0, dt = time_s[i - 1], time_s[i] - time_s[i - 1]
-            lit = any(on <= t0 < off for on, off in schedule)
-            h = (
-                1.0 + (h - 1.0) * math.exp(-dt / self.tau_heat_s)
-                if lit
-                else h * math.exp(-dt / self.tau_cool_s)
-            )
-            heat[i] = h
-        return heat
-
-    def angle(self, time_s: np.ndarray, schedule: Sequence[tuple[float, float]]) -> np.ndarray:
-        x = (self.heat(time_s, schedule) / self.half_heat) ** self.steepness
-        bend = self.amplitude_deg * x / (1.0 + x)
-        if self.contact_deg is not None:
-            bend = np.minimum(bend, self.contact_deg)
-        return self.start_deg + bend
-
-
-FIT_NAMES = ("start_deg", "amplitude_deg", "half_heat", "steepness", "tau_heat_s", "tau_cool_s")
-LOG_FITTED = {"half_heat", "steepness", "tau_heat_s", "tau_cool_s"}  # positive: fitted as logs
-
-
-@dataclass(frozen=True)
-class ModelFit:
-    model: StripModel
-    uncertainty: dict[str, float]  # one standard error per fitted parameter
-    rms_deg: float
-    schedule: tuple[tuple[float, float], ...]
-
-    def to_dict(self) -> dict:
-        return {
-            "parameters": asdict(self.model),
-            "uncertainty": self.uncertainty,
-            "rms_deg": self.rms_deg,
-            "schedule": [list(p) for p in self.schedule],
-        }
-
-
-def fit_model(
-    series: AngleSeries, schedule: Sequence[tuple[float, float]], contact: bool = False
-) -> ModelFit:
-    """Least-squares fit of :class:`StripModel` to a measured series; uncertainties from the
-    Jacobian at the optimum (residual variance times (J^T J)^-1, back through the logs)."""
-    from scipy.optimize import least_squares
-
-    t, a = _valid(series, minimum=len(FIT_NAMES) + 4)
-    if not schedule:
-        raise ConfigError("schedule", "give at least one light period (on_s, off_s)")
-    names = FIT_NAMES + (("contact_deg",) if contact else ())
-    total = float(np.max(np.abs(a - a[0])))
-    # with contact the free bend overshoots what the substrate lets through
-    amplitude = (2.0 if contact else 1.2) * total + 1.0
-    guess = {"start_deg": float(a[0]), "amplitude_deg": amplitude, "half_heat": 0.5}
-    guess |= {"steepness": 2.0, "tau_heat_s": 1.5, "tau_cool_s": 10.0, "contact_deg": total}
-    encode = np.array([math.log(guess[n]) if n in LOG_FITTED else guess[n] for n in names])
-
-    def model_of(vector: np.ndarray) -> StripModel:
-        values = {
-            n: (math.exp(v) if n in LOG_FITTED else float(v)) for n, v in zip(names, vector, strict=True)
-        }
-        return StripModel(**values)
-
-    result = least_squares(lambda v: model_of(v).angle(t, schedule) - a, encode, x_scale="jac")
-    model = model_of(result.x)
-    dof = max(1, len(t) - len(names))
-    variance = float(np.sum(result.fun**2)) / dof
-    try:
-        covariance = np.linalg.pinv(result.jac.T @ result.jac) * variance
-        errors = np.sqrt(np.clip(np.diag(covariance), 0, None))
-    except np.linalg.LinAlgError:
-        errors = np.full(len(names), np.nan)
-    uncertainty = {}
-    for name, value, error in zip(names, result.x, errors, strict=True):
-        uncertainty[name] = float(math.exp(value) * error if name in LOG_FITTED else error)
-    rms = float(np.sqrt(np.mean(result.fun**2)))
-    return ModelFit(model, uncertainty, rms, tuple((float(on), float(off)) for on, off in schedule))
 
 
 # -- the plot ---------------------------------------------------------------------------------

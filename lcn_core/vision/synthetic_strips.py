@@ -84,3 +84,46 @@ def thesis_curve(time_s: np.ndarray) -> np.ndarray:
     rise = np.clip(137.0 * (time_s - 1.5), 0.0, 242.0)
     fall = np.clip(242.0 - 8.0 * (time_s - 5.0), 0.0, 242.0)
     return np.where(time_s < 5.0, rise, np.minimum(rise, fall))
+
+
+LIGHT = (2.0, 6.0)  # the synthetic strips' light period, s
+
+
+def strip_curve(truth, seed: int, noise_deg: float = 1.5, fps: float = 25.0, duration_s: float = 40.0):
+    """Times and angles of a :class:`~lcn_core.vision.strip_model.StripModel` curve of the kind
+    the thesis shows: 2 s of flat baseline, the light on at 2 s and off at 6 s, a long
+    relaxation tail, Gaussian frame noise."""
+    t = np.arange(0.0, duration_s, 1.0 / fps)
+    return t, truth.angle(t, [LIGHT]) + np.random.default_rng(seed).normal(0.0, noise_deg, len(t))
+
+
+def synthetic_strips() -> dict:
+    """Hidden strips for the fit to recover (a None: a straight part, whose time constant the curve
+    cannot give)."""
+    from lcn_core.vision.strip_model import StripModel
+
+    return {
+        # a rise of about 240 degrees in 1.7 s held at the substrate, relaxing by cooling
+        "contact, cooling": StripModel(51.0, 200.0, 400.0, 0.0, 7.5, contact_deg=240.0),
+        # as the thesis's strip: a steady relaxation once the substrate lets go
+        "contact, steady relaxation": StripModel(51.0, 141.0, 300.0, 8.0, None, contact_deg=240.0),
+        # both parts of the relaxation, a slower saturation
+        "contact, both": StripModel(51.0, 180.0, 500.0, 4.0, 20.0, contact_deg=240.0),
+        # a straight rise: where it would saturate is not in the curve
+        "contact, straight rise": StripModel(51.0, 141.0, None, 30.0, None, contact_deg=240.0),
+        "free strip": StripModel(10.0, 150.0, 260.0, 0.0, 6.0),
+    }
+
+
+def true_values(truth) -> dict:
+    """What the fit reports, as the hidden strip has it."""
+    return {
+        "baseline_deg": truth.baseline_deg,
+        "rise_rate_deg_s": truth.rise_rate_deg_s,
+        "saturation_deg": truth.saturation_deg,
+        "tau_heat_s": truth.tau_heat_s,
+        "relax_rate_deg_s": truth.relax_rate_deg_s,
+        "tau_cool_s": truth.tau_cool_s,
+        "contact_deg": truth.contact_deg,
+        "light_off_s": LIGHT[1],
+    }

@@ -1,0 +1,378 @@
+"""The photothermal model of a bending strip and its fit with honest intervals
+(docs/bending.md, "The model").
+
+While lit, the strip's free bend ``b`` grows at ``rise_rate_deg_s`` and slows as it nears its
+saturation angle: ``db/dt = rise_rate (1 - b / saturation_deg)`` (first-order heating: the bend
+at full heat is the saturation angle, the heating time constant ``saturation / rise_rate``). In
+the dark it relaxes, ``db/dt = -(relax_rate_deg_s + b / tau_cool_s)`` until it is straight
+again: a steady part (the thesis reports its strip relaxing at a nearly constant 8 deg/s) and a
+first-order cooling part, either of which the curve may show. Touching the substrate holds the strip at
+``contact_deg``: the angle is ``baseline + direction * min(b, contact)``, so the strip stays on
+the substrate while it heats and, after the light goes off, until it has cooled enough to leave
+it; the time it leaves is what fixes the light-off.
+
+Every parameter is in degrees or seconds, and each is determined by a curve of the kind the
+thesis shows, or reported as not determined: a rise that reaches the substrate while still
+straight says nothing of where it would have saturated, and a straight relaxation nothing of a
+cooling time (the fit works with ``1 / saturation`` and ``1 / tau_cool``, which may be 0: the
+straight limits, so the optimum never runs off to infinity). The baseline starts from the median
+of the frames before the light; it is fitted with the rest (the strip's return to it informs it
+too), and a fit that moves it away from those frames is named in the warnings.
+
+Intervals are profile-likelihood intervals (Gaussian frame noise of unknown size): each
+parameter's 95 % interval holds every value whose best fit, the other parameters free, has
+``n ln(RSS / RSS_min) <= 3.84``. A parameter whose interval reaches the edge of what is physical
+(a saturation beyond any bend, a light-off at the light-on) is not determined.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from scipy import optimize, stats
+
+from lcn_core.errors import ConfigError
+
+LIKELIHOOD_RATIO_95 = float(stats.chi2.ppf(0.95, 1))
+MIN_FRAMES = 12
+
+
+@dataclass(frozen=True)
+class StripModel:
+    baseline_deg: float = 0.0
+    rise_rate_deg_s: float = 140.0
+    saturation_deg: float | None = None  # None: no slowing seen (the straight-rise limit)
+    relax_rate_deg_s: float = 0.0  # the steady part of the relaxation
+    tau_cool_s: float | None = 8.0  # None: no first-order part (a straight relaxation)
+    contact_deg: float | None = None  # the bend where the strip meets the substrate (None: free)
+    direction: float = 1.0  # +1: the angle grows as the strip bends; -1: it falls
+
+    @property
+    def tau_heat_s(self) -> float | None:
+        """The heating time constant, saturation / rise rate (None where saturation is not seen)."""
+        return None if self.saturation_deg is None else self.saturation_deg / self.rise_rate_deg_s
+
+    def free_bend(self, time_s: np.ndarray, schedule: Sequence[tuple[float, float]]) -> np.ndarray:
+        """The bend without the substrate, exactly (each light period solved in closed form)."""
+        time_s = np.asarray(time_s, float)
+        out = np.zeros_like(time_s)
+        inverse = 0.0 if self.saturation_deg is None else 1.0 / self.saturation_deg
+        cooling = 0.0 if self.tau_cool_s is None else 1.0 / self.tau_cool_s
+        relax = (self.relax_rate_deg_s, cooling)
+        bend, since = 0.0, -math.inf
+        for on, off in sorted(schedule):
+            dark = (time_s >= since) & (time_s < on)
+            out[dark] = _dark(bend, time_s[dark] - since, *relax)
+            bend = float(_dark(bend, np.array([on - since]), *relax)[0])
+            lit = (time_s >= on) & (time_s < off)
+            out[lit] = _lit(bend, time_s[lit] - on, self.rise_rate_deg_s, inverse)
+            bend, since = float(_lit(bend, np.array([off - on]), self.rise_rate_deg_s, inverse)[0]), off
+        after = time_s >= since
+        out[after] = _dark(bend, time_s[after] - since, *relax)
+        return out
+
+    def angle(self, time_s: np.ndarray, schedule: Sequence[tuple[float, float]]) -> np.ndarray:
+        bend = self.free_bend(time_s, schedule)
+        if self.contact_deg is not None:
+            bend = np.minimum(bend, self.contact_deg)
+        return self.baseline_deg + self.direction * bend
+
+
+def _dark(start: float, dt: np.ndarray, rate: float, cooling: float) -> np.ndarray:
+    """The free bend ``dt`` into the dark from ``start``: ``db/dt = -(rate + cooling b)`` until 0."""
+    if start == 0.0:
+        return np.zeros_like(dt)
+    if cooling == 0.0:
+        return np.maximum(start - rate * dt, 0.0)
+    steady = rate / cooling
+    return np.maximum((start + steady) * np.exp(-cooling * dt) - steady, 0.0)
+
+
+def _lit(start: float, dt: np.ndarray, rate: float, inverse: float) -> np.ndarray:
+    """The free bend ``dt`` after the light came on at bend ``start``."""
+    if inverse == 0.0:
+        return start + rate * dt
+    return start * np.exp(-rate * inverse * dt) - np.expm1(-rate * inverse * dt) / inverse
+
+
+@dataclass(frozen=True)
+class ParameterInterval:
+    value: float | None
+    ci95: tuple[float | None, float | None]  # None: open on that side (the data set no bound)
+    determined: bool
+
+    def to_dict(self) -> dict:
+        return {"value": self.value, "ci95": list(self.ci95), "determined": self.determined}
+
+
+@dataclass(frozen=True)
+class ModelFit:
+    model: StripModel
+    parameters: dict[str, ParameterInterval]
+    rms_deg: float
+    noise_deg: float  # the frames' scatter before the light (what the residuals should come down to)
+    schedule: tuple[tuple[float, float], ...]
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def light_off_s(self) -> float:
+        return self.schedule[-1][1]
+
+    def to_dict(self) -> dict:
+        return {
+            "parameters": asdict(self.model),
+            "intervals": {name: p.to_dict() for name, p in self.parameters.items()},
+            "rms_deg": self.rms_deg,
+            "noise_deg": self.noise_deg,
+            "schedule": [list(p) for p in self.schedule],
+            "light_off_s": self.light_off_s,
+            "warnings": self.warnings,
+        }
+
+
+# -- the fit ------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Problem:
+    """What is fitted: the vector's names, its bounds, and how it becomes a model."""
+
+    t: np.ndarray
+    angle: np.ndarray
+    direction: float
+    light_on_s: float
+    light_off_s: float | None  # None: fitted
+    contact: bool
+    names: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def model(self, v: np.ndarray) -> tuple[StripModel, tuple[tuple[float, float], ...]]:
+        values = dict(zip(self.names, (float(x) for x in v), strict=True))
+        model = StripModel(
+            baseline_deg=values["baseline_deg"],
+            rise_rate_deg_s=values["rise_rate_deg_s"],
+            saturation_deg=_inverted(values["inverse_saturation"]),
+            relax_rate_deg_s=values["relax_rate_deg_s"],
+            tau_cool_s=_inverted(values["inverse_tau_cool"]),
+            contact_deg=values.get("contact_deg"),
+            direction=self.direction,
+        )
+        off = values.get("light_off_s", self.light_off_s)
+        return model, ((self.light_on_s, off),)
+
+    def residuals(self, v: np.ndarray) -> np.ndarray:
+        model, schedule = self.model(v)
+        return model.angle(self.t, schedule) - self.angle
+
+
+def _solve(problem: _Problem, start: np.ndarray, fixed: dict[int, float] | None = None):
+    """Least squares over the free entries (``fixed``: index -> value held); (vector, RSS)."""
+    fixed = fixed or {}
+    free = [i for i in range(len(start)) if i not in fixed]
+
+    def full(x: np.ndarray) -> np.ndarray:
+        v = np.array(start, float)
+        v[free] = x
+        for i, value in fixed.items():
+            v[i] = value
+        return v
+
+    x0 = np.clip(start[free], problem.lower[free], problem.upper[free])
+    result = optimize.least_squares(
+        lambda x: problem.residuals(full(x)),
+        x0,
+        bounds=(problem.lower[free], problem.upper[free]),
+        x_scale="jac",
+        method="trf",
+    )
+    v = full(result.x)
+    return v, float(np.sum(problem.residuals(v) ** 2))
+
+
+def _profile_interval(
+    problem: _Problem, best: np.ndarray, rss: float, index: int
+) -> tuple[float | None, float | None]:
+    """The 95 % profile-likelihood interval of parameter ``index`` (None where it reaches a bound)."""
+    n = len(problem.t)
+    excess_at: dict[float, float] = {}
+
+    def excess(value: float) -> float:
+        if value not in excess_at:
+            _, profiled = _solve(problem, best, {index: value})
+            excess_at[value] = n * math.log(max(profiled, 1e-300) / max(rss, 1e-300)) - LIKELIHOOD_RATIO_95
+        return excess_at[value]
+
+    centre, low_bound, high_bound = best[index], problem.lower[index], problem.upper[index]
+    ends: list[float | None] = []
+    for bound in (low_bound, high_bound):
+        step = max(abs(centre) * 0.02, (high_bound - low_bound) * 1e-4, 1e-9)
+        inner, outer = centre, centre
+        found = None
+        for _ in range(40):
+            outer = centre + math.copysign(step, bound - centre)
+            if (bound - outer) * (bound - centre) <= 0:  # past the bound
+                outer = bound
+            if excess(outer) > 0:
+                found = optimize.brentq(
+                    excess, min(inner, outer), max(inner, outer), xtol=1e-6 * (abs(centre) + 1)
+                )
+                break
+            if outer == bound:
+                break
+            inner, step = outer, step * 2.0
+        ends.append(found)
+    return ends[0], ends[1]
+
+
+def _inverted(value: float) -> float | None:
+    return None if value <= 0.0 else 1.0 / value
+
+
+def _from_inverse(
+    low: float | None, high: float | None
+) -> tuple[float | None, tuple[float | None, float | None], bool]:
+    """An interval of ``1 / x`` as x's: (x's upper end, or None: unbounded; determined only when
+    ``1 / x`` is bounded away from 0, the straight limit)."""
+    determined = low is not None and high is not None and low > 0.0
+    at_least = None if high is None else 1.0 / high
+    at_most = 1.0 / low if determined else None
+    return at_most, (at_least, at_most), determined
+
+
+def _guesses(
+    problem: _Problem, baseline: float, plateau: float, off_guess: float, rate_guess: float
+) -> list[np.ndarray]:
+    """Starting points: the plateau's end, and earlier light-offs (the substrate hides it)."""
+    base = {
+        "baseline_deg": baseline,
+        "rise_rate_deg_s": rate_guess,
+        "inverse_saturation": 0.3 / max(plateau, 1.0),
+        "relax_rate_deg_s": 0.0,
+        "contact_deg": plateau,
+    }
+    starts = []
+    offs = (
+        [off_guess]
+        if problem.light_off_s is not None
+        else [problem.light_on_s + f * (off_guess - problem.light_on_s) for f in (1.0, 0.85, 0.7, 0.5)]
+    )
+    for off in offs:
+        for tau, steady in ((3.0, 0.0), (10.0, 0.0), (30.0, 0.0), (math.inf, 0.3 * plateau / 10.0)):
+            values = {**base, "light_off_s": off, "inverse_tau_cool": 1.0 / tau, "relax_rate_deg_s": steady}
+            starts.append(np.array([values[name] for name in problem.names]))
+    return starts
+
+
+def fit_model(
+    time_s: np.ndarray,
+    angle_deg: np.ndarray,
+    light_on_s: float,
+    light_off_s: float | None = None,
+    contact: bool = False,
+    plateau_end_s: float | None = None,
+) -> ModelFit:
+    """The model fitted to one actuation: the light came on at ``light_on_s``; ``light_off_s``
+    given, or fitted (``plateau_end_s``, where the curve leaves its peak, bounds it). ``contact``:
+    the strip touches the substrate (a plateau)."""
+    t, a = np.asarray(time_s, float), np.asarray(angle_deg, float)
+    before = t < light_on_s
+    if before.sum() < 3:
+        raise ConfigError(
+            "light_on_s", f"needs at least 3 frames before the light for the baseline; has {before.sum()}"
+        )
+    if len(t) < MIN_FRAMES:
+        raise ConfigError("series", f"needs at least {MIN_FRAMES} frames with the strip found; has {len(t)}")
+    baseline = float(np.median(a[before]))
+    noise = float(1.4826 * np.median(np.abs(a[before] - baseline))) or float(np.std(a[before]))
+    departure = a - baseline
+    direction = 1.0 if departure[np.argmax(np.abs(departure))] >= 0 else -1.0
+    bend = direction * departure
+    plateau = float(np.percentile(bend, 98))
+    end = float(t[-1])
+    off_guess = plateau_end_s if plateau_end_s is not None else (light_off_s or float(t[np.argmax(bend)]))
+    rising = (t > light_on_s) & (bend > 0.1 * plateau) & (bend < 0.6 * plateau) & (t < off_guess)
+    rate_guess = float(np.median(bend[rising] / (t[rising] - light_on_s))) if rising.sum() >= 2 else plateau
+    names = ["baseline_deg", "rise_rate_deg_s", "inverse_saturation", "relax_rate_deg_s", "inverse_tau_cool"]
+    span = float(np.ptp(a)) + 1.0
+    lower = [baseline - span, 1e-6, 0.0, 0.0, 0.0]
+    upper = [baseline + span, 1e6, 10.0 / max(plateau, 1e-6), 1e6, 1e3]
+    if contact:
+        names.append("contact_deg")
+        lower.append(0.0)
+        upper.append(10.0 * plateau + 1.0)
+    if light_off_s is None:
+        names.append("light_off_s")
+        lower.append(light_on_s)
+        upper.append(max(plateau_end_s or end, light_on_s + 1e-6))
+    problem = _Problem(
+        t,
+        a,
+        direction,
+        float(light_on_s),
+        light_off_s,
+        contact,
+        tuple(names),
+        np.array(lower),
+        np.array(upper),
+    )
+    best, rss = None, math.inf
+    for start in _guesses(problem, baseline, plateau, off_guess, max(rate_guess, 1e-3)):
+        v, r = _solve(problem, start)
+        if r < rss:
+            best, rss = v, r
+    assert best is not None
+    model, schedule = problem.model(best)
+    intervals: dict[str, ParameterInterval] = {}
+    warnings = []
+    for index, name in enumerate(names):
+        low, high = _profile_interval(problem, best, rss, index)
+        if name == "inverse_saturation":  # reported as the saturation angle and the heating time
+            _, (at_least, at_most), determined = _from_inverse(low, high)
+            intervals["saturation_deg"] = ParameterInterval(
+                model.saturation_deg if determined else None, (at_least, at_most), determined
+            )
+            # saturation / rise rate, from the two intervals' ends: wider than a profile, never narrower
+            rate_low, rate_high = intervals["rise_rate_deg_s"].ci95
+            fast = None if at_least is None or rate_high is None else at_least / rate_high
+            slow = None if at_most is None or not rate_low else at_most / rate_low
+            intervals["tau_heat_s"] = ParameterInterval(
+                model.tau_heat_s if determined else None, (fast, slow), determined and slow is not None
+            )
+            if not determined:
+                warnings.append(
+                    "saturation_deg: not determined: the bend reached "
+                    + ("the substrate" if contact else "its peak")
+                    + " before it slowed down, so the curve does not say where it would saturate"
+                    + ("" if at_least is None else f" (at least {at_least:.0f} degrees)")
+                    + "; nor, then, tau_heat_s"
+                )
+        elif name == "inverse_tau_cool":  # reported as the cooling time
+            _, ends, determined = _from_inverse(low, high)
+            intervals["tau_cool_s"] = ParameterInterval(
+                model.tau_cool_s if determined else None, ends, determined
+            )
+            if not determined:
+                warnings.append(
+                    "tau_cool_s: not determined: the relaxation is straight (a steady rate), so the "
+                    "curve shows no first-order cooling"
+                    + ("" if ends[0] is None else f" (at least {ends[0]:.0f} s)")
+                )
+        elif name == "relax_rate_deg_s":  # 0 is a value it may take, not an edge
+            intervals[name] = ParameterInterval(model.relax_rate_deg_s, (low or 0.0, high), high is not None)
+        else:
+            determined = low is not None and high is not None
+            intervals[name] = ParameterInterval(float(best[index]), (low, high), determined)
+            if not determined:
+                warnings.append(
+                    f"{name}: not determined by this curve (its interval reaches what is possible)"
+                )
+    pre_light = abs(model.baseline_deg - baseline)
+    if pre_light > 3.0 * 1.2533 * noise / math.sqrt(before.sum()) + 0.5:
+        warnings.append(
+            f"baseline_deg: the fit puts the baseline {pre_light:.1f} degrees from the frames before the "
+            "light: the model does not explain the whole curve"
+        )
+    rms = math.sqrt(rss / len(t))
+    return ModelFit(model, intervals, rms, noise, schedule, warnings)
