@@ -362,6 +362,10 @@ def test_analyse_a_bending_strip_video_with_two_clicks(page, tmp_path):
     lit = float(figures.locator("[data-key=lit_rate_deg_s]").inner_text().split()[0])
     assert lit == pytest.approx(150.0, rel=0.1)
     expect(page.locator("#analysis-rms")).to_be_visible()
+    rise = page.locator("#analysis-model tr[data-key=rise_rate_deg_s] td")
+    assert float(rise.nth(1).inner_text()) == pytest.approx(150.0, rel=0.15)  # the model's, with its interval
+    low, high = (float(v) for v in rise.nth(2).inner_text().split(" – "))
+    assert low < float(rise.nth(1).inner_text()) < high
     assert page.locator("#analysis-chart canvas").count() >= 1
 
 

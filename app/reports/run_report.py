@@ -229,12 +229,25 @@ def _analysis(settings: Settings, run: Run) -> str:
     parts.append(_table(["Figure", "Value"], [[k, v] for k, v in figures.items()]))
     model = summary.get("model")
     if model:
-        values = model.get("parameters", {})
+
+        def end(x: float | None, open_as: str) -> str:
+            return open_as if x is None else f"{x:.4g}"
+
+        rows = [
+            [
+                name,
+                f"{p['value']:.4g}" if p["determined"] else "not determined",
+                f"{end(p['ci95'][0], '-inf')} – {end(p['ci95'][1], 'inf')}",
+            ]
+            for name, p in model.get("intervals", {}).items()
+        ]
         parts.append(
-            "<h3>Fitted model</h3>" + _table(["Parameter", "Value"], [[k, v] for k, v in values.items()])
+            "<h3>Fitted model</h3>"
+            + _table(["Parameter", "Value", "95 % interval (profile likelihood)"], rows)
+            + f"<p>RMS error {model['rms_deg']:.2f} degrees (frame noise {model.get('noise_deg', 0):.2f}); "
+            f"light off {model.get('light_off_s', 0):.2f} s.</p>"
+            + "".join(f'<p class="muted">{escape(w)}</p>' for w in model.get("warnings", []))
         )
-        extra = {k: v for k, v in model.items() if k not in ("parameters", "schedule")}
-        parts.append(f"<pre>{escape(json.dumps(extra, indent=2), quote=False)}</pre>")
     return "".join(parts)
 
 

@@ -13,6 +13,9 @@ const FIGURES = [
   ["time_to_saturate_s", "Time to saturate (95 %)", "s"], ["time_to_relax_s", "Time to relax (within 5°)", "s"],
 ];
 
+// a profile-likelihood interval; an open end (null) is one the curve does not bound
+const interval = ([low, high]) => `${low === null ? "−∞" : fmtNumber(low, 3)} – ${high === null ? "∞" : fmtNumber(high, 3)}`;
+
 function resultView(result) {
   const box = el("div", { id: "analysis-result" });
   const run = result.run;
@@ -25,10 +28,13 @@ function resultView(result) {
     el("div", { class: "card" }, el("h2", {}, "Figures"), el("dl", { class: "facts", id: "analysis-figures" },
       FIGURES.flatMap(([key, label, unit]) => [el("dt", {}, label), el("dd", { dataset: { key } }, f[key] === null ? "never" : `${fmtNumber(f[key], 2)} ${unit}`)]))),
     result.model ? el("div", { class: "card" }, el("h2", {}, "Photothermal model"),
-      el("dl", { class: "facts", id: "analysis-model" },
-        Object.entries(result.model.parameters).flatMap(([key, value]) => [el("dt", {}, key),
-          el("dd", {}, value === null ? "–" : `${fmtNumber(value, 3)}${result.model.uncertainty[key] !== undefined ? ` ± ${fmtNumber(result.model.uncertainty[key], 3)}` : ""}`)]),
-        el("dt", {}, "RMS error"), el("dd", { id: "analysis-rms" }, `${fmtNumber(result.model.rms_deg, 2)} °`))) : null));
+      el("table", { id: "analysis-model" }, el("thead", {}, el("tr", {}, ["Parameter", "Value", "95 % interval"].map((h) => el("th", {}, h)))),
+        el("tbody", {}, Object.entries(result.model.intervals).map(([key, p]) => el("tr", { dataset: { key } },
+          el("td", {}, key), el("td", { class: "num" }, p.determined ? fmtNumber(p.value, 3) : "not determined"),
+          el("td", { class: "num" }, interval(p.ci95)))))),
+      el("dl", { class: "facts" }, el("dt", {}, "RMS error"), el("dd", { id: "analysis-rms" }, `${fmtNumber(result.model.rms_deg, 2)} ° (frame noise ${fmtNumber(result.model.noise_deg, 2)} °)`),
+        el("dt", {}, "Light off (model)"), el("dd", {}, `${fmtNumber(result.model.light_off_s, 2)} s`)),
+      result.model.warnings.map((w) => el("p", { class: "notice", "data-kind": "warning" }, w))) : null));
   const chart = el("div", { class: "chart card", id: "analysis-chart" });
   box.append(chart, el("p", {}, el("a", { href: `/api/analyses/${run.id}/files/plot`, target: "_blank" }, "Plot (PNG)"), " · ",
     el("a", { href: `/api/analyses/${run.id}/files/angles` }, "Angles (CSV)")));
