@@ -122,6 +122,7 @@ def pages(ids: dict[str, int] | None, api: RigClient) -> list[tuple[str, str, st
         ("09-bending.png", f"#/analyse/{ids['analysis']}", "#analysis-chart canvas"),
         ("10-sweep.png", f"#/sweep/{ids['sweep']}", "#sweep-children .ci-dot"),
         ("11-identify.png", f"#/identify/{ids['identification']}", "#ident-table"),
+        ("12-report.png", f"/api/runs/{ids['first']}/report", "svg.figure"),
     ]
 
 

@@ -57,7 +57,10 @@ class SyntheticCamera:
     px_per_mm: float = 20.0
     origin_mm: tuple[float, float] = (13.0, 9.4)  # the workspace point at the bottom-left pixel
     k1: float = 0.0  # radial distortion (OpenCV's model), 0: an ideal lens
-    focal_px: float = 1000.0
+    focal_px: float = 1000.0  # the lens; the camera sits focal_px / px_per_mm mm above the plane
+    tilt_deg: float = 0.0  # how far the camera leans from looking straight down
+    tilt_axis_deg: float = 0.0  # the in-plane axis it leans about (0: the image's x axis)
+    blur_px: float = 0.0  # the optics' blur (Gaussian sigma, px); 0: none
     noise_sigma: float = 2.0
     gradient: float = 30.0  # grey levels of illumination fall-off across the frame
     water_level: int = 175
@@ -71,10 +74,37 @@ class SyntheticCamera:
 
     # -- geometry ------------------------------------------------------------------------------
     def mm_to_ideal_px(self, points_mm: np.ndarray) -> np.ndarray:
+        """Where a workspace point appears through an ideal lens: a pinhole camera looking at the
+        view's centre, leaning by ``tilt_deg`` (straight down: exactly ``px_per_mm`` everywhere)."""
         points = np.atleast_2d(np.asarray(points_mm, float))
-        u = (points[:, 0] - self.origin_mm[0]) * self.px_per_mm
-        v = self.height - (points[:, 1] - self.origin_mm[1]) * self.px_per_mm
-        return np.column_stack([u, v])
+        if self.tilt_deg == 0.0:
+            u = (points[:, 0] - self.origin_mm[0]) * self.px_per_mm
+            v = self.height - (points[:, 1] - self.origin_mm[1]) * self.px_per_mm
+            return np.column_stack([u, v])
+        centre_mm = (
+            self.origin_mm[0] + self.width / (2 * self.px_per_mm),
+            self.origin_mm[1] + self.height / (2 * self.px_per_mm),
+        )
+        # the camera leans about the view's centre: its optical axis still meets the plane there
+        offsets = np.column_stack(
+            [points[:, 0] - centre_mm[0], -(points[:, 1] - centre_mm[1]), np.zeros(len(points))]
+        )
+        seen = offsets @ self._tilt().T + np.array([0.0, 0.0, self.focal_px / self.px_per_mm])
+        return np.column_stack(
+            [
+                self.focal_px * seen[:, 0] / seen[:, 2] + self.width / 2,
+                self.focal_px * seen[:, 1] / seen[:, 2] + self.height / 2,
+            ]
+        )
+
+    def _tilt(self) -> np.ndarray:
+        """The rotation by ``tilt_deg`` about the in-plane axis at ``tilt_axis_deg`` (Rodrigues)."""
+        axis = np.array(
+            [math.cos(math.radians(self.tilt_axis_deg)), math.sin(math.radians(self.tilt_axis_deg)), 0.0]
+        )
+        vector = axis * math.radians(self.tilt_deg)
+        rotation, _ = cv2.Rodrigues(vector)
+        return rotation
 
     def camera_matrix(self) -> np.ndarray:
         return np.array(
@@ -122,6 +152,11 @@ class SyntheticCamera:
         cv2.fillPoly(image, [px], level, lineType=cv2.LINE_AA, shift=4)
 
     def _disc(self, image: np.ndarray, centre_mm: np.ndarray, radius_mm: float, level: int) -> None:
+        if self.tilt_deg != 0.0:  # a disc seen at an angle: the projected outline (an ellipse)
+            angles = np.linspace(0.0, 2.0 * math.pi, 96, endpoint=False)
+            rim = centre_mm[0] + radius_mm * np.column_stack([np.cos(angles), np.sin(angles)])
+            self._polygon(image, rim, level)
+            return
         centre = np.round(self.mm_to_ideal_px(centre_mm)[0] * 16).astype(int)
         cv2.circle(
             image,
@@ -134,6 +169,8 @@ class SyntheticCamera:
         )
 
     def _finish(self, scene: np.ndarray) -> np.ndarray:
+        if self.blur_px > 0:
+            scene = cv2.GaussianBlur(scene, (0, 0), self.blur_px)
         if self.k1 != 0:
             map_u, map_v = self._distortion_maps()
             scene = cv2.remap(scene, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
