@@ -3,6 +3,7 @@ and distortion, FAIL without a robot; the vision link over real TCP; the closed 
 
 from __future__ import annotations
 
+import json
 import math
 import socket
 import struct
@@ -40,6 +41,41 @@ def test_calibration_reprojects_within_half_a_pixel(k1, bright, tmp_path):
     (tmp_path / "other.json").write_text('{"format": "something else"}')
     with pytest.raises(CalibrationError, match="not an lcn-lab calibration file"):
         Calibration.load(tmp_path / "other.json")
+
+
+FRAME_PROBE = np.column_stack(
+    [g.ravel() for g in np.meshgrid(np.linspace(16, 74, 12), np.linspace(12, 57, 10))]
+)
+
+
+@pytest.mark.parametrize("tilt_deg", [0.0, 0.7, 1.5, 3.0])
+@pytest.mark.parametrize("k1", [0.0, -0.08])
+def test_a_tilted_camera_is_calibrated_as_a_tilt_not_as_lens_distortion(tilt_deg, k1):
+    """Sharp synthetic grids (sub-pixel dots, optical blur, sensor noise) from a camera 100 mm above
+    the plate, leaning by a known angle: the perspective goes into the homography, the lens's own
+    distortion is recovered, and the pixel-to-mm map holds over the whole frame."""
+    camera = SyntheticCamera(k1=k1, focal_px=2000.0, tilt_deg=tilt_deg, tilt_axis_deg=30.0, blur_px=1.0)
+    calibration = calibrated(camera)
+    assert calibration.reprojection_error_px < 0.12
+    scale = calibration.camera_matrix[0][0]  # the calibration's distortion unit (the frame's width)
+    assert calibration.distortion[0] == pytest.approx(k1 * (scale / camera.focal_px) ** 2, abs=0.002)
+    frame_error = np.linalg.norm(calibration.px_to_mm(camera.mm_to_px(FRAME_PROBE)) - FRAME_PROBE, axis=1)
+    assert frame_error.max() < 0.015  # 0.3 px anywhere in the frame, corners included
+    assert calibration.worst_grid_error_mm < 0.01 and calibration.warnings == ()
+
+
+def test_views_that_cannot_separate_distortion_from_perspective_are_named(tmp_path):
+    camera = SyntheticCamera(k1=-0.08, focal_px=2000.0, px_per_mm=6.0, blur_px=1.0)  # the grid fills a third
+    calibration = calibrated(camera)
+    assert len(calibration.warnings) == 1
+    assert calibration.warnings[0].startswith("the views cannot separate lens distortion from perspective")
+    path = calibration.save(tmp_path / "calibration.json")
+    assert Calibration.load(path) == calibration  # the warning and the worst error are kept
+    old = json.loads(path.read_text())
+    for key in ("worst_grid_error_mm", "warnings"):
+        del old[key]  # a calibration saved before they were recorded still loads
+    (tmp_path / "old.json").write_text(json.dumps(old))
+    assert Calibration.load(tmp_path / "old.json").warnings == ()
 
 
 def test_calibration_without_a_grid_is_a_clear_error():

@@ -5,6 +5,7 @@ docs/thesis.md, "The vision link")."""
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
 from lcn_core.errors import ConfigError, require_int
@@ -84,8 +85,11 @@ def run_calibrate(args: argparse.Namespace) -> int:
     print(
         f"calibrated from {len(images)} image(s): "
         f"reprojection error {calibration.reprojection_error_px:.3f} px, "
+        f"worst dot {calibration.worst_grid_error_mm:.4f} mm off, "
         f"{calibration.px_per_mm():.3f} px/mm at the centre, radial k1 {calibration.distortion[0]:+.4f}"
     )
+    for warning in calibration.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
     print(f"saved to {args.out}")
     return 0
 
