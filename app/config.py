@@ -98,6 +98,16 @@ class Settings(BaseSettings):
     camera: str = Field("0", description="Hardware rig: the camera (an index or a device) or a video file.")
     calibration_file: Path | None = Field(None, description="Hardware rig: the camera calibration (JSON).")
     vision_port: int = Field(4000, ge=1, le=65535, description="The vision link's port (rig_pose = link).")
+    steering_file: Path | None = Field(
+        None,
+        description="The mirror's calibration (JSON, lcn rig calibrate-steering writes it) the rig aims by "
+        "instead of the thesis's constants; a calibration is saved here (default DATA_DIR/steering.json).",
+    )
+    rig_true_steering: Path | None = Field(
+        None,
+        description="Simulated rig: the mirror it really has (a steering JSON), hidden from the controller, "
+        "so that a calibration has something to find.",
+    )
     rig_max_on_s: float = Field(10.0, gt=0, le=60, description="Longest a laser fire may last (watchdog), s.")
     rig_lease_s: float = Field(
         30.0, gt=0, le=3600, description="A controller lease lapses this long after its use."
@@ -174,6 +184,10 @@ class Settings(BaseSettings):
     def run_dir(self, run_id: int) -> Path:
         """A run's folder (policies, checkpoints, history, log): the one place it is spelled."""
         return Path(self.data_dir) / "runs" / f"run-{run_id}"
+
+    def steering_path(self) -> Path:
+        """Where the mirror's calibration is kept: ``steering_file``, or DATA_DIR/steering.json."""
+        return Path(self.steering_file) if self.steering_file else Path(self.data_dir) / "steering.json"
 
     def run_summary(self, run_id: int) -> dict[str, Any] | None:
         """The run's ``summary.json`` (what its job kept of the result), or None before it has one."""

@@ -41,14 +41,14 @@ class RigClient:
         self.url, self.token = url.rstrip("/"), token
         self.lease: str | None = None
 
-    def call(self, method: str, path: str, body: dict | None = None) -> Any:
+    def call(self, method: str, path: str, body: dict | None = None, timeout: float = 60.0) -> Any:
         headers = {"Authorization": f"Bearer {self.token}", "Content-Type": "application/json"}
         if self.lease:
             headers["X-Rig-Lease"] = self.lease
         data = None if body is None else json.dumps(body).encode()
         request = urllib.request.Request(self.url + path, data=data, method=method, headers=headers)
         try:
-            with urllib.request.urlopen(request, timeout=60) as reply:
+            with urllib.request.urlopen(request, timeout=timeout) as reply:
                 raw = reply.read()
                 return json.loads(raw) if raw else None
         except urllib.error.HTTPError as error:

@@ -28,6 +28,7 @@ from lcn_core.rig.laser import LaserSource
 from lcn_core.rig.rig import PoseSource, Rig
 from lcn_core.rig.state import FireResult, RigState
 from lcn_core.rig.status import RigStatus
+from lcn_core.rig.steering import FittedSteering
 from lcn_core.rig.twin import SimulatedRig
 from lcn_core.sim.motion import MotionModel
 from lcn_core.workspace import RobotPose
@@ -93,9 +94,14 @@ def open_rig(settings: Settings) -> Rig | None:
 
             camera = SyntheticCamera(noise_sigma=4.0)
         truth = MotionModel.load(settings.rig_truth) if settings.rig_truth else None
+        true_steering = (
+            FittedSteering.load(settings.rig_true_steering) if settings.rig_true_steering else None
+        )
         return SimulatedRig(
             stage=settings.rig_stage,
             truth=truth,
+            steering=configured_steering(settings),
+            true_steering=true_steering,
             axis_urls=urls,
             max_on_s=settings.rig_max_on_s,
             camera=camera,
@@ -105,23 +111,33 @@ def open_rig(settings: Settings) -> Rig | None:
 
     if not (settings.rig_x_port and settings.rig_y_port):
         raise ConfigError("rig", "a hardware rig needs LCN_RIG_X_PORT and LCN_RIG_Y_PORT")
+    pose_source, camera = hardware_pose_source(settings)
     return HardwareRig(
         settings.rig_x_port,
         settings.rig_y_port,
         laser,
-        pose_source=hardware_pose_source(settings),
+        pose_source=pose_source,
+        steering=configured_steering(settings),
+        camera=camera,
         max_on_s=settings.rig_max_on_s,
     )
 
 
-def hardware_pose_source(settings: Settings) -> PoseSource:
-    """Where a hardware rig sees the robot: our tracker on a camera, or the thesis's vision link."""
+def configured_steering(settings: Settings) -> FittedSteering | None:
+    """The mirror's calibration the settings name (None: the thesis's constants). Only an
+    explicit ``steering_file`` is loaded: a calibration saved by default is used once named."""
+    return FittedSteering.load(settings.steering_file) if settings.steering_file else None
+
+
+def hardware_pose_source(settings: Settings) -> tuple[PoseSource, tuple | None]:
+    """Where a hardware rig sees the robot: our tracker on a camera (whose frames, with its
+    calibration, also let the mirror be calibrated), or the thesis's vision link."""
     if settings.rig_pose == "none":
-        return lambda: None
+        return (lambda: None), None
     if settings.rig_pose == "link":
         from lcn_core.rig.vision_link import VisionLinkController
 
-        return VisionLinkController(port=settings.vision_port).pose_source()
+        return VisionLinkController(port=settings.vision_port).pose_source(), None
     from lcn_core.vision.calibration import Calibration
     from lcn_core.vision.sources import OpenCVSource
     from lcn_core.vision.tracking import Tracker, tracked_pose_source
@@ -131,7 +147,8 @@ def hardware_pose_source(settings: Settings) -> PoseSource:
             "calibration_file", "a camera pose source needs LCN_CALIBRATION_FILE (lcn vision calibrate)"
         )
     camera = int(settings.camera) if settings.camera.isdigit() else settings.camera
-    return tracked_pose_source(OpenCVSource(camera), Tracker(Calibration.load(settings.calibration_file)))
+    source, calibration = OpenCVSource(camera), Calibration.load(settings.calibration_file)
+    return tracked_pose_source(source, Tracker(calibration)), (source, calibration)
 
 
 class RigService:
@@ -210,6 +227,27 @@ class RigService:
         arguments = {"leg": leg, "duration_s": duration_s}
         result = self._execute("fire", lease_id, actor, arguments, lambda rig: rig.fire(leg, duration_s))
         self.log_fire(result, duration_s, actor)
+        return result
+
+    def calibrate_steering(
+        self, lease_id: str | None, actor: str, columns: int, rows: int, flash_s: float, model: str, save_to
+    ):
+        """Calibrate the mirror from the camera (:meth:`Rig.calibrate_steering`), save the fitted
+        map to ``save_to`` and aim by it from now on; the ``SteeringCalibration``."""
+        arguments = {"columns": columns, "rows": rows, "flash_s": flash_s, "model": model}
+        timeout = 30.0 + columns * rows * (flash_s + 10.0)
+        result = self._execute(
+            "calibrate-steering",
+            lease_id,
+            actor,
+            arguments,
+            lambda rig: rig.calibrate_steering(columns, rows, flash_s, model),
+            timeout=timeout,
+        )
+        result.steering.save(save_to)
+        with self._lock:
+            self.rig.steering = result.steering  # the next aim uses it
+        self.audit(actor, "steering-applied", {"file": str(save_to)}, "ok")
         return result
 
     def log_fire(self, result: FireResult, duration_s: float, source: str, run_id: int | None = None) -> None:

@@ -149,6 +149,7 @@ def test_launch_a_short_curriculum_and_watch_it_live(page, rest):
 
 def scene_pixels(page) -> np.ndarray:
     """The viser scene's canvas (the iframe's left part, without its side panel), as RGB."""
+    page.evaluate("window.scrollTo(0, 0)")  # the scene is at the page's top: all of it in view
     box = page.locator("#viser-frame").bounding_box()
     clip = {
         "x": box["x"] + 10,
@@ -401,3 +402,40 @@ def test_identify_a_robot_from_a_csv_and_train_on_it(page, tmp_path):
     run_id = int(page.url.rsplit("/", 1)[1])
     run = page.evaluate(f"fetch('/api/runs/{run_id}').then(r => r.json())")
     assert run["config"]["model_samples"] == 16 and run["name"].endswith("robust")
+
+
+def test_calibrate_the_mirror_from_the_rig_page(browser, tmp_path):
+    """On a twin whose camera shows the spot and whose mirror is not the thesis's."""
+    from tests.test_steering_calibration import another_mirror
+
+    mirror = tmp_path / "true-mirror.json"
+    another_mirror().save(mirror)
+    settings = {"rig_camera": "true", "rig_true_steering": str(mirror), "rig_time_scale": "20"}
+    with lcn_serve(tmp_path / "data", token=TOKEN, **settings) as base:
+        context = browser.new_context(viewport={"width": 1280, "height": 800})
+        page = context.new_page()
+        page.goto(f"{base}/?token={TOKEN}#/rig")
+        card = page.locator("#steering-card")
+        expect(card.locator("#steering-status")).to_contain_text("thesis's constants")
+        card.locator("input[name=columns]").fill("1")
+        card.get_by_role("button", name="Calibrate the mirror").click()
+        expect(page.locator("#rig-message")).to_contain_text("Columns: must be ≥ 2")  # refused in the browser
+        card.locator("input[name=columns]").fill("3")
+        card.locator("input[name=rows]").fill("3")
+        card.locator("input[name=flash_s]").fill("0.05")
+        card.get_by_role("button", name="Calibrate the mirror").click()
+        expect(page.locator("#rig-message")).to_contain_text("disarmed")  # the laser flashes: arm first
+        page.locator("#arm").click()
+        expect(page.locator("#rig-state")).to_contain_text("ARMED")
+        card.get_by_role("button", name="Calibrate the mirror").click()
+        expect(page.locator("#rig-message")).to_contain_text(
+            "Mirror calibrated from 9 of 9 aims", timeout=60_000
+        )
+        expect(card.locator("#steering-status")).to_contain_text("homography fit")
+        assert card.locator("#steering-points tbody tr").count() == 9
+        residuals = [
+            float(t.split()[0])
+            for t in card.locator("#steering-points tbody tr td:last-child").all_inner_texts()
+        ]
+        assert max(residuals) < 0.08
+        context.close()

@@ -31,6 +31,10 @@ from app.api.schemas.rig import (
     LeaseRequest,
     RigCommandOut,
     RigStateOut,
+    SteeringCalibrationOut,
+    SteeringCalibrationRequest,
+    SteeringOut,
+    SteeringPointOut,
 )
 from app.api.schemas.runs import RunOut
 from app.api.views import run_out
@@ -38,6 +42,7 @@ from app.db import repository
 from app.jobs import deploy
 from app.rig_service import RigService
 from lcn_core.rig.errors import RigError, RigRefused
+from lcn_core.rig.steering import FittedSteering
 from lcn_core.sim.params import LEGS_BY_K
 
 router = APIRouter(prefix="/api/rig", tags=["rig"], responses=responses(401, 409, 422, 503))
@@ -172,6 +177,60 @@ async def fire(
     service = slot.get()
     result = await controlling(service.fire, lease_id, actor, body.leg, body.duration_s)
     return reply(service, "fire", fire=FireOut(**asdict(result)))
+
+
+def steering_out(steering: Any, file: str | None = None) -> SteeringOut:
+    if not isinstance(steering, FittedSteering):
+        return SteeringOut(kind="thesis")
+    data = steering.to_dict()
+    return SteeringOut(
+        kind="fitted",
+        model=data["model"],
+        matrix=data["matrix"],
+        rms_residual_mm=data["rms_residual_mm"],
+        max_residual_mm=data["max_residual_mm"],
+        file=file,
+    )
+
+
+@router.get("/steering/schema", response_model=dict[str, Any])
+async def steering_schema() -> dict[str, Any]:
+    """The calibration's settings as JSON schema (the Rig page builds its form from it)."""
+    return SteeringCalibrationRequest.model_json_schema()
+
+
+@router.get("/steering", response_model=SteeringOut)
+async def get_steering(service: RigControl, settings: AppSettings) -> SteeringOut:
+    """The mirror's map the rig aims by now: the thesis's constants, or a fitted calibration."""
+    fitted = isinstance(service.rig.steering, FittedSteering)
+    return steering_out(service.rig.steering, str(settings.steering_path()) if fitted else None)
+
+
+@router.post("/steering/calibrate", response_model=SteeringCalibrationOut)
+async def calibrate_steering(
+    body: SteeringCalibrationRequest,
+    slot: RigAfterBody,
+    actor: Actor,
+    settings: AppSettings,
+    lease_id: LeaseHeader = None,
+) -> SteeringCalibrationOut:
+    """Calibrate the mirror from the camera: aim over a grid of the area the camera sees, flash
+    the laser briefly at each aim, find the spot, fit the map, save it (``LCN_STEERING_FILE``, or
+    DATA_DIR/steering.json) and aim by it. Needs the lease, an armed rig and a camera; a stop or
+    an e-stop ends it with the laser off. Set the laser to low power (or take the camera's laser
+    filter out) first, and keep the robot out of the aims' way."""
+    service = slot.get()
+    path = settings.steering_path()
+    result = await controlling(
+        service.calibrate_steering, lease_id, actor, body.columns, body.rows, body.flash_s, body.model, path
+    )
+    data = result.to_dict()
+    return SteeringCalibrationOut(
+        steering=steering_out(result.steering, str(path)),
+        seen=data["seen"],
+        points=[SteeringPointOut(**p) for p in data["points"]],
+        applied=True,
+    )
 
 
 @router.post("/home", response_model=RigCommandOut)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from lcn_core.errors import ConfigError, require_int, require_range
+from lcn_core.errors import require_int, require_range
 
 EMULATED_DEVICES = ("kdc101", "sc10", "line")
 
@@ -67,19 +67,10 @@ def run_emulator(args: argparse.Namespace) -> int:
 
 
 def run_console(args: argparse.Namespace) -> int:
-    from app.config import Settings
+    from app.cli.client import dashboard_address
     from app.console import run_console as console
 
-    settings = Settings()
-    token = args.token or (settings.token.get_secret_value() if settings.token else None)
-    if token is None:
-        path = settings.data_dir / "token"
-        if not path.is_file():
-            raise ConfigError(
-                "token", f"give --token, set LCN_TOKEN, or start the server once so {path} exists"
-            )
-        token = path.read_text().strip()
+    url, token = dashboard_address(args.url, args.token)
     require_range("duration", args.duration, 0, 10, low_open=True)
     require_range("jog", args.jog, 0, 10, low_open=True)
-    url = args.url or f"http://127.0.0.1:{settings.port}"
     return console(url, token, args.holder, args.duration, args.jog)

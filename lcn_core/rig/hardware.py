@@ -24,10 +24,21 @@ class HardwareRig(Rig):
         pose_source: PoseSource,
         steering: Steering | None = None,
         area: Area | None = None,
+        camera: tuple[Any, Any] | None = None,
         **options: Any,
     ) -> None:
+        """``camera``: a frame source and its calibration (the tracker's), for the dashboard's
+        view and the mirror's calibration (None: the rig sees no frames, e.g. the vision link)."""
         axes = (Kdc101(x_port, name="x").connect(), Kdc101(y_port, name="y").connect())
         for axis in axes:
             axis.enable()
         steering = steering or (LinearSteering(area=area) if area else LinearSteering())
         super().__init__(axes, steering, laser, pose_source, **options)
+        self.camera = camera
+
+    def camera_view(self):
+        """The camera's newest frame (exposed now, not a buffered one) and its calibration."""
+        if self.camera is None:
+            return None
+        source, calibration = self.camera
+        return source.latest(2.0).image, calibration

@@ -188,6 +188,50 @@ class Rig:
         self._refuse_unless_armed()
         return self.commands.submit("fire", lambda: self._fire(leg, duration_s, pose))
 
+    def calibrate_steering(
+        self, columns: int = 4, rows: int = 4, flash_s: float = 0.1, model: str = "homography"
+    ) -> RigStatus:
+        """Calibrate the mirror from the camera (:mod:`lcn_core.rig.steering_calibration`): aim
+        over a ``columns`` x ``rows`` grid of the allowed area, flash the laser for ``flash_s`` at
+        each aim, find the spot, fit. The result (a ``SteeringCalibration``) is not applied: the
+        caller decides. One queued command: a stop or an e-stop ends it with the laser off."""
+        from lcn_core.rig.steering_calibration import (
+            STEERING_MODELS,
+            aim_grid,
+            find_spot,
+            fit_pairs,
+            seen_area,
+        )
+
+        if model not in STEERING_MODELS:
+            raise ConfigError("model", f"must be 'affine' or 'homography'; got {model!r}")
+        if not 0 < flash_s <= min(1.0, self.interlock.max_on_s):
+            raise ConfigError(
+                "flash_s", f"must be in (0, {min(1.0, self.interlock.max_on_s):g}] s; got {flash_s}"
+            )
+        area = getattr(self.steering, "area", None)
+        if area is None:
+            raise RigRefused("this steering names no allowed area to calibrate over")
+        self._refuse_unless_armed()
+        view = self.camera_view()
+        if view is None:
+            raise RigRefused("cannot calibrate the mirror: this rig has no camera to see the spot")
+        aims = aim_grid(seen_area(area, *view), columns, rows)
+
+        def run():
+            motors, spots = [], []
+            for aim in aims:
+                self._aim(self.steering.to_motor(*aim))
+                motors.append(tuple(axis.status().position_mm for axis in self.axes))
+                dark, lit, calibration = self._flash(flash_s)
+                spots.append(find_spot(dark, lit, calibration))
+            self._event(
+                f"mirror calibrated: the spot seen at {sum(s is not None for s in spots)} of {len(aims)} aims"
+            )
+            return fit_pairs(motors, spots, model, area)
+
+        return self.commands.submit("calibrate-steering", run)
+
     def stop(self) -> RigStatus:
         """Queued commands cancelled, laser off and both axes stopped, now; the rig stays armed."""
         stopping = self._send_stops()  # first: never behind the gate (a laser-on may hold it)
@@ -271,6 +315,23 @@ class Rig:
         after = self._pose_after()
         self._event(f"fire leg {leg} ({LEGS[leg]}): {'hit ' + hit if hit else 'missed'}")
         return FireResult(leg, hit, spot, settle_ms, before, after, settled_at)
+
+    def _flash(self, duration_s: float) -> tuple[np.ndarray, np.ndarray, Calibration]:
+        """A camera frame without the beam and one with it, at the current aim (the laser on for
+        ``duration_s`` through the interlock; the frame is taken halfway through the pulse)."""
+        view = self.camera_view()
+        if view is None:
+            raise RigRefused("no camera: the spot cannot be seen")
+        dark, calibration = view
+        self.commands.gated(lambda: self.interlock.begin_fire(duration_s))
+        try:
+            self.commands.pause(duration_s / 2)
+            lit = self.camera_view()
+        finally:
+            self.interlock.end_fire()
+        if lit is None:
+            raise RigRefused("the camera stopped giving frames")
+        return dark, lit[0], calibration
 
     def _landing_spot(self) -> tuple[float, float]:
         return self.steering.to_workspace(*(axis.status().position_mm for axis in self.axes))

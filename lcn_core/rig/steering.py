@@ -8,8 +8,10 @@ refuse a target outside the allowed workspace area, naming the reachable range.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Protocol
 
 import numpy as np
@@ -130,6 +132,42 @@ class FittedSteering:
         back = np.array([fitted.to_workspace(*m) for m in motors])
         errors = np.linalg.norm(back - spots, axis=1)
         return cls(fitted.matrix, area, model, float(np.sqrt(np.mean(errors**2))), float(errors.max()))
+
+    def to_dict(self) -> dict:
+        return {
+            "format": "lcn-steering",
+            "version": 1,
+            "model": self.model,
+            "matrix": [list(row) for row in self.matrix],
+            "area": [self.area.x_min, self.area.x_max, self.area.y_min, self.area.y_max],
+            "rms_residual_mm": self.rms_residual_mm,
+            "max_residual_mm": self.max_residual_mm,
+        }
+
+    def save(self, path: str | Path) -> Path:
+        out = Path(path)
+        out.write_text(json.dumps(self.to_dict(), indent=2))
+        return out
+
+    @classmethod
+    def load(cls, path: str | Path) -> FittedSteering:
+        """A saved calibration (``lcn rig calibrate-steering``), or a ConfigError naming ``steering_file``."""
+        try:
+            data = json.loads(Path(path).read_text())
+        except (OSError, ValueError) as error:
+            raise ConfigError("steering_file", f"cannot read {path}: {error}") from None
+        if not isinstance(data, dict) or data.get("format") != "lcn-steering":
+            raise ConfigError("steering_file", f"{path} is not an lcn-lab steering calibration")
+        matrix = np.asarray(data["matrix"], float)
+        if matrix.shape != (3, 3) or not np.isfinite(matrix).all() or abs(np.linalg.det(matrix)) < 1e-12:
+            raise ConfigError("steering_file", f"{path}: the matrix must be an invertible 3 x 3")
+        return cls(
+            tuple(map(tuple, matrix)),
+            Area(*map(float, data["area"])),
+            str(data["model"]),
+            float(data["rms_residual_mm"]),
+            float(data["max_residual_mm"]),
+        )
 
     def to_motor(self, x_mm: float, y_mm: float) -> tuple[float, float]:
         self.area.check(x_mm, y_mm)

@@ -135,7 +135,11 @@ class SimulatedRig(Rig):
         if self.camera is None:
             return None
         truth = self.true_pose()
-        return self.camera.render((*truth.middle, truth.angle_deg), truth.target), self.tracker.calibration
+        spot = (
+            self._landing_spot() if self.interlock.state == "firing" else None
+        )  # the beam, where it really lands
+        frame = self.camera.render((*truth.middle, truth.angle_deg), truth.target, spot_mm=spot)
+        return frame, self.tracker.calibration
 
     def true_pose(self) -> RobotPose:
         with self._lock_env:

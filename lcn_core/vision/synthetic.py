@@ -22,6 +22,8 @@ import numpy as np
 
 from lcn_core.workspace import GRID_PITCH_MM
 
+SPOT_RADIUS_MM = 0.25  # the laser spot as the camera sees it
+
 
 @dataclass(frozen=True)
 class RobotShape:
@@ -191,9 +193,14 @@ class SyntheticCamera:
         )
 
     def render(
-        self, pose: tuple[float, float, float] | None, target_mm: tuple[float, float] | None = None
+        self,
+        pose: tuple[float, float, float] | None,
+        target_mm: tuple[float, float] | None = None,
+        spot_mm: tuple[float, float] | None = None,
     ) -> np.ndarray:
-        """A frame with the robot at ``pose`` = (x mm, y mm, angle deg), or none for ``None``."""
+        """A frame with the robot at ``pose`` = (x mm, y mm, angle deg), or none for ``None``;
+        ``spot_mm``: the laser's spot, where the beam is on (what the camera sees of it with the
+        laser filter out)."""
         scene = self._background()
         if target_mm is not None:
             half = 0.5
@@ -212,6 +219,8 @@ class SyntheticCamera:
             self._polygon(scene, self.shape.outline(x, y, a), self.shape.body_level)
             for leg in self.shape.legs(x, y, a):
                 self._disc(scene, leg[None, :], self.shape.pad_radius, self.shape.pad_level)
+        if spot_mm is not None:
+            self._disc(scene, np.array([spot_mm]), SPOT_RADIUS_MM, 255)
         return self._finish(scene)
 
     def render_grid(

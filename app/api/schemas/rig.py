@@ -63,6 +63,42 @@ class FireRequest(Strict):
     duration_s: float = Field(1.0, gt=0, le=10, description="Laser on-time in s (the watchdog ends it).")
 
 
+class SteeringCalibrationRequest(Strict):
+    """Calibrate the mirror from the camera: aims over a grid of what the camera sees, a short
+    flash at each (set the laser to low power, or take the camera's laser filter out, first)."""
+
+    columns: int = Field(4, ge=2, le=20, description="Aims across.")
+    rows: int = Field(4, ge=2, le=20, description="Aims down.")
+    flash_s: float = Field(
+        0.1, gt=0, le=1, description="Laser on-time at each aim, s (the camera sees it halfway)."
+    )
+    model: Literal["affine", "homography"] = Field("homography", description="The map fitted to the pairs.")
+
+
+class SteeringPointOut(BaseModel):
+    motor_mm: tuple[float, float]
+    spot_mm: tuple[float, float] | None = Field(description="Where the camera saw the spot; null: not seen.")
+    residual_mm: float | None
+
+
+class SteeringOut(BaseModel):
+    """The mirror's map the rig aims by."""
+
+    kind: str = Field(description="thesis (the constants of docs/thesis.md) or fitted.")
+    model: str | None = None
+    matrix: list[list[float]] | None = None
+    rms_residual_mm: float | None = None
+    max_residual_mm: float | None = None
+    file: str | None = Field(None, description="Where it was saved (LCN_STEERING_FILE loads it at start).")
+
+
+class SteeringCalibrationOut(BaseModel):
+    steering: SteeringOut
+    seen: int = Field(description="Aims where the camera saw the spot (the others were left out of the fit).")
+    points: list[SteeringPointOut]
+    applied: bool = Field(description="The rig aims by the new map from now on.")
+
+
 class FireOut(BaseModel):
     leg: int
     hit: str | None = Field(description="The leg the spot landed on; null: it missed and nothing moved.")
