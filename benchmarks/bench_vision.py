@@ -146,11 +146,12 @@ def calibration_on_tilted_grids() -> dict:
                 ),
             }
             out[f"k1 {k1:+.2f}, tilt {tilt:g} deg"] = row
+            r = row
             print(
-                f"calibration, k1 {k1:+.2f}, tilt {tilt:>3g} deg: reprojection {row['reprojection_px']:.3f} px "
-                f"(fixed focal {row['fixed_focal_reprojection_px']:.3f}), k1 off by {row['k1_error']:+.4f} "
-                f"({row['fixed_focal_k1_error']:+.4f}), worst px->mm over the frame {row['worst_frame_mm']:.4f} mm "
-                f"({row['fixed_focal_worst_frame_mm']:.4f})",
+                f"calibration, k1 {k1:+.2f}, tilt {tilt:>3g} deg: reprojection {r['reprojection_px']:.3f} px "
+                f"(fixed focal {r['fixed_focal_reprojection_px']:.3f}), k1 off by {r['k1_error']:+.4f} "
+                f"({r['fixed_focal_k1_error']:+.4f}), worst px->mm over the frame {r['worst_frame_mm']:.4f} "
+                f"mm ({r['fixed_focal_worst_frame_mm']:.4f})",
                 flush=True,
             )
     return out
