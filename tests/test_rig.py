@@ -151,6 +151,20 @@ def test_every_command(cube):
     assert any(f.msg_id == MsgId.MOT_ACK_DCSTATUSUPDATE for f in model.received)  # the keepalive
 
 
+def test_the_reply_to_an_earlier_stop_does_not_end_the_next_move(cube):
+    """A rig's stop sends MOVE_STOP twice (the second for a move that slipped past the cancel);
+    both are answered, and the second MOVE_STOPPED must not be taken for the end of the move
+    that follows (it made the next fire fail: "move ended early")."""
+    _, driver = cube
+    driver.enable()
+    for i in range(10):
+        driver.move_to(3.0 + i % 2)
+        first, second = driver.send_stop(), driver.send_stop()
+        assert first.wait(1.0) and second.wait(1.0)  # each stop has its answer
+        target = driver.status().position_mm + 0.02  # a short move: it must run to its end
+        assert driver.move_to(target).wait(10) == pytest.approx(target, abs=1e-3)
+
+
 def test_out_of_range_moves_are_refused_before_anything_is_sent(cube):
     model, driver = cube
     driver.enable()

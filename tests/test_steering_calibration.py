@@ -111,10 +111,15 @@ def test_an_estop_ends_a_calibration_with_the_laser_off(twin):
     rig, _ = twin
     rig.arm().wait()
     running = rig.calibrate_steering(columns=8, rows=8, flash_s=0.2)
-    threading.Timer(0.5, rig.estop, args=("operator",)).start()
+    operator = threading.Timer(0.5, rig.estop, args=("operator",))
+    operator.start()
     with pytest.raises(RigError):
-        running.wait(60)
+        running.wait(60)  # cancelled the moment the e-stop cancels the rig's commands
+    assert not rig.interlock.laser.on  # off already: a cancelled flash turns it off on its way out
+    operator.join(10)
     assert rig.interlock.state == "estopped" and not rig.interlock.laser.on
+    pulses = rig.interlock.laser.pulses
+    assert len(pulses) < 64 and all(off - on <= 0.2 + 0.05 for on, off in pulses)
 
 
 def test_calibrate_through_the_api_save_and_aim_by_it_after_a_restart(tmp_path):

@@ -114,7 +114,7 @@ async def get_run(run_id: RunId, session: Registry, settings: AppSettings, cache
 
 @router.get(
     "/{run_id}/report",
-    response_class=HTMLResponse,
+    response_class=Response,  # the page is HTML; its errors are the usual JSON
     responses={200: {"content": {"text/html": {}}, "description": "the report"}, **responses(404)},
 )
 async def get_report(run_id: RunId, session: Registry, settings: AppSettings) -> HTMLResponse:

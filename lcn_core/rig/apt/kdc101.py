@@ -80,6 +80,7 @@ class Motion(rig_status.Status):
         self.error: BaseException | None = None
         self.final: DcStatus | None = None
         self.stopped = False
+        self.serial = 0  # the driver numbers its motions, to tell which a stop's answer belongs to
 
     def _finish(
         self, final: DcStatus | None = None, error: BaseException | None = None, stopped: bool = False
@@ -137,6 +138,10 @@ class Kdc101:
         self._request_lock = threading.Lock()
         self._waiting: tuple[int, threading.Event, list] | None = None
         self._stop_waiters: list[threading.Event] = []  # stop() waits here, not on the request lock
+        # each MOT_MOVE_STOP sent and not yet answered: the serial of the newest motion when it
+        # was sent (a late answer must not end a motion begun after its stop)
+        self._stops_unanswered: list[int] = []
+        self._motion_serial = 0
         self._stop_lock = threading.Lock()
         self._motion: Motion | None = None
         self._stopping = threading.Event()
@@ -292,9 +297,12 @@ class Kdc101:
             return
         if frame.msg_id in (MsgId.MOT_GET_DCSTATUSUPDATE, MsgId.MOT_MOVE_COMPLETED, MsgId.MOT_MOVE_STOPPED):
             self.last_status = DcStatus.unpack(frame.data)
+        answered = None  # the serial a MOVE_STOPPED answers; None: unsolicited (a limit switch)
         if frame.msg_id == MsgId.MOT_MOVE_STOPPED:
             with self._stop_lock:
                 stop_waiters, self._stop_waiters = self._stop_waiters, []
+                if self._stops_unanswered:
+                    answered = self._stops_unanswered.pop(0)
             for event in stop_waiters:
                 event.set()
         if motion is not None and not motion.done:
@@ -302,7 +310,7 @@ class Kdc101:
                 motion._finish(final=self.last_status)
             elif frame.msg_id == MsgId.MOT_MOVE_HOMED and motion.kind == "home":
                 motion._finish()
-            elif frame.msg_id == MsgId.MOT_MOVE_STOPPED:
+            elif frame.msg_id == MsgId.MOT_MOVE_STOPPED and (answered is None or motion.serial <= answered):
                 motion._finish(final=self.last_status, stopped=True)
         if waiting is not None and frame.msg_id == waiting[0]:
             waiting[2].append(frame)
@@ -422,6 +430,9 @@ class Kdc101:
 
     def _begin(self, kind: str, target_mm: float | None, frame: Frame) -> Motion:
         motion = Motion(self, kind, target_mm)
+        with self._stop_lock:
+            self._motion_serial += 1
+            motion.serial = self._motion_serial
         previous, self._motion = self._motion, motion
         if previous is not None and not previous.done:
             previous._finish(stopped=True)  # superseded
@@ -435,11 +446,14 @@ class Kdc101:
         stopped = threading.Event()
         with self._stop_lock:
             self._stop_waiters.append(stopped)
+            self._stops_unanswered.append(self._motion_serial)
+            serial = self._motion_serial
         try:
             self.send(codec.short(MsgId.MOT_MOVE_STOP, codec.CHANNEL, 1 if immediate else 2))
         except RigError:
             with self._stop_lock, contextlib.suppress(ValueError):
                 self._stop_waiters.remove(stopped)
+                self._stops_unanswered.remove(serial)
             raise
         return stopped
 
