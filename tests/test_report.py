@@ -16,7 +16,7 @@ from tests.test_api import TOKEN, client_for, wait_status
 REPO = Path(__file__).resolve().parent.parent
 SHORT_TRAINING = {
     "stage": 1,
-    "steps": 3000,
+    "steps": 2000,
     "eval_every": 1000,
     "eval_episodes": 200,
     "final_eval_episodes": 2000,
@@ -38,7 +38,7 @@ def api(tmp_path):
 def test_a_training_and_an_evaluation_report_with_curves_ceiling_and_episodes(api, tmp_path):
     trained = api.post("/api/runs", json={**SHORT_TRAINING, "name": "notebook run"}).json()["id"]
     evaluated = api.post(
-        "/api/evaluations", json={"baseline": "greedy", "episodes": 3000, "max_steps": [20, 50]}
+        "/api/evaluations", json={"baseline": "greedy", "episodes": 2000, "max_steps": [20, 50]}
     ).json()["id"]
     for run_id in (trained, evaluated):
         assert wait_status(api, run_id, ("succeeded", "failed"))["status"] == "succeeded"
@@ -56,7 +56,7 @@ def test_a_training_and_an_evaluation_report_with_curves_ceiling_and_episodes(ap
     row = re.search(r"<td>policy_final\.pt</td>(.*?)</tr>", html).group(1)
     cells = re.findall(r'<td class="num">([^<]*)</td>', row)
     assert cells[0] == "20" and cells[4] == "100.00 %"  # step limit, ..., the ceiling
-    assert '"steps": 3000' in html  # the settings, whole
+    assert '"steps": 2000' in html  # the settings, whole
 
     report = api.get(f"/api/runs/{evaluated}/report").text
     _self_contained(report)

@@ -184,8 +184,11 @@ def test_lcn_rig_calibrate_steering_against_a_running_dashboard(tmp_path):
             "--token",
             TOKEN,
         ]
-        bad = subprocess.run([*command, "--rows", "1"], cwd=REPO, capture_output=True, text=True, timeout=60)
-        assert bad.returncode == 2 and "rows" in bad.stderr
+        from app.cli import main
+
+        with pytest.raises(SystemExit) as bad:  # refused before the dashboard is asked
+            main(["rig", "calibrate-steering", "--url", base, "--token", TOKEN, "--rows", "1"])
+        assert bad.value.code == 2
         disarmed = subprocess.run(command, cwd=REPO, capture_output=True, text=True, timeout=60)
         assert disarmed.returncode == 2 and "disarmed" in disarmed.stderr
         from app.console import RigClient

@@ -423,7 +423,7 @@ def _thesis_controller(listener: socket.socket, requests: int) -> list[tuple[flo
     return replies
 
 
-def test_lcn_vision_link_answers_a_thesis_style_controller_over_a_real_socket():
+def test_lcn_vision_link_answers_a_thesis_style_controller_over_a_real_socket(capsys):
     import subprocess
     import sys
     from pathlib import Path
@@ -452,15 +452,13 @@ def test_lcn_vision_link_answers_a_thesis_style_controller_over_a_real_socket():
         assert math.dist((x, y), robot.centre_mm) == pytest.approx(robot.radius_mm, abs=0.2)  # on its circle
         left, _, right = robot_shape.legs(x, y, angle)  # the side legs where the body puts them
         assert math.dist((xl, yl), left) < 0.2 and math.dist((xr, yr), right) < 0.2
+    from app.cli import main
+
     for bad, message in [
         (["--connect", "4000", "--synthetic"], "connect: must be HOST:PORT"),
         (["--connect", "127.0.0.1:70000", "--synthetic"], "connect port: must be"),
         (["--connect", "127.0.0.1:4000", "--camera", "0"], "calibration: --camera needs --calibration"),
     ]:
-        refused = subprocess.run(
-            [sys.executable, "-m", "app.cli", "vision", "link", *bad],
-            cwd=repo,
-            capture_output=True,
-            text=True,
-        )
-        assert refused.returncode == 2 and message in refused.stderr, refused.stderr
+        with pytest.raises(SystemExit) as refused:  # in this process: nothing to connect to
+            main(["vision", "link", *bad])
+        assert refused.value.code == 2 and message in capsys.readouterr().err
