@@ -181,9 +181,20 @@ def _evaluations(session: Session, run: Run) -> str:
     if not rows:
         return '<p class="muted">No evaluations.</p>'
     head = ["Policy", "Step limit", "Episodes", "Success", "95 % interval", "Oracle ceiling", "Mean steps"]
-    return _table(head, rows) + (
-        '<p class="muted">The oracle ceiling is the best success any controller can reach within the '
-        "step limit from the same start distribution (dynamic programming on the motion model).</p>"
+    if run.config.get("model_samples"):
+        rows_note = (
+            '<p class="muted">This training evaluated on its plausible robots (one per episode); the '
+            "ceiling is the fitted model's.</p>"
+        )
+    else:
+        rows_note = ""
+    return (
+        _table(head, rows)
+        + rows_note
+        + (
+            '<p class="muted">The oracle ceiling is the best success any controller can reach within the '
+            "step limit from the same start distribution (dynamic programming on the motion model).</p>"
+        )
     )
 
 
