@@ -325,3 +325,14 @@ def test_an_analysis_never_reads_a_file_outside_the_data_directory(tmp_path):
         run = repository.get_run(session, run_id)
         assert run.status == "failed" and "inside the data directory" in run.error
     assert not (data / "runs" / "x" / "angles.csv").exists()
+
+
+def test_a_curve_that_starts_with_the_light_is_still_fitted_and_says_so():
+    t, angles = strip_curve(SYNTHETIC_STRIPS["free strip"], seed=2)
+    late = t >= 1.96  # the recording began just before the light came on
+    fit = fit_model(t[late], angles[late], 2.0)
+    low, high = fit.parameters["baseline_deg"].ci95  # the strip's return to it gives it
+    assert low <= 10.0 <= high and high - low < 3.0
+    assert any(w.startswith("baseline_deg: fewer than 3 frames before the light") for w in fit.warnings)
+    with pytest.raises(ConfigError, match=r"^series: needs at least 12 frames"):
+        fit_model(t[:5], angles[:5], 0.1)

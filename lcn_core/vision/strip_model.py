@@ -38,6 +38,7 @@ from lcn_core.errors import ConfigError
 
 LIKELIHOOD_RATIO_95 = float(stats.chi2.ppf(0.95, 1))
 MIN_FRAMES = 12
+PRE_LIGHT_FRAMES = 3  # the baseline's median needs at least these
 
 
 @dataclass(frozen=True)
@@ -277,13 +278,12 @@ def fit_model(
     given, or fitted (``plateau_end_s``, where the curve leaves its peak, bounds it). ``contact``:
     the strip touches the substrate (a plateau)."""
     t, a = np.asarray(time_s, float), np.asarray(angle_deg, float)
-    before = t < light_on_s
-    if before.sum() < 3:
-        raise ConfigError(
-            "light_on_s", f"needs at least 3 frames before the light for the baseline; has {before.sum()}"
-        )
     if len(t) < MIN_FRAMES:
         raise ConfigError("series", f"needs at least {MIN_FRAMES} frames with the strip found; has {len(t)}")
+    before = t < light_on_s
+    few_before = before.sum() < PRE_LIGHT_FRAMES
+    if few_before:  # the first frames stand in for them; the fit's baseline rests on the rest
+        before = np.arange(len(t)) < PRE_LIGHT_FRAMES
     baseline = float(np.median(a[before]))
     noise = float(1.4826 * np.median(np.abs(a[before] - baseline))) or float(np.std(a[before]))
     departure = a - baseline
@@ -369,7 +369,12 @@ def fit_model(
                     f"{name}: not determined by this curve (its interval reaches what is possible)"
                 )
     pre_light = abs(model.baseline_deg - baseline)
-    if pre_light > 3.0 * 1.2533 * noise / math.sqrt(before.sum()) + 0.5:
+    if few_before:
+        warnings.append(
+            f"baseline_deg: fewer than {PRE_LIGHT_FRAMES} frames before the light; the baseline is the "
+            "fit's alone (film a second of the strip at rest first)"
+        )
+    elif pre_light > 3.0 * 1.2533 * noise / math.sqrt(before.sum()) + 0.5:
         warnings.append(
             f"baseline_deg: the fit puts the baseline {pre_light:.1f} degrees from the frames before the "
             "light: the model does not explain the whole curve"
