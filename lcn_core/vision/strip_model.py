@@ -144,8 +144,7 @@ class _Problem:
     direction: float
     light_on_s: float
     light_off_s: float | None  # None: fitted
-    contact: bool
-    names: tuple[str, ...]
+    names: tuple[str, ...]  # with contact_deg where the strip touches the substrate
     lower: np.ndarray
     upper: np.ndarray
 
@@ -231,15 +230,13 @@ def _inverted(value: float) -> float | None:
     return None if value <= 0.0 else 1.0 / value
 
 
-def _from_inverse(
-    low: float | None, high: float | None
-) -> tuple[float | None, tuple[float | None, float | None], bool]:
-    """An interval of ``1 / x`` as x's: (x's upper end, or None: unbounded; determined only when
-    ``1 / x`` is bounded away from 0, the straight limit)."""
+def _from_inverse(low: float | None, high: float | None) -> tuple[tuple[float | None, float | None], bool]:
+    """An interval of ``1 / x`` as x's (an open end: None), and whether x is determined: only
+    when ``1 / x`` is bounded away from 0, the straight limit."""
     determined = low is not None and high is not None and low > 0.0
     at_least = None if high is None else 1.0 / high
     at_most = 1.0 / low if determined else None
-    return at_most, (at_least, at_most), determined
+    return (at_least, at_most), determined
 
 
 def _guesses(
@@ -312,7 +309,6 @@ def fit_model(
         direction,
         float(light_on_s),
         light_off_s,
-        contact,
         tuple(names),
         np.array(lower),
         np.array(upper),
@@ -329,7 +325,7 @@ def fit_model(
     for index, name in enumerate(names):
         low, high = _profile_interval(problem, best, rss, index)
         if name == "inverse_saturation":  # reported as the saturation angle and the heating time
-            _, (at_least, at_most), determined = _from_inverse(low, high)
+            (at_least, at_most), determined = _from_inverse(low, high)
             intervals["saturation_deg"] = ParameterInterval(
                 model.saturation_deg if determined else None, (at_least, at_most), determined
             )
@@ -349,7 +345,7 @@ def fit_model(
                     + "; nor, then, tau_heat_s"
                 )
         elif name == "inverse_tau_cool":  # reported as the cooling time
-            _, ends, determined = _from_inverse(low, high)
+            ends, determined = _from_inverse(low, high)
             intervals["tau_cool_s"] = ParameterInterval(
                 model.tau_cool_s if determined else None, ends, determined
             )
