@@ -14,6 +14,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from sqlalchemy.orm import Session, sessionmaker
@@ -29,6 +30,7 @@ from lcn_core.rig.rig import PoseSource, Rig
 from lcn_core.rig.state import FireResult, RigState
 from lcn_core.rig.status import RigStatus
 from lcn_core.rig.steering import FittedSteering
+from lcn_core.rig.steering_calibration import SteeringCalibration
 from lcn_core.rig.twin import SimulatedRig
 from lcn_core.sim.motion import MotionModel
 from lcn_core.workspace import RobotPose
@@ -230,8 +232,15 @@ class RigService:
         return result
 
     def calibrate_steering(
-        self, lease_id: str | None, actor: str, columns: int, rows: int, flash_s: float, model: str, save_to
-    ):
+        self,
+        lease_id: str | None,
+        actor: str,
+        columns: int,
+        rows: int,
+        flash_s: float,
+        model: str,
+        save_to: Path,
+    ) -> SteeringCalibration:
         """Calibrate the mirror from the camera (:meth:`Rig.calibrate_steering`), save the fitted
         map to ``save_to`` and aim by it from now on; the ``SteeringCalibration``."""
         arguments = {"columns": columns, "rows": rows, "flash_s": flash_s, "model": model}
