@@ -8,13 +8,14 @@ true value. Goal: >= 90 %. Also prints the held-out log-likelihood per fire of t
 thesis's stage-4 model (higher is better), and the time one identification takes.
 
 Then (unless ``--skip-training``), for each truth, the controllers a lab could deploy, all
-measured on the truth itself (the twin's hidden robot) at 20 and 50 steps: the ``fast`` preset
-trained on the model identified from the 300 fires, the same training on the true model, the
-oracle's ceiling and its controller on the identified model, the best greedy threshold, and the
-``fast`` policy trained on the thesis's model; and the same training on 16 plausible robots drawn
-from the fit's intervals (``model_samples``, one robot per episode). Goal: the identified model's
-policy within 2 pp of the true model's and of the identified ceiling, and above the greedy rule
-and the thesis-model policy wherever they fall short of it.
+measured on the truth itself (the twin's hidden robot) at 20 and 50 steps: the ``thorough``
+preset (what the Identify page trains with) on the model identified from the 300 fires, the same
+on 16 plausible robots drawn from the fit's intervals (``model_samples``, one robot per episode)
+and on the true model, ``fast`` on the identified model, the oracle's ceiling and its controller
+on the identified model, the best greedy threshold, and ``fast`` and ``thorough`` trained on the
+thesis's model. Goal: the identified model's policy within 2 pp of the true model's and of the
+identified ceiling, and above the greedy rule and the thesis-model policy wherever they fall
+short of it.
 
 Prints tables and a final JSON line ``{"coverage": {truth: share, ...}, "overall": share,
 "policies": {truth: {controller: {"20": rate, "50": rate}}}, ...}``.
@@ -36,6 +37,7 @@ from lcn_core.identification.fit import identify
 from lcn_core.sim.motion import COMPONENTS, LEGS, MotionModel, normal_model
 
 ROBUST_SAMPLES = 16  # plausible robots drawn from the fit's intervals (the Identify page's choice)
+ROBOT_PRESET = "thorough"  # what the Identify page trains an identified robot with
 SIDE_STILL = {"advance": (0.0, 0.0), "post_turn_deg": (0.0, 0.0)}
 TRUTHS = {
     "drift -25 on forward": normal_model(
@@ -88,15 +90,17 @@ def coverage(truth: MotionModel, fires: list[Fire]) -> tuple[int, int]:
     return held, total
 
 
-def trained_policy(model: MotionModel | dict | None, out: Path, model_samples: int = 0) -> Any:
-    """The ``fast`` preset trained through the product's path (a training spec), its best policy;
-    ``model`` a model or an identified model's JSON (with intervals, for ``model_samples``)."""
+def trained_policy(
+    model: MotionModel | dict | None, out: Path, model_samples: int = 0, preset: str = ROBOT_PRESET
+) -> Any:
+    """``preset`` trained through the product's path (a training spec), its best policy; ``model``
+    a model or an identified model's JSON (with intervals, for ``model_samples``)."""
     from app.jobs.specs import TrainSpec
     from app.jobs.train import train
     from lcn_core.rl.policies import load_policy
 
     data = model.to_dict() if isinstance(model, MotionModel) else model
-    spec = TrainSpec(preset="fast", model=data, model_samples=model_samples, seed=0)
+    spec = TrainSpec(preset=preset, model=data, model_samples=model_samples, seed=0)
     train(spec, out)
     return load_policy(out / "policy_best.pt")
 
@@ -113,7 +117,10 @@ def compare_controllers(episodes: int, work: Path) -> dict[str, dict[str, dict[s
     from lcn_core.rl.policies import GreedyTurnPolicy
     from lcn_core.sim.vector_env import SwimmerVectorEnv
 
-    thesis_policy = trained_policy(None, work / "thesis")
+    thesis_policies = {
+        preset: trained_policy(None, work / f"thesis-{preset}", preset=preset)
+        for preset in ("fast", ROBOT_PRESET)
+    }
     table = {}
     for index, (name, truth) in enumerate(TRUTHS.items()):
         found = identify(simulated_fires(truth, 300, np.random.default_rng(100 + index)))
@@ -121,11 +128,16 @@ def compare_controllers(episodes: int, work: Path) -> dict[str, dict[str, dict[s
         starts, _ = SwimmerVectorEnv(num_envs=episodes, stage=4, model=truth).reset(seed=7)
         robust = trained_policy(found.model_dict(), work / f"robust-{index}", ROBUST_SAMPLES)
         rows = {
-            "identified model, fast": success(
+            f"identified model, {ROBOT_PRESET}": success(
                 trained_policy(identified, work / f"id-{index}"), truth, episodes
             ),
             f"identified, robust ({ROBUST_SAMPLES} plausible)": success(robust, truth, episodes),
-            "true model, fast": success(trained_policy(truth, work / f"true-{index}"), truth, episodes),
+            f"true model, {ROBOT_PRESET}": success(
+                trained_policy(truth, work / f"true-{index}"), truth, episodes
+            ),
+            "identified model, fast": success(
+                trained_policy(identified, work / f"id-fast-{index}", preset="fast"), truth, episodes
+            ),
         }
         ceiling, controller = {}, {}
         for horizon in (20, 50):
@@ -137,11 +149,12 @@ def compare_controllers(episodes: int, work: Path) -> dict[str, dict[str, dict[s
         greedy = {t: success(GreedyTurnPolicy(t), truth, episodes) for t in (15, 30, 45, 60, 75, 90)}
         best = max(greedy, key=lambda t: greedy[t]["20"])
         rows[f"best greedy ({best} deg)"] = greedy[best]
-        rows["thesis model, fast"] = success(thesis_policy, truth, episodes)
+        for preset, policy in thesis_policies.items():
+            rows[f"thesis model, {preset}"] = success(policy, truth, episodes)
         table[name] = rows
         print(f"\n{name}: success on the true robot ({episodes:,} episodes)")
         for controller_name, rates in rows.items():
-            print(f"  {controller_name:<32} @20 {rates['20']:7.2%}   @50 {rates['50']:7.2%}")
+            print(f"  {controller_name:<36} @20 {rates['20']:7.2%}   @50 {rates['50']:7.2%}")
     return table
 
 

@@ -221,10 +221,10 @@ def test_the_scalar_and_batch_paths_agree_on_an_identified_model():
         h = dynamics.heading(a[i])
         expected.append(dynamics.advance(x[i], y[i], a[i], *h, int(actions[i]), tuple(u[:, i]), plan))
     hx, hy = np.empty(n), np.empty(n)
-    batch.heading_into(a, hx, hy, np.empty(n))
-    batch.advance_into(x, y, a, hx, hy, actions, u, plan, (np.empty(n), np.empty(n), np.empty(n)))
+    batch.headings(a, hx, hy)
+    batch.advance_envs(x, y, a, hx, hy, actions, u, batch.plan_arrays(plan))
     got = np.stack([x, y, a, hx, hy], axis=1)
-    assert got == pytest.approx(np.array(expected), rel=1e-12, abs=1e-9)  # numpy's and libm's log/cos
+    np.testing.assert_array_equal(got, np.array(expected))  # libm's log1p and cos on both paths
     assert (plan.draws_per_step, plan.middle_offset) == (12, 6)  # left's three normals, then the middle's
 
 

@@ -360,25 +360,28 @@ def test_batch_math_equals_scalar_math_elementwise(stage, forward_noise):
     actions = rng.integers(0, 3, n)
     u = rng.random((3, n))
     hx, hy = np.empty(n), np.empty(n)
-    batch.heading_into(a, hx, hy, np.empty(n))
+    batch.headings(a, hx, hy)
     poses = []
     for i in range(n):
         h = dynamics.heading(a[i])
         assert h == (hx[i], hy[i])
         poses.append(dynamics.advance(x[i], y[i], a[i], *h, int(actions[i]), tuple(u[:, i]), cfg.plan()))
-    scratch = (np.empty(n), np.empty(n), np.empty(n))
-    batch.advance_into(x, y, a, hx, hy, actions, u, cfg.plan(), scratch)
+    batch.advance_envs(x, y, a, hx, hy, actions, u, batch.plan_arrays(cfg.plan()))
     xt[:5], yt[:5] = x[:5], y[:5]  # robot exactly on the target: angle 0
     expected = np.array(
         [(*p, *dynamics.measure(p[0], p[1], p[3], p[4], xt[i], yt[i])) for i, p in enumerate(poses)]
     )
     d, c, angle = np.empty(n), np.empty(n), np.empty(n)
-    batch.measure_into(x, y, hx, hy, xt, yt, d, c, angle, scratch)
-    for column, got in enumerate((x, y, a, hx, hy, d)):
-        np.testing.assert_array_equal(got, expected[:, column])
-    np.testing.assert_array_equal(c, expected[:, 7])
-    np.testing.assert_allclose(angle, expected[:, 6], rtol=0, atol=1e-9)
+    batch.measure_envs(x, y, hx, hy, xt, yt, d, c, angle)
+    for column, got in enumerate((x, y, a, hx, hy, d, angle, c)):
+        np.testing.assert_array_equal(got, expected[:, column])  # libm's acos on both paths
     assert np.all(angle[:5] == 0)
+    # a step's angles come from numpy's arccos (batch.finish_angles): the last bit at most
+    sign = np.where(angle < 0, -1.0, 1.0)
+    stepped = np.empty(n)
+    batch.finish_angles(c, sign, stepped, np.empty(n))
+    np.testing.assert_allclose(stepped, expected[:, 6], rtol=0, atol=1e-12)
+    assert np.all(stepped[:5] == 0)
 
 
 def test_vector_env_same_step_autoreset():
@@ -413,20 +416,68 @@ def test_vector_env_max_episode_steps_and_given_targets():
     assert np.all(info["steps"] == 50)
 
 
-def test_vector_env_parallel_halves_match_serial():
-    big = make_vec(20_000, stage=4, parallel=True)
-    small = make_vec(20_000, stage=4, parallel=False)
+def _noisy_ensemble():
+    from lcn_core.sim.motion import MotionEnsemble, normal_model
+
+    def robot(turn: float) -> object:
+        side = {"advance": (0.0, 0.0), "post_turn_deg": (0.0, 0.0)}
+        return normal_model(
+            {
+                "left": {"pre_turn_deg": (-turn, 10.0), **side},
+                "middle": {"pre_turn_deg": (0.0, 3.0), "advance": (18.0, 4.0), "post_turn_deg": (-25.0, 5.0)},
+                "right": {"pre_turn_deg": (turn, 10.0), **side},
+            }
+        )
+
+    return MotionEnsemble(robot(30.0), (robot(20.0), robot(45.0)))
+
+
+@pytest.mark.parametrize("kwargs", [{"stage": 4}, {"stage": 1}, {"stage": 4, "model": "ensemble"}])
+def test_vector_env_parallel_halves_match_serial(kwargs):
+    """The two threads (each drawing its own columns of the step's uniforms, each resetting its
+    half of the ended envs) give the one thread's episodes bit for bit, info included."""
+    if kwargs.get("model") == "ensemble":
+        kwargs = {**kwargs, "model": _noisy_ensemble()}
+    n = 20_001  # halves of unequal size
+    big = make_vec(n, parallel=True, **kwargs)
+    small = make_vec(n, parallel=False, **kwargs)
     rng = np.random.default_rng(0)
     a, _ = big.reset(seed=3)
     b, _ = small.reset(seed=3)
+    np.testing.assert_array_equal(a, b)
+    ended = 0
     for _ in range(30):
-        actions = rng.integers(0, 3, 20_000)
-        a, ra, ta, tra, _ = big.step(actions)
-        b, rb, tb, trb, _ = small.step(actions)
-        np.testing.assert_array_equal(a, b)
-        np.testing.assert_array_equal(ra, rb)
-        np.testing.assert_array_equal(ta | tra, tb | trb)
+        actions = rng.integers(0, 3, n)
+        a, ra, ta, tra, ia = big.step(actions)
+        b, rb, tb, trb, ib = small.step(actions)
+        for got, expected in ((a, b), (ra, rb), (ta, tb), (tra, trb)):
+            np.testing.assert_array_equal(got, expected)
+        for key in ("final_obs", "_final_obs", "termination", "is_success", "steps"):
+            np.testing.assert_array_equal(ia[key], ib[key])
+        ended += int(ia["_final_obs"].sum())
+    assert ended > n  # resets on both threads were exercised
     big.close(), small.close()
+
+
+def test_a_uniform_block_drawn_in_slices_is_the_sequential_draw():
+    from numpy.random import PCG64, Generator
+
+    from lcn_core.sim.uniform_block import UniformBlock
+
+    sequential, sliced = Generator(PCG64(11)), Generator(PCG64(11))
+    for generator in (sequential, sliced):
+        generator.integers(3, size=1)  # leaves a buffered 32-bit half, which advance() would clear
+    expected = sequential.random((3, 1001))
+    block = UniformBlock(sliced, 3, 1001)
+    got = np.empty((3, 1001))
+    for lo, hi in ((600, 1001), (0, 1), (1, 600)):  # any order, any split
+        block.fill(got, lo, hi)
+    np.testing.assert_array_equal(got, expected)
+    # the generator is left where the sequential draw leaves it, buffered half included
+    np.testing.assert_array_equal(sliced.integers(3, size=9), sequential.integers(3, size=9))
+    np.testing.assert_array_equal(sliced.random(5), sequential.random(5))
+    with pytest.raises(TypeError, match="PCG64"):
+        UniformBlock(Generator(np.random.MT19937(0)), 3, 10)
 
 
 # -- seeding -------------------------------------------------------------------------------------

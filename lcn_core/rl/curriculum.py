@@ -14,6 +14,7 @@ preset      stages
 ``fast``    stage 4 with random targets for 200,000 env steps on the ``potential`` reward: the
             reference measurements found no benefit in the earlier stages for a learner that
             sees the full noise from the start
+``thorough`` the same stage (the preset of that name fits more per sample, not longer)
 ==========  ===============================================================================
 """
 
@@ -110,6 +111,7 @@ CURRICULA: dict[str, CurriculumSpec] = {
         ),
     ),
 }
+CURRICULA["thorough"] = replace(CURRICULA["fast"], name="thorough")
 
 
 def resolve_curriculum(name: str) -> CurriculumSpec:

@@ -37,10 +37,21 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode
 
 from lcn_core.errors import ConfigError, require_int
-from lcn_core.sim import batch, dynamics
+from lcn_core.sim import dynamics
 from lcn_core.sim.config import SwimmerConfig, make_config
 from lcn_core.sim.env import ACTION_ERROR, observation_space
 from lcn_core.sim.targets import FixedTarget, RandomTargets, TargetCycle, check_targets
+from lcn_core.sim.uniform_block import UniformBlock
+
+
+def _kernels():
+    """The compiled step (:mod:`lcn_core.sim.batch`), imported when a batch env is made: numba
+    takes 0.3 s to import and 0.2 s to load the cached kernels, which a process that never steps
+    a batch (the dashboard's server, most of the CLI) should not pay."""
+    from lcn_core.sim import batch
+
+    return batch
+
 
 PARALLEL_MIN_ENVS = 8192
 """From this many envs a step runs its two halves on two threads (numpy releases the GIL)."""
@@ -85,9 +96,7 @@ class SwimmerVectorEnv(gym.vector.VectorEnv):
         self._np_random, self._np_random_seed = seeding.np_random()
         f64 = lambda: np.zeros(n)  # noqa: E731
         self.x, self.y, self.a, self.hx, self.hy = f64(), f64(), f64(), f64(), f64()
-        self.d, self.pre_d, self.cos_angle, self.xt, self.yt = f64(), f64(), f64(), f64(), f64()
-        self._scratch = (f64(), f64(), f64())
-        self._reward = f64()
+        self.d, self.cos_angle, self.xt, self.yt = f64(), f64(), f64(), f64()
         self.steps = np.zeros(n, np.int64)
         self.episode = np.zeros(n, np.int64)
         self.variant = np.zeros(n, np.int64)  # each env's robot of an ensemble (drawn at its reset)
@@ -97,8 +106,14 @@ class SwimmerVectorEnv(gym.vector.VectorEnv):
         self._pool = ThreadPoolExecutor(1, "lcn-sim") if parallel and n >= 2 else None
         self._started = False
         start = self.config.params.start
-        self._start_heading = dynamics.heading(start.a)
+        self._start_pose = np.array([start.x, start.y, start.a, *dynamics.heading(start.a)])
         self._plan = self.config.plan()
+        self._batch = batch = _kernels()
+        self._tables = batch.plan_arrays(self._plan)
+        self._state = tuple(getattr(self, name) for name in batch.STATE)  # for the kernels
+        self._sign, self._scratch = f64(), f64()
+        self._constants = batch.step_constants(self.config)
+        self._no_draws = np.zeros((0, n))
 
     # -- gymnasium API -----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -109,7 +124,7 @@ class SwimmerVectorEnv(gym.vector.VectorEnv):
             targets = self._check_targets(options["targets"])
         everyone = np.arange(self.num_envs)
         self.episode[:] = 0 if (seed is not None or not self._started) else self.episode + 1
-        self._obs[:, everyone] = self._reset_rows(everyone, targets, first=True)
+        self._start(everyone, self._draw_starts(everyone, targets, first=True), self._obs)
         self._started = True
         return self._obs.T.copy(), {"targets": np.stack([self.xt, self.yt], axis=1)}
 
@@ -119,61 +134,47 @@ class SwimmerVectorEnv(gym.vector.VectorEnv):
         actions = self._check_actions(actions)
         n = self.num_envs
         draws = self._plan.draws_per_step
-        u = self._np_random.random((draws, n)) if draws else None
-        self.pre_d, self.d = self.d, self.pre_d
-        obs = np.empty((7, n), np.float32)
-        reward = np.empty(n)
-        outside, at_target = np.empty(n, np.bool_), np.empty(n, np.bool_)
-        out = (obs, reward, outside, at_target)
-        if self._pool is not None:
-            half = n // 2
-            other = self._pool.submit(self._step_slice, slice(half, n), actions, u, out)
-            self._step_slice(slice(0, half), actions, u, out)
-            other.result()
+        block = None
+        if not draws:
+            u = self._no_draws
+        elif self._pool is not None and UniformBlock.supported(self._np_random):
+            # each half draws its own columns (the same numbers)
+            u, block = np.empty((draws, n)), UniformBlock(self._np_random, draws, n)
         else:
-            self._step_slice(slice(0, n), actions, u, out)
-        terminated = outside | at_target
-        self.steps += 1
-        truncated = self.steps >= self.max_episode_steps  # as gymnasium's TimeLimit: also when terminated
-        success = at_target & ~outside
-        codes = success.view(np.int8) * np.int8(dynamics.OUTCOME_TARGET)
-        codes += outside.view(np.int8) * np.int8(dynamics.OUTCOME_BOUNDARY)
-        codes += (truncated & ~terminated).view(np.int8) * np.int8(dynamics.OUTCOME_TRUNCATED)
-        info: dict[str, Any] = {"is_success": success, "termination": codes, "steps": self.steps.copy()}
+            u = self._np_random.random((draws, n))
+        index = actions.astype(np.int64, copy=False)  # one compiled kernel for every int type
+        if self._plan.variants > 1:
+            index = 3 * self.variant + index
+        obs = np.empty((7, n), np.float32)
+        reward, codes, ends = np.empty(n), np.empty(n, np.int8), np.empty((2, n), np.bool_)
+        sign, scratch = self._sign, self._scratch
+        args = (index, u, self._tables, self._constants, self._state, self.steps, self.max_episode_steps)
+        outputs = (obs, sign, reward, codes, ends)
+
+        def step_envs(lo: int, hi: int) -> None:
+            if block is not None:
+                block.fill(u, lo, hi)
+            self._batch.step_envs(lo, hi, *args, *outputs)
+            self._batch.finish_angles(self.cos_angle[lo:hi], sign[lo:hi], obs[1, lo:hi], scratch[lo:hi])
+
+        self._in_halves(step_envs, n)
+        terminated, truncated = ends[0], ends[1]
+        info: dict[str, Any] = {
+            "is_success": codes == dynamics.OUTCOME_TARGET,
+            "termination": codes,
+            "steps": self.steps.copy(),
+        }
         done = terminated | truncated
-        rows = np.flatnonzero(done)
         info["_final_obs"] = done
         info["final_obs"] = obs.T
-        if rows.size:
-            # the copy for the new observations overlaps with the reset arithmetic
-            copy = self._pool.submit(obs.copy) if self._pool is not None else None
+        rows = np.flatnonzero(done)
+        if rows.size:  # the ended envs' final observations stay in info; a copy gets their first
             self.episode[rows] += 1
-            fresh = self._reset_rows(rows, None, first=False)
-            obs = copy.result() if copy is not None else obs.copy()
-            obs[:, rows] = fresh
+            starts = self._draw_starts(rows, None, first=False)
+            final, obs = obs, np.empty_like(obs)
+            self._start(rows, starts, obs, copy_from=final)
         self._obs = obs
         return obs.T, reward, terminated, truncated, info
-
-    def _step_slice(self, s: slice, actions: np.ndarray, u: np.ndarray | None, out: tuple) -> None:
-        """Advance, measure and reward the envs in ``s``; elementwise, so slices run in parallel."""
-        obs, reward, outside, at_target = out
-        cfg = self.config
-        scratch = tuple(buf[s] for buf in self._scratch)
-        x, y, a, hx, hy = self.x[s], self.y[s], self.a[s], self.hx[s], self.hy[s]
-        d, xt, yt = self.d[s], self.xt[s], self.yt[s]
-        us = None if u is None else u[:, s]
-        indices = actions[s] if self._plan.variants == 1 else 3 * self.variant[s] + actions[s]
-        batch.advance_into(x, y, a, hx, hy, indices, us, self._plan, scratch)
-        batch.measure_into(x, y, hx, hy, xt, yt, d, self.cos_angle[s], obs[1, s], scratch)
-        batch.reward_into(
-            x, y, d, self.pre_d[s], self.cos_angle[s], cfg, reward[s], outside[s], at_target[s], scratch
-        )
-        np.copyto(obs[0, s], d, casting="same_kind")
-        np.copyto(obs[2, s], x, casting="same_kind")
-        np.copyto(obs[3, s], y, casting="same_kind")
-        batch.wrap_into(a, obs[4, s], scratch[0])
-        np.copyto(obs[5, s], xt, casting="same_kind")
-        np.copyto(obs[6, s], yt, casting="same_kind")
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         """One Figure-25 frame per env (at most 16), showing the current pose and target."""
@@ -199,7 +200,6 @@ class SwimmerVectorEnv(gym.vector.VectorEnv):
         "hx",
         "hy",
         "d",
-        "pre_d",
         "cos_angle",
         "xt",
         "yt",
@@ -224,39 +224,54 @@ class SwimmerVectorEnv(gym.vector.VectorEnv):
                 self.variant = np.zeros(self.num_envs, np.int64)
                 continue
             setattr(self, name, state[name].copy())
+        self._state = tuple(getattr(self, name) for name in self._batch.STATE)
         self._np_random.bit_generator.state = state["rng"]
         self._started = state["started"]
 
     # -- internals ---------------------------------------------------------------------------
-    def _reset_rows(self, rows: np.ndarray, targets: np.ndarray | None, first: bool) -> np.ndarray:
-        """Start new episodes for ``rows`` (target, start pose, the thesis pre-step, measure);
-        returns their first observations as a (7, len(rows)) array."""
-        cfg = self.config
+    def _in_halves(self, work: Any, count: int) -> None:
+        """``work(lo, hi)`` over ``0:count``, its two halves on two threads where this env runs
+        in parallel (the kernels and numpy release the GIL; the halves touch disjoint envs)."""
+        if self._pool is None or count < 2:
+            work(0, count)
+            return
+        other = self._pool.submit(work, count // 2, count)
+        work(0, count // 2)
+        other.result()
+
+    def _draw_starts(self, rows: np.ndarray, targets: np.ndarray | None, first: bool) -> tuple:
+        """The random part of new episodes for ``rows``, in the stream's order: their targets,
+        their robots (an ensemble's), the thesis pre-step's uniforms; for :meth:`_start`."""
         k = rows.size
         self._assign_targets(rows, targets, first)
         plan = self._plan
         if plan.variants > 1:
             self.variant[rows] = self._np_random.integers(plan.variants, size=k)
-        start = cfg.params.start
-        x, y, a = np.full(k, start.x), np.full(k, start.y), np.full(k, start.a)
-        hx, hy = np.full(k, self._start_heading[0]), np.full(k, self._start_heading[1])
-        if cfg.reset_mode == "thesis":  # the middle leg's draws; the side legs' slots are 0
-            u = np.zeros((max(plan.draws_per_step, 1), k))
-            if plan.middle_draws:
-                middle = slice(plan.middle_offset, plan.middle_offset + plan.middle_draws)
-                u[middle] = self._np_random.random((plan.middle_draws, k))
-            scratch = (np.empty(k), np.empty(k), np.empty(k))
-            forward = 3 * self.variant[rows] + 1
-            batch.advance_into(x, y, a, hx, hy, forward, u, plan, scratch)
-        xt, yt = self.xt[rows], self.yt[rows]
-        d, c, angle = np.empty(k), np.empty(k), np.empty(k)
-        batch.measure_into(x, y, hx, hy, xt, yt, d, c, angle, (np.empty(k), np.empty(k), np.empty(k)))
-        self.x[rows], self.y[rows], self.a[rows], self.hx[rows], self.hy[rows] = x, y, a, hx, hy
-        self.d[rows], self.cos_angle[rows] = d, c
-        self.steps[rows] = 0
-        wrapped = np.empty(k)
-        batch.wrap_into(a, wrapped, np.empty(k))
-        return np.stack((d, angle, x, y, wrapped, xt, yt))
+        u = np.zeros((max(plan.draws_per_step, 1), k))  # the middle leg's draws; the side legs' slots are 0
+        if self.config.reset_mode == "thesis" and plan.middle_draws:
+            middle = slice(plan.middle_offset, plan.middle_offset + plan.middle_draws)
+            u[middle] = self._np_random.random((plan.middle_draws, k))
+        return 3 * self.variant[rows] + 1, u
+
+    def _start(
+        self, rows: np.ndarray, starts: tuple, obs: np.ndarray, copy_from: np.ndarray | None = None
+    ) -> None:
+        """Start the episodes of ``rows`` (sorted; start pose, the thesis pre-step, measure) and
+        write their first observations into their columns of ``obs`` (7, n); with ``copy_from``,
+        ``obs`` is first that array's copy (each half copies the envs up to its rows' end)."""
+        forward, u = starts
+        pre_step = self.config.reset_mode == "thesis"
+        args = (rows, forward, u, pre_step, self._tables, self._start_pose, self._state, self.steps, obs)
+        k, n = rows.size, self.num_envs
+
+        def start(lo: int, hi: int) -> None:
+            if copy_from is not None:
+                first = 0 if lo == 0 else int(rows[lo])
+                last = n if hi == k else int(rows[hi])
+                obs[:, first:last] = copy_from[:, first:last]
+            self._batch.start_envs(lo, hi, *args)
+
+        self._in_halves(start, k)
 
     def _assign_targets(self, rows: np.ndarray, targets: np.ndarray | None, first: bool) -> None:
         schedule = self.config.schedule

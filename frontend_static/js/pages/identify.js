@@ -122,7 +122,8 @@ async function follow(box, runId, info) {
     const robust = el("input", { type: "checkbox", id: "ident-robust" });
     train.addEventListener("click", async () => {
       train.disabled = true;
-      const body = { preset: "fast", model_run: run.id, name: `fast on identification ${run.id}` };
+      // "thorough" fits more per sample: it is what an identified robot's noisier turns need
+      const body = { preset: "thorough", model_run: run.id, name: `thorough on identification ${run.id}` };
       if (robust.checked) Object.assign(body, { model_samples: ROBUST_SAMPLES, name: `${body.name}, robust` });
       try {
         const launched = await post("/api/runs", body);
