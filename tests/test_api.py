@@ -229,11 +229,13 @@ def test_list_filter_paginate_cancel_and_delete(queue_only):
 
 def test_validate_and_describe_curricula(queue_only):
     api = queue_only
-    assert {p["name"] for p in api.get("/api/presets").json()} == {"fast", "thesis"}
+    assert {p["name"] for p in api.get("/api/presets").json()} == {"fast", "thesis", "thorough"}
     assert api.get("/api/presets/thesis").json()["config"]["gamma"] == 0.9
+    assert api.get("/api/presets/thorough").json()["config"]["gradient_steps"] == 4
     assert {p["name"]: p["reward"] for p in api.get("/api/presets").json()} == {
         "fast": "potential",
         "thesis": "thesis-code",
+        "thorough": "potential",
     }
     assert [s["stage"] for s in api.get("/api/curricula/thesis").json()["stages"]] == [1, 2, 3, 4]
     assert api.get("/api/curricula/nope").status_code == 404

@@ -69,10 +69,18 @@ def test_tiny_run_of_each_preset_learns_stage_1(preset, steps, seeds):
     assert path[-1]["termination"] == "target" and math.hypot(path[-1]["x"] - 150, path[-1]["y"] - 400) < 30
 
 
-def test_fast_preset_and_its_reward_agree_on_the_discount():
+@pytest.mark.parametrize("preset", ["fast", "thorough"])
+def test_the_potential_presets_and_their_reward_agree_on_the_discount(preset):
     """The potential-based shaping keeps the optimal policy only at the learner's own gamma."""
-    assert REWARD_PRESETS[PRESET_REWARDS["fast"]].potential_gamma == PRESETS["fast"].gamma
-    assert {stage.reward for stage in CURRICULA["fast"].stages} == {PRESET_REWARDS["fast"]}
+    assert REWARD_PRESETS[PRESET_REWARDS[preset]].potential_gamma == PRESETS[preset].gamma
+    assert {stage.reward for stage in CURRICULA[preset].stages} == {PRESET_REWARDS[preset]}
+
+
+def test_thorough_is_fast_with_more_fitting_per_sample():
+    fast, thorough = PRESETS["fast"].to_dict(), PRESETS["thorough"].to_dict()
+    assert {key for key in fast if fast[key] != thorough[key]} == {"gradient_steps"}
+    assert (fast["gradient_steps"], thorough["gradient_steps"]) == (2, 4)
+    assert CURRICULA["thorough"].stages == CURRICULA["fast"].stages
 
 
 def _train(total: int, resume_at: int | None, tmp_path: Path, config=SMALL_FAST) -> Trainer:

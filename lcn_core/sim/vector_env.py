@@ -1,4 +1,4 @@
-"""The native batch swimmer: N environments stepped by one set of numpy calls.
+"""The native batch swimmer: N environments stepped by one compiled loop (:mod:`lcn_core.sim.batch`).
 
 Made by ``gymnasium.make_vec("LCNSwimmer-v0", num_envs=N, vectorization_mode="vector_entry_point",
 ...)`` with the same keyword arguments as the single environment, plus ``max_episode_steps``
@@ -19,10 +19,11 @@ episode's first one, and
   last allowed step counts as that end), ``info["is_success"]`` a bool per env and
   ``info["steps"]`` each env's episode length after this step (before any reset).
 
-Random numbers come from one generator: each step draws a ``(draws, N)`` block, each reset
-its target and pre-step uniforms for the envs being reset, in env order. With ``num_envs=1``
-the stream is exactly the single environment's, which the tests use to hold the two
-implementations to identical trajectories.
+Random numbers come from one generator: each step draws a ``(draws, N)`` block (on two threads,
+each its columns, the same numbers: :mod:`lcn_core.sim.uniform_block`), each reset its target,
+its robot (an ensemble's) and pre-step uniforms for the envs being reset, in env order. With
+``num_envs=1`` the stream is exactly the single environment's, which the tests use to hold the
+two implementations to identical trajectories.
 """
 
 from __future__ import annotations
@@ -54,7 +55,7 @@ def _kernels():
 
 
 PARALLEL_MIN_ENVS = 8192
-"""From this many envs a step runs its two halves on two threads (numpy releases the GIL)."""
+"""From this many envs a step runs its two halves on two threads (the kernels release the GIL)."""
 
 
 class SwimmerVectorEnv(gym.vector.VectorEnv):
