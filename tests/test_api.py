@@ -277,7 +277,7 @@ def test_validate_and_describe_curricula(queue_only):
     ("path", "body", "field", "allowed"),
     [
         ("/api/runs", {"seed": -1}, "seed", ">= 0"),
-        ("/api/runs", {"preset": "turbo"}, "preset", "'thesis' or 'fast'"),
+        ("/api/runs", {"preset": "turbo"}, "preset", "'thesis', 'fast' or 'thorough'"),
         ("/api/runs", {"stage": 1, "episodes": 0}, "episodes", ">= 1"),
         ("/api/runs", {"tags": ["no spaces"]}, "tags.0", "matches ^[A-Za-z0-9_.:-]+$"),
         ("/api/runs", {"bogus": 1}, "bogus", None),
