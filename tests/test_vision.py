@@ -43,6 +43,24 @@ def test_calibration_reprojects_within_half_a_pixel(k1, bright, tmp_path):
         Calibration.load(tmp_path / "other.json")
 
 
+@pytest.mark.parametrize("shape", [(256, 320), (7, 5)])
+def test_the_sensor_noise_is_the_pre_drawn_field_rolled_by_a_random_shift(shape):
+    """The in-place noise (four slice additions) adds what ``np.roll`` of the field would."""
+    camera = SyntheticCamera(width=shape[1], height=shape[0], noise_sigma=3.0, seed=4)
+    scene = np.full(shape, 100.0, np.float32)
+    camera._add_noise(scene.copy())  # draws the bank
+    state = camera.rng.bit_generator.state
+    for _ in range(20):
+        got = scene.copy()
+        camera._add_noise(got)
+        replay = np.random.Generator(type(camera.rng.bit_generator)())
+        replay.bit_generator.state = state
+        field = camera._noise_bank[int(replay.integers(8))]
+        shift = (int(replay.integers(shape[0])), int(replay.integers(shape[1])))
+        np.testing.assert_array_equal(got, scene + np.roll(field, shift, axis=(0, 1)))
+        state = camera.rng.bit_generator.state
+
+
 FRAME_PROBE = np.column_stack(
     [g.ravel() for g in np.meshgrid(np.linspace(16, 74, 12), np.linspace(12, 57, 10))]
 )

@@ -177,20 +177,34 @@ class SyntheticCamera:
             map_u, map_v = self._distortion_maps()
             scene = cv2.remap(scene, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         if self.noise_sigma > 0:
-            scene = scene + self._noise(scene.shape)
-        return np.clip(scene, 0, 255).astype(np.uint8)
+            self._add_noise(scene)
+        np.clip(scene, 0, 255, out=scene)
+        return scene.astype(np.uint8)
 
-    def _noise(self, shape: tuple[int, int]) -> np.ndarray:
-        """Sensor noise: one of eight pre-drawn Gaussian fields, shifted at random (drawing 1.3
-        million normals per frame would cost more than tracking it)."""
+    def _add_noise(self, scene: np.ndarray) -> None:
+        """Sensor noise, added in place: one of eight pre-drawn Gaussian fields, rolled by a
+        random shift (drawing 1.3 million normals per frame would cost more than tracking it).
+        The roll is four slice additions: the frame's values are ``np.roll``'s, without the
+        two whole-frame copies (a third of the render, which the closed-loop tests pay twice a
+        fire)."""
+        shape = scene.shape
         if getattr(self, "_noise_bank", None) is None or self._noise_bank[0].shape != shape:
             self._noise_bank = [
                 self.rng.normal(0, self.noise_sigma, shape).astype(np.float32) for _ in range(8)
             ]
         field = self._noise_bank[int(self.rng.integers(8))]
-        return np.roll(
-            field, (int(self.rng.integers(shape[0])), int(self.rng.integers(shape[1]))), axis=(0, 1)
-        )
+        down, right = int(self.rng.integers(shape[0])), int(self.rng.integers(shape[1]))
+        height, width = shape
+        # rolled[i, j] = field[(i - down) % height, (j - right) % width]
+        for rows, source_rows in (
+            (slice(down, None), slice(0, height - down)),
+            (slice(0, down), slice(height - down, None)),
+        ):
+            for cols, source_cols in (
+                (slice(right, None), slice(0, width - right)),
+                (slice(0, right), slice(width - right, None)),
+            ):
+                scene[rows, cols] += field[source_rows, source_cols]
 
     def render(
         self,
