@@ -5,8 +5,11 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
 
 import cv2
 import numpy as np
@@ -336,3 +339,30 @@ def test_a_curve_that_starts_with_the_light_is_still_fitted_and_says_so():
     assert any(w.startswith("baseline_deg: fewer than 3 frames before the light") for w in fit.warnings)
     with pytest.raises(ConfigError, match=r"^series: needs at least 12 frames"):
         fit_model(t[:5], angles[:5], 0.1)
+
+
+def test_the_upload_inspector_exits_when_the_dashboard_is_killed(tmp_path):
+    """A dashboard killed outright never shuts its inspector pool down; the inspector must not
+    outlive it (it held 300 MB, and before this it waited for ever)."""
+    script = (
+        "import os, sys\n"
+        "from app.api.analyses import inspector\n"
+        "print(inspector().submit(os.getpid).result(timeout=60), flush=True)\n"
+        "os.kill(os.getpid(), 9)\n"
+    )
+    parent = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert parent.returncode == -signal.SIGKILL, parent.stderr
+    child = int(parent.stdout.split()[0])
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and _alive(child):
+        time.sleep(0.1)
+    assert not _alive(child), f"the inspector {child} outlived the dashboard"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f"/proc/{pid}/stat") as stat:  # a zombie is gone, waiting only to be reaped
+        return stat.read().split(")")[-1].split()[0] != "Z"

@@ -16,6 +16,8 @@ import os
 import re
 import secrets
 import shutil
+import threading
+import time
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
@@ -88,19 +90,38 @@ def inspect_upload(path: Path) -> dict[str, Any]:
 _inspector: ProcessPoolExecutor | None = None
 
 
-def _lower_priority() -> None:
+def _start_inspector(dashboard_pid: int) -> None:
+    """The inspector process's set-up: a lower priority, and an exit when the dashboard is gone.
+
+    Why the watch: a dashboard killed outright (SIGKILL, a crash) never shuts its pool down, and
+    the worker holds its own end of the pool's pipe, so it would wait for ever with the 300 MB it
+    imported. Its parent changes when the dashboard dies (POSIX reparents it)."""
     with contextlib.suppress(OSError):
         os.nice(10)
+    threading.Thread(target=_exit_without, args=(dashboard_pid,), name="dashboard-watch", daemon=True).start()
+
+
+def _exit_without(dashboard_pid: int) -> None:
+    while os.getppid() == dashboard_pid:
+        time.sleep(0.5)
+    os._exit(0)
+
+
+def inspector() -> ProcessPoolExecutor:
+    """The one inspector process, started on first use and kept for the next upload."""
+    global _inspector
+    if _inspector is None:
+        _inspector = ProcessPoolExecutor(
+            1, mp_context=get_context("spawn"), initializer=_start_inspector, initargs=(os.getpid(),)
+        )
+    return _inspector
 
 
 async def inspect_elsewhere(path: Path) -> dict[str, Any]:
-    """:func:`inspect_upload` in a separate, lower-priority process: parsing a 512 MiB CSV takes a
-    core for a minute, and in this process it would hold the interpreter lock the rig's e-stop
-    needs. One process, started on first use, kept for the next upload."""
-    global _inspector
-    if _inspector is None:
-        _inspector = ProcessPoolExecutor(1, mp_context=get_context("spawn"), initializer=_lower_priority)
-    return await asyncio.get_running_loop().run_in_executor(_inspector, inspect_upload, path)
+    """:func:`inspect_upload` in a separate, lower-priority process (:func:`inspector`): parsing a
+    512 MiB CSV takes a core for a minute, and in this process it would hold the interpreter lock
+    the rig's e-stop needs."""
+    return await asyncio.get_running_loop().run_in_executor(inspector(), inspect_upload, path)
 
 
 @router.post("/uploads", status_code=201, response_model=UploadOut, openapi_extra=UPLOAD_BODY)
