@@ -20,8 +20,6 @@ import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 
-import numpy as np
-
 from lcn_core.sim.motion import COMPONENTS, MotionEnsemble, MotionModel
 
 MIDDLE = 1  # the action of the middle leg: the reset's forward pre-step
@@ -52,8 +50,8 @@ class PartPlan:
         object.__setattr__(self, "nonzero", self.base is not None or bool(self.linear) or bool(self.normal))
 
     def value(self, action: int, u: tuple[float, ...]) -> float:
-        """The scalar path's value for the index ``action`` (plain floats, the batch's expression
-        order)."""
+        """The scalar path's value for the index ``action`` (plain floats; ``batch._advance``
+        writes the same out for the compiled loop)."""
         linear, normal, base = self._per_action[action]
         total = None
         for slot, coef in linear:
@@ -65,35 +63,6 @@ class PartPlan:
         if total is None:
             return base
         return total if base == 0.0 else base + total
-
-    def values_into(
-        self, actions: np.ndarray, u: np.ndarray | None, out: np.ndarray, tmp: np.ndarray
-    ) -> None:
-        """The batch path's values for the indices ``actions`` into ``out``."""
-        first = True
-        for slot, coef in self.linear:
-            np.take(np.asarray(coef), actions, out=tmp if not first else out)
-            if first:
-                np.multiply(out, u[slot], out=out)
-            else:
-                np.multiply(tmp, u[slot], out=tmp)
-                np.add(out, tmp, out=out)
-            first = False
-        for slot, sd in self.normal:
-            target = out if first else tmp
-            np.negative(u[slot], out=target)
-            np.log1p(target, out=target)
-            np.multiply(target, -2.0, out=target)
-            np.sqrt(target, out=target)
-            target *= np.cos(2.0 * math.pi * u[slot + 1])
-            target *= np.take(np.asarray(sd), actions)
-            if not first:
-                np.add(out, tmp, out=out)
-            first = False
-        if self.base is not None:
-            np.take(np.asarray(self.base), actions, out=tmp if not first else out)
-            if not first:
-                np.add(tmp, out, out=out)
 
 
 @dataclass(frozen=True)
