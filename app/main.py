@@ -36,6 +36,7 @@ from app.db import repository
 from app.db.session import open_registry
 from app.jobs.runner import JobRunner
 from app.rig_service import RigService, open_rig
+from app.upload_inspector import UploadInspector
 from app.viz import proxy
 from lcn_core.errors import ConfigError
 from lcn_core.rig.errors import RigError
@@ -85,6 +86,16 @@ async def start_viz(
         return None, f"it could not start: {error}"
 
 
+async def warm_inspector(inspector: UploadInspector, timeout_s: float = 60.0) -> None:
+    """Answer only once the upload inspector has imported what it needs, so the first upload is
+    read as fast as the next (its spawn and imports took seconds on a busy machine)."""
+    assert inspector.warmed is not None
+    try:
+        await asyncio.wait_for(asyncio.wrap_future(inspector.warmed), timeout_s)
+    except Exception as error:  # uploads still work: the pool starts again on the next one
+        log.warning("the upload inspector did not start: %r", error)
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The dashboard service for ``settings`` (defaults from ``LCN_*`` variables)."""
     settings = settings or Settings()
@@ -100,23 +111,27 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             log.warning("runs left running by a stopped server are now interrupted: %s", interrupted)
         app.state.factory = factory
         app.state.jobs = JobRunner(settings, factory)
+        app.state.inspector.start()  # its process imports while the rest starts
         app.state.jobs.start()
         app.state.rig, app.state.rig_error = open_rig_service(settings, factory)
         if app.state.rig is not None:  # closed loops run on the rig service's thread, not a worker
             app.state.jobs.run_elsewhere("deploy", app.state.rig.cancel_deploy)
         app.state.viz, app.state.viz_error = await start_viz(app, settings, factory)
+        await warm_inspector(app.state.inspector)
         yield
         if app.state.rig is not None:  # the rig first: laser off and axes stopped before the rest
             await asyncio.to_thread(app.state.rig.close)
         if app.state.viz is not None:
             await asyncio.to_thread(app.state.viz.stop)
         await asyncio.to_thread(app.state.jobs.stop)
+        app.state.inspector.close()
         engine.dispose()
 
     app = FastAPI(title="lcn-lab", version=lcn_core.__version__, description=DESCRIPTION, lifespan=lifespan)
     app.state.settings = settings
     app.state.credentials = credentials
     app.state.run_cache = RunAnswerCache()
+    app.state.inspector = UploadInspector()
     app.state.rig, app.state.rig_error = None, "the rig is not started yet"
     app.state.viz, app.state.viz_error = None, "it is not started yet"
     install_error_handlers(app)

@@ -17,6 +17,7 @@ import pytest
 from lcn_core.rig.shutter.emulator import LineTcpServer
 from lcn_core.rig.shutter.sc10_model import Sc10Model
 from tests.serving import lcn_serve_process
+from tests.waiting import HANG_S, eventually
 
 pytestmark = pytest.mark.slow
 TOKEN = "deadman-token-0123456789abcdef"
@@ -58,10 +59,11 @@ def test_sigkill_mid_fire_the_controller_shuts_the_beam_on_time(tmp_path):
         opened = wait_open(model)
         time.sleep(0.3)
         process.send_signal(signal.SIGKILL)  # no handler, no shutdown: the host is simply gone
-        process.wait(10)
-        time.sleep(2.2)
-        _, closed = model.openings[-1]
-        assert closed is not None, "the beam stayed on after the host died"
+        process.wait(HANG_S)
+        _, closed = eventually(  # on the emulated device's own clock: the timer it was given
+            lambda: model.openings[-1][1] is not None and model.openings[-1],
+            what="the shutter closing by itself after the host died",
+        )
         assert closed - opened <= 2.0 + 0.02
         firing.join(10)
 
@@ -69,7 +71,9 @@ def test_sigkill_mid_fire_the_controller_shuts_the_beam_on_time(tmp_path):
 @pytest.mark.parametrize("second_signal", [False, True])
 def test_sigint_with_a_stream_open_and_a_closed_loop_running(tmp_path, second_signal):
     with serve_with_sc10(tmp_path) as (process, api, model):
-        launch = {"baseline": "greedy", "episodes": 100, "fire_duration_s": 1.5, "frame_period_s": 5.0}
+        # fires far longer than a shutdown takes: a beam shut before its device timer was shut by it
+        fire_s = 8.0
+        launch = {"baseline": "greedy", "episodes": 100, "fire_duration_s": fire_s, "frame_period_s": 5.0}
         run = api.post("/api/rig/runs", json=launch)
         assert run.status_code == 202, run.text
         stream = httpx.stream(
@@ -86,12 +90,12 @@ def test_sigint_with_a_stream_open_and_a_closed_loop_running(tmp_path, second_si
             if second_signal:
                 time.sleep(0.2)
                 process.send_signal(signal.SIGINT)  # impatient: the rig's shutdown must not be skipped
-            deadline = signalled + 1.0
-            while model.beam.open:
-                assert time.monotonic() < deadline, "the beam was still on a second after SIGINT"
-                time.sleep(0.005)
-            process.wait(timeout=5 - (time.monotonic() - signalled))
-        exited = time.monotonic() - signalled
-        assert exited < 5, f"the server took {exited:.1f} s to exit"
-        assert all(closed is not None and closed <= signalled + 1.0 for _, closed in model.openings)
+            opened = model.openings[-1][0]
+            eventually(lambda: not model.beam.open, what="the beam shutting after SIGINT", interval=0.005)
+            process.wait(timeout=HANG_S)  # how fast it goes is bench_safety's to measure
+        assert all(closed is not None for _, closed in model.openings)
+        closed = model.openings[-1][1]
+        assert closed < opened + fire_s - 1.0, (
+            "the beam ran to its device timer: the shutdown did not shut it"
+        )
         assert model.openings[-1][0] < signalled  # nothing opened after the signal

@@ -221,6 +221,14 @@ def upload(api, name: str, content: bytes):
     )
 
 
+def test_the_upload_inspector_is_warm_before_the_server_answers(api):
+    """The first upload must not pay the inspector's spawn and imports (a busy machine made a
+    person, and a browser test, wait seconds for the first frame)."""
+    warmed = api.app.state.inspector.warmed
+    assert warmed is not None and warmed.done()
+    assert warmed.result() != os.getpid()  # a process of its own
+
+
 def test_analyse_an_uploaded_video_through_the_api(api, tmp_path):
     t = np.arange(0.0, 12.0, 1 / 10)
     angles = np.where(
@@ -234,6 +242,10 @@ def test_analyse_an_uploaded_video_through_the_api(api, tmp_path):
     first = api.get(f"/api/analyses/uploads/{meta['upload_id']}/first-frame.png")
     assert first.status_code == 200 and first.headers["content-type"] == "image/png"
     assert cv2.imdecode(np.frombuffer(first.content, np.uint8), cv2.IMREAD_GRAYSCALE).shape == (480, 480)
+    folder = tmp_path / "data" / "uploads" / meta["upload_id"]
+    assert (folder / "first-frame.png").is_file()  # written by the inspector: served, not decoded
+    (folder / "first-frame.png").unlink()  # an upload from before: the inspector makes it now
+    assert api.get(f"/api/analyses/uploads/{meta['upload_id']}/first-frame.png").content == first.content
 
     outside = api.post("/api/analyses", json={"upload_id": meta["upload_id"], "base": [900, 10]})
     assert (
@@ -346,8 +358,8 @@ def test_the_upload_inspector_exits_when_the_dashboard_is_killed(tmp_path):
     outlive it (it held 300 MB, and before this it waited for ever)."""
     script = (
         "import os, sys\n"
-        "from app.api.analyses import inspector\n"
-        "print(inspector().submit(os.getpid).result(timeout=60), flush=True)\n"
+        "from app.upload_inspector import UploadInspector\n"
+        "print(UploadInspector().start().warmed.result(timeout=60), flush=True)\n"
         "os.kill(os.getpid(), 9)\n"
     )
     parent = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)

@@ -29,6 +29,11 @@ if _missing:
 
 from playwright.sync_api import expect, sync_playwright  # noqa: E402
 
+# Every wait is for an event, with a limit that only catches a hang: a busy machine (CI beside
+# other work) can take seconds for what takes milliseconds here, and Playwright's default is 5 s.
+HANG_MS = 60_000
+expect.set_options(timeout=HANG_MS)
+
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
@@ -53,6 +58,7 @@ def browser():
 def page(browser, server):
     """A logged-in tab (the token URL that ``lcn serve`` prints); its console errors fail the test."""
     context = browser.new_context(viewport={"width": 1280, "height": 800})
+    context.set_default_timeout(HANG_MS)
     tab = context.new_page()
     errors: list[str] = []
     tab.on("pageerror", lambda error: errors.append(str(error)))
@@ -65,6 +71,7 @@ def page(browser, server):
 
 def test_without_the_token_the_panel_shows_the_login_page(browser, server):
     context = browser.new_context(viewport={"width": 1280, "height": 800})
+    context.set_default_timeout(HANG_MS)
     tab = context.new_page()
     tab.goto(f"{server}/#/rig")
     expect(tab.get_by_label("Access token")).to_be_visible()
@@ -113,7 +120,7 @@ def test_launch_a_short_curriculum_and_watch_it_live(page, rest):
     first = int(page.locator("#live-count").inner_text().split()[0].replace(",", ""))
     page.wait_for_function(
         f"parseInt(document.querySelector('#live-count').textContent.replace(/,/g, '')) > {first}",
-        timeout=60_000,
+        timeout=HANG_MS,
     )
     assert rest.call("GET", f"/api/runs/{run_id}")["status"] == "running"
     # the run card counts live, as the chart does
@@ -122,7 +129,7 @@ def test_launch_a_short_curriculum_and_watch_it_live(page, rest):
     assert shown >= first and count("#fact-env-steps") > 0
     page.wait_for_function(
         f"parseInt(document.querySelector('#fact-episodes').textContent.replace(/,/g, '')) > {shown}",
-        timeout=60_000,
+        timeout=HANG_MS,
     )
     # smoothing: a rolling mean of 50 episodes by default, none at the slider's left end
     drawn = "(i) => document.querySelector('#curves').trainingChart.plot.data[i]"
@@ -139,7 +146,7 @@ def test_launch_a_short_curriculum_and_watch_it_live(page, rest):
     steps = page.evaluate(f"({drawn})(0)")
     assert steps == sorted(steps) and steps[-1] > len(steps)  # env steps, not episode numbers
     page.get_by_role("button", name="Cancel").click()
-    expect(page.locator("h1 .badge")).to_have_text(re.compile("cancel"), timeout=60_000)
+    expect(page.locator("h1 .badge")).to_have_text(re.compile("cancel"), timeout=HANG_MS)
     final = rest.wait_run(run_id)
     assert final["status"] in ("cancelled", "interrupted") and final["episode_count"] > first
     expect(page.locator("#live-count")).not_to_contain_text("(live)")  # the label is true once it ended
@@ -157,15 +164,25 @@ def scene_pixels(page) -> np.ndarray:
         "width": box["width"] * 0.55,
         "height": box["height"] - 20,
     }
-    time.sleep(1.0)  # software WebGL: let the last frame draw
     return np.asarray(Image.open(io.BytesIO(page.screenshot(clip=clip))).convert("RGB"))
+
+
+def wait_scene_drawn(page, before: np.ndarray, timeout: float = HANG_MS / 1000) -> int:
+    """How many pixels of the scene's canvas changed from ``before``, once more than 200 have
+    (software WebGL draws when it gets the core; a busy machine takes a while)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        changed = int((np.abs(scene_pixels(page).astype(int) - before.astype(int)).max(axis=2) > 40).sum())
+        if changed > 200 or time.monotonic() > deadline:
+            return changed
+        time.sleep(0.2)
 
 
 def scene_state(rest: RigClient) -> dict:
     return rest.call("GET", "/api/viz/scene")
 
 
-def wait_scene(rest: RigClient, condition, timeout: float = 10) -> dict:
+def wait_scene(rest: RigClient, condition, timeout: float = HANG_MS / 1000) -> dict:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         state = scene_state(rest)
@@ -178,7 +195,7 @@ def wait_scene(rest: RigClient, condition, timeout: float = 10) -> dict:
 def test_rig_page_fires_legs_by_button_and_key_and_space_latches_the_estop(page, rest):
     page.goto(page.url.split("#")[0] + "#/rig")
     viser = page.frame_locator("#viser-frame")
-    expect(viser.get_by_role("button", name="Fire middle")).to_be_visible(timeout=30_000)
+    expect(viser.get_by_role("button", name="Fire middle")).to_be_visible(timeout=HANG_MS)
     page.locator("#on-time").fill("0.1")
     page.locator("#arm").click()
     expect(page.locator("#rig-state")).to_contain_text("ARMED")
@@ -203,8 +220,7 @@ def test_rig_page_fires_legs_by_button_and_key_and_space_latches_the_estop(page,
             x, y = after["robot_mm"]  # the viser scene's own status line shows the same pose
             expect(viser.get_by_text(f"robot at ({x:.2f}, {y:.2f}) mm")).to_be_visible()
     assert rest.call("GET", "/api/rig")["fires"] == 6
-    changed = np.abs(scene_pixels(page).astype(int) - scene_before.astype(int)).max(axis=2) > 40
-    assert changed.sum() > 200, "the robot did not move on the scene's canvas"
+    assert wait_scene_drawn(page, scene_before) > 200, "the robot did not move on the scene's canvas"
 
     page.locator("#jog-step").click()  # typing in a field: the keys are the field's
     page.keyboard.press("2")
@@ -260,7 +276,7 @@ def test_replay_an_evaluation_trajectory_step_by_step(page, rest):
     page.locator("#replay-prev").click()
     expect(page.locator("#replay-step-label")).to_have_text(f"step 1 of {last}")
     page.locator("#replay-play").click()
-    expect(page.locator("#replay-step-label")).to_have_text(f"step {last} of {last}", timeout=30_000)
+    expect(page.locator("#replay-step-label")).to_have_text(f"step {last} of {last}", timeout=HANG_MS)
     expect(page.locator("#replay-play")).to_have_text("Play")
 
 
@@ -398,7 +414,7 @@ def test_identify_a_robot_from_a_csv_and_train_on_it(page, tmp_path):
     page.screenshot(path=str(tmp_path / "identify.png"))
     page.locator("#ident-robust").check()  # robust: 16 robots drawn from the intervals
     page.get_by_role("button", name="Train on this model").click()
-    expect(page).to_have_url(re.compile(r"#/run/\d+"), timeout=30_000)
+    expect(page).to_have_url(re.compile(r"#/run/\d+"), timeout=HANG_MS)
     run_id = int(page.url.rsplit("/", 1)[1])
     run = page.evaluate(f"fetch('/api/runs/{run_id}').then(r => r.json())")
     assert run["config"]["model_samples"] == 16 and run["name"].endswith("robust")
@@ -429,7 +445,7 @@ def test_calibrate_the_mirror_from_the_rig_page(browser, tmp_path):
         expect(page.locator("#rig-state")).to_contain_text("ARMED")
         card.get_by_role("button", name="Calibrate the mirror").click()
         expect(page.locator("#rig-message")).to_contain_text(
-            "Mirror calibrated from 9 of 9 aims", timeout=60_000
+            "Mirror calibrated from 9 of 9 aims", timeout=HANG_MS
         )
         expect(card.locator("#steering-status")).to_contain_text("homography fit")
         assert card.locator("#steering-points tbody tr").count() == 9

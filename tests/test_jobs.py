@@ -22,6 +22,7 @@ from app.jobs.runner import JobRunner
 from app.main import create_app
 from lcn_core.errors import ConfigError
 from lcn_core.rl import load_policy
+from tests.waiting import eventually
 
 REPO = Path(__file__).resolve().parent.parent
 QUICK = {"preset": "thesis", "stage": 1, "episodes": 20, "eval_every": 100_000, "eval_episodes": 100}
@@ -238,11 +239,12 @@ def test_the_heartbeat_beats_while_the_job_is_busy_and_a_terminal_status_is_fina
 
     with WorkerHeartbeat(factory, run_id, watch_parent=True):
         seen = set()
-        deadline = time.monotonic() + 3.5
-        while time.monotonic() < deadline:  # "busy": the job itself never beats
+
+        def two_beats() -> bool:  # "busy": the job itself never beats
             seen.add(beat_at())
-            time.sleep(0.1)
-    assert len(seen - {None}) >= 2  # beats came from the heartbeat's own thread
+            return len(seen - {None}) >= 2
+
+        eventually(two_beats, what="two beats from the heartbeat's own thread", interval=0.1)
 
     with factory.begin() as session:
         assert repository.finish_run(session, run_id, "interrupted", error="the server stopped")

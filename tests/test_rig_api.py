@@ -22,6 +22,7 @@ from app.db import repository
 from app.db.models import AuditEntry
 from app.main import create_app
 from tests.serving import lcn_serve
+from tests.waiting import HANG_S
 
 REPO = Path(__file__).resolve().parent.parent
 TOKEN = "rig-token-0123456789abcdef"
@@ -162,7 +163,7 @@ class Screen:
                 return
             self.text += chunk.decode(errors="replace")
 
-    def wait_for(self, fragment: str, timeout: float = 30.0) -> str:
+    def wait_for(self, fragment: str, timeout: float = HANG_S) -> str:
         deadline = time.monotonic() + timeout
         while fragment not in self.last_frame():
             assert time.monotonic() < deadline, (

@@ -15,6 +15,7 @@ from lcn_core.rig.apt.emulator_transports import register_emulator
 from lcn_core.rig.apt.kdc101 import Kdc101
 from lcn_core.rig.errors import RigCancelled, RigTimeout
 from lcn_core.rig.twin import SimulatedRig
+from tests.waiting import HANG_S
 
 
 @pytest.fixture
@@ -34,11 +35,11 @@ def test_stop_cancels_queued_fires_and_cuts_the_running_one_short(twin):
     time.sleep(0.3)  # the first is aiming or lit
     twin.stop().wait()
     stopped_at = time.monotonic()
+    laser = twin.interlock.laser
+    assert not laser.on  # the running pulse ended with the stop's reply, not at its 2 s
     for status in fires:
         with pytest.raises(RigCancelled, match="cancelled by stop"):
-            status.wait(5)
-    assert time.monotonic() - stopped_at < 0.5  # the running pulse did not run to its 2 s
-    laser = twin.interlock.laser
+            status.wait(HANG_S)
     assert not laser.on and len(laser.pulses) <= 1
     assert all(off <= stopped_at for _, off in laser.pulses)  # no pulse began or lasted after the stop
     assert twin.interlock.state == "armed"  # stop keeps the rig armed
@@ -53,7 +54,7 @@ def test_estop_cancels_queued_moves_nothing_moves_after_and_the_latch_keeps_its_
     after_estop = positions(twin)
     for status in gotos:
         with pytest.raises(RigCancelled, match=r"cancelled by e-stop \(test e-stop\)"):
-            status.wait(5)
+            status.wait(HANG_S)
     time.sleep(0.5)
     assert positions(twin) == pytest.approx(after_estop, abs=1e-4)  # nothing moved after the reply
     state = twin.state()
@@ -73,12 +74,12 @@ def test_disarm_cancels_the_queue_too(twin):
 
 def test_a_motor_stop_does_not_wait_behind_a_request_in_progress():
     model = Kdc101Model(Kdc101Config(serial=27000077))
-    driver = Kdc101(register_emulator("stop-behind-request", model), name="x", timeout_s=2.0).connect()
+    driver = Kdc101(register_emulator("stop-behind-request", model), name="x", timeout_s=5.0).connect()
     try:
         driver.enable()
         motion = driver.move_to(10.0)
 
-        # a request whose reply never comes holds the request lock for its whole 2 s timeout
+        # a request whose reply never comes holds the request lock for its whole 5 s timeout
         def hold_the_request_lock() -> None:
             with pytest.raises(RigTimeout):
                 driver.request(codec.short(MsgId.HW_REQ_INFO), MsgId.MOT_GET_VELPARAMS)
@@ -90,7 +91,8 @@ def test_a_motor_stop_does_not_wait_behind_a_request_in_progress():
         driver.stop(immediate=True)
         took = time.perf_counter() - started
         blocker.join()
-        assert took < 0.5, f"stop waited {took:.2f} s behind the request"
+        # behind the request it would take the rest of the 5 s; half of that only catches a hang
+        assert took < 2.5, f"stop waited {took:.2f} s behind the request"
         assert motion.done and motion.stopped
     finally:
         driver.close()

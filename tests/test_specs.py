@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import threading
-import time
 from concurrent.futures import Future
 
 import pytest
@@ -33,7 +32,7 @@ from app.jobs.specs import (
 )
 from lcn_core.errors import ConfigError
 from lcn_core.rig.errors import RigTimeout
-from lcn_core.rig.status import AllOf, RigStatus
+from lcn_core.rig.status import AllOf, RigStatus, Status
 
 LAUNCHES = [
     (RunLaunch, TrainSettings),
@@ -119,6 +118,20 @@ def test_a_job_that_cannot_run_is_refused_before_it_is_recorded():
         parse_job({"job": "dance"})
 
 
+class _Given(Status):
+    """A part that is done at once and records the timeout it was waited with."""
+
+    def __init__(self) -> None:
+        self.timeouts: list[float | None] = []
+
+    @property
+    def done(self) -> bool:
+        return True
+
+    def wait(self, timeout: float | None = None) -> None:
+        self.timeouts.append(timeout)
+
+
 def _later(value: object, after_s: float) -> RigStatus:
     future: Future = Future()
     threading.Timer(after_s, future.set_result, (value,)).start()
@@ -132,7 +145,8 @@ def test_statuses_compose_with_and_under_one_deadline():
     three = both & RigStatus.completed("z", 3)
     assert three.wait(0.1) == ("x", "y", 3) and len(three.parts) == 3  # flattened
     slow = _later("a", 0.3) & _later("b", 0.3)
-    started = time.monotonic()
     with pytest.raises(RigTimeout):
         slow.wait(0.15)
-    assert time.monotonic() - started < 0.25  # one deadline for both, not 0.15 s each
+    given = _Given()
+    (_later("a", 0.1) & given).wait(0.15)
+    assert given.timeouts[0] <= 0.05 + 1e-6  # the second part gets what the first left: one deadline

@@ -5,7 +5,6 @@ only an authenticated, same-origin client (real viser server, real sockets)."""
 from __future__ import annotations
 
 import math
-import time
 from types import SimpleNamespace
 
 import numpy as np
@@ -23,6 +22,7 @@ from app.viz.scene import CAMERA_PX_PER_MM, top_down_view
 from lcn_core.rig.twin import SimulatedRig
 from lcn_core.rl.trainer import EpisodeRecord
 from lcn_core.vision.synthetic import SyntheticCamera
+from tests.waiting import eventually
 
 TOKEN = "viz-token-0123456789abcdef"
 PROTOCOL = "viser-v1.1.1"
@@ -35,16 +35,6 @@ def api(tmp_path):
     with TestClient(create_app(settings), base_url="http://127.0.0.1:8000") as client:
         client.headers["Authorization"] = f"Bearer {TOKEN}"
         yield client
-
-
-def wait_for(condition, timeout=5.0, what="the condition"):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = condition()
-        if value:
-            return value
-        time.sleep(0.05)
-    raise AssertionError(f"{what} did not happen within {timeout} s")
 
 
 def dashboard_lease(api) -> dict[str, str]:
@@ -95,14 +85,14 @@ def test_the_scene_follows_the_rig(api):
     fired = api.post("/api/rig/fire", json={"leg": 2, "duration_s": 0.05}, headers=headers).json()
     assert fired["fire"]["hit"] == "middle"
     after = fired["state"]["pose"]["middle"]
-    moved = wait_for(
+    moved = eventually(
         lambda: (s := api.get("/api/viz/scene").json())["robot_mm"] == pytest.approx(after) and s,
         what="the scene showing the new pose",
     )
     assert math.dist(moved["robot_mm"], start["pose"]["middle"]) == pytest.approx(2.0)
     assert moved["trail_points"] == 2 and moved["legs_mm"][1] == pytest.approx(after)
     assert moved["spot_mm"] == pytest.approx(fired["state"]["spot_mm"], abs=1e-6)
-    assert "ARMED" in moved["status"] and "fires 1" in wait_for(
+    assert "ARMED" in moved["status"] and "fires 1" in eventually(
         lambda: "fires 1" in (t := api.get("/api/viz/scene").json()["status"]) and t
     )
 
@@ -131,7 +121,7 @@ def test_a_click_on_the_scene_aims_the_laser(api):
     panel._on_scene_click(click)
     spot = api.get("/api/rig").json()["spot_mm"]
     assert spot == pytest.approx((48.0, 33.0), abs=0.01)  # 0.1 scene unit = 1 mm from the centre
-    assert wait_for(lambda: api.get("/api/viz/scene").json()["spot_mm"] == pytest.approx(spot, abs=1e-6))
+    assert eventually(lambda: api.get("/api/viz/scene").json()["spot_mm"] == pytest.approx(spot, abs=1e-6))
 
 
 def test_replay_steps_the_ghost_through_a_recorded_episode(api):
@@ -155,8 +145,8 @@ def test_replay_steps_the_ghost_through_a_recorded_episode(api):
     assert replay["step"] == 3 and replay["x"] == 280.0 and replay["action"] == 1
     assert "step 3 of 5" in panel.replay_info.content and "leg middle" in panel.replay_info.content
     panel.replay_play.value = True
-    wait_for(lambda: api.get("/api/viz/scene").json()["replay"]["step"] == 5, what="Play reaching the end")
-    wait_for(lambda: not panel.replay_play.value, what="Play stopping at the end")
+    eventually(lambda: api.get("/api/viz/scene").json()["replay"]["step"] == 5, what="Play reaching the end")
+    eventually(lambda: not panel.replay_play.value, what="Play stopping at the end")
 
 
 def test_launch_a_curriculum_from_the_viser_panel(api):

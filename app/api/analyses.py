@@ -9,27 +9,18 @@ run can always be traced back to the exact file it measured.
 
 from __future__ import annotations
 
-import asyncio
-import contextlib
 import json
-import os
 import re
 import secrets
 import shutil
-import threading
-import time
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-import cv2
-import numpy as np
 from fastapi import APIRouter, Query, Request
 from fastapi import Path as PathParam
-from fastapi.responses import FileResponse, Response
+from fastapi.responses import FileResponse
 
-from app.api.deps import AppSettings, Registry, RunId, Runner, visible_run
+from app.api.deps import AppSettings, Inspector, Registry, RunId, Runner, visible_run
 from app.api.errors import Invalid, NotFound, responses
 from app.api.schemas.analyses import AnalysisLaunch, AnalysisOut, UploadOut
 from app.api.schemas.runs import RunOut
@@ -37,8 +28,8 @@ from app.api.views import run_out
 from app.config import Settings
 from app.db import repository
 from app.jobs import analysis
+from app.upload_inspector import FIRST_FRAME
 from lcn_core.errors import ConfigError
-from lcn_core.vision import bending
 
 router = APIRouter(prefix="/api/analyses", tags=["analyses"], responses=responses(401, 422))
 MAX_UPLOAD_BYTES = 512 * 1024 * 1024
@@ -75,57 +66,10 @@ def upload_meta(settings: Settings, upload_id: str) -> dict[str, Any]:
         raise NotFound(f"no upload {upload_id!r} (POST /api/analyses/uploads first)") from None
 
 
-def inspect_upload(path: Path) -> dict[str, Any]:
-    """What the file is, or a ConfigError saying why it cannot be analysed."""
-    if path.suffix.lower() == ".csv":
-        series = bending.AngleSeries.read_csv(path)
-        return {"kind": "csv", "frames": len(series.found), "fps": None, "width": None, "height": None}
-    frames, fps = bending.read_frames(path)
-    first = next(frames, None)
-    if first is None:
-        raise ConfigError("video", "it has no frames")
-    return {"kind": "video", "frames": None, "fps": fps, "width": first.shape[1], "height": first.shape[0]}
-
-
-_inspector: ProcessPoolExecutor | None = None
-
-
-def _start_inspector(dashboard_pid: int) -> None:
-    """The inspector process's set-up: a lower priority, and an exit when the dashboard is gone.
-
-    Why the watch: a dashboard killed outright (SIGKILL, a crash) never shuts its pool down, and
-    the worker holds its own end of the pool's pipe, so it would wait for ever with the 300 MB it
-    imported. Its parent changes when the dashboard dies (POSIX reparents it)."""
-    with contextlib.suppress(OSError):
-        os.nice(10)
-    threading.Thread(target=_exit_without, args=(dashboard_pid,), name="dashboard-watch", daemon=True).start()
-
-
-def _exit_without(dashboard_pid: int) -> None:
-    while os.getppid() == dashboard_pid:
-        time.sleep(0.5)
-    os._exit(0)
-
-
-def inspector() -> ProcessPoolExecutor:
-    """The one inspector process, started on first use and kept for the next upload."""
-    global _inspector
-    if _inspector is None:
-        _inspector = ProcessPoolExecutor(
-            1, mp_context=get_context("spawn"), initializer=_start_inspector, initargs=(os.getpid(),)
-        )
-    return _inspector
-
-
-async def inspect_elsewhere(path: Path) -> dict[str, Any]:
-    """:func:`inspect_upload` in a separate, lower-priority process (:func:`inspector`): parsing a
-    512 MiB CSV takes a core for a minute, and in this process it would hold the interpreter lock
-    the rig's e-stop needs."""
-    return await asyncio.get_running_loop().run_in_executor(inspector(), inspect_upload, path)
-
-
 @router.post("/uploads", status_code=201, response_model=UploadOut, openapi_extra=UPLOAD_BODY)
-async def upload(request: Request, filename: FileName, settings: AppSettings) -> UploadOut:
+async def upload(
+    request: Request, filename: FileName, settings: AppSettings, inspector: Inspector
+) -> UploadOut:
     """Store a video or an angle CSV for analysis (the body is the file)."""
     upload_id = secrets.token_urlsafe(12)
     folder = upload_dir(settings, upload_id)
@@ -143,7 +87,7 @@ async def upload(request: Request, filename: FileName, settings: AppSettings) ->
     try:
         if size == 0:
             raise ConfigError("body", "the upload is empty: send the file as the request body")
-        info = await inspect_elsewhere(path)  # in a process of its own: the e-stop never waits on it
+        info = await inspector.inspect(path)  # in a process of its own: the e-stop never waits on it
     except ConfigError as error:
         shutil.rmtree(folder, ignore_errors=True)
         raise Invalid(str(error)) from None
@@ -157,17 +101,23 @@ async def upload(request: Request, filename: FileName, settings: AppSettings) ->
 
 @router.get(
     "/uploads/{upload_id}/first-frame.png",
-    response_class=Response,
+    response_class=FileResponse,
     responses={200: {"content": {"image/png": {}}, "description": "the first frame"}, **responses(404)},
 )
-async def first_frame(upload_id: UploadId, settings: AppSettings) -> Response:
-    """The video's first frame, to click the strip's base and its fixed axis on."""
+async def first_frame(upload_id: UploadId, settings: AppSettings, inspector: Inspector) -> FileResponse:
+    """The video's first frame, to click the strip's base and its fixed axis on (written by the
+    inspector when the video was uploaded; an older upload has it made there now)."""
     meta = upload_meta(settings, upload_id)
     if meta["kind"] != "video":
         raise NotFound(f"upload {upload_id} is a CSV: it has no frames")
-    frames, _ = bending.read_frames(upload_dir(settings, upload_id) / meta["filename"])
-    ok, png = cv2.imencode(".png", np.asarray(next(frames)))
-    return Response(png.tobytes() if ok else b"", media_type="image/png")
+    folder = upload_dir(settings, upload_id)
+    picture = folder / FIRST_FRAME
+    if not picture.is_file():
+        try:
+            await inspector.inspect(folder / meta["filename"])
+        except ConfigError as error:
+            raise Invalid(str(error)) from None
+    return FileResponse(picture, media_type="image/png", headers={"Cache-Control": "no-cache"})
 
 
 @router.post("", status_code=202, response_model=RunOut, responses=responses(404))

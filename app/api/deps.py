@@ -1,6 +1,6 @@
 """What route handlers share, as dependencies (no handler reads ``request.app.state`` itself): a
 registry session per request, the registry's session factory, the job runner, the settings, the
-rig service, the answer cache, the credentials, and who is asking."""
+rig service, the upload inspector, the answer cache, the credentials, and who is asking."""
 
 from __future__ import annotations
 
@@ -19,6 +19,7 @@ from app.db import repository
 from app.db.models import Run
 from app.jobs.runner import JobRunner
 from app.rig_service import RigService
+from app.upload_inspector import UploadInspector
 
 
 async def registry_session(request: Request) -> AsyncIterator[Session]:
@@ -74,6 +75,10 @@ async def answer_cache(request: Request) -> RunAnswerCache:
     return request.app.state.run_cache
 
 
+async def upload_inspector(request: Request) -> UploadInspector:
+    return request.app.state.inspector
+
+
 async def credentials(request: Request) -> Credentials:
     return request.app.state.credentials
 
@@ -92,6 +97,7 @@ AppCredentials = Annotated[Credentials, Depends(credentials)]
 Actor = Annotated[str, Depends(actor)]
 Runner = Annotated[JobRunner, Depends(job_runner)]
 AppSettings = Annotated[Settings, Depends(settings)]
+Inspector = Annotated[UploadInspector, Depends(upload_inspector)]
 RunId = Annotated[int, Path(ge=1, le=2**31 - 1, description="A run's id.")]
 ArtifactId = Annotated[int, Path(ge=1, le=2**31 - 1, description="An artifact's id.")]
 Index = Annotated[int, Path(ge=0, le=10_000, description="Position in recording order, from 0.")]

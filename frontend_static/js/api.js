@@ -54,6 +54,28 @@ export async function api(method, path, body = undefined, extraHeaders = {}) {
   return data;
 }
 
+// A file as the request body, with progress: onProgress(sent, total) while the bytes go up, then
+// onProgress(total, total, true) while the server reads the file (a large one takes a while).
+export function upload(path, file, onProgress = () => {}) {
+  return new Promise((resolve, reject) => {
+    const request = new XMLHttpRequest();
+    request.open("POST", path);
+    request.setRequestHeader("Accept", "application/json");
+    request.setRequestHeader("Content-Type", "application/octet-stream");
+    request.setRequestHeader("X-CSRF-Token", csrfToken());
+    request.upload.onprogress = (event) => onProgress(event.loaded, event.total || file.size, false);
+    request.upload.onload = () => onProgress(file.size, file.size, true);
+    request.onerror = () => reject(new ApiError(0, { message: "the server cannot be reached" }));
+    request.onload = () => {
+      if (request.status === 401) { location.assign(loginUrl()); reject(new ApiError(401, { message: "not logged in" })); return; }
+      let data = null;
+      try { data = request.responseText ? JSON.parse(request.responseText) : null; } catch { data = { message: request.responseText.slice(0, 300) }; }
+      if (request.status < 200 || request.status >= 300) reject(new ApiError(request.status, data)); else resolve(data);
+    };
+    request.send(file);
+  });
+}
+
 export const get = (path) => api("GET", path);
 export const post = (path, body, headers) => api("POST", path, body === undefined ? {} : body, headers);
 

@@ -3,7 +3,7 @@
 // the actuation and relaxation figures and the fitted photothermal model.
 
 import uPlot from "../../vendor/uplot/uPlot.esm.js";
-import { api, get, post, query } from "../api.js";
+import { get, post, query, upload } from "../api.js";
 import { clear, el, fmtNumber, notice, statusBadge } from "../dom.js";
 
 const FINISHED = new Set(["succeeded", "failed", "cancelled", "interrupted"]);
@@ -106,9 +106,13 @@ export async function render(root, args) {
     uploaded = null; picture = null; clicks = []; frame.hidden = true; frameHint.textContent = "";
     if (!file.files.length) return;
     const chosen = file.files[0];
-    info.show(`Uploading ${chosen.name} (${(chosen.size / 1024).toFixed(0)} KiB)…`);
+    const kib = (bytes) => `${(bytes / 1024).toFixed(0)} KiB`;
+    info.show(`Uploading ${chosen.name} (${kib(chosen.size)})…`);
+    const progress = (sent, total, reading) => info.show(reading
+      ? `Uploaded ${chosen.name} (${kib(total)}); reading it…`
+      : `Uploading ${chosen.name}: ${kib(sent)} of ${kib(total)} (${Math.floor((100 * sent) / Math.max(total, 1))} %)…`);
     try {
-      uploaded = await api("POST", `/api/analyses/uploads${query({ filename: chosen.name })}`, chosen);
+      uploaded = await upload(`/api/analyses/uploads${query({ filename: chosen.name })}`, chosen, progress);
     } catch (error) { info.error(error); return; }
     if (uploaded.kind === "csv") { info.show(`${uploaded.filename}: ${uploaded.frames} angles, ready to analyse.`, "ok"); return; }
     info.show(`${uploaded.filename}: ${uploaded.width} x ${uploaded.height}${uploaded.fps ? `, ${uploaded.fps} frames/s` : ""}. Click the strip's base on the first frame.`, "ok");
