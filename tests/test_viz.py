@@ -37,6 +37,13 @@ def api(tmp_path):
         yield client
 
 
+def browser_session(api) -> tuple[str, str]:
+    """A logged-in browser's Cookie header and its CSRF value, as /?token=... makes them."""
+    made = [value.decode().split(";")[0] for _, value in api.app.state.credentials.new_session()]
+    csrf = made[1].split("=", 1)[1]
+    return "; ".join(made), csrf
+
+
 def dashboard_lease(api) -> dict[str, str]:
     lease = api.post("/api/rig/lease", json={"holder": "dashboard", "join": True}).json()
     return {"X-Rig-Lease": lease["lease_id"]}
@@ -201,23 +208,58 @@ def test_the_viser_socket_needs_the_token_and_this_origin(api):
         pass
     assert refused.value.code == 1008
 
-    headers = api.app.state.credentials.new_session()
-    cookie = headers[0][1].decode().split(";")[0].split("=", 1)[1]
+    cookies, csrf = browser_session(api)
+
+    def refused_with(path: str, origin: str) -> bool:
+        headers = {"Cookie": cookies, "Origin": origin}
+        try:
+            with anonymous.websocket_connect(f"ws://127.0.0.1:8000{path}", [PROTOCOL], headers=headers):
+                return False
+        except WebSocketDisconnect as closed:
+            return closed.code == 1008
+
+    assert refused_with("/viser", "http://evil.example")
+    # the session cookie alone no longer opens it (before: accepted, and any local page has cookies)
+    assert refused_with("/viser", "http://127.0.0.1:8000")
+    ticket = anonymous.post("/api/viz/ticket", headers={"Cookie": cookies, "X-CSRF-Token": csrf})
+    assert ticket.status_code == 200, ticket.text
+    url = ticket.json()["url"]
+    assert url.startswith("/viser/t/") and ticket.json()["expires_in_s"] == 60
+    headers = {"Cookie": cookies, "Origin": "http://127.0.0.1:8000"}
+    with anonymous.websocket_connect(
+        f"ws://127.0.0.1:8000{url.rstrip('/')}", [PROTOCOL], headers=headers
+    ) as s:
+        assert s.accepted_subprotocol == PROTOCOL and len(s.receive_bytes()) > 0
+    assert refused_with(url.rstrip("/"), "http://127.0.0.1:8000")  # one time only
+    no_csrf = anonymous.post("/api/viz/ticket", headers={"Cookie": cookies})
+    assert no_csrf.status_code == 403  # only a page of this origin can read the CSRF value
+    assert anonymous.get("/viser/").status_code == 401
+    page = api.get("/viser/")
+    assert page.status_code == 200 and "/api/viz/ticket" not in page.text and "viser_launch.js" in page.text
+    assert "<html" in api.get(url).text.lower()  # the viser client itself
+
+
+def test_a_page_on_another_local_port_cannot_use_the_operators_session(api):
+    """Cookies are not separated by port: a page served by any other local port (a notebook, a dev
+    server) has the operator's cookies, the CSRF one included. Before: its websocket armed the rig
+    and fired a leg as "dashboard"; its POSTs passed the host-only Origin check."""
+    anonymous = TestClient(api.app, base_url="http://127.0.0.1:8000")
+    cookies, csrf = browser_session(api)
+    other_port = {"Cookie": cookies, "X-CSRF-Token": csrf, "Origin": "http://127.0.0.1:9999"}
+    assert anonymous.post("/api/viz/ticket", headers=other_port).status_code == 403
+    assert anonymous.post("/api/rig/lease", json={"holder": "x"}, headers=other_port).status_code == 403
+    https = {**other_port, "Origin": "https://127.0.0.1:8000"}  # another scheme is another origin
+    assert anonymous.post("/api/rig/lease", json={"holder": "x"}, headers=https).status_code == 403
+    ticket = anonymous.post("/api/viz/ticket", headers={"Cookie": cookies, "X-CSRF-Token": csrf}).json()
     with (
-        pytest.raises(WebSocketDisconnect),
+        pytest.raises(WebSocketDisconnect) as refused,
         anonymous.websocket_connect(
-            SOCKET,
-            subprotocols=[PROTOCOL],
-            headers={"Cookie": f"lcn_session={cookie}", "Origin": "http://evil.example"},
+            f"ws://127.0.0.1:8000{ticket['url'].rstrip('/')}",
+            [PROTOCOL],
+            headers={"Cookie": cookies, "Origin": "http://127.0.0.1:9999"},
         ),
     ):
         pass
-    with anonymous.websocket_connect(
-        SOCKET,
-        subprotocols=[PROTOCOL],
-        headers={"Cookie": f"lcn_session={cookie}", "Origin": "http://127.0.0.1:8000"},
-    ) as socket:
-        assert socket.accepted_subprotocol == PROTOCOL
-    assert anonymous.get("/viser/").status_code == 401
-    page = api.get("/viser/")
-    assert page.status_code == 200 and "<html" in page.text.lower()
+    assert refused.value.code == 1008
+    same = {"Cookie": cookies, "X-CSRF-Token": csrf, "Origin": "http://127.0.0.1:8000"}
+    assert anonymous.post("/api/rig/lease", json={"holder": "x"}, headers=same).status_code == 200

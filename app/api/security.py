@@ -7,7 +7,12 @@ One ASGI middleware guards every request before any route runs:
   ``Authorization: Bearer TOKEN`` or as the HttpOnly, SameSite=Strict session cookie that
   ``POST /api/session`` (or opening ``/?token=TOKEN``, as Jupyter prints it) sets;
 - a state change made through the cookie also needs the ``X-CSRF-Token`` header (double submit: the
-  value is in the readable ``lcn_csrf`` cookie), and a request carrying a foreign ``Origin`` is refused.
+  value is in the readable ``lcn_csrf`` cookie), and a request carrying a foreign ``Origin`` is refused;
+  an Origin is this server's only when scheme, host and port all match (cookies are not separated by
+  port, so a page served by any other local port has them);
+- a websocket (the viser scene's) needs that same Origin and either the token or, with the session
+  cookie, a one-time ticket (``POST /api/viz/ticket``, which takes the CSRF header) in its path:
+  the cookie alone never opens one.
 
 There is no CORS middleware: no other origin is ever allowed to read an answer.
 """
@@ -21,6 +26,7 @@ import os
 import secrets
 import stat
 import threading
+import time
 from http.cookies import SimpleCookie
 from pathlib import Path
 from typing import Any
@@ -40,6 +46,7 @@ SAFE_METHODS = {"GET", "HEAD", "OPTIONS"}
 AUTH_SCOPE_KEY = "lcn.auth"  # how the request was authenticated: "bearer" or "cookie"
 SESSION_SCOPE_KEY = "lcn.session"  # the cookie session's id, for logout and its CSRF value
 MAX_SESSIONS = 1000
+TICKET_LIFETIME_S = 60.0  # a websocket ticket is used within a second; a minute only catches a slow page
 PUBLIC_BODY_LIMIT = 4096  # the token exchange's body, read before anyone is authenticated
 
 
@@ -74,6 +81,7 @@ class Credentials:
     def __init__(self, token: str) -> None:
         self.token = token
         self._sessions: dict[str, str] = {}  # session id -> its CSRF value
+        self._tickets: dict[str, tuple[str, float]] = {}  # ticket -> (session id, expires at)
         self._lock = threading.Lock()
 
     def token_ok(self, candidate: str | None) -> bool:
@@ -109,6 +117,26 @@ class Credentials:
     def end_session(self, session_id: str | None) -> None:
         with self._lock:
             self._sessions.pop(session_id or "", None)
+            self._tickets = {t: v for t, v in self._tickets.items() if v[0] != session_id}
+
+    def new_ticket(self, session_id: str) -> str:
+        """A one-time ticket that opens one websocket for this session, within TICKET_LIFETIME_S."""
+        ticket, now = secrets.token_urlsafe(24), time.monotonic()
+        with self._lock:
+            self._tickets = {t: v for t, v in self._tickets.items() if v[1] > now}
+            self._tickets[ticket] = (session_id, now + TICKET_LIFETIME_S)
+        return ticket
+
+    def take_ticket(self, ticket: str, session_id: str | None) -> bool:
+        """True once for a live ticket of this live session; the ticket is spent either way."""
+        with self._lock:
+            owner, expires_at = self._tickets.pop(ticket, ("", 0.0))
+            return (
+                session_id is not None
+                and hmac.compare_digest(owner.encode(), session_id.encode())
+                and time.monotonic() < expires_at
+                and session_id in self._sessions
+            )
 
 
 def safe_next(target: str | None) -> str:
@@ -135,6 +163,24 @@ def host_name(value: str) -> str:
     return value.rsplit(":", 1)[0] if value.count(":") == 1 else value
 
 
+DEFAULT_PORTS = {"http": 80, "https": 443}
+
+
+def same_origin(origin: str, scheme: str, host_header: str) -> bool:
+    """Whether ``origin`` is this server as the request reached it: scheme, host and port alike
+    (``ws``/``wss`` count as ``http``/``https``)."""
+    scheme = {"ws": "http", "wss": "https"}.get(scheme, scheme)
+    try:
+        theirs, ours = urlsplit(origin.strip().lower()), urlsplit(f"{scheme}://{host_header.strip().lower()}")
+        their_port = theirs.port or DEFAULT_PORTS.get(theirs.scheme)
+        our_port = ours.port or DEFAULT_PORTS.get(scheme)
+    except ValueError:  # a malformed port
+        return False
+    return (theirs.scheme, theirs.hostname, their_port) == (scheme, ours.hostname, our_port) and bool(
+        ours.hostname
+    )
+
+
 def session_cookie(headers: dict[str, str]) -> Any:
     """The session cookie's morsel, or None (a malformed Cookie header is the same as none)."""
     cookies = SimpleCookie()
@@ -143,6 +189,17 @@ def session_cookie(headers: dict[str, str]) -> Any:
     except Exception:
         return None
     return cookies.get(SESSION_COOKIE)
+
+
+TICKET_PATH = "/viser/t/"
+
+
+def ticket_in(path: str) -> str | None:
+    """The ticket of a ``/viser/t/TICKET`` websocket path, else None."""
+    if not path.startswith(TICKET_PATH):
+        return None
+    ticket = path[len(TICKET_PATH) :].strip("/")
+    return ticket if ticket and "/" not in ticket else None
 
 
 def error_body(status: int, code: str, message: str) -> bytes:
@@ -175,7 +232,7 @@ class AccessGuard:
         if (
             origin
             and method not in SAFE_METHODS
-            and host_name(urlsplit(origin).netloc) not in self.allowed_hosts
+            and not same_origin(origin, scope.get("scheme", "http"), headers.get("host", ""))
         ):
             await self._reply(send, 403, "forbidden", f"requests from origin {origin!r} are not accepted")
             return
@@ -249,19 +306,26 @@ class AccessGuard:
         return replay
 
     async def _websocket(self, scope: dict, receive: Any, send: Any) -> None:
-        """A websocket (the viser scene's) needs this Host, no foreign Origin (browsers always
-        send one), and the token or the session cookie; a refusal closes before the handshake,
-        which the browser sees as HTTP 403."""
+        """A websocket (the viser scene's) needs this Host, no Origin but this server's exact one
+        (browsers always send one), and the token, or the session cookie with a one-time ticket
+        in the path (``/viser/t/TICKET``); a refusal closes before the handshake, which the browser
+        sees as HTTP 403."""
         headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope["headers"]}
         origin = headers.get("origin")
         allowed = host_name(headers.get("host", "")) in self.allowed_hosts and (
-            not origin or host_name(urlsplit(origin).netloc) in self.allowed_hosts
+            not origin or same_origin(origin, scope.get("scheme", "ws"), headers.get("host", ""))
         )
         scheme, _, bearer = headers.get("authorization", "").partition(" ")
         session = session_cookie(headers)
+        ticket = ticket_in(scope["path"])
         if allowed and scheme.lower() == "bearer" and self.credentials.token_ok(bearer.strip()):
             scope[AUTH_SCOPE_KEY] = "bearer"
-        elif allowed and session is not None and self.credentials.session_ok(session.value):
+        elif (
+            allowed
+            and session is not None
+            and ticket is not None
+            and self.credentials.take_ticket(ticket, session.value)
+        ):
             scope[AUTH_SCOPE_KEY] = "cookie"
         else:
             log.warning("websocket %s refused (host, origin or credentials)", scope.get("path"))

@@ -1,10 +1,15 @@
-"""The viser page on the API's own port: ``/viser/`` serves the installed viser client, and the
-websocket at ``/viser`` is relayed to the loopback-only viser server.
+"""The viser page on the API's own port, and its websocket relayed to the loopback-only viser
+server.
+
+``/viser/`` is a small launcher: it asks ``POST /api/viz/ticket`` (with the CSRF header) for a
+one-time ticket and goes to ``/viser/t/TICKET/``, the installed viser client, whose websocket
+(``/viser/t/TICKET``, derived from the page's address) spends the ticket. A token holder's client
+may connect to ``/viser`` with the token instead.
 
 The relay is where viser gets its security: :class:`~app.api.security.AccessGuard` has already
-checked the Host, the Origin and the token or session cookie before a socket reaches it, and
-only the relay knows the secret viser's own port asks for (:mod:`app.viz.guarded_server`). The
-client offers the ``viser-v<version>`` subprotocol; it is forwarded, or viser closes with 1002.
+checked the Host, the exact Origin and the token or the session's ticket before a socket reaches
+it, and only the relay knows the secret viser's own port asks for (:mod:`app.viz.guarded_server`).
+The client offers the ``viser-v<version>`` subprotocol; it is forwarded, or viser closes with 1002.
 """
 
 from __future__ import annotations
@@ -18,10 +23,13 @@ from typing import Any
 import viser
 import websockets
 from fastapi import APIRouter, Request, WebSocket, WebSocketDisconnect
-from fastapi.responses import HTMLResponse, RedirectResponse
+from fastapi.responses import FileResponse, HTMLResponse, RedirectResponse
 
-from app.api.errors import Unavailable, responses
+from app.api.errors import Invalid, Unavailable, responses
+from app.api.security import SESSION_SCOPE_KEY, TICKET_LIFETIME_S, TICKET_PATH
 from app.viz.guarded_server import RELAY_HEADER
+
+LAUNCHER = Path(__file__).resolve().parents[2] / "frontend_static" / "viser.html"
 
 router = APIRouter(tags=["scene"])
 
@@ -45,9 +53,27 @@ async def viser_redirect() -> RedirectResponse:
 
 
 @router.get("/viser/", include_in_schema=False)
-async def viser_page(request: Request) -> HTMLResponse:
+async def viser_launcher(request: Request) -> FileResponse:
+    dashboard_viz(request)
+    return FileResponse(LAUNCHER, headers={"Cache-Control": "no-store"})
+
+
+@router.get(TICKET_PATH + "{ticket}/", include_in_schema=False)
+async def viser_page(request: Request, ticket: str) -> HTMLResponse:
     dashboard_viz(request)
     return HTMLResponse(client_page(), headers={"Cache-Control": "no-store"})
+
+
+@router.post("/api/viz/ticket", responses=responses(401, 422, 503))
+async def viser_ticket(request: Request) -> dict[str, Any]:
+    """A one-time ticket for the viser scene's websocket, for the browser session that asks (with
+    its CSRF header): ``url`` is the scene's page, whose socket spends it within a minute."""
+    dashboard_viz(request)
+    session_id = request.scope.get(SESSION_SCOPE_KEY)
+    if session_id is None:
+        raise Invalid("session: a ticket is for a browser session; a token holder connects with the token")
+    ticket = request.app.state.credentials.new_ticket(session_id)
+    return {"ticket": ticket, "url": f"{TICKET_PATH}{ticket}/", "expires_in_s": TICKET_LIFETIME_S}
 
 
 @router.get("/api/viz/scene", responses=responses(401, 503))
@@ -76,6 +102,7 @@ async def _pump_to_browser(socket: WebSocket, upstream: Any) -> None:
 
 @router.websocket("/viser")
 @router.websocket("/viser/")
+@router.websocket(TICKET_PATH + "{ticket}")
 async def viser_socket(socket: WebSocket) -> None:
     viz = socket.app.state.viz
     if viz is None:
