@@ -23,12 +23,12 @@ from app.config import Settings
 from app.db import repository
 from lcn_core.errors import ConfigError
 from lcn_core.identification.fires import Fire
-from lcn_core.rig.errors import RigError, RigRefused
+from lcn_core.rig.errors import RigCancelled, RigError, RigRefused, RigTimeout
 from lcn_core.rig.hardware import HardwareRig
 from lcn_core.rig.laser import LaserSource
 from lcn_core.rig.rig import PoseSource, Rig
 from lcn_core.rig.state import FireResult, RigState
-from lcn_core.rig.status import RigStatus
+from lcn_core.rig.status import RigStatus, Status
 from lcn_core.rig.steering import FittedSteering
 from lcn_core.rig.steering_calibration import SteeringCalibration
 from lcn_core.rig.twin import SimulatedRig
@@ -154,10 +154,17 @@ def hardware_pose_source(settings: Settings) -> tuple[PoseSource, tuple | None]:
 
 
 class RigService:
-    def __init__(self, rig: Rig, factory: sessionmaker[Session], lease_s: float = 30.0) -> None:
+    def __init__(
+        self,
+        rig: Rig,
+        factory: sessionmaker[Session],
+        lease_s: float = 30.0,
+        command_timeout_s: float = 60.0,
+    ) -> None:
         self.rig = rig
         self.factory = factory
         self.lease_s = lease_s
+        self.command_timeout_s = command_timeout_s  # how long a command may wait in the queue to start
         self.lease: Lease | None = None
         self._lock = threading.RLock()
         # stop and e-stop run on threads of their own: never behind a request in the shared pool
@@ -310,22 +317,40 @@ class RigService:
         arguments: dict[str, Any],
         start: Callable[[Rig], RigStatus],
         makes_safe: bool = False,
-        timeout: float = 60.0,
+        timeout: float | None = None,
     ) -> Any:
         """Check the lease (unless it makes the rig safe), start the command, wait for it, and
-        audit the outcome, refusals included."""
+        audit the outcome, refusals included. A reply says what happened: a command that could
+        not start within ``timeout`` is taken off the queue (it will never run) and answers
+        RigTimeout; one that started is waited for to its end."""
         who = actor
         if makes_safe:
             self._deploy_stop.set()
         try:
             if not makes_safe:
                 who = self._holder(lease_id)
-            result = start(self.rig).wait(timeout)
+            result = self._wait(command, start(self.rig), timeout or self.command_timeout_s)
         except (RigError, ConfigError) as error:
             self.audit(who, command, arguments, f"{type(error).__name__}: {error}"[:200])
             raise
         self.audit(who, command, arguments, "ok")
         return result
+
+    def _wait(self, command: str, status: Status, timeout: float) -> Any:
+        try:
+            return status.wait(timeout)
+        except RigTimeout:
+            if not isinstance(status, RigStatus) or status.future.cancel():
+                raise RigTimeout(
+                    f"{command} did not start within {timeout:g} s (the rig was busy); "
+                    "it was taken off the queue and will not happen"
+                ) from None
+        # it is running: its own limits (the driver's timeouts, the fire's on-time) bound it
+        try:
+            return status.wait(timeout + self.rig.interlock.max_on_s + 60.0)
+        except RigTimeout:
+            self.rig.stop()  # a command that outlived every limit is ended, whatever it was doing
+            raise RigTimeout(f"{command} did not finish: the rig was stopped") from None
 
     def audit(self, actor: str, command: str, arguments: dict[str, Any], result: str) -> None:
         """Append to the registry's audit log (append-only)."""
@@ -351,6 +376,9 @@ class RigService:
             if state != "armed":
                 raise RigRefused(f"a closed-loop run needs an armed rig; it is {state} (arm it first)")
             self._deploy_claimed = True
+            # this launch's own stop event, from the claim on: a stop, e-stop or disarm while the
+            # controller resolves (seconds for the oracle) sets it, and start_deploy then refuses
+            self._deploy_stop = threading.Event()
             return holder
 
     def release_deploy(self) -> None:
@@ -361,9 +389,11 @@ class RigService:
         self, run_id: int, holder: str, job: Callable[[threading.Event], None], arguments: dict[str, Any]
     ) -> None:
         """Run the claimed closed loop ``job`` on a thread of this server, with the stop event
-        that every stop, e-stop and disarm sets."""
+        that every stop, e-stop and disarm sets; RigCancelled if one came since the claim."""
         with self._lock:
-            self._deploy_stop = threading.Event()
+            if self._deploy_stop.is_set():
+                self.audit(holder, "deploy", {"run_id": run_id, **arguments}, "cancelled before it started")
+                raise RigCancelled("the closed-loop launch was cancelled by a stop, e-stop or disarm")
             self._deploy_run = run_id
             self.audit(holder, "deploy", {"run_id": run_id, **arguments}, "started")
             self._deploy = threading.Thread(

@@ -48,6 +48,10 @@ SESSION_SCOPE_KEY = "lcn.session"  # the cookie session's id, for logout and its
 MAX_SESSIONS = 1000
 TICKET_LIFETIME_S = 60.0  # a websocket ticket is used within a second; a minute only catches a slow page
 PUBLIC_BODY_LIMIT = 4096  # the token exchange's body, read before anyone is authenticated
+# Any other body but a file upload (streamed to disk as it comes): JSON is parsed on the event loop,
+# where 19 MiB held the e-stop back 1.9 s; 1 MiB parses in milliseconds and holds every launch.
+BODY_LIMIT = 1024 * 1024
+STREAMED_TYPES = ("application/octet-stream",)
 
 
 def load_or_create_token(settings: Settings) -> str:
@@ -251,6 +255,13 @@ class AccessGuard:
             return
         authorization = headers.get("authorization", "")
         scheme, _, bearer = authorization.partition(" ")
+        if not headers.get("content-type", "").startswith(STREAMED_TYPES):
+            declared = headers.get("content-length")
+            if declared is not None and (not declared.isdigit() or int(declared) > BODY_LIMIT):
+                message = f"the body is larger than {BODY_LIMIT // 1024} KiB (only an upload may be)"
+                await self._reply(send, 413, CODES[413], message)
+                return
+            receive = self._capped(receive)
         if scheme.lower() == "bearer" and self.credentials.token_ok(bearer.strip()):
             scope[AUTH_SCOPE_KEY] = "bearer"
             await self.app(scope, receive, send)
@@ -283,6 +294,22 @@ class AccessGuard:
             f"{message}: send 'Authorization: Bearer TOKEN' or log in at /login",
             [(b"www-authenticate", b'Bearer realm="lcn-lab"')],
         )
+
+    @staticmethod
+    def _capped(receive: Any) -> Any:
+        """A receive that ends the request (as a disconnect) once a body without a declared length
+        passes BODY_LIMIT, so the route never parses it."""
+        size = 0
+
+        async def capped() -> Any:
+            nonlocal size
+            message = await receive()
+            size += len(message.get("body", b""))
+            if size > BODY_LIMIT:
+                return {"type": "http.disconnect"}
+            return message
+
+        return capped
 
     @staticmethod
     async def _small_body(receive: Any, headers: dict[str, str]) -> Any:

@@ -20,7 +20,7 @@ from app.jobs.specs.common import motion_model
 from app.rig_service import RigService
 from lcn_core.identification.explore import ExploreRule
 from lcn_core.rig.closed_loop import ClosedLoop, EdgeRule, LoopOutcome
-from lcn_core.rig.errors import RigError, RigRefused
+from lcn_core.rig.errors import RigCancelled, RigError, RigRefused
 from lcn_core.rig.rig import Rig
 from lcn_core.rl.acting import Policy
 
@@ -65,7 +65,12 @@ def launch(
         def job(stop: threading.Event) -> None:
             run_closed_loop(service, factory, run_id, spec, chooser, holder, stop)
 
-        service.start_deploy(run_id, holder, job, spec.model_dump(mode="json"))
+        try:
+            service.start_deploy(run_id, holder, job, spec.model_dump(mode="json"))
+        except RigCancelled as cancelled:  # a stop came while the controller was resolved
+            with factory.begin() as session:
+                repository.finish_run(session, run_id, "cancelled", error=str(cancelled))
+            raise
     finally:
         service.release_deploy()  # a no-op once the run started
     return run_id
@@ -104,6 +109,8 @@ def run_closed_loop(
             if stop.is_set():
                 break
             outcome = _episode(rig, loop, spec, episode)
+            if outcome is None:  # stopped while waiting for the robot
+                break
             outcomes.append(outcome)
             _record_episode(factory, run_id, rig, outcome, episode, spec, stage, holder)
             if outcome.outcome == "fault":
@@ -131,14 +138,18 @@ def run_closed_loop(
         service.audit(holder, "deploy", {"run_id": run_id}, f"ended after {len(outcomes)} episodes")
 
 
-def _episode(rig: Rig, loop: ClosedLoop, spec: DeploySpec, episode: int) -> LoopOutcome:
+def _episode(rig: Rig, loop: ClosedLoop, spec: DeploySpec, episode: int) -> LoopOutcome | None:
+    """One episode: on the twin from its start pose, on hardware from where the robot is (once
+    it is seen inside the workspace); None if a stop came while waiting for it."""
     targets = spec.targets or []
     target = tuple(targets[episode % len(targets)]) if targets else None
-    rig.reset_robot(spec.seed + episode, target_mm=target)  # the twin puts its robot back
+    placed = rig.begin_episode(spec.seed + episode, target)  # the twin puts its robot back
     pose = rig.observe()
     target = target or (pose.target if pose is not None else None)
     if target is None:
         raise RigRefused("no target: give targets, or show a target marker to the camera")
+    if not placed and loop.wait_in_workspace(target, say=rig.note) is None:
+        return None
     return loop.run_episode(target, spec.max_steps)
 
 

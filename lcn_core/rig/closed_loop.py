@@ -120,6 +120,33 @@ class ClosedLoop:
             return "lost"
         return None
 
+    def in_workspace(self, pose: RobotPose | None, target_mm: tuple[float, float]) -> bool:
+        """Whether ``pose`` is a fresh, confident sighting of a robot inside the workspace circle
+        and not already at the target: where an episode may start."""
+        if self._check(pose) is not None:
+            return False
+        obs = observation(pose, target_mm, self.transform)
+        code = dynamics.outcome(float(obs[2]), float(obs[3]), float(obs[0]), self.config)
+        return code == dynamics.OUTCOME_NONE
+
+    def wait_in_workspace(
+        self, target_mm: tuple[float, float], say: Callable[[str], None] = lambda _: None
+    ) -> RobotPose | None:
+        """A real robot is not put back: wait, frame by frame, until it is seen inside the
+        workspace (``say`` is told once that the loop is waiting); None if stopped meanwhile."""
+        said = False
+        while not self.should_stop():
+            pose = self.observe()
+            if self.in_workspace(pose, target_mm):
+                if said:
+                    say("closed loop: the robot is inside the workspace again; the episode starts")
+                return pose
+            if not said:
+                say("closed loop: waiting for the robot to be seen inside the workspace (not at the target)")
+                said = True
+            time.sleep(self.frame_period_s)
+        return None
+
     def run_episode(self, target_mm: tuple[float, float], max_steps: int = 20) -> LoopOutcome:
         result = LoopOutcome("step limit", 0, target_mm)
         previous_d = None
@@ -149,7 +176,9 @@ class ClosedLoop:
                     action = int(choose(self.policy, obs[None, :], step)[0])
                 record.action = action
                 record.frame_to_command_ms = (self.clock() - pose.timestamp) * 1000
-                fired = self.rig.fire(thesis_k(action), self.fire_duration_s, pose=pose).wait(60)
+                fired = self.rig.fire(
+                    thesis_k(action), self.fire_duration_s, pose=pose, unless=self.should_stop
+                ).wait(60)
                 record.laser_x, record.laser_y = self.transform.to_sim(*fired.spot_mm)
                 if self.on_fire is not None:
                     self.on_fire(fired)

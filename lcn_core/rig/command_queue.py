@@ -40,16 +40,24 @@ class CommandQueue:
         """Commands running or queued."""
         return len(self._pending)
 
-    def submit(self, name: str, action: Callable[[], Any]) -> RigStatus:
+    def submit(
+        self, name: str, action: Callable[[], Any], unless: Callable[[], bool] | None = None
+    ) -> RigStatus:
+        """Queue ``action``. ``unless``: a stop of the caller's own (a closed loop's stop event),
+        checked under the gate when queued and when started, so a command queued by a thread that
+        has not yet seen a stop is cancelled by it all the same (the stop sets its event before it
+        cancels the queue)."""
         with self._gate:
             generation = self._generation
+            if unless is not None and unless():
+                raise RigCancelled(f"{name} was cancelled by {self._reasons.get(generation, 'a stop')}")
 
         def cancelled_by() -> str:
             return self._reasons.get(generation + 1, "a stop")
 
         def run() -> Any:
             with self._gate:
-                if generation != self._generation:
+                if generation != self._generation or (unless is not None and unless()):
                     raise RigCancelled(f"{name} was cancelled by {cancelled_by()}")
                 self._running_generation = generation
                 self._aborted.clear()

@@ -104,7 +104,7 @@ class Interlock:
             if self.state in ("estopped", "fault"):
                 raise RigRefused(f"the rig is {self.state} ({self.reason}); reset it before arming")
             if self.state == "disarmed":
-                self.laser.arm()
+                self._device("arm", self.laser.arm)
                 self.state = "armed"
                 self.on_event("armed")
 
@@ -112,9 +112,18 @@ class Interlock:
         with self._lock:
             self._output_off()
             if self.state in ("armed", "firing"):
-                self.laser.disarm()
+                self._device("disarm", self.laser.disarm)
                 self.state = "disarmed"
                 self.on_event("disarmed")
+
+    def _device(self, what: str, call: Callable[[], None]) -> None:
+        """A mode change on the beam gate; one that fails leaves the gate in a state nobody knows
+        (an SC10 half-way out of single mode would open untimed), so it latches a fault."""
+        try:
+            call()
+        except RigError as error:
+            self.fault(f"{what} failed: {error}")
+            raise
 
     def begin_fire(self, duration_s: float) -> None:
         """Output on for at most ``duration_s`` (and never beyond ``max_on_s``)."""
@@ -124,12 +133,24 @@ class Interlock:
             if self.state != "armed":
                 hint = "arm the rig first" if self.state == "disarmed" else f"reason: {self.reason}"
                 raise RigRefused(f"cannot fire: the rig is {self.state} ({hint})")
-            self.laser.output_for(duration_s)  # the device's own timer ends it, whatever we do
-            self.state = "firing"
-            self.fires += 1
+            # the watchdog first: nothing between the output going on and its guard existing
             self._watchdog = threading.Timer(duration_s + 0.05, self._watchdog_trip)
             self._watchdog.daemon = True
             self._watchdog.start()
+            self.state = "firing"
+            try:
+                self.laser.output_for(duration_s)  # the device's own timer ends it, whatever we do
+            except BaseException as error:  # whatever failed, the output ends off
+                self._watchdog.cancel()
+                self._watchdog = None
+                if isinstance(error, RigError):
+                    self.fault(f"fire failed: {error}")
+                else:
+                    self.state = "armed"
+                    with contextlib.suppress(RigError):
+                        self._output_off()
+                raise
+            self.fires += 1
 
     def end_fire(self) -> None:
         with self._lock:

@@ -69,6 +69,10 @@ class Rig:
         self.commands = CommandQueue(self.kind, on_fault=self._fault)
 
     # -- bookkeeping --------------------------------------------------------------------------
+    def note(self, text: str) -> None:
+        """An event for the operator (the Rig page's list), said by whoever drives the rig."""
+        self._event(text)
+
     def _event(self, text: str) -> None:
         self.events.append(f"{time.strftime('%H:%M:%S')} {text}")
         del self.events[:-50]
@@ -175,10 +179,16 @@ class Rig:
 
         return self.commands.submit("home", run)
 
-    def fire(self, leg: int, duration_s: float = 1.0, pose: RobotPose | None = None) -> RigStatus:
+    def fire(
+        self,
+        leg: int,
+        duration_s: float = 1.0,
+        pose: RobotPose | None = None,
+        unless: Callable[[], bool] | None = None,
+    ) -> RigStatus:
         """Fire leg ``leg`` (1 left, 2 middle, 3 right, the thesis's ``set_k``) for ``duration_s``,
         aiming at the leg in ``pose`` (a closed loop passes the pose it decided on) or, without
-        one, in a fresh observation."""
+        one, in a fresh observation. ``unless``: the caller's stop (:meth:`CommandQueue.submit`)."""
         if leg not in LEGS:
             raise ConfigError("leg", f"must be 1 (left), 2 (middle) or 3 (right); got {leg!r}")
         if not 0 < duration_s <= self.interlock.max_on_s:
@@ -186,7 +196,7 @@ class Rig:
                 "duration_s", f"must be in (0, {self.interlock.max_on_s:g}] s; got {duration_s}"
             )
         self._refuse_unless_armed()
-        return self.commands.submit("fire", lambda: self._fire(leg, duration_s, pose))
+        return self.commands.submit("fire", lambda: self._fire(leg, duration_s, pose), unless=unless)
 
     def calibrate_steering(
         self, columns: int = 4, rows: int = 4, flash_s: float = 0.1, model: str = "homography"
@@ -255,6 +265,12 @@ class Rig:
     def reset_robot(self, seed: int | None = None, target_mm: tuple[float, float] | None = None) -> RobotPose:
         """Put the robot back at its start pose (a new episode): the twin's alone."""
         raise RigRefused("only the simulated rig has a robot to put back")
+
+    def begin_episode(self, seed: int, target_mm: tuple[float, float] | None) -> bool:
+        """Start a closed loop's episode: True if the rig put the robot at a start pose. A real
+        robot is where it is (nobody can put it back), so here: False, and the loop starts from
+        wherever the camera sees it."""
+        return False
 
     # -- internals ----------------------------------------------------------------------------
     def _refuse_if_latched(self) -> None:

@@ -178,6 +178,11 @@ class SimulatedRig(Rig):
 
     can_reset_robot = True
 
+    def begin_episode(self, seed: int, target_mm: tuple[float, float] | None) -> bool:
+        """The twin puts its robot back at the stage's start pose for each episode."""
+        self.reset_robot(seed, target_mm=target_mm)
+        return True
+
     def reset_robot(self, seed: int | None = None, target_mm: tuple[float, float] | None = None) -> RobotPose:
         """Put the simulated robot back at its start pose (a new episode), optionally with a
         given target instead of the stage's schedule."""

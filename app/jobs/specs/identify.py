@@ -10,7 +10,8 @@ from pydantic import Field, model_validator
 from app.jobs.specs.common import ForwardNoise, StageNumber, Strict
 
 RunIdList = list[Annotated[int, Field(ge=1, le=2**31 - 1)]]
-MAX_INLINE_FIRES = 20_000
+# inline JSON stays under the 1 MiB body cap (app/api/security.py); more fires: the fire log
+MAX_INLINE_FIRES = 5_000
 
 
 class FireIn(Strict):

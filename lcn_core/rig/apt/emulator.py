@@ -69,6 +69,7 @@ class Kdc101Model:
         self.stall = False
         self.disconnected = False
         self.errors: dict[int, tuple[int, str]] = {}
+        self.injected: list[Frame] = []
 
     # -- faults -----------------------------------------------------------------------------
     def error_on(self, msg_id: int, code: int = 0x0F, text: str = "emulated device error") -> None:
@@ -77,6 +78,10 @@ class Kdc101Model:
 
     def disconnect(self) -> None:
         self.disconnected = True
+
+    def inject(self, frame: Frame) -> None:
+        """Send ``frame`` as it is, unasked (a corrupted or malformed frame on the line)."""
+        self.injected.append(frame)
 
     # -- state ------------------------------------------------------------------------------
     def _position_now(self, now: float) -> float:
@@ -256,7 +261,7 @@ class Kdc101Model:
         if self.silent or self.disconnected:
             return []
         now = self.clock()
-        out = []
+        out, self.injected = self.injected, []
         motion = self.motion
         if motion is not None and not self.stall and now >= motion.start_time + motion.duration:
             self.position, self.motion = motion.end_position, None

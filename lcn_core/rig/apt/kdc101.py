@@ -15,6 +15,7 @@ on its own.
 from __future__ import annotations
 
 import contextlib
+import logging
 import threading
 import time
 from dataclasses import dataclass
@@ -29,6 +30,8 @@ from lcn_core.rig.apt.codec import DcStatus, Frame, FrameReader, MsgId, Status
 from lcn_core.rig.apt.units import Z812_MAX_ACCELERATION, Z812_MAX_VELOCITY, Z812_TRAVEL_MM, AxisScale
 from lcn_core.rig.errors import Disconnected, RigError, RigTimeout
 from lcn_core.rig.transport import open_serial
+
+log = logging.getLogger("lcn.rig.kdc101")
 
 THORLABS_VID = 0x0403
 THORLABS_KCUBE_PID = 0xFAF0
@@ -134,6 +137,7 @@ class Kdc101:
         self.info: codec.HardwareInfo | None = None
         self.last_status: DcStatus | None = None
         self.disconnected: BaseException | None = None
+        self.bad_frames = 0  # frames skipped because their data could not be read
         self._write_lock = threading.Lock()
         self._request_lock = threading.Lock()
         self._waiting: tuple[int, threading.Event, list] | None = None
@@ -279,7 +283,11 @@ class Kdc101:
                 reader = FrameReader()  # resynchronise on the next frame
                 continue
             for frame in frames:
-                self._route(frame)
+                try:
+                    self._route(frame)
+                except Exception as error:  # a frame we cannot read is skipped, never the reader's end
+                    self.bad_frames += 1
+                    log.warning("%s: skipped a malformed frame %s: %r", self.name, frame, error)
 
     def _route(self, frame: Frame) -> None:
         waiting, motion = self._waiting, self._motion

@@ -64,9 +64,9 @@ class Sc10Shutter:
         self.armed = True
 
     def disarm(self) -> None:
+        self.armed = False  # first: a disarm that fails half-way must not leave a fire possible
         self.output(False)
         self._command(f"mode={MANUAL}")
-        self.armed = False
 
     def output(self, on: bool) -> None:
         """Off: shut now if open (and confirm it). On is only ever timed (:meth:`output_for`)."""
@@ -88,6 +88,11 @@ class Sc10Shutter:
         if self._query("ens?") != 0:  # ens toggles: never send it while an opening runs
             raise RigError(f"{self.name}: an opening is already in progress")
         self._command(f"open={milliseconds}")
+        # right before the opening: single mode, or the controller would not time it (a manual
+        # mode's ens opens until told to close, and a killed host would leave the beam on)
+        if (mode := self._query("mode?")) != SINGLE:
+            self._force_shut()
+            raise RigError(f"{self.name}: in mode {mode}, not single ({SINGLE}): it would not time the fire")
         self._command("ens")
 
     def set_power(self, watts: float) -> None:

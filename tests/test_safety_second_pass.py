@@ -1,0 +1,191 @@
+"""The safety review's second pass (docs/safety.md, "Faults and what they do"): each finding,
+reproduced as it was found, through the server where it was seen through it."""
+
+from __future__ import annotations
+
+import itertools
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import pytest
+from fastapi.testclient import TestClient
+from sqlalchemy import select as sql_select
+
+from app.config import Settings
+from app.db import repository
+from app.db.models import Run
+from app.main import create_app
+from lcn_core.errors import ConfigError
+from lcn_core.rig.apt import codec
+from lcn_core.rig.apt.codec import MsgId
+from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model
+from lcn_core.rig.apt.emulator_transports import register_emulator as register_kdc101
+from lcn_core.rig.apt.kdc101 import Kdc101
+from lcn_core.rig.errors import RigError, RigRefused
+from lcn_core.rig.laser import Interlock, SimulatedLaser
+from lcn_core.rig.shutter.emulator import register_emulator
+from lcn_core.rig.shutter.sc10 import Sc10Shutter
+from lcn_core.rig.shutter.sc10_model import Sc10Model
+from tests.waiting import HANG_S, eventually
+
+TOKEN = "safety-two-token-0123456789abcdef"
+_names = itertools.count()
+
+
+@pytest.fixture
+def api(tmp_path):
+    settings = Settings(data_dir=tmp_path, token=TOKEN, run_jobs=False, viser=False)
+    with TestClient(create_app(settings), base_url="http://127.0.0.1:8000") as client:
+        client.headers["Authorization"] = f"Bearer {TOKEN}"
+        lease = client.post("/api/rig/lease", json={"holder": "operator"}).json()["lease_id"]
+        client.headers["X-Rig-Lease"] = lease
+        assert client.post("/api/rig/arm").status_code == 200
+        yield client
+
+
+def deploy_runs(api) -> list[Run]:
+    with api.app.state.factory() as session:
+        return list(session.scalars(sql_select(Run).where(Run.kind == "deploy").order_by(Run.id)))
+
+
+# -- 2. a stop during a closed-loop launch ------------------------------------------------------------
+@pytest.mark.parametrize("command", ["stop", "estop", "disarm"])
+def test_a_stop_while_a_closed_loop_launches_ends_it_before_anything_fires(api, monkeypatch, command):
+    """Before: start_deploy made a new stop event after the claim, so a stop while the controller
+    resolved (2 s for the oracle at 20 steps, 63 s at 500) set the old one, and the loop fired on."""
+    from app.jobs import deploy
+
+    resolving, release, real = threading.Event(), threading.Event(), deploy.controller
+
+    def slow_controller(spec, stage):
+        resolving.set()
+        assert release.wait(HANG_S)
+        return real(spec, stage)
+
+    monkeypatch.setattr(deploy, "controller", slow_controller)
+    launch = {"baseline": "greedy", "episodes": 5, "fire_duration_s": 0.05}
+    with ThreadPoolExecutor(1) as pool:
+        launched = pool.submit(api.post, "/api/rig/runs", json=launch)
+        assert resolving.wait(HANG_S)
+        fires_before = api.get("/api/rig").json()["fires"]
+        assert api.post(f"/api/rig/{command}").status_code == 200
+        release.set()
+        answer = launched.result(HANG_S)
+    assert answer.status_code == 409 and "cancelled by a stop" in answer.json()["message"], answer.text
+    [run] = deploy_runs(api)
+    assert run.status == "cancelled"
+    assert not api.app.state.rig.deploying()
+    time.sleep(0.5)  # had it started, it would have fired by now
+    assert api.get("/api/rig").json()["fires"] == fires_before
+
+
+def test_a_closed_loop_fire_queued_after_a_stop_never_runs(api):
+    """The loop checks its stop before it fires; a stop between that check and the queueing
+    would let the fire through after the stop's reply. The fire carries the loop's stop event,
+    which the queue checks under its gate."""
+    rig = api.app.state.rig.rig
+    stopped = threading.Event()
+    stopped.set()  # the stop has happened; the loop's thread has not seen it yet
+    with pytest.raises(RigError, match="cancelled"):
+        rig.fire(2, 0.05, unless=stopped.is_set).wait(HANG_S)
+    assert rig.interlock.fires == 0
+
+
+# -- 3. a fire the API reports as failed ------------------------------------------------------------
+def test_a_fire_that_answers_failed_never_fires(api):
+    """Before: 8 concurrent 10 s fires, three answered 503 after 60 s and fired afterwards (none in
+    the fire log). A command that cannot start in time is taken off the queue."""
+    service = api.app.state.rig
+    service.command_timeout_s = 0.5  # the 60 s of the finding, scaled to a 2 s fire
+    laser = service.rig.interlock.laser
+    with ThreadPoolExecutor(4) as pool:
+        answers = list(
+            pool.map(lambda _: api.post("/api/rig/fire", json={"leg": 2, "duration_s": 2.0}), range(4))
+        )
+    codes = [a.status_code for a in answers]
+    assert set(codes) <= {200, 503} and 503 in codes, codes
+    assert all("will not happen" in a.json()["message"] for a in answers if a.status_code == 503)
+    eventually(lambda: service.rig.commands.pending == 0, what="the queue emptying")
+    time.sleep(2.5)  # long enough for a cancelled fire to have run, had it stayed queued
+    done = codes.count(200)
+    assert len(laser.pulses) == done and service.rig.interlock.fires == done
+    with api.app.state.factory() as session:
+        assert len(repository.fires_of(session, [], by_hand=True)) == done  # every fire is logged
+
+
+# -- 4. a failed disarm on the SC10 ------------------------------------------------------------------
+def test_a_failed_disarm_latches_a_fault_and_no_fire_opens_untimed():
+    """Before: dropping the reply to disarm's final mode=1 left the interlock armed, the SC10 in
+    manual mode, and the next fire opened the beam with no device timer (closes_at None)."""
+    model = Sc10Model()
+    shutter = Sc10Shutter(register_emulator(f"sc10-two-{next(_names)}", model), timeout_s=0.2)
+    interlock = Interlock(shutter, max_on_s=10)
+    interlock.arm()
+    original, seen = model.handle, []
+
+    def drop_the_last_mode_1(command: str) -> str:
+        seen.append(command)
+        if command == "mode=1" and seen.count("mode=1") == 2:  # output(False)'s, then disarm's own
+            original(command)
+            return ""
+        return original(command)
+
+    model.handle = drop_the_last_mode_1
+    with pytest.raises(RigError):
+        interlock.disarm()
+    model.handle = original
+    assert interlock.state == "fault"
+    with pytest.raises(RigRefused, match="fault"):
+        interlock.begin_fire(2.0)
+    assert not model.beam.open and len(model.openings) == 0
+    shutter.close()
+
+
+def test_an_sc10_fire_confirms_single_mode_right_before_it_opens():
+    model = Sc10Model()
+    shutter = Sc10Shutter(register_emulator(f"sc10-two-{next(_names)}", model))
+    interlock = Interlock(shutter, max_on_s=10)
+    interlock.arm()
+    model.values["mode"] = 1  # the controller left single mode behind our back (a front-panel key)
+    with pytest.raises(RigError, match="not single"):
+        interlock.begin_fire(2.0)
+    assert not model.beam.open and not model.openings and interlock.state == "fault"
+    shutter.close()
+
+
+# -- 6. a malformed frame and the KDC101 reader --------------------------------------------------------
+def test_a_malformed_frame_is_skipped_and_the_reader_lives_on():
+    """Before: a 6-byte MOT_GET_DCSTATUSUPDATE with no data raised TypeError in the reader thread,
+    which died: every later move and status timed out."""
+    model = Kdc101Model(Kdc101Config(serial=27000101))
+    driver = Kdc101(register_kdc101(f"bad-frame-{next(_names)}", model), name="x").connect()
+    try:
+        driver.enable()
+        model.inject(codec.short(MsgId.MOT_GET_DCSTATUSUPDATE, 1, 0))  # a header, and no data
+        eventually(lambda: driver.bad_frames == 1, what="the bad frame being skipped")
+        assert driver.status().enabled  # the reader still reads
+        assert driver.move_to(0.5).wait(HANG_S) == pytest.approx(0.5, abs=1e-4)
+    finally:
+        driver.close()
+
+
+# -- 8. the output and its watchdog ---------------------------------------------------------------------
+class FailingAfterOn(SimulatedLaser):
+    """A gate that turns on and then fails to confirm (a line dropping mid-command)."""
+
+    def output_for(self, seconds: float) -> None:
+        self.output(True)
+        raise ConfigError("duration_s", "the device refused its timer")
+
+
+def test_a_fire_that_fails_after_the_output_went_on_turns_it_off():
+    """Before: the output went on before its watchdog existed; a failure between left the laser
+    on with nothing to turn it off."""
+    laser = FailingAfterOn()
+    interlock = Interlock(laser, max_on_s=1.0)
+    interlock.arm()
+    with pytest.raises(ConfigError):
+        interlock.begin_fire(0.5)
+    assert not laser.on and interlock.state == "armed" and interlock.fires == 0
+    assert len(laser.pulses) == 1
