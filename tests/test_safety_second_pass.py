@@ -189,3 +189,69 @@ def test_a_fire_that_fails_after_the_output_went_on_turns_it_off():
         interlock.begin_fire(0.5)
     assert not laser.on and interlock.state == "armed" and interlock.fires == 0
     assert len(laser.pulses) == 1
+
+
+# -- 5. large bodies and the event loop ---------------------------------------------------------------
+def test_a_large_json_body_is_refused_before_it_is_parsed(api):
+    """Before: a 19 MiB body to /api/runs/validate held the event loop (and the e-stop) 1.9 s."""
+    big = b'{"preset": "fast", "tags": ["' + b"x" * (2 * 1024 * 1024) + b'"]}'
+    refused = api.post("/api/runs/validate", content=big, headers={"Content-Type": "application/json"})
+    assert refused.status_code == 413 and "larger than 1024 KiB" in refused.json()["message"]
+    assert api.post("/api/rig/estop").status_code == 200
+
+
+# -- 7. a closed loop on a rig that cannot put the robot back -----------------------------------------
+def test_a_closed_loop_on_hardware_starts_where_the_robot_is_and_waits_to_see_it(api):
+    """Before: every episode began with rig.reset_robot, which a hardware rig refuses: episode 0
+    failed. Here the twin plays a real robot: nobody puts it back, the loop waits until the
+    camera sees it inside the workspace, and says so; the operator's hands then place it."""
+    from app.jobs import deploy
+    from app.jobs.specs import DeploySpec
+    from app.rig_service import RigService
+    from lcn_core.rig.rig import Rig
+    from lcn_core.rig.twin import SimulatedRig
+
+    class RealRobot(SimulatedRig):
+        kind = "hardware"
+
+        def __init__(self) -> None:
+            super().__init__(stage=1)
+            self.hidden_frames, self.placed_by_hand = 3, 0
+
+        def begin_episode(self, seed, target_mm):
+            return Rig.begin_episode(self, seed, target_mm)  # nobody puts a real robot back
+
+        def reset_robot(self, seed=None, target_mm=None):
+            raise RigRefused("only the simulated rig has a robot to put back")
+
+        def observe(self):
+            if self.hidden_frames:  # out of the camera's view at first
+                self.hidden_frames -= 1
+                self.last_pose = None
+                return None
+            return super().observe()
+
+        def note(self, text: str) -> None:
+            super().note(text)
+            if "waiting for the robot" in text:  # the operator's hands, asked by the loop
+                self.placed_by_hand += 1
+                SimulatedRig.reset_robot(self, self.placed_by_hand)
+
+    rig = RealRobot()
+    service = RigService(rig, api.app.state.factory)
+    try:
+        lease = service.acquire("operator").lease_id
+        service.arm(lease, "operator")
+        spec = DeploySpec(
+            policy="greedy", baseline="greedy", episodes=3, fire_duration_s=0.05, frame_period_s=0.01
+        )
+        run_id = deploy.launch(service, api.app.state.factory, spec, lease)
+        eventually(lambda: not service.deploying(), what="the closed loop ending")
+        with api.app.state.factory() as session:
+            run = repository.get_run(session, run_id)
+            assert run.status == "succeeded", run.error
+            assert len(repository.trajectories_of(session, run_id)) == 3
+        assert rig.placed_by_hand >= 1
+        assert any("waiting for the robot to be seen inside the workspace" in e for e in rig.events)
+    finally:
+        service.close()

@@ -17,6 +17,7 @@ from app.db import repository
 from app.main import create_app
 from app.rig_service import RigService
 from app.viz.geometry import SceneFrame, ray_hits_floor
+from app.viz.markdown import plain
 from app.viz.panel import running_mean
 from app.viz.scene import CAMERA_PX_PER_MM, top_down_view
 from lcn_core.rig.twin import SimulatedRig
@@ -263,3 +264,15 @@ def test_a_page_on_another_local_port_cannot_use_the_operators_session(api):
     assert refused.value.code == 1008
     same = {"Cookie": cookies, "X-CSRF-Token": csrf, "Origin": "http://127.0.0.1:8000"}
     assert anonymous.post("/api/rig/lease", json={"holder": "x"}, headers=same).status_code == 200
+
+
+def test_what_a_user_typed_reaches_the_viser_panel_as_text(api):
+    """Before: the lease holder's name (any token holder picks it) went into the panel's status
+    markdown raw, and viser renders markdown as HTML on the dashboard's origin."""
+    evil = '<img src=x onerror="alert(1)"> **bold** [link](http://x)'
+    assert api.post("/api/rig/lease", json={"holder": evil}).status_code == 200
+    panel = api.app.state.viz.panel
+    status = eventually(lambda: "lease:" in panel.status.content and panel.status.content, what="the status")
+    assert "<img" not in status and "&lt;img" in status
+    assert "**bold**" not in status and "[link](" not in status  # markdown's own characters escaped too
+    assert plain("a_b*c") == "a\\_b\\*c"

@@ -143,13 +143,15 @@ def _episode(rig: Rig, loop: ClosedLoop, spec: DeploySpec, episode: int) -> Loop
     it is seen inside the workspace); None if a stop came while waiting for it."""
     targets = spec.targets or []
     target = tuple(targets[episode % len(targets)]) if targets else None
-    placed = rig.begin_episode(spec.seed + episode, target)  # the twin puts its robot back
-    pose = rig.observe()
+    if rig.begin_episode(spec.seed + episode, target):  # the twin put its robot back
+        pose = rig.observe()
+    else:  # a real robot: wherever it is, once seen inside the workspace (and its target)
+        pose = loop.wait_in_workspace(target, say=rig.note)
+        if pose is None:
+            return None
     target = target or (pose.target if pose is not None else None)
     if target is None:
         raise RigRefused("no target: give targets, or show a target marker to the camera")
-    if not placed and loop.wait_in_workspace(target, say=rig.note) is None:
-        return None
     return loop.run_episode(target, spec.max_steps)
 
 

@@ -25,6 +25,7 @@ from app.db import repository
 from app.jobs.specs import TrainSpec
 from app.rig_service import DASHBOARD_HOLDER, RigService
 from app.viz.geometry import ray_hits_floor
+from app.viz.markdown import plain
 from app.viz.scene import WorkspaceScene
 from lcn_core.errors import ConfigError
 from lcn_core.rig.errors import RigError, RigRefused
@@ -227,10 +228,10 @@ class ControlPanel:
             spec = TrainSpec.model_validate(self.launch_request())
             run_id = self.submit_training(spec, name=None, tags=["viser"])
         except ValidationError as error:
-            self.launch_result.content = f"**Not launched:** {validation_text(error)}"
+            self.launch_result.content = f"**Not launched:** {plain(validation_text(error))}"
             return
         except ConfigError as error:
-            self.launch_result.content = f"**Not launched:** {error}"
+            self.launch_result.content = f"**Not launched:** {plain(error)}"
             return
         self.launch_result.content = f"Queued run **{run_id}**; its curves follow below."
         self.refresh_lists(force=True)
@@ -306,7 +307,7 @@ class ControlPanel:
         action = pose.get("action")
         leg = "-" if action is None else LEG_NAMES[Action(action)]
         self.replay_info.content = (
-            f"Run {trajectory['run_id']}, episode {trajectory['index']} ({trajectory['outcome']}): "
+            f"Run {trajectory['run_id']}, episode {trajectory['index']} ({plain(trajectory['outcome'])}): "
             f"step {step} of {len(trajectory['poses']) - 1}, leg {leg}, reward {pose['reward']:.2f}"
         )
 
@@ -365,11 +366,11 @@ class ControlPanel:
             if state.spot_mm is None
             else f"spot ({state.spot_mm[0]:.2f}, {state.spot_mm[1]:.2f})"
         )
-        holder = "" if lease is None or lease.expires_in() <= 0 else f" · lease: {lease.holder}"
-        reason = f" ({state.reason})" if state.reason else ""
+        holder = "" if lease is None or lease.expires_in() <= 0 else f" · lease: {plain(lease.holder)}"
+        reason = f" ({plain(state.reason)})" if state.reason else ""
         text = (
             f"**Rig:** {state.kind} · **{state.interlock.upper()}**{reason}{holder}  \n"
-            f"{where} · {spot} · fires {state.fires}  \nlast: {self.last_message}"
+            f"{where} · {spot} · fires {state.fires}  \nlast: {plain(self.last_message)}"
         )
         if text != self.status.content:
             self.status.content = text

@@ -120,17 +120,21 @@ class ClosedLoop:
             return "lost"
         return None
 
-    def in_workspace(self, pose: RobotPose | None, target_mm: tuple[float, float]) -> bool:
+    def in_workspace(self, pose: RobotPose | None, target_mm: tuple[float, float] | None) -> bool:
         """Whether ``pose`` is a fresh, confident sighting of a robot inside the workspace circle
-        and not already at the target: where an episode may start."""
+        and not already at the target (``None``: the marker the camera sees): where an episode
+        may start."""
         if self._check(pose) is not None:
+            return False
+        target_mm = target_mm or pose.target
+        if target_mm is None:
             return False
         obs = observation(pose, target_mm, self.transform)
         code = dynamics.outcome(float(obs[2]), float(obs[3]), float(obs[0]), self.config)
         return code == dynamics.OUTCOME_NONE
 
     def wait_in_workspace(
-        self, target_mm: tuple[float, float], say: Callable[[str], None] = lambda _: None
+        self, target_mm: tuple[float, float] | None, say: Callable[[str], None] = lambda _: None
     ) -> RobotPose | None:
         """A real robot is not put back: wait, frame by frame, until it is seen inside the
         workspace (``say`` is told once that the loop is waiting); None if stopped meanwhile."""
