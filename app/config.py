@@ -181,6 +181,15 @@ class Settings(BaseSettings):
         """The registry's URL: ``LCN_DATABASE_URL``, else the embedded SQLite file in the data folder."""
         return self.database_url or f"sqlite:///{Path(self.data_dir).resolve() / 'registry.sqlite3'}"
 
+    def make_data_dir(self) -> Path:
+        """The data folder, made (or kept) readable by its owner only: it holds the audit log,
+        configurations, policies and the token, which other local users have no business reading."""
+        folder = Path(self.data_dir)
+        folder.mkdir(parents=True, exist_ok=True, mode=0o700)
+        if folder.stat().st_mode & 0o077:
+            folder.chmod(0o700)
+        return folder
+
     def run_dir(self, run_id: int) -> Path:
         """A run's folder (policies, checkpoints, history, log): the one place it is spelled."""
         return Path(self.data_dir) / "runs" / f"run-{run_id}"

@@ -30,7 +30,7 @@ from app.api import (
 )
 from app.api.cache import RunAnswerCache
 from app.api.errors import install_error_handlers
-from app.api.security import AccessGuard, Credentials, load_or_create_token
+from app.api.security import AccessGuard, Credentials, SecurityHeaders, load_or_create_token
 from app.config import Settings
 from app.db import repository
 from app.db.session import open_registry
@@ -103,7 +103,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        settings.data_dir.mkdir(parents=True, exist_ok=True)
+        settings.make_data_dir()
+        if removed := analyses.remove_unfinished_uploads(settings):
+            log.warning("removed uploads a stopped server left unfinished: %s", removed)
         engine, factory = open_registry(settings)
         with factory.begin() as db:
             interrupted = repository.mark_interrupted(db)
@@ -127,7 +129,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.inspector.close()
         engine.dispose()
 
-    app = FastAPI(title="lcn-lab", version=lcn_core.__version__, description=DESCRIPTION, lifespan=lifespan)
+    app = FastAPI(
+        title="lcn-lab",
+        version=lcn_core.__version__,
+        description=DESCRIPTION,
+        lifespan=lifespan,
+        docs_url=None,  # served below from the vendored Swagger UI, not a CDN
+        redoc_url=None,
+    )
     app.state.settings = settings
     app.state.credentials = credentials
     app.state.run_cache = RunAnswerCache()
@@ -156,5 +165,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     def index() -> FileResponse:
         return FileResponse(FRONTEND_DIR / "index.html", headers={"Cache-Control": "no-cache"})
 
+    @app.get("/docs", include_in_schema=False)
+    def docs() -> FileResponse:
+        return FileResponse(FRONTEND_DIR / "docs.html", headers={"Cache-Control": "no-cache"})
+
     app.add_middleware(AccessGuard, credentials=credentials, allowed_hosts=settings.host_allow_list())
+    app.add_middleware(SecurityHeaders)  # outermost: every answer has them, refusals included
     return app

@@ -18,6 +18,7 @@ from fastapi.testclient import TestClient
 from app.config import Settings
 from app.db import migrate, repository
 from app.db.session import open_registry
+from app.jobs.errors import RunConflict
 from app.jobs.runner import JobRunner
 from app.main import create_app
 from lcn_core.errors import ConfigError
@@ -123,6 +124,8 @@ def test_killed_worker_fails_and_resume_reaches_the_uninterrupted_result(jobs):
         indices = [e.index for e in repository.episodes(session, victim)]
     assert indices == list(range(len(indices)))  # every episode up to the last flush, no gaps
     resumed = jobs.resume(victim)
+    with pytest.raises(RunConflict, match=f"resumed already, as run {resumed}"):  # once per run
+        jobs.resume(victim)
     jobs.wait_for(resumed, ("succeeded",), timeout=120)
     with jobs.factory.begin() as session:
         new = repository.episodes(session, resumed)

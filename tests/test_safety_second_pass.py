@@ -4,6 +4,7 @@ reproduced as it was found, through the server where it was seen through it."""
 from __future__ import annotations
 
 import itertools
+import stat
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -255,3 +256,55 @@ def test_a_closed_loop_on_hardware_starts_where_the_robot_is_and_waits_to_see_it
         assert any("waiting for the robot to be seen inside the workspace" in e for e in rig.events)
     finally:
         service.close()
+
+
+# -- 11. the smaller findings ---------------------------------------------------------------------------
+def test_rig_commands_take_strict_types_and_refuse_without_firing(api):
+    for body, field in (
+        ({"leg": True}, "leg"),
+        ({"leg": 2.0}, "leg"),
+        ({"leg": 2, "duration_s": "0.01"}, "duration_s"),
+    ):
+        refused = api.post("/api/rig/fire", json=body)
+        assert refused.status_code == 422 and refused.json()["fields"][0]["field"] == field, refused.text
+    assert api.post("/api/rig/goto", json={"x_mm": "10", "y_mm": 10}).status_code == 422
+    assert api.get("/api/rig").json()["fires"] == 0
+    assert api.post("/api/rig/fire", json={"leg": 2, "duration_s": 1}).status_code == 200  # an int is a float
+
+
+def test_every_page_says_what_it_may_load_and_who_may_frame_it(api):
+    for path in ("/", "/docs", "/login", "/api/runs", "/static/js/app.js", "/viser/"):
+        answer = api.get(path)
+        policy = answer.headers["content-security-policy"]
+        assert "frame-ancestors 'self'" in policy and "default-src 'self'" in policy, path
+        assert answer.headers["x-frame-options"] == "SAMEORIGIN", path
+    docs = api.get("/docs").text
+    assert "http://" not in docs and "https://" not in docs and "/static/vendor/swagger-ui/" in docs
+    assert api.get("/static/vendor/swagger-ui/swagger-ui-bundle.js").status_code == 200
+    assert api.get("/health", headers={"Authorization": ""}).headers["x-frame-options"] == "SAMEORIGIN"
+
+
+def test_the_data_folder_and_registry_are_the_owners_alone(api, tmp_path):
+    assert stat.S_IMODE(tmp_path.stat().st_mode) == 0o700
+    assert stat.S_IMODE((tmp_path / "registry.sqlite3").stat().st_mode) == 0o600
+
+
+def test_an_upload_a_stopped_server_left_unfinished_is_removed_at_start(tmp_path):
+    partial = tmp_path / "uploads" / "unfinished-upload-1"
+    partial.mkdir(parents=True)
+    (partial / "strip.avi").write_bytes(b"\0" * 1000)
+    kept = tmp_path / "uploads" / "finished-upload-01"
+    kept.mkdir()
+    (kept / "upload.json").write_text("{}")
+    with TestClient(create_app(Settings(data_dir=tmp_path, token=TOKEN, run_jobs=False, viser=False))):
+        assert not partial.exists() and kept.exists()
+
+
+def test_the_token_is_never_a_command_line_option(capsys):
+    from app.cli import main
+
+    for command in (["console", "--help"], ["rig", "calibrate-steering", "--help"]):
+        with pytest.raises(SystemExit):
+            main(command)
+        shown = capsys.readouterr().out
+        assert "--token" not in shown and "LCN_TOKEN" in shown and "ps" in shown

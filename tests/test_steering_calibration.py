@@ -5,6 +5,7 @@ flashes, finds the spot and fits a steering that differs from the thesis's const
 from __future__ import annotations
 
 import math
+import os
 import subprocess
 import sys
 import threading
@@ -181,15 +182,16 @@ def test_lcn_rig_calibrate_steering_against_a_running_dashboard(tmp_path):
             "calibrate-steering",
             "--url",
             base,
-            "--token",
-            TOKEN,
         ]
+        with_token = {**os.environ, "LCN_TOKEN": TOKEN}  # never on the command line (ps shows it)
         from app.cli import main
 
         with pytest.raises(SystemExit) as bad:  # refused before the dashboard is asked
-            main(["rig", "calibrate-steering", "--url", base, "--token", TOKEN, "--rows", "1"])
+            main(["rig", "calibrate-steering", "--url", base, "--rows", "1"])
         assert bad.value.code == 2
-        disarmed = subprocess.run(command, cwd=REPO, capture_output=True, text=True, timeout=60)
+        disarmed = subprocess.run(
+            command, cwd=REPO, env=with_token, capture_output=True, text=True, timeout=60
+        )
         assert disarmed.returncode == 2 and "disarmed" in disarmed.stderr
         from app.console import RigClient
 
@@ -200,6 +202,7 @@ def test_lcn_rig_calibrate_steering_against_a_running_dashboard(tmp_path):
         done = subprocess.run(
             [*command, "--columns", "3", "--rows", "3", "--flash", "0.05"],
             cwd=REPO,
+            env=with_token,
             capture_output=True,
             text=True,
             timeout=120,

@@ -59,6 +59,20 @@ def upload_dir(settings: Settings, upload_id: str) -> Path:
     return Path(settings.data_dir) / "uploads" / upload_id
 
 
+def remove_unfinished_uploads(settings: Settings) -> list[str]:
+    """Upload folders without their ``upload.json`` (a server stopped mid-upload): removed at
+    start, when no upload can be in progress. The ids removed."""
+    root = Path(settings.data_dir) / "uploads"
+    unfinished = (
+        [p for p in root.iterdir() if p.is_dir() and not (p / "upload.json").exists()]
+        if root.is_dir()
+        else []
+    )
+    for folder in unfinished:
+        shutil.rmtree(folder, ignore_errors=True)
+    return [folder.name for folder in unfinished]
+
+
 def upload_meta(settings: Settings, upload_id: str) -> dict[str, Any]:
     try:
         return json.loads((upload_dir(settings, upload_id) / "upload.json").read_text())
@@ -75,15 +89,16 @@ async def upload(
     folder = upload_dir(settings, upload_id)
     folder.mkdir(parents=True)
     path, size = folder / filename, 0
-    with path.open("wb") as handle:
-        async for chunk in request.stream():
-            size += len(chunk)
-            if size > MAX_UPLOAD_BYTES:
-                handle.close()
-                path.unlink()
-                folder.rmdir()
-                raise Invalid(f"body: the file is larger than {MAX_UPLOAD_BYTES // 2**20} MiB")
-            handle.write(chunk)
+    try:
+        with path.open("wb") as handle:
+            async for chunk in request.stream():
+                size += len(chunk)
+                if size > MAX_UPLOAD_BYTES:
+                    raise Invalid(f"body: the file is larger than {MAX_UPLOAD_BYTES // 2**20} MiB")
+                handle.write(chunk)
+    except BaseException:  # too large, or the client went away half-way: no partial file is kept
+        shutil.rmtree(folder, ignore_errors=True)
+        raise
     try:
         if size == 0:
             raise ConfigError("body", "the upload is empty: send the file as the request body")

@@ -211,6 +211,52 @@ def error_body(status: int, code: str, message: str) -> bytes:
     return json.dumps({"status": status, "error": code, "message": message, "fields": []}).encode()
 
 
+# What a page of ours may load and who may frame it: this origin only, nothing from elsewhere (the
+# panel and the API docs are vendored). Inline scripts: the login page and viser's own client page
+# (one self-contained file); viser decodes its bundle at run time and fetches its own wasm and
+# images from data: URLs, hence eval and data: on its page only.
+CSP = (
+    "default-src 'self'; script-src 'self' 'unsafe-inline'{eval}; style-src 'self' 'unsafe-inline'; "
+    "img-src 'self' data: blob:; font-src 'self' data:; worker-src 'self' blob: data:; "
+    "connect-src 'self'{data}; frame-ancestors 'self'; object-src 'none'; base-uri 'self'; form-action 'self'"
+)
+VISER_PAGES = "/viser/"
+
+
+class SecurityHeaders:
+    """``Content-Security-Policy``, ``X-Frame-Options`` and ``X-Content-Type-Options`` on every
+    HTTP answer: no page of the dashboard may be framed by another site, nor load code from one."""
+
+    def __init__(self, app: Any) -> None:
+        self.app = app
+
+    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        viser = scope["path"].startswith(VISER_PAGES)
+        policy = CSP.format(
+            eval=" 'unsafe-eval' 'wasm-unsafe-eval'" if viser else "", data=" data: blob:" if viser else ""
+        ).encode()
+
+        async def with_headers(message: dict) -> None:
+            if message["type"] == "http.response.start":
+                headers = [
+                    (k, v)
+                    for k, v in message.get("headers", [])
+                    if k.lower() not in (b"content-security-policy", b"x-frame-options")
+                ]
+                headers += [
+                    (b"content-security-policy", policy),
+                    (b"x-frame-options", b"SAMEORIGIN"),
+                    (b"x-content-type-options", b"nosniff"),
+                ]
+                message = {**message, "headers": headers}
+            await send(message)
+
+        await self.app(scope, receive, with_headers)
+
+
 class AccessGuard:
     """The ASGI middleware described in the module docstring."""
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import os
 
+from app.cli.client import TOKEN_HELP
 from lcn_core.errors import require_int, require_range
 
 EMULATED_DEVICES = ("kdc101", "sc10", "line")
@@ -24,10 +25,11 @@ def add(commands: argparse._SubParsersAction) -> None:
     emulator.set_defaults(run=run_emulator)
 
     console = commands.add_parser(
-        "console", help="fire legs by hand from the terminal (keys 1, 2, 3; space = e-stop)"
+        "console",
+        help="fire legs by hand from the terminal (keys 1, 2, 3; space = e-stop)",
+        epilog=TOKEN_HELP,
     )
     console.add_argument("--url", help="the dashboard (default http://127.0.0.1:LCN_PORT)")
-    console.add_argument("--token", help="access token (default LCN_TOKEN or DATA_DIR/token)")
     console.add_argument(
         "--holder", default=f"console@{os.uname().nodename}", help="name shown with the lease"
     )
@@ -70,7 +72,7 @@ def run_console(args: argparse.Namespace) -> int:
     from app.cli.client import dashboard_address
     from app.console import run_console as console
 
-    url, token = dashboard_address(args.url, args.token)
+    url, token = dashboard_address(args.url)
     require_range("duration", args.duration, 0, 10, low_open=True)
     require_range("jog", args.jog, 0, 10, low_open=True)
     return console(url, token, args.holder, args.duration, args.jog)

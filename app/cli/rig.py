@@ -9,6 +9,7 @@ import contextlib
 import os
 
 from app.api.schemas.rig import SteeringCalibrationRequest
+from app.cli.client import TOKEN_HELP
 from lcn_core.errors import ConfigError
 
 
@@ -18,6 +19,7 @@ def add(commands: argparse._SubParsersAction) -> None:
     steering = actions.add_parser(
         "calibrate-steering",
         help="calibrate the mirror from the camera (the rig armed; laser at low power or filter out)",
+        epilog=TOKEN_HELP,
     )
     fields = SteeringCalibrationRequest.model_fields
     steering.add_argument(
@@ -34,7 +36,6 @@ def add(commands: argparse._SubParsersAction) -> None:
         help=fields["model"].description,
     )
     steering.add_argument("--url", help="the dashboard (default http://127.0.0.1:LCN_PORT)")
-    steering.add_argument("--token", help="access token (default LCN_TOKEN or DATA_DIR/token)")
     steering.add_argument(
         "--holder", default=f"calibration@{os.uname().nodename}", help="name shown with the lease"
     )
@@ -53,7 +54,7 @@ def run_calibrate_steering(args: argparse.Namespace) -> int:
     except ValidationError as error:
         first = error.errors()[0]
         raise ConfigError(str(first["loc"][0]), first["msg"]) from None
-    client = RigClient(*dashboard_address(args.url, args.token))
+    client = RigClient(*dashboard_address(args.url))
     try:
         client.take_lease(args.holder)
         timeout = 60.0 + args.columns * args.rows * (args.flash + 10.0)

@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
         from app.jobs.ray_executor import require_ray
 
         require_ray()  # a missing extra: one clear line, before uvicorn
-    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    settings.make_data_dir()
     open_registry(settings)[0].dispose()  # an unreachable registry: one clear line, before uvicorn
     app = create_app(settings)
     shown = "127.0.0.1" if settings.host in ("0.0.0.0", "::", "") else settings.host

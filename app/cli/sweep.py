@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     if args.parallel is not None:
         overrides["max_parallel_jobs"] = require_int("--parallel", args.parallel, low=1, high=4096)
     settings = Settings(**{k: v for k, v in overrides.items() if v is not None})
-    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    settings.make_data_dir()
     _, factory = open_registry(settings)
     sweep_id = queue_sweep(factory, spec, tags=args.tag or ())
     with factory.begin() as session:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from sqlalchemy import Engine
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -14,6 +16,11 @@ def open_registry(settings: Settings, upgrade_embedded: bool = True) -> tuple[En
     """Connect (one clear :class:`RegistryUnavailable` if that fails) and, on the embedded SQLite
     default, bring the schema to head. A PostgreSQL registry is migrated with ``lcn db upgrade``."""
     url = settings.resolved_database_url()
+    if settings.database_url is None:  # the embedded file: the owner's alone (docs/safety.md)
+        registry = Path(url.removeprefix("sqlite:///"))
+        registry.parent.mkdir(parents=True, exist_ok=True)
+        registry.touch(mode=0o600, exist_ok=True)
+        registry.chmod(0o600)
     engine = make_engine(url)
     check_connection(engine)
     if upgrade_embedded and url.startswith("sqlite"):

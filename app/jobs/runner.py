@@ -18,11 +18,12 @@ from datetime import timedelta
 from typing import Any
 
 from pydantic import BaseModel
+from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.config import Settings
 from app.db import repository
-from app.db.models import utcnow
+from app.db.models import Run, utcnow
 from app.db.statuses import ACTIVE_STATUSES, RESUMABLE_STATUSES
 from app.jobs.errors import RunConflict
 from app.jobs.executor import Executor, LocalExecutor
@@ -60,6 +61,9 @@ class JobRunner:
         self._cancel_deadlines: dict[int, float] = {}
         self._elsewhere: dict[str, Callable[[int], bool]] = {}
         self._lock = threading.Lock()
+        self._resume_lock = (
+            threading.Lock()
+        )  # one resume per run, and a sweep's config written by one at a time
         self._thread: threading.Thread | None = None
         self._stopping = threading.Event()
 
@@ -139,7 +143,12 @@ class JobRunner:
         return "cancelling" if running else "cancelled"
 
     def resume(self, run_id: int) -> int:
-        """A new queued run that continues ``run_id`` from its last checkpoint."""
+        """A new queued run that continues ``run_id`` from its last checkpoint; once per run (a
+        second resume, even at the same moment, names the first's run)."""
+        with self._resume_lock:
+            return self._resume(run_id)
+
+    def _resume(self, run_id: int) -> int:
         with self.factory.begin() as session:
             run = repository.get_run(session, run_id)
             if run is None or run.kind != "train":
@@ -148,6 +157,11 @@ class JobRunner:
             if run.status not in RESUMABLE_STATUSES:
                 only = ", ".join(RESUMABLE_STATUSES)
                 raise RunConflict(f"run {run_id} is {run.status}; only {only} runs can be resumed")
+            earlier = session.scalar(
+                select(Run.id).where(Run.resumed_from_id == run_id).order_by(Run.id).limit(1)
+            )
+            if earlier is not None:
+                raise RunConflict(f"run {run_id} was resumed already, as run {earlier}")
             spec = from_registry(run.config)
             name, tags, sweep_id = run.name, list(run.tags), run.parent_id
         checkpoint = self.settings.run_dir(run_id) / "checkpoint.pt"

@@ -46,24 +46,38 @@ class RigStateOut(BaseModel):
     lease_expires_in_s: float | None
 
 
-class JogRequest(Strict):
+class RigCommand(Strict):
+    """A command that moves a motor or fires the laser: strict types too (``"leg": true`` is not
+    leg 1, ``"duration_s": "0.01"`` is not a number); an int is still a float."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+
+class JogRequest(RigCommand):
     dx_mm: float = Field(0.0, ge=-10, le=10, description="Workspace x step in mm.")
     dy_mm: float = Field(0.0, ge=-10, le=10, description="Workspace y step in mm.")
 
 
-class GotoRequest(Strict):
+class GotoRequest(RigCommand):
     x_mm: float = Field(ge=0, le=100, description="Workspace x in mm.")
     y_mm: float = Field(ge=0, le=100, description="Workspace y in mm.")
 
 
-class FireRequest(Strict):
+class FireRequest(RigCommand):
     """The thesis's ``set_k``: 1 left leg, 2 middle, 3 right leg."""
 
     leg: Literal[1, 2, 3]
     duration_s: float = Field(1.0, gt=0, le=10, description="Laser on-time in s (the watchdog ends it).")
 
+    @field_validator("leg", mode="before")
+    @classmethod
+    def _an_integer(cls, leg: Any) -> Any:
+        if type(leg) is not int:  # true == 1 and 2.0 == 2 to a Literal; neither is a leg number
+            raise ValueError(f"must be the integer 1, 2 or 3; got {leg!r}")
+        return leg
 
-class SteeringCalibrationRequest(Strict):
+
+class SteeringCalibrationRequest(RigCommand):
     """Calibrate the mirror from the camera: aims over a grid of what the camera sees, a short
     flash at each (set the laser to low power, or take the camera's laser filter out, first)."""
 
