@@ -148,6 +148,9 @@ class Settings(BaseSettings):
     )
     heartbeat_timeout_s: float = Field(60.0, gt=0, description="A worker silent this long is marked failed.")
     cancel_grace_s: float = Field(20.0, gt=0, description="Seconds between SIGTERM and SIGKILL on cancel.")
+    upload_quota_mib: int = Field(
+        4096, ge=1, le=2**30, description="The most the kept analysis uploads may hold together, MiB."
+    )
 
     @field_validator("allowed_hosts", mode="before")
     @classmethod

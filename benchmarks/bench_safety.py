@@ -8,19 +8,25 @@ read from the devices themselves (both processes share the machine's monotonic c
    open ``POST /api/rig/estop`` is sent; the latency is from just before the request to the later
    of "the SC10 shut" and "both KDC101s received MOVE_STOP". ``--trials`` times idle, then as
    many again while a ``fast`` training job runs in its worker and the largest allowed analysis
-   upload (``--upload-mib``, 512 by default: the server's cap) is sent and parsed over and over.
+   upload (``--upload-mib``, 512 by default: the server's cap) is sent and parsed over and over;
+   then while JSON bodies of 19 MiB (refused unread since the 1 MiB cap; before, parsed on the
+   event loop: 1.9 s of e-stop delay) and of 1000 KiB (parsed) go to ``/api/runs/validate``;
+   then while an 8000 x 8000 video is uploaded (decoded by the inspector process) and its
+   ``first-frame.png`` fetched over and over (before: decoded on the event loop, 1.85 s).
 2. **SIGKILL mid-fire**: a 2 s fire, the server SIGKILLed 0.5 s into it; how long the shutter
    stayed open (the SC10's own timer must shut it: goal at most the on-time + 20 ms).
 3. **Shutdown**: a closed loop firing and an event stream open, then SIGINT: when the beam was
    shut after the signal (goal < 1 s) and when the process had exited (goal < 5 s).
 
-Prints each phase and a final JSON line. Goal: e-stop p99 < 50 ms idle and loaded.
+Prints each phase and a final JSON line. Goal: e-stop p99 < 50 ms in every phase. ``--smoke``
+runs every phase with a few trials and small loads (the test suite runs it so it cannot rot).
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import itertools
 import json
 import os
 import signal
@@ -195,6 +201,68 @@ def keep_uploading(
             spans.append((started, time.monotonic(), answer.status_code))
 
 
+def keep_posting_json(base: str, stop: threading.Event, counts: dict[int, int], big_mib: int) -> None:
+    """Alternate a ``big_mib`` MiB JSON body and one just under the cap to /api/runs/validate."""
+    big = b'{"preset": "fast", "tags": ["' + b"x" * (big_mib * 2**20) + b'"]}'
+    fits = b'{"preset": "fast", "tags": ["' + b"x" * (1000 * 1024 - 64) + b'"]}'
+    with client(base) as api:
+        for body in itertools.cycle((big, fits)):
+            if stop.is_set():
+                return
+            try:
+                code = api.post(
+                    "/api/runs/validate", content=body, headers={"Content-Type": "application/json"}
+                ).status_code
+            except httpx.HTTPError:  # refused before the body was all sent: the server closed
+                code = 0
+            counts[code] = counts.get(code, 0) + 1
+
+
+def make_big_video(path: Path, side: int) -> None:
+    import cv2
+
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 5.0, (side, side), False)
+    ramp = (np.add.outer(np.arange(side), np.arange(side)) % 256).astype(np.uint8)
+    for _ in range(3):
+        writer.write(ramp)
+    writer.release()
+
+
+def keep_fetching_frames(base: str, video: Path, stop: threading.Event, counts: dict[int, int]) -> None:
+    """Upload ``video``, then fetch its first frame over and over, uploading it again now and then."""
+    with client(base) as api:
+        while not stop.is_set():
+            upload = api.post(
+                "/api/analyses/uploads",
+                params={"filename": "big.avi"},
+                content=video.read_bytes(),
+                headers={"Content-Type": "application/octet-stream"},
+                timeout=900,
+            )
+            counts[upload.status_code] = counts.get(upload.status_code, 0) + 1
+            if upload.status_code != 201:
+                continue
+            for _ in range(5):
+                if stop.is_set():
+                    return
+                frame = api.get(f"/api/analyses/uploads/{upload.json()['upload_id']}/first-frame.png")
+                counts[frame.status_code] = counts.get(frame.status_code, 0) + 1
+
+
+def under_load(api, devices, trials: int, load, name: str) -> dict[str, object]:
+    """E-stop trials while ``load(stop)`` runs on a thread of its own."""
+    stop = threading.Event()
+    loader = threading.Thread(target=load, args=(stop,), daemon=True)
+    loader.start()
+    time.sleep(1.0)  # the load is under way
+    latencies = estop_trials(api, devices, trials)
+    stop.set()
+    loader.join(900)
+    result = summary(latencies)
+    print(f"e-stop, {name}:", result, flush=True)
+    return result
+
+
 def busy_share(spans: list[Span], start: float, end: float) -> float:
     """The share of [start, end] during which an upload was being sent or parsed (a span still
     open at ``end`` counts to ``end``)."""
@@ -283,7 +351,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=200)
     parser.add_argument("--upload-mib", type=int, default=512)
+    parser.add_argument("--json-mib", type=int, default=19, help="the large JSON body of the body load")
+    parser.add_argument("--frame-side", type=int, default=8000, help="the big video's frame, pixels")
+    parser.add_argument("--smoke", action="store_true", help="every phase, a few trials, small loads")
     args = parser.parse_args()
+    if args.smoke:
+        args.trials, args.upload_mib, args.json_mib, args.frame_side = 5, 8, 2, 1000
     results: dict[str, object] = {}
     with tempfile.TemporaryDirectory() as folder:
         root = Path(folder)
@@ -325,6 +398,31 @@ def main() -> None:
                 }
                 print("e-stop, training + upload parsing:", results["estop_loaded"], flush=True)
                 api.post(f"/api/runs/{job.json()['id']}/cancel")
+
+                bodies: dict[int, int] = {}
+                results["estop_large_bodies"] = {
+                    **under_load(
+                        api,
+                        devices,
+                        args.trials,
+                        lambda stop: keep_posting_json(base, stop, bodies, args.json_mib),
+                        f"JSON bodies of {args.json_mib} MiB and 1000 KiB",
+                    ),
+                    "answers": bodies,
+                }
+                video, frames = root / "big.avi", {}
+                make_big_video(video, args.frame_side)
+                results["estop_frame_decode"] = {
+                    **under_load(
+                        api,
+                        devices,
+                        args.trials,
+                        lambda stop: keep_fetching_frames(base, video, stop, frames),
+                        f"{args.frame_side} x {args.frame_side} uploads and first frames",
+                    ),
+                    "answers": frames,
+                    "video_mib": round(video.stat().st_size / 2**20, 1),
+                }
         finally:
             process.send_signal(signal.SIGINT)
             process.wait(30)

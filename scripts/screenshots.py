@@ -1,6 +1,8 @@
 """Save a 1280 x 800 screenshot of every page of a running dashboard (for the README).
 
-    .venv/bin/python scripts/screenshots.py --url http://127.0.0.1:8000 --token TOKEN [--prepare]
+    .venv/bin/python scripts/screenshots.py --url http://127.0.0.1:8000 [--prepare]
+
+(the token from LCN_TOKEN or the data folder's token file, as ``lcn console`` reads it)
 
 ``--prepare`` first gives the pages something to show: a short training run, a second one with
 another seed (for the comparison), a greedy-baseline evaluation with recorded episodes, a small
@@ -137,7 +139,6 @@ def dismiss_notifications(page) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--url", default="http://127.0.0.1:8000")
-    parser.add_argument("--token", required=True, help="the access token (lcn-data/token)")
     parser.add_argument("--out", type=Path, default=Path("docs/screenshots"))
     parser.add_argument(
         "--prepare", action="store_true", help="first create runs, an evaluation, rig activity"
@@ -148,13 +149,16 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     from playwright.sync_api import sync_playwright
 
-    api = RigClient(args.url, args.token)
+    from app.cli.client import dashboard_address
+
+    url, token = dashboard_address(args.url)
+    api = RigClient(url, token)
     ids = prepare(api) if args.prepare else None
     args.out.mkdir(parents=True, exist_ok=True)
     with sync_playwright() as playwright:
         browser = launch(playwright)
         page = browser.new_page(viewport={"width": 1280, "height": 800})
-        page.goto(f"{args.url}/?token={args.token}")
+        page.goto(f"{url}/?token={token}")
         for name, address, ready in pages(ids, api):
             if args.only and name not in args.only:
                 continue

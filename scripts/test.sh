@@ -1,7 +1,14 @@
 #!/usr/bin/env bash
 # Set up .venv with the test tools and run the whole suite: lint, format check, tests.
+# --quick: the same lint, format check and layer contracts, then only the tests not marked slow
+# (a couple of minutes, for working; CI runs the whole suite). Other arguments go to pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+quick=()
+if [[ ${1:-} == --quick ]]; then
+  shift
+  quick=(-m "not slow")
+fi
 bash scripts/setup.sh test
 # The browser tests drive Debian's Chromium through Playwright (never a browser Playwright downloads).
 if [[ ! -x /usr/bin/chromium ]]; then
@@ -17,4 +24,4 @@ fi
 # the import-layer contracts in pyproject.toml (docs/architecture.md): its report only on a break
 layers=$(.venv/bin/lint-imports 2>&1) || { echo "$layers"; exit 1; }
 echo "import layers: $(grep -o 'Contracts: .*' <<<"$layers")"
-exec .venv/bin/python -m pytest "$@"
+exec .venv/bin/python -m pytest "${quick[@]}" "$@"

@@ -15,6 +15,7 @@ import viser
 import websockets
 
 from tests.serving import lcn_serve_process
+from tests.waiting import eventually
 
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="needs /proc")]
 TOKEN = "sockets-token-0123456789abcdef"
@@ -83,3 +84,34 @@ def test_every_listening_socket_but_the_api_refuses_an_unauthenticated_websocket
         assert f":{viser_port}" not in log  # no banner with the bare port
         logged = [line for line in log.splitlines() if TOKEN in line]
         assert all(line.strip().startswith("open http") for line in logged), logged  # only the login URL
+
+
+async def drop_relayed_socket(port: int, token: str) -> int:
+    """Open the relay with the token, take the scene's first message, then drop the connection
+    without a close frame (a browser tab killed); the bytes received."""
+    async with websockets.connect(
+        f"ws://127.0.0.1:{port}/viser",
+        additional_headers={"Authorization": f"Bearer {token}"},
+        subprotocols=[f"viser-v{viser.__version__}"],
+        proxy=None,
+        open_timeout=30,
+    ) as socket:
+        first = await asyncio.wait_for(socket.recv(), timeout=30)
+        socket.transport.abort()
+    return len(first)
+
+
+def test_a_page_closed_abruptly_ends_its_relay_without_an_error(tmp_path):
+    """Before: closing the Rig page logged 'ERROR: Exception in ASGI application' (uvicorn's
+    ClientDisconnected, then WebSocketDisconnect, out of the relay): a normal end is no error."""
+    with lcn_serve_process(tmp_path, token=TOKEN) as (_, base):
+        port = int(base.rsplit(":", 1)[1])
+        headers = {"Authorization": f"Bearer {TOKEN}"}
+        eventually(lambda: httpx.get(f"{base}/api/viz/scene", headers=headers).status_code == 200)
+        for _ in range(3):
+            assert asyncio.run(drop_relayed_socket(port, TOKEN)) > 0
+        # the relay has seen each end once the scene counts no client
+        eventually(lambda: httpx.get(f"{base}/api/viz/scene", headers=headers).json()["clients"] == 0)
+        time.sleep(0.5)
+    log = (tmp_path / "server.log").read_text()
+    assert "Exception in ASGI application" not in log and "Traceback" not in log, log[-3000:]

@@ -308,3 +308,25 @@ def test_the_token_is_never_a_command_line_option(capsys):
             main(command)
         shown = capsys.readouterr().out
         assert "--token" not in shown and "LCN_TOKEN" in shown and "ps" in shown
+
+
+def test_uploads_have_a_quota(tmp_path):
+    settings = Settings(data_dir=tmp_path, token=TOKEN, run_jobs=False, viser=False, upload_quota_mib=1)
+    with TestClient(create_app(settings), base_url="http://127.0.0.1:8000") as client:
+        client.headers["Authorization"] = f"Bearer {TOKEN}"
+
+        def upload(rows: int):
+            body = (
+                "time_s,angle_deg\n" + "".join(f"{i * 0.01:.2f},{i % 90}.0\n" for i in range(rows))
+            ).encode()
+            return client.post(
+                "/api/analyses/uploads",
+                params={"filename": "a.csv"},
+                content=body,
+                headers={"Content-Type": "application/octet-stream"},
+            )
+
+        assert upload(60_000).status_code == 201  # about 700 KiB
+        refused = upload(60_000)
+        assert refused.status_code == 422 and "quota of 1 MiB" in refused.json()["message"]
+        assert len(list((tmp_path / "uploads").iterdir())) == 1  # nothing of the refused one kept

@@ -9,6 +9,7 @@ run can always be traced back to the exact file it measured.
 
 from __future__ import annotations
 
+import asyncio
 import json
 import re
 import secrets
@@ -59,6 +60,12 @@ def upload_dir(settings: Settings, upload_id: str) -> Path:
     return Path(settings.data_dir) / "uploads" / upload_id
 
 
+def uploads_size(settings: Settings) -> int:
+    """Bytes the kept uploads hold (they count against ``upload_quota_mib``)."""
+    root = Path(settings.data_dir) / "uploads"
+    return sum(f.stat().st_size for f in root.glob("*/*") if f.is_file()) if root.is_dir() else 0
+
+
 def remove_unfinished_uploads(settings: Settings) -> list[str]:
     """Upload folders without their ``upload.json`` (a server stopped mid-upload): removed at
     start, when no upload can be in progress. The ids removed."""
@@ -85,6 +92,8 @@ async def upload(
     request: Request, filename: FileName, settings: AppSettings, inspector: Inspector
 ) -> UploadOut:
     """Store a video or an angle CSV for analysis (the body is the file)."""
+    quota = settings.upload_quota_mib * 2**20
+    held = await asyncio.to_thread(uploads_size, settings)
     upload_id = secrets.token_urlsafe(12)
     folder = upload_dir(settings, upload_id)
     folder.mkdir(parents=True)
@@ -95,6 +104,12 @@ async def upload(
                 size += len(chunk)
                 if size > MAX_UPLOAD_BYTES:
                     raise Invalid(f"body: the file is larger than {MAX_UPLOAD_BYTES // 2**20} MiB")
+                if held + size > quota:
+                    raise Invalid(
+                        f"body: the kept uploads would pass their quota of {settings.upload_quota_mib} MiB "
+                        f"(they hold {held / 2**20:.0f} MiB; LCN_UPLOAD_QUOTA_MIB, or remove old ones "
+                        "from DATA_DIR/uploads)"
+                    )
                 handle.write(chunk)
     except BaseException:  # too large, or the client went away half-way: no partial file is kept
         shutil.rmtree(folder, ignore_errors=True)

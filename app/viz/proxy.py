@@ -32,6 +32,15 @@ from app.viz.guarded_server import RELAY_HEADER
 LAUNCHER = Path(__file__).resolve().parents[2] / "frontend_static" / "viser.html"
 
 router = APIRouter(tags=["scene"])
+# how a relayed socket normally ends: the page closed (uvicorn's ClientDisconnected is an OSError),
+# viser went away, or the other pump was cancelled. None of them is an error worth a traceback.
+NORMAL_ENDINGS = (
+    asyncio.CancelledError,
+    WebSocketDisconnect,
+    websockets.ConnectionClosed,
+    RuntimeError,
+    OSError,
+)
 
 
 @functools.cache
@@ -122,7 +131,10 @@ async def viser_socket(socket: WebSocket) -> None:
         await socket.close(code=1011, reason=f"viser refused: {error}"[:120])
         return
     async with upstream:
-        await socket.accept(subprotocol=upstream.subprotocol)
+        try:
+            await socket.accept(subprotocol=upstream.subprotocol)
+        except (OSError, RuntimeError, WebSocketDisconnect):  # the page was closed meanwhile
+            return
         tasks = [
             asyncio.create_task(_pump_to_upstream(socket, upstream)),
             asyncio.create_task(_pump_to_browser(socket, upstream)),
@@ -131,9 +143,7 @@ async def viser_socket(socket: WebSocket) -> None:
         for task in pending:
             task.cancel()
         for task in (*done, *pending):
-            with contextlib.suppress(
-                asyncio.CancelledError, WebSocketDisconnect, websockets.ConnectionClosed, RuntimeError
-            ):
+            with contextlib.suppress(*NORMAL_ENDINGS):
                 await task
-    with contextlib.suppress(RuntimeError):
+    with contextlib.suppress(*NORMAL_ENDINGS):
         await socket.close()
