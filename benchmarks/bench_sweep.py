@@ -23,8 +23,8 @@ from pathlib import Path
 
 from app.config import Settings
 from app.db import repository
-from app.db.statuses import FINISHED_STATUSES
 from app.db.session import open_registry
+from app.db.statuses import FINISHED_STATUSES
 from app.jobs.runner import JobRunner
 from app.jobs.sweep import summarise, table
 

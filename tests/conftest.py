@@ -10,6 +10,12 @@ from sqlalchemy import create_engine, text
 
 from app.db.engine import make_engine
 
+# Job workers run at the dashboard's priority here: a lab machine's workers yield to the dashboard
+# (LCN_WORKER_NICE, default 10), but beside other work at normal priority (a shared CI machine)
+# a niced worker gets a twentieth of a core, and the suite would test the machine's load, not
+# the code. Set before any Settings is read; the servers the tests start inherit it.
+os.environ.setdefault("LCN_WORKER_NICE", "0")
+
 POSTGRES_URL = os.environ.get("LCN_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test")
 
 

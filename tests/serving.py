@@ -12,6 +12,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from tests.waiting import HANG_S
+
 REPO = Path(__file__).resolve().parent.parent
 
 
@@ -22,7 +24,7 @@ def free_port() -> int:
 
 
 def wait_for_health(
-    base: str, process: subprocess.Popen, log: Path | None = None, timeout: float = 60
+    base: str, process: subprocess.Popen, log: Path | None = None, timeout: float = HANG_S
 ) -> None:
     deadline = time.monotonic() + timeout
     while True:

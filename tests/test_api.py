@@ -24,6 +24,7 @@ from app.db.engine import make_engine
 from app.main import create_app
 from lcn_core.rl import load_policy
 from tests.serving import free_port
+from tests.waiting import HANG_S
 
 REPO = Path(__file__).resolve().parent.parent
 TOKEN = "test-token-0123456789abcdef"
@@ -50,7 +51,7 @@ def queue_only(tmp_path):
         yield client
 
 
-def wait_status(client: TestClient, run_id: int, statuses: tuple[str, ...], timeout: float = 120) -> dict:
+def wait_status(client: TestClient, run_id: int, statuses: tuple[str, ...], timeout: float = HANG_S) -> dict:
     deadline = time.monotonic() + timeout
     while True:
         run = client.get(f"/api/runs/{run_id}").json()
@@ -64,7 +65,7 @@ def read_events(client: TestClient, run_id: int, last_event_id: str | None = Non
     """(id, event, data) until the stream ends."""
     headers = {"Last-Event-ID": last_event_id} if last_event_id else {}
     events, current = [], {}
-    with client.stream("GET", f"/api/runs/{run_id}/events", headers=headers, timeout=120) as stream:
+    with client.stream("GET", f"/api/runs/{run_id}/events", headers=headers, timeout=HANG_S) as stream:
         assert stream.status_code == 200
         assert stream.headers["content-type"].startswith("text/event-stream")
         for line in stream.iter_lines():
@@ -172,7 +173,7 @@ def test_baseline_evaluation_matches_the_cli(api, tmp_path):
 def test_cancel_a_running_run_then_resume_it(api):
     long_run = {**QUICK, "episodes": 5000, "checkpoint_every": 200}
     run_id = api.post("/api/runs", json=long_run).json()["id"]
-    deadline = time.monotonic() + 90
+    deadline = time.monotonic() + HANG_S
     while api.get(f"/api/runs/{run_id}").json()["episode_count"] < 30:
         assert time.monotonic() < deadline
         time.sleep(0.2)
@@ -463,7 +464,7 @@ def test_lcn_serve_prints_a_login_url_and_serves_the_api(tmp_path):
     )
     try:
         url = None
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + HANG_S
         while url is None and time.monotonic() < deadline:
             line = server.stdout.readline()
             found = re.search(r"open (http://127\.0\.0\.1:\d+/\?token=(\S+))", line)

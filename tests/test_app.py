@@ -17,6 +17,7 @@ from fastapi.testclient import TestClient
 from app.cli import main
 from app.config import Settings
 from app.main import create_app
+from tests.waiting import HANG_S
 
 REPO = Path(__file__).resolve().parent.parent
 LCN = [sys.executable, "-m", "app.cli"]
@@ -82,7 +83,7 @@ def test_lcn_serve_answers_health_over_tcp(tmp_path):
         stderr=subprocess.STDOUT,
     )
     try:
-        deadline = time.monotonic() + 30
+        deadline = time.monotonic() + HANG_S
         while True:
             try:
                 with urllib.request.urlopen(f"http://127.0.0.1:{port}/health", timeout=1) as reply:

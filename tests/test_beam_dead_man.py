@@ -30,7 +30,7 @@ def serve_with_sc10(tmp_path: Path) -> Iterator[tuple[subprocess.Popen, httpx.Cl
     try:
         with (
             lcn_serve_process(tmp_path, **settings) as (process, base),
-            httpx.Client(base_url=base, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=30) as api,
+            httpx.Client(base_url=base, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=HANG_S) as api,
         ):
             api.headers["X-Rig-Lease"] = api.post("/api/rig/lease", json={"holder": "t"}).json()["lease_id"]
             assert api.post("/api/rig/arm").status_code == 200
@@ -39,7 +39,7 @@ def serve_with_sc10(tmp_path: Path) -> Iterator[tuple[subprocess.Popen, httpx.Cl
         shutter.close()
 
 
-def wait_open(model: Sc10Model, timeout: float = 20.0) -> float:
+def wait_open(model: Sc10Model, timeout: float = HANG_S) -> float:
     deadline = time.monotonic() + timeout
     while not model.beam.open:
         assert time.monotonic() < deadline, "the shutter never opened"
@@ -80,7 +80,7 @@ def test_sigint_with_a_stream_open_and_a_closed_loop_running(tmp_path, second_si
             "GET",
             f"{api.base_url}/api/runs/{run.json()['id']}/events",
             headers={"Authorization": f"Bearer {TOKEN}"},
-            timeout=30,
+            timeout=HANG_S,
         )
         with stream as events:
             next(events.iter_lines())  # the stream is open

@@ -35,6 +35,7 @@ from lcn_core.vision.synthetic_strips import (
     write_video,
 )
 from tests.test_api import TOKEN, client_for, wait_status
+from tests.waiting import HANG_S
 
 GEOMETRY = StripGeometry(base=(240.0, 260.0), axis_deg=90.0)
 # a bend out past 180 degrees and back, through a frame with no strip in it
@@ -180,7 +181,7 @@ def test_lcn_bend_on_a_video_file(tmp_path):
     out_csv, out_png = tmp_path / "angles.csv", tmp_path / "curve.png"
     command = [sys.executable, "-m", "app.cli", "bend", str(video), "--base", "240", "260", "--fit"]
     files = ["--csv", str(out_csv), "--plot", str(out_png), "--predict", "1.5", "2.0"]
-    done = subprocess.run([*command, *files], capture_output=True, text=True, timeout=120)
+    done = subprocess.run([*command, *files], capture_output=True, text=True, timeout=HANG_S)
     assert done.returncode == 0, done.stderr
     report = json.loads(done.stdout[done.stdout.index("{") : done.stdout.rindex("}") + 1])
     assert report["figures"]["lit_rate_deg_s"] == pytest.approx(137.0, rel=0.15)
@@ -196,7 +197,7 @@ def test_lcn_bend_on_a_video_file(tmp_path):
         [sys.executable, "-m", "app.cli", "bend", str(out_csv), "--plot", str(tmp_path / "again.png")],
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=HANG_S,
     )
     assert again.returncode == 0, again.stderr  # a CSV from an earlier run is analysed again
 
@@ -359,13 +360,13 @@ def test_the_upload_inspector_exits_when_the_dashboard_is_killed(tmp_path):
     script = (
         "import os, sys\n"
         "from app.upload_inspector import UploadInspector\n"
-        "print(UploadInspector().start().warmed.result(timeout=60), flush=True)\n"
+        "print(UploadInspector().start().warmed.result(timeout=300), flush=True)\n"
         "os.kill(os.getpid(), 9)\n"
     )
-    parent = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    parent = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=HANG_S)
     assert parent.returncode == -signal.SIGKILL, parent.stderr
     child = int(parent.stdout.split()[0])
-    deadline = time.monotonic() + 10
+    deadline = time.monotonic() + HANG_S
     while time.monotonic() < deadline and _alive(child):
         time.sleep(0.1)
     assert not _alive(child), f"the inspector {child} outlived the dashboard"

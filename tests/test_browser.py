@@ -16,6 +16,7 @@ from PIL import Image
 from app.console import RigClient
 from app.viz.chromium import launch, missing_reason
 from tests.serving import lcn_serve
+from tests.waiting import HANG_S
 
 pytestmark = pytest.mark.slow
 TOKEN = "browser-token-0123456789abcdef"
@@ -31,7 +32,7 @@ from playwright.sync_api import expect, sync_playwright  # noqa: E402
 
 # Every wait is for an event, with a limit that only catches a hang: a busy machine (CI beside
 # other work) can take seconds for what takes milliseconds here, and Playwright's default is 5 s.
-HANG_MS = 60_000
+HANG_MS = int(HANG_S * 1000)
 expect.set_options(timeout=HANG_MS)
 
 
@@ -114,8 +115,8 @@ def test_launch_a_short_curriculum_and_watch_it_live(page, rest):
     page.wait_for_url(re.compile(r"#/run/\d+$"))
     run_id = int(page.url.rsplit("/", 1)[1])
     # episodes arrive over server-sent events while the run trains: the counter says "(live)" while it runs
-    expect(page.locator("#live-count")).to_contain_text("(live)", timeout=90_000)
-    expect(page.locator("#episodes tbody tr").first).to_be_visible(timeout=90_000)
+    expect(page.locator("#live-count")).to_contain_text("(live)", timeout=HANG_MS)
+    expect(page.locator("#episodes tbody tr").first).to_be_visible(timeout=HANG_MS)
     assert page.locator("#curves canvas").count() >= 1
     first = int(page.locator("#live-count").inner_text().split()[0].replace(",", ""))
     page.wait_for_function(
@@ -343,7 +344,7 @@ def test_launch_a_sweep_and_rank_its_children(page, rest):
     page.get_by_role("button", name="Launch sweep").click()
     page.wait_for_url(re.compile(r"#/sweep/\d+$"))
     expect(page.locator("#sweep-children tbody tr")).to_have_count(2)
-    expect(page.locator("h1 .badge")).to_have_text("succeeded", timeout=120_000)
+    expect(page.locator("h1 .badge")).to_have_text("succeeded", timeout=HANG_MS)
     ranks = page.locator("#sweep-children tbody tr td:first-child").all_inner_texts()
     assert ranks == ["1", "2"]
     expect(page.locator("#sweep-children")).to_contain_text("seed=0")
@@ -375,7 +376,7 @@ def test_analyse_a_bending_strip_video_with_two_clicks(page, tmp_path):
     assert float(page.locator("#bend-axis").input_value()) == pytest.approx(90.0, abs=0.5)
     page.get_by_role("button", name="Analyse").click()
     figures = page.locator("#analysis-figures")
-    expect(figures).to_be_visible(timeout=90_000)
+    expect(figures).to_be_visible(timeout=HANG_MS)
     lit = float(figures.locator("[data-key=lit_rate_deg_s]").inner_text().split()[0])
     assert lit == pytest.approx(150.0, rel=0.1)
     expect(page.locator("#analysis-rms")).to_be_visible()
@@ -405,7 +406,7 @@ def test_identify_a_robot_from_a_csv_and_train_on_it(page, tmp_path):
     page.locator("#ident-csv").set_input_files(str(good))
     page.get_by_role("button", name="Identify").click()
     table = page.locator("#ident-table")
-    expect(table).to_be_visible(timeout=90_000)
+    expect(table).to_be_visible(timeout=HANG_MS)
     middle_post = table.locator("tr", has_text="middle").filter(has_text="turn after")
     mean = float(middle_post.locator("td").nth(3).inner_text())
     assert mean == pytest.approx(-25.0, abs=2.0)  # the drift, read off the page

@@ -25,6 +25,7 @@ from lcn_core.identification.fit import identify
 from lcn_core.sim import dynamics
 from lcn_core.sim.config import make_config
 from lcn_core.sim.motion import COMPONENTS, LEGS, MotionModel, thesis_model
+from tests.waiting import HANG_S
 
 REPO = Path(__file__).resolve().parent.parent
 TOKEN = "identify-token-0123456789"
@@ -34,7 +35,7 @@ def run_lcn(data: Path, *args: str) -> subprocess.CompletedProcess:
     """``lcn ARGS`` in a process of its own, on a data folder of the test's."""
     env = {"LCN_DATA_DIR": str(data), "PATH": "/usr/bin:/bin"}
     command = [sys.executable, "-m", "app.cli", *args]
-    return subprocess.run(command, capture_output=True, text=True, cwd=REPO, env=env, timeout=120)
+    return subprocess.run(command, capture_output=True, text=True, cwd=REPO, env=env, timeout=HANG_S)
 
 
 def test_the_thesis_stages_are_instances_of_the_motion_model():
@@ -294,7 +295,7 @@ def test_an_identification_job_fits_the_fire_log_and_fires_given_and_the_api_sho
         runner = JobRunner(
             settings.model_copy(update={"run_jobs": True}), api.app.state.factory, poll_interval=0.2
         )
-        assert runner.wait_for(run_id, ("succeeded", "failed"), timeout=120) == "succeeded"
+        assert runner.wait_for(run_id, ("succeeded", "failed"), timeout=HANG_S) == "succeeded"
         body = api.get(f"/api/identifications/{run_id}").json()
         assert body["run"]["kind"] == "identify" and body["request"]["fires_given"] == 120
         assert body["report"]["fires"] == 123  # the three fired by hand, then the 120 given
@@ -341,7 +342,7 @@ def test_explore_on_a_twin_whose_robot_is_not_the_thesis_then_identify_it(tmp_pa
         run = api.post("/api/rig/runs", json={**explore, "frame_period_s": 5.0, "targets": [[45.0, 58.0]]})
         assert run.status_code == 202, run.text
         deploy_id = run.json()["id"]
-        deadline = time.monotonic() + 240
+        deadline = time.monotonic() + HANG_S
         while (detail := api.get(f"/api/runs/{deploy_id}").json())["status"] == "running":
             assert time.monotonic() < deadline, "the exploration did not end"
             time.sleep(0.5)
@@ -350,7 +351,7 @@ def test_explore_on_a_twin_whose_robot_is_not_the_thesis_then_identify_it(tmp_pa
         runner = JobRunner(
             settings.model_copy(update={"run_jobs": True}), api.app.state.factory, poll_interval=0.2
         )
-        assert runner.wait_for(launched["id"], ("succeeded", "failed"), timeout=120) == "succeeded"
+        assert runner.wait_for(launched["id"], ("succeeded", "failed"), timeout=HANG_S) == "succeeded"
         report = api.get(f"/api/identifications/{launched['id']}").json()["report"]
     assert report["fires"] >= 150
     drift = report["legs"]["middle"]["post_turn_deg"]

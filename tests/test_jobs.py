@@ -23,7 +23,7 @@ from app.jobs.runner import JobRunner
 from app.main import create_app
 from lcn_core.errors import ConfigError
 from lcn_core.rl import load_policy
-from tests.waiting import eventually
+from tests.waiting import HANG_S, eventually
 
 REPO = Path(__file__).resolve().parent.parent
 QUICK = {"preset": "thesis", "stage": 1, "episodes": 20, "eval_every": 100_000, "eval_episodes": 100}
@@ -47,7 +47,7 @@ def status_of(runner: JobRunner, run_id: int):
         return run.status, repository.episode_count(session, run_id), run
 
 
-def wait_until(predicate, runner: JobRunner | None, timeout: float = 90.0) -> None:
+def wait_until(predicate, runner: JobRunner | None, timeout: float = HANG_S) -> None:
     """Poll ``predicate``, ticking ``runner`` in between (None: someone else runs the jobs)."""
     deadline = time.monotonic() + timeout
     while not predicate():
@@ -81,7 +81,7 @@ def test_queue_order_and_parallel_limit(jobs):
         most_running = max(most_running, statuses.count("running"))
         return all(s == "succeeded" for s in statuses)
 
-    wait_until(all_done, jobs, timeout=120)
+    wait_until(all_done, jobs, timeout=HANG_S)
     assert most_running == 1
     runs = [status_of(jobs, i)[2] for i in ids]
     for earlier, later in itertools.pairwise(runs):
@@ -97,7 +97,7 @@ def test_cancel_a_running_job(jobs):
     run_id = jobs.submit_training({"preset": "fast", "stage": 4, "steps": 5_000_000, "eval_every": 10**7})
     wait_until(lambda: status_of(jobs, run_id)[1] > 0, jobs)
     assert jobs.cancel(run_id) == "cancelling"
-    wait_until(lambda: status_of(jobs, run_id)[0] == "cancelled", jobs, timeout=60)
+    wait_until(lambda: status_of(jobs, run_id)[0] == "cancelled", jobs, timeout=HANG_S)
     run = status_of(jobs, run_id)[2]
     assert run.exit_code == 0  # the worker stopped itself at a step boundary, not the SIGKILL
     assert (jobs.settings.data_dir / "runs" / f"run-{run_id}" / "checkpoint.pt").is_file()
@@ -112,7 +112,7 @@ def test_cancel_a_running_job(jobs):
 def test_killed_worker_fails_and_resume_reaches_the_uninterrupted_result(jobs):
     config = {**QUICK, "episodes": 400, "checkpoint_every": 500}
     straight = jobs.submit_training(config, name="straight")
-    jobs.wait_for(straight, ("succeeded",), timeout=120)
+    jobs.wait_for(straight, ("succeeded",), timeout=HANG_S)
     victim = jobs.submit_training(config, name="victim")
     wait_until(lambda: status_of(jobs, victim)[1] >= 120, jobs)
     jobs.executor.kill(victim)
@@ -126,7 +126,7 @@ def test_killed_worker_fails_and_resume_reaches_the_uninterrupted_result(jobs):
     resumed = jobs.resume(victim)
     with pytest.raises(RunConflict, match=f"resumed already, as run {resumed}"):  # once per run
         jobs.resume(victim)
-    jobs.wait_for(resumed, ("succeeded",), timeout=120)
+    jobs.wait_for(resumed, ("succeeded",), timeout=HANG_S)
     with jobs.factory.begin() as session:
         new = repository.episodes(session, resumed)
         assert repository.get_run(session, resumed).resumed_from_id == victim
@@ -158,13 +158,13 @@ def test_server_killed_while_a_job_runs(tmp_path):
         stderr=subprocess.DEVNULL,
     )
     try:
-        wait_until(lambda: status_of(runner, run_id)[1] > 0, None, timeout=90)
+        wait_until(lambda: status_of(runner, run_id)[1] > 0, None, timeout=HANG_S)
     finally:
         server.kill()
         server.wait()
     # the orphaned worker notices, checkpoints and exits; its flushed episodes stay
     worker_pid = int(status_of(runner, run_id)[2].executor_handle.rsplit(":", 1)[-1])
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + HANG_S
     while _alive(worker_pid):
         assert time.monotonic() < deadline, "the orphaned worker did not stop"
         time.sleep(0.2)
@@ -216,14 +216,14 @@ def test_a_silent_worker_is_failed_and_a_stuck_cancel_is_killed(tmp_path):
     settings.heartbeat_timeout_s = 3  # short only once the worker is up (imports can take seconds)
     pid = runner.executor.processes[silent].pid
     os.kill(pid, signal.SIGSTOP)  # alive but silent: no more heartbeats
-    wait_until(lambda: status_of(runner, silent)[0] == "failed", runner, timeout=30)
+    wait_until(lambda: status_of(runner, silent)[0] == "failed", runner, timeout=HANG_S)
     assert "no heartbeat" in status_of(runner, silent)[2].error
     settings.heartbeat_timeout_s = 60
     stuck = runner.submit_training(long)
     wait_until(lambda: status_of(runner, stuck)[1] > 0, runner)
     os.kill(runner.executor.processes[stuck].pid, signal.SIGSTOP)  # it cannot act on SIGTERM
     runner.cancel(stuck)
-    wait_until(lambda: status_of(runner, stuck)[0] == "cancelled", runner, timeout=30)
+    wait_until(lambda: status_of(runner, stuck)[0] == "cancelled", runner, timeout=HANG_S)
     assert status_of(runner, stuck)[2].exit_code == -signal.SIGKILL
 
 

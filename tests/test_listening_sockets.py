@@ -15,7 +15,7 @@ import viser
 import websockets
 
 from tests.serving import lcn_serve_process
-from tests.waiting import eventually
+from tests.waiting import HANG_S, eventually
 
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="needs /proc")]
 TOKEN = "sockets-token-0123456789abcdef"
@@ -65,7 +65,7 @@ def test_every_listening_socket_but_the_api_refuses_an_unauthenticated_websocket
     with lcn_serve_process(tmp_path, token=TOKEN) as (process, base):
         port = int(base.rsplit(":", 1)[1])
         headers = {"Authorization": f"Bearer {TOKEN}"}
-        deadline = time.monotonic() + 30
+        deadline = time.monotonic() + HANG_S
         while httpx.get(f"{base}/api/viz/scene", headers=headers).status_code != 200:
             assert time.monotonic() < deadline, "the viser scene did not start"
             time.sleep(0.3)

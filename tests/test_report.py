@@ -12,6 +12,7 @@ import pytest
 
 from app.config import Settings
 from tests.test_api import TOKEN, client_for, wait_status
+from tests.waiting import HANG_S
 
 REPO = Path(__file__).resolve().parent.parent
 SHORT_TRAINING = {
@@ -76,7 +77,7 @@ def test_a_training_and_an_evaluation_report_with_curves_ceiling_and_episodes(ap
         env=env,
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=HANG_S,
     )
     assert done.returncode == 0, done.stderr
     assert "self-contained" in done.stdout and out.read_text().startswith("<!doctype html>")

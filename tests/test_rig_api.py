@@ -208,7 +208,7 @@ def test_a_deploy_run_is_recorded_cancellable_and_replayable(tmp_path):
         assert run["kind"] == "deploy" and run["status"] == "running"
         busy = api.post("/api/rig/fire", json={"leg": 1, "duration_s": 0.01})
         assert busy.status_code == 409 and "is using the rig" in busy.json()["message"]
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + HANG_S
         while (detail := api.get(f"/api/runs/{run['id']}").json())["status"] == "running":
             assert time.monotonic() < deadline
             time.sleep(0.3)

@@ -11,6 +11,7 @@ import httpx
 import pytest
 
 from tests.serving import lcn_serve
+from tests.waiting import HANG_S
 
 TOKEN = "safety-token-0123456789abcdef"
 pytestmark = pytest.mark.slow
@@ -24,7 +25,9 @@ def server(tmp_path_factory):
 
 @pytest.fixture
 def api(server):
-    with httpx.Client(base_url=server, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=30) as client:
+    with httpx.Client(
+        base_url=server, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=HANG_S
+    ) as client:
         lease = client.post("/api/rig/lease", json={"holder": "safety-test"}).json()["lease_id"]
         client.headers["X-Rig-Lease"] = lease
         client.post("/api/rig/reset")
@@ -39,7 +42,7 @@ def in_background(pool: ThreadPoolExecutor, api: httpx.Client, path: str, body: 
     commands queue in this order whatever the machine's load."""
     queued = api.get("/api/rig").json()["commands"]
     future = pool.submit(api.post, path, json=body)
-    deadline = time.monotonic() + 20
+    deadline = time.monotonic() + HANG_S
     while api.get("/api/rig").json()["commands"] <= queued:
         assert time.monotonic() < deadline and not future.done(), "the command never reached the rig"
         time.sleep(0.01)
@@ -100,7 +103,7 @@ def test_one_closed_loop_at_a_time_and_only_on_an_armed_rig(api):
         f"closed-loop run {running} is running" in second or "another closed-loop run is starting" in second
     )
     assert api.post("/api/rig/stop").status_code == 200  # a stop ends the closed loop
-    deadline = time.monotonic() + 20
+    deadline = time.monotonic() + HANG_S
     while (run := api.get(f"/api/runs/{running}").json())["status"] == "running":
         assert time.monotonic() < deadline, "the closed loop kept running after the stop"
         time.sleep(0.2)

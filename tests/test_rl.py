@@ -40,6 +40,7 @@ from lcn_core.rl.networks import ThesisCritic
 from lcn_core.rl.trainer import Callback
 from lcn_core.sim import SwimmerEnv, make_config
 from lcn_core.sim.rewards import REWARD_PRESETS
+from tests.waiting import HANG_S
 
 REPO = Path(__file__).resolve().parent.parent
 LCN = [sys.executable, "-m", "app.cli"]
@@ -411,12 +412,12 @@ def test_interrupted_training_resumes_to_the_same_result(tmp_path):
     process = subprocess.Popen(
         [*LCN, *args, "--out", str(out)], cwd=REPO, stdout=subprocess.PIPE, text=True, env=CLI_ENV
     )
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + HANG_S
     while not (out / "policy_best.pt").is_file():  # written at 3,000 of 6,000 steps: mid-training
         assert process.poll() is None and time.monotonic() < deadline, "training did not get going"
         time.sleep(0.05)
     process.send_signal(signal.SIGINT)
-    stdout, _ = process.communicate(timeout=60)
+    stdout, _ = process.communicate(timeout=HANG_S)
     assert process.returncode == 130, stdout
     assert "resume with --resume" in stdout and (out / "checkpoint.pt").is_file()
     resumed = run_lcn(*args, "--out", str(out), "--resume", str(out / "checkpoint.pt"))

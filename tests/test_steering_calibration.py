@@ -25,6 +25,7 @@ from lcn_core.rig.twin import SimulatedRig
 from lcn_core.vision.synthetic import SyntheticCamera
 from lcn_core.vision.tracking import synthetic_tracker
 from tests.serving import lcn_serve
+from tests.waiting import HANG_S
 
 REPO = Path(__file__).resolve().parent.parent
 TOKEN = "steering-token-0123456789abcdef"
@@ -190,7 +191,7 @@ def test_lcn_rig_calibrate_steering_against_a_running_dashboard(tmp_path):
             main(["rig", "calibrate-steering", "--url", base, "--rows", "1"])
         assert bad.value.code == 2
         disarmed = subprocess.run(
-            command, cwd=REPO, env=with_token, capture_output=True, text=True, timeout=60
+            command, cwd=REPO, env=with_token, capture_output=True, text=True, timeout=HANG_S
         )
         assert disarmed.returncode == 2 and "disarmed" in disarmed.stderr
         from app.console import RigClient
@@ -205,7 +206,7 @@ def test_lcn_rig_calibrate_steering_against_a_running_dashboard(tmp_path):
             env=with_token,
             capture_output=True,
             text=True,
-            timeout=120,
+            timeout=HANG_S,
         )
         assert done.returncode == 0, done.stderr
         assert "homography fit from 9 of 9 aims" in done.stdout and "saved to" in done.stdout

@@ -17,6 +17,7 @@ from app.db.statuses import FINISHED_STATUSES
 from app.jobs.runner import JobRunner
 from app.jobs.sweep import group_by_setting, plan_sweep, rank_children, settled_status, summarise
 from lcn_core.errors import ConfigError
+from tests.waiting import HANG_S
 
 TINY = {
     "preset": "thesis",
@@ -109,7 +110,7 @@ def _runner(tmp_path, database_url, **settings) -> JobRunner:
     return JobRunner(Settings(**values), factory, poll_interval=0.2)
 
 
-def _wait_settled(runner: JobRunner, sweep_id: int, timeout: float = 240.0) -> str:
+def _wait_settled(runner: JobRunner, sweep_id: int, timeout: float = HANG_S) -> str:
     return runner.wait_for(sweep_id, FINISHED_STATUSES, timeout=timeout)
 
 
@@ -214,7 +215,7 @@ def test_ray_children_cancel_and_fail_alone(ray_runner):
         }
     )
     cancelled_id, failing_id, fine_id = (c[0] for c in _children(ray_runner, sweep_id))
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + HANG_S
     while _children(ray_runner, sweep_id)[0][3] < 20:  # the long child is training
         assert time.monotonic() < deadline, "the long child never started training"
         ray_runner.tick()
@@ -274,7 +275,7 @@ def test_the_dashboard_runs_a_sweep_on_ray_when_configured(ray_instance, tmp_pat
         sweep_id = client.post("/api/sweeps", json={"base": TINY, "grid": {"seed": [3, 4]}}).json()["run"][
             "id"
         ]
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + HANG_S
         while (detail := client.get(f"/api/sweeps/{sweep_id}").json())["run"]["status"] == "running":
             assert time.monotonic() < deadline, detail["counts"]
             time.sleep(0.3)
@@ -328,7 +329,7 @@ def test_a_killed_ray_worker_fails_its_child_and_keeps_its_episodes(ray_runner):
         {"base": TINY, "points": [{"stage_overrides.0.episodes": 100_000}, {"seed": 9}]}
     )
     victim, survivor = (c[0] for c in _children(ray_runner, sweep_id))
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + HANG_S
     while _children(ray_runner, sweep_id)[0][3] < 20 or _children(ray_runner, sweep_id)[1][1] != "succeeded":
         assert time.monotonic() < deadline, "the long child never got going"
         ray_runner.tick()
@@ -348,7 +349,7 @@ def test_a_killed_ray_worker_fails_its_child_and_keeps_its_episodes(ray_runner):
 def test_cancelling_a_ray_sweep_stops_its_running_children_and_drops_the_queued(ray_runner):
     long = {"stage_overrides.0.episodes": 100_000}
     sweep_id = ray_runner.submit_sweep({"base": TINY, "points": [long, long, {"seed": 3}]})
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + HANG_S
     while min(c[3] for c in _children(ray_runner, sweep_id)[:2]) < 10:  # both slots are training
         assert time.monotonic() < deadline, "the children never got going"
         ray_runner.tick()
@@ -356,7 +357,7 @@ def test_cancelling_a_ray_sweep_stops_its_running_children_and_drops_the_queued(
     assert ray_runner.cancel(sweep_id) == "cancelling"
     with ray_runner.factory.begin() as session:
         assert repository.get_run(session, sweep_id).status == "cancelled"  # at once
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + HANG_S
     while ray_runner.executor.active():
         assert time.monotonic() < deadline, "the running children did not stop"
         ray_runner.tick()

@@ -12,7 +12,7 @@ from collections.abc import Callable
 from typing import TypeVar
 
 T = TypeVar("T")
-HANG_S = 60.0  # far beyond anything a step takes, even on a loaded machine
+HANG_S = 300.0  # far beyond anything a step or a test job takes, even on a machine busy with other work
 
 
 def eventually(

@@ -17,12 +17,15 @@ import math
 from collections.abc import Iterable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
 from lcn_core.errors import ConfigError
-from lcn_core.vision.strip_model import ModelFit
+
+if TYPE_CHECKING:  # the fit needs SciPy (a second to import); reading frames and CSVs does not
+    from lcn_core.vision.strip_model import ModelFit
 
 MIN_STRIP_PIXELS = 60
 NEAR_BASE_PX = 12  # the strip must touch a disc of this radius around the base point
