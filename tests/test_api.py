@@ -193,6 +193,7 @@ def test_cancel_a_running_run_then_resume_it(api):
 
 
 # -- listing, states and deletion ---------------------------------------------------------------------
+@pytest.mark.slow
 def test_list_filter_paginate_cancel_and_delete(queue_only):
     api = queue_only
     ids = []
@@ -293,6 +294,7 @@ def test_validate_and_describe_curricula(queue_only):
         ("/api/rig/goto", {"x_mm": 500, "y_mm": 1}, "x_mm", "<= 100"),
     ],
 )
+@pytest.mark.slow
 def test_bad_input_is_a_422_naming_the_field(queue_only, path, body, field, allowed):
     response = queue_only.post(path, json=body)
     assert response.status_code == 422, response.text
@@ -304,6 +306,7 @@ def test_bad_input_is_a_422_naming_the_field(queue_only, path, body, field, allo
     assert queue_only.get("/api/runs").json()["total"] == 0  # nothing was queued
 
 
+@pytest.mark.slow
 def test_unknown_ids_conflicts_and_missing_parts_share_one_format(queue_only):
     api = queue_only
     for path in [
@@ -343,6 +346,7 @@ def concrete_routes(app) -> list[tuple[str, str]]:
     return [*routes, ("GET", "/"), ("GET", "/docs"), ("GET", "/openapi.json")]
 
 
+@pytest.mark.slow
 def test_every_endpoint_but_health_and_login_needs_the_token(tmp_path):
     settings = Settings(data_dir=tmp_path, token=TOKEN, run_jobs=False)
     with client_for(settings, auth=False) as anonymous:
@@ -365,6 +369,7 @@ def test_every_endpoint_but_health_and_login_needs_the_token(tmp_path):
         assert page.status_code == 303 and page.headers["location"] == "/login?next=%2F"
 
 
+@pytest.mark.slow
 def test_cookie_session_needs_csrf_for_changes(tmp_path):
     settings = Settings(data_dir=tmp_path, token=TOKEN, run_jobs=False)
     with client_for(settings, auth=False) as browser:
@@ -391,6 +396,7 @@ def test_cookie_session_needs_csrf_for_changes(tmp_path):
         assert browser.get("/api/runs").status_code == 401  # logged out
 
 
+@pytest.mark.slow
 def test_the_printed_url_logs_in_and_drops_the_token(tmp_path):
     with client_for(Settings(data_dir=tmp_path, token=TOKEN, run_jobs=False), auth=False) as browser:
         bad = browser.get("/?token=nope", follow_redirects=False)
@@ -403,6 +409,7 @@ def test_the_printed_url_logs_in_and_drops_the_token(tmp_path):
         assert fresh.get(f"/api/runs?token={TOKEN}").status_code == 401  # API URLs never take a token
 
 
+@pytest.mark.slow
 def test_host_allow_list_and_no_cors(tmp_path):
     settings = Settings(data_dir=tmp_path, token=TOKEN, run_jobs=False, allowed_hosts="lab-pc.local")
     with client_for(settings) as api:
@@ -423,6 +430,7 @@ def test_host_allow_list_and_no_cors(tmp_path):
         assert same_origin.status_code == 202
 
 
+@pytest.mark.slow
 def test_token_is_generated_once_with_mode_0600(tmp_path):
     with client_for(Settings(data_dir=tmp_path, run_jobs=False), auth=False) as first:
         token = first.app.state.credentials.token

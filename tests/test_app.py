@@ -34,11 +34,13 @@ def test_health_and_index(tmp_path):
     assert page.status_code == 200 and "lcn-lab" in page.text
 
 
+@pytest.mark.slow
 def test_help_lists_the_subcommands():
     out = subprocess.run([*LCN, "--help"], capture_output=True, text=True, cwd=REPO, check=True).stdout
     assert "serve" in out and "sim" in out
 
 
+@pytest.mark.slow
 def test_sim_prints_a_summary_and_draws_a_trajectory(tmp_path, capsys):
     png = tmp_path / "episode.png"
     assert main(["sim", "--stage", "4", "--episodes", "2000", "--render", str(png)]) == 0
@@ -59,6 +61,7 @@ def test_sim_prints_a_summary_and_draws_a_trajectory(tmp_path, capsys):
         (["serve", "--port", "http"], "argument --port: invalid int value"),
     ],
 )
+@pytest.mark.slow
 def test_bad_arguments_exit_2_with_a_message(argv, message):
     result = subprocess.run([*LCN, *argv], capture_output=True, text=True, cwd=REPO)
     assert result.returncode == 2
@@ -115,6 +118,7 @@ def test_server_start_marks_runs_of_a_dead_server_interrupted(tmp_path):
         assert stored.status == "interrupted" and "server stopped" in stored.error
 
 
+@pytest.mark.slow
 def test_lcn_train_records_into_the_registry_and_runs_reads_it(tmp_path):
     env = {"LCN_DATA_DIR": str(tmp_path), "PATH": "/usr/bin:/bin"}
     train = subprocess.run(

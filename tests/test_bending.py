@@ -47,6 +47,7 @@ def frames_of(angles, noise_sigma=0.0, geometry=GEOMETRY):
     return [render_strip(a, geometry, noise_sigma=noise_sigma, rng=rng) for a in angles]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("noise_sigma", "limit_deg"), [(0.0, 1.0), (18.0, 2.0)])
 def test_angles_of_synthetic_strips_past_180_degrees(noise_sigma, limit_deg):
     series = measure_angles(frames_of(TRUTH, noise_sigma), GEOMETRY.base, GEOMETRY.axis_deg, fps=25.0)
@@ -94,6 +95,7 @@ def test_unreadable_video(tmp_path):
         read_frames(tmp_path / "missing.avi")
 
 
+@pytest.mark.slow
 def test_the_thesis_curve_analysed_and_fitted():
     """Light on at 1.5 s, 137 deg/s to 242 degrees, off at 5.0 s, 8 deg/s back (thesis 5.1)."""
     t = np.arange(0.0, 40.0, 1 / 25)
@@ -126,6 +128,7 @@ def test_the_thesis_curve_analysed_and_fitted():
 SYNTHETIC_STRIPS = synthetic_strips()
 
 
+@pytest.mark.slow
 def test_the_old_fit_reported_an_undetermined_amplitude_to_eight_digits():
     """The finding, on the kind of curve it named: the light-off lagged the plateau's end, and
     no parameter is now reported with an interval it does not have."""
@@ -144,6 +147,7 @@ def test_the_old_fit_reported_an_undetermined_amplitude_to_eight_digits():
     assert fit.rms_deg < 0.03 * figures.total_bend_deg
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SYNTHETIC_STRIPS)
 def test_the_fit_recovers_synthetic_strips_within_its_intervals(name):
     truth = SYNTHETIC_STRIPS[name]
@@ -162,6 +166,7 @@ def test_the_fit_recovers_synthetic_strips_within_its_intervals(name):
             assert p.determined and low <= true <= high, (key, p)
 
 
+@pytest.mark.slow
 def test_a_straight_rise_to_the_substrate_leaves_the_saturation_not_determined():
     t, angles = strip_curve(SYNTHETIC_STRIPS["contact, straight rise"], seed=1)
     fit = fit_model(t, angles, 2.0, contact=True, plateau_end_s=8.0)
@@ -173,6 +178,7 @@ def test_a_straight_rise_to_the_substrate_leaves_the_saturation_not_determined()
     assert abs(fit.light_off_s - 6.0) < 0.15
 
 
+@pytest.mark.slow
 def test_lcn_bend_on_a_video_file(tmp_path):
     t = np.arange(0.0, 16.0, 1 / 10)
     angles = np.clip(137.0 * (t - 1.5), 0.0, 200.0)
@@ -230,6 +236,7 @@ def test_the_upload_inspector_is_warm_before_the_server_answers(api):
     assert warmed.result() != os.getpid()  # a process of its own
 
 
+@pytest.mark.slow
 def test_analyse_an_uploaded_video_through_the_api(api, tmp_path):
     t = np.arange(0.0, 12.0, 1 / 10)
     angles = np.where(
@@ -283,6 +290,7 @@ def test_analyse_an_uploaded_video_through_the_api(api, tmp_path):
     assert "lit_rate_deg_s" in report.text and "<script" not in report.text
 
 
+@pytest.mark.slow
 def test_bad_uploads_are_refused_and_a_short_series_fails_in_words(api):
     garbage = upload(api, "broken.avi", b"not a video at all")
     assert garbage.status_code == 422 and "OpenCV cannot read" in garbage.json()["message"]
@@ -296,6 +304,7 @@ def test_bad_uploads_are_refused_and_a_short_series_fails_in_words(api):
     assert run["status"] == "failed" and "series: needs at least 10 frames" in run["error"]
 
 
+@pytest.mark.slow
 def test_a_malformed_csv_upload_is_a_422_naming_its_line_and_leaves_no_upload(tmp_path):
     from fastapi.testclient import TestClient
 
@@ -343,6 +352,7 @@ def test_an_analysis_never_reads_a_file_outside_the_data_directory(tmp_path):
     assert not (data / "runs" / "x" / "angles.csv").exists()
 
 
+@pytest.mark.slow
 def test_a_curve_that_starts_with_the_light_is_still_fitted_and_says_so():
     t, angles = strip_curve(SYNTHETIC_STRIPS["free strip"], seed=2)
     late = t >= 1.96  # the recording began just before the light came on

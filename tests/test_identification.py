@@ -135,6 +135,7 @@ def _write_fires(path: Path, fires: list[Fire]) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_lcn_identify_prints_the_fit_as_json_and_saves_the_model(tmp_path):
     csv = _write_fires(
         tmp_path / "fires.csv", simulated_fires(TRUTHS["big noisy turns"], 300, np.random.default_rng(5))
@@ -159,6 +160,7 @@ def test_lcn_identify_prints_the_fit_as_json_and_saves_the_model(tmp_path):
     assert refused.returncode == 2 and "line 2: leg must be 1, 2 or 3" in refused.stderr
 
 
+@pytest.mark.slow
 def test_every_fire_on_the_rig_goes_to_the_fire_log(tmp_path):
     settings = Settings(data_dir=tmp_path, token=TOKEN, run_jobs=False)
     with TestClient(create_app(settings), base_url="http://127.0.0.1:8000") as api:
@@ -229,6 +231,7 @@ def test_the_scalar_and_batch_paths_agree_on_an_identified_model():
     assert (plan.draws_per_step, plan.middle_offset) == (12, 6)  # left's three normals, then the middle's
 
 
+@pytest.mark.slow
 def test_training_and_evaluation_take_the_model_from_the_cli_and_the_spec(tmp_path):
     from app.jobs.specs import EvaluateSpec, TrainSpec, registry_config
 
@@ -258,6 +261,7 @@ def test_training_and_evaluation_take_the_model_from_the_cli_and_the_spec(tmp_pa
     assert rate < top < 85.0  # the oracle's ceiling for this robot, beside the evaluation
 
 
+@pytest.mark.slow
 def test_the_oracle_plans_for_any_model():
     from lcn_core.rl.oracle import Oracle, OracleSpec
     from lcn_core.sim.vector_env import SwimmerVectorEnv
@@ -272,6 +276,7 @@ def test_the_oracle_plans_for_any_model():
 
 
 # -- the identification job ------------------------------------------------------------------
+@pytest.mark.slow
 def test_an_identification_job_fits_the_fire_log_and_fires_given_and_the_api_shows_it(tmp_path):
     from app.jobs.runner import JobRunner
 

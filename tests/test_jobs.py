@@ -227,6 +227,7 @@ def test_a_silent_worker_is_failed_and_a_stuck_cancel_is_killed(tmp_path):
     assert status_of(runner, stuck)[2].exit_code == -signal.SIGKILL
 
 
+@pytest.mark.slow
 def test_the_heartbeat_beats_while_the_job_is_busy_and_a_terminal_status_is_final(tmp_path, database_url):
     from app.jobs.heartbeat import WorkerHeartbeat
 

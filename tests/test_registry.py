@@ -63,6 +63,7 @@ def test_a_late_running_mark_keeps_the_handle_and_never_revives_an_ended_run(eng
         assert run.status == "succeeded" and run.executor_handle == "ray:late"
 
 
+@pytest.mark.slow
 def test_a_training_run_is_recorded_completely(engine, tmp_path):
     from app.db.recorder import RegistryRecorder
 
@@ -174,6 +175,7 @@ def test_unreachable_database_gives_one_clear_error():
         check_connection(engine)
 
 
+@pytest.mark.slow
 def test_lcn_db_upgrade_creates_the_embedded_registry(tmp_path):
     env = {"LCN_DATA_DIR": str(tmp_path / "data"), "PATH": "/usr/bin:/bin"}
     result = subprocess.run(

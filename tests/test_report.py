@@ -36,6 +36,7 @@ def api(tmp_path):
         yield client
 
 
+@pytest.mark.slow
 def test_a_training_and_an_evaluation_report_with_curves_ceiling_and_episodes(api, tmp_path):
     trained = api.post("/api/runs", json={**SHORT_TRAINING, "name": "notebook run"}).json()["id"]
     evaluated = api.post(

@@ -113,6 +113,7 @@ def test_connect_runs_the_start_up_sequence_and_checks_the_device(cube):
         Kdc101(other, name="y", expected_serial=27253885).connect()
 
 
+@pytest.mark.slow
 def test_every_command(cube):
     model, driver = cube
     driver.identify()
@@ -153,6 +154,7 @@ def test_every_command(cube):
     )
 
 
+@pytest.mark.slow
 def test_the_reply_to_an_earlier_stop_does_not_end_the_next_move(cube):
     """A rig's stop sends MOVE_STOP twice (the second for a move that slipped past the cancel);
     both are answered, and the second MOVE_STOPPED must not be taken for the end of the move
@@ -187,6 +189,7 @@ def test_an_error_reply_surfaces_its_code_and_text(cube):
         driver.move_to(2.0).wait(5)
 
 
+@pytest.mark.slow
 def test_silence_times_out_and_a_stalled_move_is_stopped(cube):
     model, driver = cube
     driver.enable()
@@ -211,6 +214,7 @@ def test_a_disconnect_mid_move_fails_the_move(cube):
         driver.status()
 
 
+@pytest.mark.slow
 def test_the_driver_over_tcp_and_the_emulator_command(tmp_path):
     import subprocess
     import sys
@@ -320,6 +324,7 @@ def twin():
     rig.close()
 
 
+@pytest.mark.slow
 def test_firing_each_leg_moves_the_robot_as_the_leg_implies(twin):
     with pytest.raises(RigRefused, match="disarmed"):
         twin.fire(2, 0.05)
@@ -338,6 +343,7 @@ def test_firing_each_leg_moves_the_robot_as_the_leg_implies(twin):
     assert len(twin.interlock.laser.pulses) == 3 and not twin.interlock.laser.on
 
 
+@pytest.mark.slow
 def test_a_miscalibrated_mirror_misses_and_nothing_moves():
     true = LinearSteering(x={**LinearSteering().x, "offset": LinearSteering().x["offset"] + 0.05})
     rig = SimulatedRig(stage=1, true_steering=true)
@@ -364,6 +370,7 @@ def test_a_disconnect_puts_the_rig_in_fault_with_the_laser_off(twin):
         twin.fire(2, 0.05)
 
 
+@pytest.mark.slow
 def test_estop_latches_until_reset(twin):
     twin.arm().wait()
     twin.estop().wait()
@@ -421,6 +428,7 @@ def test_status_updates_stop_after_fifty_without_a_keepalive():
     assert len(model.advance()) == 1
 
 
+@pytest.mark.slow
 def test_a_limit_switch_ends_a_move_early(tmp_path):
     model = Kdc101Model(Kdc101Config(travel_mm=5.0, start_mm=4.0))  # shorter than the driver's soft limit
     driver = Kdc101(register_emulator(f"test{next(_names)}", model), name="x").connect()
@@ -463,6 +471,7 @@ def test_a_fire_while_disarmed_moves_nothing(twin):
     assert [len(m.received) for m in twin.models] == sent and not twin.interlock.laser.pulses
 
 
+@pytest.mark.slow
 def test_the_hardware_rig_composes_real_drivers_laser_and_pose_source():
     from lcn_core.rig.hardware import HardwareRig
     from lcn_core.workspace import RobotPose

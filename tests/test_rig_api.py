@@ -42,6 +42,7 @@ def audit(api) -> list[tuple[str, str, str]]:
         return [(row.actor, row.command, row.result) for row in rows]
 
 
+@pytest.mark.slow
 def test_fire_each_leg_through_the_api(api):
     state = api.get("/api/rig").json()
     assert state["kind"] == "simulated" and state["interlock"] == "disarmed" and state["lease_holder"] is None

@@ -29,6 +29,7 @@ def positions(rig: SimulatedRig) -> list[float]:
     return [axis.status().position_mm for axis in rig.axes]
 
 
+@pytest.mark.slow
 def test_stop_cancels_queued_fires_and_cuts_the_running_one_short(twin):
     twin.arm().wait()
     fires = [twin.fire(2, 2.0) for _ in range(3)]
@@ -46,6 +47,7 @@ def test_stop_cancels_queued_fires_and_cuts_the_running_one_short(twin):
     assert twin.fire(2, 0.05).wait().hit == "middle"  # and the next fire works
 
 
+@pytest.mark.slow
 def test_estop_cancels_queued_moves_nothing_moves_after_and_the_latch_keeps_its_reason(twin):
     twin.arm().wait()
     gotos = [twin.goto(x, 70.0) for x in (80.0, 25.0, 80.0, 25.0)]
@@ -72,6 +74,7 @@ def test_disarm_cancels_the_queue_too(twin):
     assert twin.interlock.state == "disarmed" and not twin.interlock.laser.on
 
 
+@pytest.mark.slow
 def test_a_motor_stop_does_not_wait_behind_a_request_in_progress():
     model = Kdc101Model(Kdc101Config(serial=27000077))
     driver = Kdc101(register_emulator("stop-behind-request", model), name="x", timeout_s=5.0).connect()

@@ -51,6 +51,7 @@ SMALL_FAST = PRESETS["fast"].with_overrides(num_envs=4, batch_size=32, buffer_si
 
 
 # -- learning ------------------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize(("preset", "steps", "seeds"), [("thesis", 3_000, (0, 1, 2)), ("fast", 60_000, (0,))])
 def test_tiny_run_of_each_preset_learns_stage_1(preset, steps, seeds):
     """``fast`` learns stage 1 from seed 0. The thesis's agent (one Q(s, a) output, no target
@@ -96,6 +97,7 @@ def _train(total: int, resume_at: int | None, tmp_path: Path, config=SMALL_FAST)
     return trainer
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset", ["fast", "thesis"])
 def test_exact_resume_gives_the_same_weights(tmp_path, preset):
     config = SMALL_FAST if preset == "fast" else PRESETS["thesis"]
@@ -115,6 +117,7 @@ def test_exact_resume_gives_the_same_weights(tmp_path, preset):
     assert [r.episode_return for r in straight.history] == [r.episode_return for r in resumed.history]
 
 
+@pytest.mark.slow
 def test_epsilon_decays_multiplicatively_and_q0_is_recorded():
     trainer = Trainer(PRESETS["thesis"], make_config(stage=1), seed=0)
     trainer.train(StopCriteria(max_episodes=30, save_return_threshold=None))
@@ -129,6 +132,7 @@ def test_epsilon_decays_multiplicatively_and_q0_is_recorded():
 
 
 # -- criteria ------------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_criteria_fire(tmp_path):
     thesis = PRESETS["thesis"]
     trainer = Trainer(thesis, make_config(stage=1), seed=0, out_dir=tmp_path)
@@ -229,6 +233,7 @@ def test_evaluating_100k_episodes_is_batched():
 
 
 # -- baselines -----------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_oracle_value_iteration_converges_and_bounds_hold():
     short = Oracle(OracleSpec(stage=4, horizon=10))
     long = Oracle(OracleSpec(stage=4, horizon=20))
@@ -244,6 +249,7 @@ def test_oracle_value_iteration_converges_and_bounds_hold():
     assert long.value_at(long.ceiling_table, np.array([40.0]), np.array([0.0]))[0] == pytest.approx(1.0)
 
 
+@pytest.mark.slow
 def test_oracle_beats_the_greedy_rule_at_20_steps_under_stage_4():
     oracle = Oracle(OracleSpec(stage=4, horizon=20))
     from lcn_core.sim import SwimmerVectorEnv
@@ -299,6 +305,7 @@ def test_curriculum_warm_starts_and_keeps_or_resets_the_replay():
     assert trainer.agent.epsilon < 1.0  # exploration carried over
 
 
+@pytest.mark.slow
 def test_periodic_evaluation_keeps_the_best(tmp_path):
     evaluation = PeriodicEvaluation(every_env_steps=2_000, episodes=200, out_dir=tmp_path)
     trainer = Trainer(SMALL_FAST, make_config(stage=1), seed=0, callbacks=[evaluation])
@@ -313,6 +320,7 @@ def run_lcn(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([*LCN, *args], capture_output=True, text=True, cwd=REPO, env=CLI_ENV)
 
 
+@pytest.mark.slow
 def test_lcn_train_eval_and_oracle(tmp_path):
     out = tmp_path / "run"
     trained = run_lcn(
@@ -376,12 +384,14 @@ def test_lcn_train_eval_and_oracle(tmp_path):
         (("eval", "greedy", "--episodes", "0"), "episodes: must be >= 1; got 0"),
     ],
 )
+@pytest.mark.slow
 def test_bad_training_and_eval_arguments_exit_2(args, message):
     result = run_lcn(*args)
     assert result.returncode == 2, result.stdout
     assert message in result.stderr
 
 
+@pytest.mark.slow
 def test_eval_rejects_a_checkpoint_with_exit_2(tmp_path):
     trainer = Trainer(SMALL_FAST, make_config(stage=1), seed=0)
     trainer.save_checkpoint(tmp_path / "checkpoint.pt")

@@ -51,6 +51,7 @@ def deploy_runs(api) -> list[Run]:
 
 
 # -- 2. a stop during a closed-loop launch ------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("command", ["stop", "estop", "disarm"])
 def test_a_stop_while_a_closed_loop_launches_ends_it_before_anything_fires(api, monkeypatch, command):
     """Before: start_deploy made a new stop event after the claim, so a stop while the controller
@@ -81,6 +82,7 @@ def test_a_stop_while_a_closed_loop_launches_ends_it_before_anything_fires(api, 
     assert api.get("/api/rig").json()["fires"] == fires_before
 
 
+@pytest.mark.slow
 def test_a_closed_loop_fire_queued_after_a_stop_never_runs(api):
     """The loop checks its stop before it fires; a stop between that check and the queueing
     would let the fire through after the stop's reply. The fire carries the loop's stop event,
@@ -94,6 +96,7 @@ def test_a_closed_loop_fire_queued_after_a_stop_never_runs(api):
 
 
 # -- 3. a fire the API reports as failed ------------------------------------------------------------
+@pytest.mark.slow
 def test_a_fire_that_answers_failed_never_fires(api):
     """Before: 8 concurrent 10 s fires, three answered 503 after 60 s and fired afterwards (none in
     the fire log). A command that cannot start in time is taken off the queue."""
@@ -156,6 +159,7 @@ def test_an_sc10_fire_confirms_single_mode_right_before_it_opens():
 
 
 # -- 6. a malformed frame and the KDC101 reader --------------------------------------------------------
+@pytest.mark.slow
 def test_a_malformed_frame_is_skipped_and_the_reader_lives_on():
     """Before: a 6-byte MOT_GET_DCSTATUSUPDATE with no data raised TypeError in the reader thread,
     which died: every later move and status timed out."""
@@ -202,6 +206,7 @@ def test_a_large_json_body_is_refused_before_it_is_parsed(api):
 
 
 # -- 7. a closed loop on a rig that cannot put the robot back -----------------------------------------
+@pytest.mark.slow
 def test_a_closed_loop_on_hardware_starts_where_the_robot_is_and_waits_to_see_it(api):
     """Before: every episode began with rig.reset_robot, which a hardware rig refuses: episode 0
     failed. Here the twin plays a real robot: nobody puts it back, the loop waits until the
@@ -259,6 +264,7 @@ def test_a_closed_loop_on_hardware_starts_where_the_robot_is_and_waits_to_see_it
 
 
 # -- 11. the smaller findings ---------------------------------------------------------------------------
+@pytest.mark.slow
 def test_rig_commands_take_strict_types_and_refuse_without_firing(api):
     for body, field in (
         ({"leg": True}, "leg"),
@@ -272,6 +278,7 @@ def test_rig_commands_take_strict_types_and_refuse_without_firing(api):
     assert api.post("/api/rig/fire", json={"leg": 2, "duration_s": 1}).status_code == 200  # an int is a float
 
 
+@pytest.mark.slow
 def test_every_page_says_what_it_may_load_and_who_may_frame_it(api):
     for path in ("/", "/docs", "/login", "/api/runs", "/static/js/app.js", "/viser/"):
         answer = api.get(path)
@@ -310,6 +317,7 @@ def test_the_token_is_never_a_command_line_option(capsys):
         assert "--token" not in shown and "LCN_TOKEN" in shown and "ps" in shown
 
 
+@pytest.mark.slow
 def test_uploads_have_a_quota(tmp_path):
     settings = Settings(data_dir=tmp_path, token=TOKEN, run_jobs=False, viser=False, upload_quota_mib=1)
     with TestClient(create_app(settings), base_url="http://127.0.0.1:8000") as client:

@@ -122,6 +122,7 @@ def test_a_late_reply_is_never_taken_as_the_next_commands_answer():
     laser.close()
 
 
+@pytest.mark.slow
 def test_the_gates_over_a_real_tcp_socket_and_the_emulator_command(tmp_path):
     import subprocess
     import sys

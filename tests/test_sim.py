@@ -319,6 +319,7 @@ def test_reset_option_target_for_one_episode():
 
 
 # -- scalar vs batch ------------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("stage", STAGES)
 @pytest.mark.parametrize("reset_mode", ["thesis", "clean"])
 @pytest.mark.parametrize("forward_noise", ["after", "before"])
@@ -348,6 +349,7 @@ def test_scalar_and_batch_trajectories_identical(stage, reset_mode, forward_nois
     assert episodes > 40
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("stage", STAGES)
 @pytest.mark.parametrize("forward_noise", ["after", "before"])
 def test_batch_math_equals_scalar_math_elementwise(stage, forward_noise):
@@ -432,6 +434,7 @@ def _noisy_ensemble():
     return MotionEnsemble(robot(30.0), (robot(20.0), robot(45.0)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kwargs", [{"stage": 4}, {"stage": 1}, {"stage": 4, "model": "ensemble"}])
 def test_vector_env_parallel_halves_match_serial(kwargs):
     """The two threads (each drawing its own columns of the step's uniforms, each resetting its

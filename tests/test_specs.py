@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import threading
+import time
 from concurrent.futures import Future
 
 import pytest
@@ -132,6 +133,20 @@ class _Given(Status):
         self.timeouts.append(timeout)
 
 
+class _Sleeping(Status):
+    """A part that takes ``seconds`` of its waiter's time (at least that: a sleep never ends early)."""
+
+    def __init__(self, seconds: float) -> None:
+        self.seconds = seconds
+
+    @property
+    def done(self) -> bool:
+        return False
+
+    def wait(self, timeout: float | None = None) -> None:
+        time.sleep(self.seconds)
+
+
 def _later(value: object, after_s: float) -> RigStatus:
     future: Future = Future()
     threading.Timer(after_s, future.set_result, (value,)).start()
@@ -148,5 +163,5 @@ def test_statuses_compose_with_and_under_one_deadline():
     with pytest.raises(RigTimeout):
         slow.wait(0.15)
     given = _Given()
-    (_later("a", 0.1) & given).wait(0.15)
-    assert given.timeouts[0] <= 0.05 + 1e-6  # the second part gets what the first left: one deadline
+    (_Sleeping(0.1) & given).wait(0.15)
+    assert given.timeouts[0] <= 0.05 + 1e-9  # the second part gets what the first left: one deadline

@@ -69,6 +69,7 @@ def twin():
     rig.close()
 
 
+@pytest.mark.slow
 def test_a_calibration_on_the_twin_finds_its_true_mirror(twin):
     rig, truth = twin
     before = worst_aim_error_mm(rig.steering, truth)
@@ -109,6 +110,7 @@ def test_bad_settings_are_refused_before_anything_moves(twin):
         blind.close()
 
 
+@pytest.mark.slow
 def test_an_estop_ends_a_calibration_with_the_laser_off(twin):
     rig, _ = twin
     rig.arm().wait()
@@ -124,6 +126,7 @@ def test_an_estop_ends_a_calibration_with_the_laser_off(twin):
     assert len(pulses) < 64 and all(off - on <= 0.2 + 0.05 for on, off in pulses)
 
 
+@pytest.mark.slow
 def test_calibrate_through_the_api_save_and_aim_by_it_after_a_restart(tmp_path):
     mirror = tmp_path / "true-mirror.json"
     truth = another_mirror()

@@ -28,6 +28,7 @@ def calibrated(camera: SyntheticCamera, **grid) -> Calibration:
     return calibrate([image], origin_mm=tuple(dots[-6]))  # the bottom-left dot at its true position
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("k1", "bright"), [(0.0, False), (-0.08, False), (-0.08, True)])
 def test_calibration_reprojects_within_half_a_pixel(k1, bright, tmp_path):
     camera = SyntheticCamera(k1=k1, noise_sigma=3.0)
@@ -66,6 +67,7 @@ FRAME_PROBE = np.column_stack(
 )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tilt_deg", [0.0, 0.7, 1.5, 3.0])
 @pytest.mark.parametrize("k1", [0.0, -0.08])
 def test_a_tilted_camera_is_calibrated_as_a_tilt_not_as_lens_distortion(tilt_deg, k1):
@@ -107,6 +109,7 @@ def test_calibration_without_a_grid_is_a_clear_error():
     [(0.0, 2.0, 0.1, 2.0), (-0.08, 10.0, 0.3, 5.0)],
     ids=["clean", "noisy"],
 )
+@pytest.mark.slow
 def test_pose_error_at_any_angle(k1, noise, position_mm, angle_deg):
     camera = SyntheticCamera(k1=k1, noise_sigma=noise, seed=3)
     tracker = Tracker(calibrated(camera), shape=camera.shape)
@@ -178,6 +181,7 @@ def fake_vision(port: int, replies: list[bytes | None]) -> threading.Thread:
     return thread
 
 
+@pytest.mark.slow
 def test_the_controller_rejects_bad_replies_and_keeps_the_last_pose():
     controller = VisionLinkController(port=0, timeout_s=0.4)
     good = encode_pose(POSE)
@@ -397,6 +401,7 @@ def test_a_tracked_pose_source_stamps_the_frame_time(tmp_path):
     assert math.dist(live.middle, (50.0, 40.0)) < 0.1 and abs(live.angle_deg + 30.0) < 2.0
 
 
+@pytest.mark.slow
 def test_a_hardware_rig_can_see_through_the_vision_link():
     from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model
     from lcn_core.rig.apt.emulator_transports import Kdc101TcpServer
@@ -441,6 +446,7 @@ def _thesis_controller(listener: socket.socket, requests: int) -> list[tuple[flo
     return replies
 
 
+@pytest.mark.slow
 def test_lcn_vision_link_answers_a_thesis_style_controller_over_a_real_socket(capsys):
     import subprocess
     import sys

@@ -83,6 +83,7 @@ def test_the_camera_frame_lines_up_with_the_drawn_workspace():
     assert math.dist(seen, pose.middle) < 0.2  # mm; the middle pad is the pads' centre
 
 
+@pytest.mark.slow
 def test_the_scene_follows_the_rig(api):
     scene = api.get("/api/viz/scene").json()
     start = api.get("/api/rig").json()
@@ -105,6 +106,7 @@ def test_the_scene_follows_the_rig(api):
     )
 
 
+@pytest.mark.slow
 def test_viser_controls_share_the_dashboard_lease_and_refuse_in_words(api):
     panel = api.app.state.viz.panel
     headers = dashboard_lease(api)  # the panel page holds the lease ...
@@ -123,6 +125,7 @@ def test_viser_controls_share_the_dashboard_lease_and_refuse_in_words(api):
     assert api.get("/api/rig").json()["interlock"] == "estopped"
 
 
+@pytest.mark.slow
 def test_a_click_on_the_scene_aims_the_laser(api):
     panel = api.app.state.viz.panel
     click = SimpleNamespace(ray_origin=(0.3, -0.2, 5.0), ray_direction=(0.0, 0.0, -1.0), client=None)
@@ -132,6 +135,7 @@ def test_a_click_on_the_scene_aims_the_laser(api):
     assert eventually(lambda: api.get("/api/viz/scene").json()["spot_mm"] == pytest.approx(spot, abs=1e-6))
 
 
+@pytest.mark.slow
 def test_replay_steps_the_ghost_through_a_recorded_episode(api):
     factory = api.app.state.factory
     rows = [
@@ -195,6 +199,7 @@ def test_the_curves_show_reward_its_average_and_q0(api):
     assert average[-1] == pytest.approx(np.mean([7, 8, 9, 10, 11]))
 
 
+@pytest.mark.slow
 def test_the_viser_socket_needs_the_token_and_this_origin(api):
     bearer = {"Authorization": f"Bearer {TOKEN}"}
     with api.websocket_connect(SOCKET, subprotocols=[PROTOCOL], headers=bearer) as socket:
@@ -240,6 +245,7 @@ def test_the_viser_socket_needs_the_token_and_this_origin(api):
     assert "<html" in api.get(url).text.lower()  # the viser client itself
 
 
+@pytest.mark.slow
 def test_a_page_on_another_local_port_cannot_use_the_operators_session(api):
     """Cookies are not separated by port: a page served by any other local port (a notebook, a dev
     server) has the operator's cookies, the CSRF one included. Before: its websocket armed the rig
@@ -266,6 +272,7 @@ def test_a_page_on_another_local_port_cannot_use_the_operators_session(api):
     assert anonymous.post("/api/rig/lease", json={"holder": "x"}, headers=same).status_code == 200
 
 
+@pytest.mark.slow
 def test_what_a_user_typed_reaches_the_viser_panel_as_text(api):
     """Before: the lease holder's name (any token holder picks it) went into the panel's status
     markdown raw, and viser renders markdown as HTML on the dashboard's origin."""
