@@ -116,6 +116,8 @@ def test_connect_runs_the_start_up_sequence_and_checks_the_device(cube):
 def test_every_command(cube):
     model, driver = cube
     driver.identify()
+    assert driver.is_enabled()  # a cube powers up with its channel enabled
+    driver.enable(False)
     assert not driver.is_enabled()
     driver.enable()
     assert driver.is_enabled() and driver.status().enabled
@@ -183,6 +185,7 @@ def test_an_error_reply_surfaces_its_code_and_text(cube):
     with pytest.raises(DeviceError, match="device error 37: EEPROM checksum") as raised:
         driver.velocity_params()
     assert raised.value.code == 0x25 and raised.value.msg_ident == MsgId.MOT_REQ_VELPARAMS
+    driver.enable(False)  # a cube powers up enabled (docs/apt.md)
     with pytest.raises(DeviceError, match="motor channel is disabled"):  # moving a disabled channel
         driver.move_to(2.0).wait(5)
 
