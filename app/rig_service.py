@@ -153,6 +153,19 @@ def hardware_pose_source(settings: Settings) -> tuple[PoseSource, tuple | None]:
     return tracked_pose_source(source, Tracker(calibration)), (source, calibration)
 
 
+HOLD_LAPSE_S = 0.5  # a held jog stops this long after its last renewal
+
+
+@dataclass
+class HeldJog:
+    hold_id: str
+    renewed_at: float
+    released: bool = False
+
+    def pressed(self) -> bool:
+        return not self.released and time.monotonic() - self.renewed_at < HOLD_LAPSE_S
+
+
 class RigService:
     def __init__(
         self,
@@ -173,6 +186,7 @@ class RigService:
         self._deploy: threading.Thread | None = None
         self._deploy_run: int | None = None
         self._deploy_stop = threading.Event()
+        self._holds: dict[str, HeldJog] = {}
 
     # -- the lease ----------------------------------------------------------------------------
     def acquire(self, holder: str, lease_id: str | None = None, join: bool = False) -> Lease:
@@ -237,6 +251,46 @@ class RigService:
         result = self._execute("fire", lease_id, actor, arguments, lambda rig: rig.fire(leg, duration_s))
         self.log_fire(result, duration_s, actor)
         return result
+
+    # -- the held jog: moves while the operator presses, stops on release or a lapsed renewal ----
+    def hold_jog(self, lease_id: str | None, actor: str, dx: int, dy: int, speed_mm_s: float) -> str:
+        """Start a held jog (:meth:`Rig.jog_hold`); its id, to renew (at least every
+        ``HOLD_LAPSE_S``) and release. A renewal that lapses (the page closed, the network gone)
+        releases it: a dead man's handle, so a lost release never leaves the spot running."""
+        who = self._holder(lease_id)
+        hold = HeldJog(secrets.token_urlsafe(8), time.monotonic())
+        arguments = {"dx": dx, "dy": dy, "speed_mm_s": speed_mm_s}
+        try:
+            status = self.rig.jog_hold(dx, dy, speed_mm_s, hold.pressed)
+        except (RigError, ConfigError) as error:
+            self.audit(who, "jog-hold", arguments, f"{type(error).__name__}: {error}"[:200])
+            raise
+        with self._lock:
+            self._holds = {k: v for k, v in self._holds.items() if not v.released}
+            self._holds[hold.hold_id] = hold
+        self.audit(who, "jog-hold", arguments, "started")
+
+        def ended(_: Any) -> None:
+            hold.released = True
+            self.audit(who, "jog-hold", {"hold_id": hold.hold_id}, "ended")
+
+        status.future.add_done_callback(ended)
+        return hold.hold_id
+
+    def renew_jog(self, hold_id: str) -> bool:
+        """Keep a held jog going; False if it has ended (released, lapsed, at the edge, stopped)."""
+        with self._lock:
+            hold = self._holds.get(hold_id)
+        if hold is None or not hold.pressed():
+            return False
+        hold.renewed_at = time.monotonic()
+        return True
+
+    def release_jog(self, hold_id: str) -> None:
+        with self._lock:
+            hold = self._holds.get(hold_id)
+        if hold is not None:
+            hold.released = True
 
     def calibrate_steering(
         self,

@@ -26,6 +26,8 @@ from app.api.schemas.rig import (
     FireOut,
     FireRequest,
     GotoRequest,
+    JogHoldOut,
+    JogHoldRequest,
     JogRequest,
     LeaseOut,
     LeaseRequest,
@@ -40,7 +42,7 @@ from app.api.schemas.runs import RunOut
 from app.api.views import run_out
 from app.db import repository
 from app.jobs import deploy
-from app.rig_service import RigService
+from app.rig_service import HOLD_LAPSE_S, RigService
 from lcn_core.rig.errors import RigError, RigRefused
 from lcn_core.rig.steering import FittedSteering
 from lcn_core.sim.params import LEGS_BY_K
@@ -156,6 +158,31 @@ async def jog(
     service = slot.get()
     await controlling(service.jog, lease_id, actor, body.dx_mm, body.dy_mm)
     return reply(service, "jog")
+
+
+@router.post("/jog/hold", response_model=JogHoldOut, responses=responses(409, 422, 503))
+async def jog_hold(
+    body: JogHoldRequest, slot: RigAfterBody, actor: Actor, lease_id: LeaseHeader = None
+) -> JogHoldOut:
+    """Press and hold: move the spot in (dx, dy) at ``speed_mm_s`` until released (DELETE), the
+    renewals stop (the page closed), a stop or e-stop, or the edge of the mirror's allowed area."""
+    service = slot.get()
+    hold_id = await controlling(service.hold_jog, lease_id, actor, body.dx, body.dy, body.speed_mm_s)
+    return JogHoldOut(hold_id=hold_id, renew_within_s=HOLD_LAPSE_S)
+
+
+@router.post("/jog/hold/{hold_id}", responses=responses(409, 503))
+async def renew_jog_hold(hold_id: str, service: RigControl) -> dict[str, bool]:
+    """Still pressed: keep the held jog going (409 once it has ended)."""
+    if not service.renew_jog(hold_id):
+        raise Conflict(f"held jog {hold_id} has ended (released, stopped, lapsed or at the area's edge)")
+    return {"held": True}
+
+
+@router.delete("/jog/hold/{hold_id}", status_code=204, responses=responses(503))
+async def release_jog_hold(hold_id: str, service: RigControl) -> None:
+    """Released: the spot stops where it is."""
+    service.release_jog(hold_id)
 
 
 @router.post("/goto", response_model=RigCommandOut)

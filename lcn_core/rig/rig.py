@@ -15,6 +15,7 @@ The two rigs: :class:`~lcn_core.rig.twin.SimulatedRig` (the digital twin) and
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -32,6 +33,8 @@ from lcn_core.sim.params import LEGS_BY_K
 from lcn_core.workspace import RobotPose, WorkspaceTransform
 
 LEGS = LEGS_BY_K  # the thesis's k (1, 2, 3) -> the leg it fires
+HOLD_MAX_SPEED_MM_S = 2.0  # a held jog's fastest, on the workspace (the Z812 runs 2.6 mm/s at most)
+HOLD_ACCELERATION_MM_S2 = 4.0
 if TYPE_CHECKING:
     import numpy as np
 
@@ -162,6 +165,69 @@ class Rig:
             return self._aim(self.steering.to_motor(here[0] + dx_mm, here[1] + dy_mm))
 
         return self.commands.submit("jog", run)
+
+    def jog_hold(
+        self, dx: int, dy: int, speed_mm_s: float, held: Callable[[], bool], period_s: float = 0.02
+    ) -> RigStatus:
+        """Move the spot in direction (``dx``, ``dy``) (each -1, 0 or 1) at ``speed_mm_s`` while
+        ``held()`` is true (the operator still presses), and no further than the mirror's allowed
+        area: the axes move towards the area's edge along a straight line, and stop when released.
+
+        Why not MOT_MOVE_VELOCITY: an axis that runs "until told" would pass the area's edge if the
+        stop came late; an absolute move to the edge cannot. Both axes move in proportion (their
+        velocities and accelerations scaled alike), so the motor path is a straight segment, and
+        so is its image under the affine or projective steering: it stays in the (convex) area.
+        A stop or e-stop ends it like any command (its wait is the queue's pause)."""
+        if dx not in (-1, 0, 1) or dy not in (-1, 0, 1) or (dx, dy) == (0, 0):
+            raise ConfigError("direction", f"dx and dy must be -1, 0 or 1, not both 0; got ({dx}, {dy})")
+        if not 0 < speed_mm_s <= HOLD_MAX_SPEED_MM_S:
+            raise ConfigError("speed_mm_s", f"must be in (0, {HOLD_MAX_SPEED_MM_S:g}] mm/s; got {speed_mm_s}")
+        area = getattr(self.steering, "area", None)
+        if area is None:
+            raise RigRefused("this steering names no allowed area to jog within")
+        self._refuse_if_latched()
+
+        def run() -> tuple[float, float]:
+            here = self.state().spot_mm or self.steering.to_workspace(
+                *(a.status().position_mm for a in self.axes)
+            )
+            edge = area.edge_from(here, (dx, dy))
+            start = tuple(a.status().position_mm for a in self.axes)
+            end = self.steering.to_motor(*edge)
+            length = math.dist(here, edge)
+            if length < 1e-6:
+                return here  # at the edge already
+            saved = [axis.velocity_params() for axis in self.axes]
+            try:
+                for axis, a, b in zip(self.axes, start, end, strict=True):
+                    share = abs(b - a) / length  # motor mm per workspace mm along the line
+                    axis.set_velocity_params(
+                        max(1e-3, min(speed_mm_s * share, HOLD_MAX_SPEED_MM_S)),
+                        max(1e-3, min(HOLD_ACCELERATION_MM_S2 * share, HOLD_ACCELERATION_MM_S2)),
+                    )
+                moving = AllOf(
+                    *(
+                        self.commands.gated(lambda axis=axis, b=b: axis.move_to(b))
+                        for axis, b in zip(self.axes, end, strict=True)
+                        if abs(b - axis.status().position_mm) > 1e-6
+                    )
+                )
+                ticks = 0
+                while held() and not moving.done:
+                    self.commands.pause(period_s)  # a stop or e-stop ends it here
+                    ticks += 1
+                    if ticks % 5 == 0:  # the spot as it goes, for the panel's scene and state
+                        for axis in self.axes:
+                            axis.status()
+                if not moving.done:  # released: stop where it is
+                    for axis in self.axes:
+                        axis.stop(immediate=False)
+            finally:
+                for axis, (velocity, acceleration) in zip(self.axes, saved, strict=True):
+                    axis.set_velocity_params(velocity, acceleration)
+            return self.steering.to_workspace(*(a.status().position_mm for a in self.axes))
+
+        return self.commands.submit("jog-hold", run)
 
     def home(self) -> RigStatus:
         self._refuse_if_latched()

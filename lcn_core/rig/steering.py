@@ -39,6 +39,19 @@ class Area:
     y_min: float
     y_max: float
 
+    def edge_from(self, point: tuple[float, float], direction: tuple[float, float]) -> tuple[float, float]:
+        """Where the ray from ``point`` (inside) along ``direction`` leaves this rectangle."""
+        x, y = point
+        dx, dy = direction
+        steps = [
+            (bound - start) / step
+            for start, step, low, high in ((x, dx, self.x_min, self.x_max), (y, dy, self.y_min, self.y_max))
+            if step
+            for bound in ((high,) if step > 0 else (low,))
+        ]
+        t = max(0.0, min(steps))
+        return (min(max(x + t * dx, self.x_min), self.x_max), min(max(y + t * dy, self.y_min), self.y_max))
+
     def check(self, x_mm: float, y_mm: float) -> None:
         if not (math.isfinite(x_mm) and math.isfinite(y_mm)):
             raise ConfigError("target", f"must be finite; got ({x_mm}, {y_mm})")

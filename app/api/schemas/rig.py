@@ -58,6 +58,29 @@ class JogRequest(RigCommand):
     dy_mm: float = Field(0.0, ge=-10, le=10, description="Workspace y step in mm.")
 
 
+def an_integer(value: Any) -> Any:
+    """``true`` == 1 and ``2.0`` == 2 to a Literal; neither is the integer a command names."""
+    if type(value) is not int:
+        raise ValueError(f"must be an integer; got {value!r}")
+    return value
+
+
+class JogHoldRequest(RigCommand):
+    """Press and hold: the spot moves in (dx, dy) until released, stopped, or the mirror's
+    allowed area's edge; renew it at least every half second or it stops by itself."""
+
+    dx: Literal[-1, 0, 1] = Field(0, description="Workspace x direction: -1, 0 or 1.")
+    dy: Literal[-1, 0, 1] = Field(0, description="Workspace y direction: -1, 0 or 1.")
+    speed_mm_s: float = Field(0.5, gt=0, le=2.0, description="Speed of the spot along the workspace, mm/s.")
+
+    _integers = field_validator("dx", "dy", mode="before")(classmethod(lambda cls, v: an_integer(v)))
+
+
+class JogHoldOut(BaseModel):
+    hold_id: str
+    renew_within_s: float = Field(description="Renew (POST .../jog/hold/ID) sooner than this, or it stops.")
+
+
 class GotoRequest(RigCommand):
     x_mm: float = Field(ge=0, le=100, description="Workspace x in mm.")
     y_mm: float = Field(ge=0, le=100, description="Workspace y in mm.")
