@@ -5,6 +5,7 @@ log as every other client): it takes the rig lease at start, redraws once a seco
 single keys::
 
     1 2 3   fire the left, middle, right leg       arrows  jog the spot by the jog step
+    i j k l hold to move the spot up, left, down, right (until the key is let go)
     a       arm            d  disarm               h       home both axes
     space   E-STOP         r  reset after e-stop   q       quit (disarms, frees the lease)
 """
@@ -26,7 +27,51 @@ from typing import Any
 from app.db.statuses import ACTIVE_STATUSES
 from lcn_core.sim.params import LEGS_BY_K
 
-KEYS_HELP = "1/2/3 fire left/middle/right  arrows jog  a arm  d disarm  h home  space E-STOP  r reset  q quit"
+KEYS_HELP = (
+    "1/2/3 fire left/middle/right  arrows jog  i/j/k/l hold to move  a arm  d disarm  h home  "
+    "space E-STOP  r reset  q quit"
+)
+HOLD_KEYS = {"i": (0, 1), "k": (0, -1), "j": (-1, 0), "l": (1, 0)}
+# A terminal sends no key-up: a held key is its auto-repeat. The first repeat comes after a delay
+# (about half a second), then some 30 a second; the hold lasts past the first and ends this long
+# after the last repeat (the server's own dead man stops it half a second after the last renewal).
+FIRST_REPEAT_S, REPEAT_GAP_S, RENEW_EVERY_S = 0.7, 0.15, 0.15
+
+
+class KeyHold:
+    """One held move, renewed while its key repeats and released when the repeats stop."""
+
+    def __init__(self, client: Any, direction: tuple[int, int], speed_mm_s: float) -> None:
+        self.client, self.direction = client, direction
+        reply = client.call(
+            "POST", "/api/rig/jog/hold", {"dx": direction[0], "dy": direction[1], "speed_mm_s": speed_mm_s}
+        )
+        self.hold_id = reply["hold_id"]
+        self.until = time.monotonic() + FIRST_REPEAT_S
+        self.renewed = time.monotonic()
+
+    def repeat(self) -> None:
+        self.until = max(self.until, time.monotonic() + REPEAT_GAP_S)
+
+    def tick(self) -> bool:
+        """Renew or release; False once released (or ended by the rig)."""
+        now = time.monotonic()
+        if now > self.until:
+            self.release()
+            return False
+        if now - self.renewed >= RENEW_EVERY_S:
+            self.renewed = now
+            try:
+                self.client.call("POST", f"/api/rig/jog/hold/{self.hold_id}")
+            except ServerRefused:  # it ended: the area's edge, a stop
+                return False
+        return True
+
+    def release(self) -> None:
+        with contextlib.suppress(ServerRefused):
+            self.client.call("DELETE", f"/api/rig/jog/hold/{self.hold_id}")
+
+
 ARROWS = {"\x1b[A": (0.0, 1.0), "\x1b[B": (0.0, -1.0), "\x1b[C": (1.0, 0.0), "\x1b[D": (-1.0, 0.0)}
 
 
@@ -105,7 +150,9 @@ def _xy(point: Any) -> str:
     return "-" if not point else f"({point[0]:.2f}, {point[1]:.2f})"
 
 
-def run_console(url: str, token: str, holder: str, duration_s: float, jog_mm: float) -> int:
+def run_console(
+    url: str, token: str, holder: str, duration_s: float, jog_mm: float, hold_speed_mm_s: float = 1.0
+) -> int:
     client = RigClient(url, token)
     log: list[str] = []
     try:
@@ -120,8 +167,13 @@ def run_console(url: str, token: str, holder: str, duration_s: float, jog_mm: fl
     out = sys.stdout
     state = None
     last_draw = 0.0
+    holding: KeyHold | None = None
     try:
         while True:
+            if holding is not None and not holding.tick():
+                holding = None
+                log.append("hold released")
+                last_draw = 0.0
             if time.monotonic() - last_draw >= 1.0:
                 try:
                     state = client.call("GET", "/api/rig")
@@ -131,12 +183,27 @@ def run_console(url: str, token: str, holder: str, duration_s: float, jog_mm: fl
                 out.write(render(state, log, jog_mm))
                 out.flush()
                 last_draw = time.monotonic()
-            ready, _, _ = select.select([stdin], [], [], 0.2)
+            ready, _, _ = select.select([stdin], [], [], 0.05 if holding else 0.2)
             if not ready:
                 continue
             key = os.read(stdin, 16).decode(errors="replace")
             if key == "q":
                 break
+            if key[:1] in HOLD_KEYS:
+                direction = HOLD_KEYS[key[:1]]
+                if holding is not None and holding.direction == direction:
+                    holding.repeat()
+                    continue
+                if holding is not None:
+                    holding.release()
+                try:
+                    holding = KeyHold(client, direction, hold_speed_mm_s)
+                    log.append(f"holding {key[:1]}: the spot moves until the key is let go")
+                except ServerRefused as error:
+                    holding = None
+                    log.append(f"hold: {error}")
+                last_draw = 0.0
+                continue
             action = _action(key, duration_s, jog_mm)
             if action is None:
                 continue
@@ -154,6 +221,8 @@ def run_console(url: str, token: str, holder: str, duration_s: float, jog_mm: fl
                 log[-1] = f"{label}: {error}"
             last_draw = 0.0
     finally:
+        if holding is not None:
+            holding.release()
         if saved is not None:
             termios.tcsetattr(stdin, termios.TCSADRAIN, saved)
         for method, path in (("POST", "/api/rig/disarm"), ("DELETE", "/api/rig/lease")):

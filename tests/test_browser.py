@@ -16,7 +16,7 @@ from PIL import Image
 from app.console import RigClient
 from app.viz.chromium import launch, missing_reason
 from tests.serving import lcn_serve
-from tests.waiting import HANG_S
+from tests.waiting import HANG_S, eventually
 
 pytestmark = pytest.mark.slow
 TOKEN = "browser-token-0123456789abcdef"
@@ -118,20 +118,15 @@ def test_launch_a_short_curriculum_and_watch_it_live(page, rest):
     expect(page.locator("#live-count")).to_contain_text("(live)", timeout=HANG_MS)
     expect(page.locator("#episodes tbody tr").first).to_be_visible(timeout=HANG_MS)
     assert page.locator("#curves canvas").count() >= 1
-    first = int(page.locator("#live-count").inner_text().split()[0].replace(",", ""))
-    page.wait_for_function(
-        f"parseInt(document.querySelector('#live-count').textContent.replace(/,/g, '')) > {first}",
-        timeout=HANG_MS,
-    )
+    # read in Python, not by a string of JavaScript: the panel's Content-Security-Policy has no eval
+    count = lambda selector: int(page.locator(selector).inner_text().split()[0].replace(",", ""))  # noqa: E731
+    first = count("#live-count")
+    eventually(lambda: count("#live-count") > first, what="the live count growing")
     assert rest.call("GET", f"/api/runs/{run_id}")["status"] == "running"
     # the run card counts live, as the chart does
-    count = lambda selector: int(page.locator(selector).inner_text().split()[0].replace(",", ""))  # noqa: E731
     shown = count("#fact-episodes")
     assert shown >= first and count("#fact-env-steps") > 0
-    page.wait_for_function(
-        f"parseInt(document.querySelector('#fact-episodes').textContent.replace(/,/g, '')) > {shown}",
-        timeout=HANG_MS,
-    )
+    eventually(lambda: count("#fact-episodes") > shown, what="the run card's count growing")
     # smoothing: a rolling mean of 50 episodes by default, none at the slider's left end
     drawn = "(i) => document.querySelector('#curves').trainingChart.plot.data[i]"
     raw, smooth = page.evaluate(f"[({drawn})(1), ({drawn})(2)]")
@@ -229,6 +224,14 @@ def test_rig_page_fires_legs_by_button_and_key_and_space_latches_the_estop(page,
     time.sleep(1.0)
     assert rest.call("GET", "/api/rig")["fires"] == 6
     assert page.locator("#jog-step").input_value() == "12"  # the field took the key
+    before = rest.call("GET", "/api/rig")["spot_mm"]
+    page.locator("#jog-right").hover()
+    page.mouse.down()  # press and hold: the spot keeps moving right
+    eventually(lambda: rest.call("GET", "/api/rig")["spot_mm"][0] > before[0] + 0.3, what="a held move")
+    page.mouse.up()
+    expect(page.locator("#rig-message")).to_contain_text("Laser at")
+    eventually(lambda: rest.call("GET", "/api/rig")["commands"] == 0, what="the hold released")
+    assert rest.call("GET", "/api/rig")["spot_mm"][1] == pytest.approx(before[1], abs=0.05)
     page.locator("h2", has_text="Laser").click()
     page.keyboard.press("ArrowRight")  # a 12 mm jog: refused, in words, and nothing moves
     expect(page.locator("#rig-message")).to_contain_text("Not accepted: dx_mm")

@@ -128,6 +128,9 @@ def test_lcn_console_in_a_terminal(tmp_path):
         body_before = screen.body()
         screen.send("a")
         screen.wait_for("interlock: ARMED")
+        screen.send("l")  # hold to move: one press, no repeats, moves until the repeats would come
+        screen.wait_for("holding l: the spot moves until the key is let go")
+        screen.wait_for("hold released")
         screen.send("2")
         screen.wait_for("fire middle leg: hit middle")
         assert screen.body() != body_before  # the robot moved forward

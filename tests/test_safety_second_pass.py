@@ -338,3 +338,14 @@ def test_uploads_have_a_quota(tmp_path):
         refused = upload(60_000)
         assert refused.status_code == 422 and "quota of 1 MiB" in refused.json()["message"]
         assert len(list((tmp_path / "uploads").iterdir())) == 1  # nothing of the refused one kept
+
+
+def test_a_closed_loop_run_whose_end_was_never_recorded_can_be_cancelled_and_deleted(api):
+    """Before: a deploy whose registry write failed in its except stayed 'running' and could be
+    neither cancelled ("not running on this server") nor deleted."""
+    with api.app.state.factory.begin() as session:
+        stuck = repository.create_run(session, "deploy", "stuck", {"job": "deploy"}, status="running").id
+    cancelled = api.post(f"/api/runs/{stuck}/cancel")
+    assert cancelled.status_code == 202 and cancelled.json()["status"] == "cancelled", cancelled.text
+    assert api.get(f"/api/runs/{stuck}").json()["status"] == "cancelled"
+    assert api.delete(f"/api/runs/{stuck}").status_code in (200, 204)

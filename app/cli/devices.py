@@ -35,6 +35,9 @@ def add(commands: argparse._SubParsersAction) -> None:
     )
     console.add_argument("--duration", type=float, default=1.0, help="laser on-time per fire, s (default 1)")
     console.add_argument("--jog", type=float, default=0.5, help="jog step, mm (default 0.5)")
+    console.add_argument(
+        "--hold-speed", type=float, default=1.0, help="speed of a held move (i j k l), mm/s (default 1)"
+    )
     console.set_defaults(run=run_console)
 
 
@@ -75,4 +78,5 @@ def run_console(args: argparse.Namespace) -> int:
     url, token = dashboard_address(args.url)
     require_range("duration", args.duration, 0, 10, low_open=True)
     require_range("jog", args.jog, 0, 10, low_open=True)
-    return console(url, token, args.holder, args.duration, args.jog)
+    require_range("hold_speed", args.hold_speed, 0, 2, low_open=True)
+    return console(url, token, args.holder, args.duration, args.jog, args.hold_speed)

@@ -9,6 +9,7 @@ and ends it with every stop, e-stop and disarm.
 
 from __future__ import annotations
 
+import contextlib
 import threading
 from collections.abc import Sequence
 
@@ -132,7 +133,8 @@ def run_closed_loop(
             repository.finish_run(session, run_id, "cancelled" if stop.is_set() else "succeeded", exit_code=0)
     except Exception as error:  # the run records why; the laser is already off (ClosedLoop)
         rig.stop()
-        with factory.begin() as session:
+        # a registry that fails here too leaves the run "running": cancelling it then ends it
+        with contextlib.suppress(Exception), factory.begin() as session:
             repository.finish_run(session, run_id, "failed", error=f"{type(error).__name__}: {error}")
     finally:
         service.audit(holder, "deploy", {"run_id": run_id}, f"ended after {len(outcomes)} episodes")

@@ -122,9 +122,17 @@ class JobRunner:
                     f"run {run_id} is {run.status}; only queued or running runs can be cancelled"
                 )
             if run.kind in self._elsewhere:
-                if not self._elsewhere[run.kind](run_id):
-                    raise RunConflict(f"{run.kind} run {run_id} is not running on this server")
-                return "cancelling"
+                if self._elsewhere[run.kind](run_id):
+                    return "cancelling"
+                # nothing runs it here (its thread ended and could not record how, a registry
+                # write failing): it is ended now, so it can be deleted, never left "running"
+                repository.finish_run(
+                    session,
+                    run_id,
+                    "cancelled",
+                    error=f"{run.kind} run {run_id} was not running on this server",
+                )
+                return "cancelled"
             if run.kind == "sweep":
                 repository.finish_run(session, run_id, "cancelled")
                 children = repository.children_of(session, run_id)

@@ -88,11 +88,46 @@ export async function render(root) {
 
   const legButtons = [1, 2, 3].map((k) => el("button", { class: "fire", id: `fire-${k}`, onclick: (e) => { e.currentTarget.blur(); fire(k); } },
     `Fire ${legName(k)} `, el("span", { class: "kbd" }, String(k))));
+  // Press and hold a pad button (longer than HOLD_AFTER_MS): the spot moves until the button is
+  // released (or the area's edge, a stop, an e-stop); the server stops it by itself when the
+  // renewals stop coming (a closed tab). A short click is one jog step, as before.
+  const HOLD_AFTER_MS = 300;
+  const holdSpeed = el("input", { id: "hold-speed", type: "number", value: 1, min: 0.1, max: 2, step: 0.1 });
+  const held = { id: null, timer: null, renew: null, started: false };
+  const endHold = async () => {
+    clearTimeout(held.timer); clearInterval(held.renew);
+    const id = held.id; held.id = null; held.timer = held.renew = null;
+    if (!id) return;
+    try { await api("DELETE", `/api/rig/jog/hold/${id}`); } catch { /* it ended by itself */ }
+    try { const state = await get("/api/rig"); showState(state); info.show(`Laser at (${state.spot_mm.map((v) => v.toFixed(2)).join(", ")}) mm.`, "ok"); } catch { /* the poll shows it */ }
+  };
+  const startHold = (dx, dy) => {
+    held.started = false;
+    held.timer = setTimeout(async () => {
+      held.started = true;
+      try {
+        await takeLease();
+        const reply = await api("POST", "/api/rig/jog/hold", { dx, dy, speed_mm_s: Number(holdSpeed.value) }, { "X-Rig-Lease": lease.lease_id });
+        held.id = reply.hold_id;
+        info.show("Moving the spot while pressed…");
+        held.renew = setInterval(() => {
+          if (held.id) api("POST", `/api/rig/jog/hold/${held.id}`, {}).catch(() => endHold());
+        }, (reply.renew_within_s * 1000) / 3);
+      } catch (error) { info.error(error); }
+    }, HOLD_AFTER_MS);
+  };
+  const padButton = (id, title, dx, dy, label) => el("button", {
+    id, title,
+    onpointerdown: () => startHold(dx, dy),
+    onpointerup: endHold, onpointerleave: endHold, onpointercancel: endHold,
+    onclick: () => { if (held.started) { held.started = false; return; } clearTimeout(held.timer); jog(dx, dy); },
+  }, label);
+  window.addEventListener("blur", endHold);
   const pad = el("div", { class: "jog-pad" },
-    el("span"), el("button", { id: "jog-up", title: "Arrow up", onclick: () => jog(0, 1) }, "↑"), el("span"),
-    el("button", { id: "jog-left", title: "Arrow left", onclick: () => jog(-1, 0) }, "←"),
-    el("button", { id: "jog-down", title: "Arrow down", onclick: () => jog(0, -1) }, "↓"),
-    el("button", { id: "jog-right", title: "Arrow right", onclick: () => jog(1, 0) }, "→"));
+    el("span"), padButton("jog-up", "Arrow up (hold to keep moving)", 0, 1, "↑"), el("span"),
+    padButton("jog-left", "Arrow left (hold to keep moving)", -1, 0, "←"),
+    padButton("jog-down", "Arrow down (hold to keep moving)", 0, -1, "↓"),
+    padButton("jog-right", "Arrow right (hold to keep moving)", 1, 0, "→"));
   const gotoX = el("input", { type: "number", id: "goto-x", min: 0, max: 100, step: 0.1, value: 45 });
   const gotoY = el("input", { type: "number", id: "goto-y", min: 0, max: 100, step: 0.1, value: 35 });
   const loopSource = el("select", { id: "loop-source" }, ["greedy", "edge", "random", "oracle"].map((b) => el("option", { value: `baseline:${b}` }, b)));
@@ -126,7 +161,7 @@ export async function render(root) {
       el("div", { class: "card" }, el("h2", {}, "Fire a leg (set_k)"),
         el("div", { class: "legs" }, legButtons), el("label", { class: "inline" }, "On-time (s)", onTime),
         el("h2", {}, "Laser"),
-        el("div", { class: "jog" }, pad, el("label", {}, "Jog step (mm)", jogStep)),
+        el("div", { class: "jog" }, pad, el("label", {}, "Jog step (mm)", jogStep), el("label", {}, "Held speed (mm/s)", holdSpeed)),
         el("div", { class: "toolbar" }, el("label", {}, "x (mm)", gotoX), el("label", {}, "y (mm)", gotoY),
           el("button", { id: "goto", onclick: () => command("goto", { x_mm: Number(gotoX.value), y_mm: Number(gotoY.value) }, aimed) }, "Aim here")),
         el("div", { class: "toolbar" },
