@@ -143,6 +143,7 @@ def wait(predicate, timeout: float, what: str) -> None:
 
 
 def estop_trials(api: httpx.Client, devices: Devices, trials: int) -> list[float]:
+    take_lease(api)  # a phase before may have outlasted the lease (a 512 MiB upload takes minutes)
     latencies = []
     for _ in range(trials):
         api.post("/api/rig/reset")
