@@ -326,8 +326,6 @@ class Rig:
         self._await_stops(stopping)
         return RigStatus.completed("estop")
 
-    can_reset_robot = False  # only the twin can put its robot back by itself
-
     def reset_robot(self, seed: int | None = None, target_mm: tuple[float, float] | None = None) -> RobotPose:
         """Put the robot back at its start pose (a new episode): the twin's alone."""
         raise RigRefused("only the simulated rig has a robot to put back")

@@ -176,8 +176,6 @@ class SimulatedRig(Rig):
                     self._event(f"robot: {self.outcome}")
         return LEG_NAMES[from_thesis_k(k)]
 
-    can_reset_robot = True
-
     def begin_episode(self, seed: int, target_mm: tuple[float, float] | None) -> bool:
         """The twin puts its robot back at the stage's start pose for each episode."""
         self.reset_robot(seed, target_mm=target_mm)

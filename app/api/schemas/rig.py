@@ -92,12 +92,7 @@ class FireRequest(RigCommand):
     leg: Literal[1, 2, 3]
     duration_s: float = Field(1.0, gt=0, le=10, description="Laser on-time in s (the watchdog ends it).")
 
-    @field_validator("leg", mode="before")
-    @classmethod
-    def _an_integer(cls, leg: Any) -> Any:
-        if type(leg) is not int:  # true == 1 and 2.0 == 2 to a Literal; neither is a leg number
-            raise ValueError(f"must be the integer 1, 2 or 3; got {leg!r}")
-        return leg
+    _integer = field_validator("leg", mode="before")(classmethod(lambda cls, v: an_integer(v)))
 
 
 class SteeringCalibrationRequest(RigCommand):
