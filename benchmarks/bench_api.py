@@ -33,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.smoke import parse_args
+
 REPO = Path(__file__).resolve().parent.parent
 TOKEN = "bench-token-0123456789abcdef"
 
@@ -119,7 +121,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--clients", type=int, default=32)
     parser.add_argument("--seconds", type=float, default=10.0)
-    args = parser.parse_args()
+    parser.add_argument(
+        "--reference-episodes", type=int, default=300, help="episodes of the run the clients read"
+    )
+    args = parse_args(parser, clients=4, seconds=0.5, reference_episodes=20)
 
     port = free_port()
     data = Path(tempfile.mkdtemp(prefix="lcn-bench-api-"))
@@ -135,7 +140,10 @@ def main() -> None:
         wait_for(lambda: _health(port), 60, "the server did not start")
         # a finished run with a realistic number of episodes to read
         read_id = call(
-            port, "POST", "/api/runs", {"preset": "thesis", "stage": 1, "episodes": 300, "eval_every": 10**6}
+            port,
+            "POST",
+            "/api/runs",
+            {"preset": "thesis", "stage": 1, "episodes": args.reference_episodes, "eval_every": 10**6},
         )["id"]
         wait_for(
             lambda: run_status(port, read_id)["status"] == "succeeded",

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.smoke import parse_args
 from lcn_core.vision.bending import AngleSeries, analyse, measure_angles, read_frames
 from lcn_core.vision.strip_model import fit_model
 from lcn_core.vision.synthetic_strips import (
@@ -129,7 +130,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--seeds", type=int, default=20, help="synthetic curves per hidden strip")
-    args = parser.parse_args()
+    args = parse_args(parser, frames=20, seeds=1)
     report: dict = {"sweeps": {}}
     with tempfile.TemporaryDirectory() as folder:
         for sigma in (0.0, 6.0, 18.0):

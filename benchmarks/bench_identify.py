@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.smoke import parse_args
 from lcn_core.identification.fires import Fire
 from lcn_core.identification.fit import identify
 from lcn_core.sim.motion import COMPONENTS, LEGS, MotionModel, normal_model
@@ -164,7 +165,7 @@ def main() -> None:
     parser.add_argument("--fires", type=int, default=300)
     parser.add_argument("--episodes", type=int, default=50_000, help="evaluation episodes per controller")
     parser.add_argument("--skip-training", action="store_true", help="the interval coverage only")
-    args = parser.parse_args()
+    args = parse_args(parser, seeds=1, fires=100, episodes=200, skip_training=True)
     shares, logliks, seconds = {}, {}, []
     print(f"{'truth':<22} {'intervals':>9} {'hold truth':>10} {'held-out loglik: fit':>21} {'thesis':>8}")
     for name, truth in TRUTHS.items():

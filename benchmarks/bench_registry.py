@@ -19,6 +19,7 @@ from app.config import Settings
 from app.db import repository
 from app.db.recorder import RegistryRecorder
 from app.db.session import open_registry
+from benchmarks.smoke import parse_args
 from lcn_core.rl import PRESETS, StopCriteria, Trainer
 from lcn_core.sim import make_config
 
@@ -44,7 +45,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=200_000)
     parser.add_argument("--repeats", type=int, default=3)
-    args = parser.parse_args()
+    args = parse_args(parser, steps=2_000, repeats=1)
     without, with_registry = [], []
     for i in range(args.repeats):
         without.append(train_once(args.steps, None))

@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 
+from benchmarks.smoke import parse_args
 from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model
 from lcn_core.rig.apt.emulator_transports import Kdc101TcpServer
 from lcn_core.rig.apt.kdc101 import PACE_S, Kdc101
@@ -70,7 +71,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--fires", type=int, default=60)
     parser.add_argument("--seconds", type=float, default=5.0)
-    args = parser.parse_args()
+    args = parse_args(parser, fires=3, seconds=0.5)
 
     measured, physical = fire_latencies(args.fires)
     p50, p99 = float(np.percentile(measured, 50)), float(np.percentile(measured, 99))

@@ -42,6 +42,7 @@ from pathlib import Path
 import httpx
 import numpy as np
 
+from benchmarks.smoke import parse_args
 from lcn_core.rig.apt.codec import MsgId
 from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model
 from lcn_core.rig.apt.emulator_transports import Kdc101TcpServer
@@ -354,10 +355,7 @@ def main() -> None:
     parser.add_argument("--upload-mib", type=int, default=512)
     parser.add_argument("--json-mib", type=int, default=19, help="the large JSON body of the body load")
     parser.add_argument("--frame-side", type=int, default=8000, help="the big video's frame, pixels")
-    parser.add_argument("--smoke", action="store_true", help="every phase, a few trials, small loads")
-    args = parser.parse_args()
-    if args.smoke:
-        args.trials, args.upload_mib, args.json_mib, args.frame_side = 5, 8, 2, 1000
+    args = parse_args(parser, trials=5, upload_mib=8, json_mib=2, frame_side=1000)
     results: dict[str, object] = {}
     with tempfile.TemporaryDirectory() as folder:
         root = Path(folder)

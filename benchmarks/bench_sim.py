@@ -19,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 
 import lcn_core  # noqa: F401  (registers LCNSwimmer-v0)
+from benchmarks.smoke import parse_args
 
 
 def best_rate(run, repeats: int) -> float:
@@ -93,7 +94,7 @@ def main() -> None:
     parser.add_argument("--num-envs", type=int, default=65_536)
     parser.add_argument("--batch-steps", type=int, default=40)
     parser.add_argument("--repeats", type=int, default=3)
-    args = parser.parse_args()
+    args = parse_args(parser, single_steps=2_000, num_envs=1_024, batch_steps=5, repeats=1)
 
     baseline = python_baseline(args.single_steps, args.repeats)
     rows = []

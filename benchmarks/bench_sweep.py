@@ -27,6 +27,7 @@ from app.db.session import open_registry
 from app.db.statuses import FINISHED_STATUSES
 from app.jobs.runner import JobRunner
 from app.jobs.sweep import summarise, table
+from benchmarks.smoke import parse_args
 
 
 def sweep_spec(runs: int, episodes: int) -> dict:
@@ -67,7 +68,7 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=8)
     parser.add_argument("--episodes", type=int, default=60, help="training episodes per run (20 steps each)")
     parser.add_argument("--cpus", type=int, default=os.cpu_count() or 2, help="CPUs of the Ray instance")
-    args = parser.parse_args()
+    args = parse_args(parser, runs=2, episodes=5, cpus=1)
     spec = sweep_spec(args.runs, args.episodes)
     cores = os.cpu_count()
     print(f"sweep: {args.runs} runs x {args.episodes} episodes (stage 4, thesis preset), {cores} cores")

@@ -22,7 +22,8 @@ import time
 
 import numpy as np
 
-from lcn_core.rl import CURRICULA, PRESETS, evaluate, record_trajectory
+from benchmarks.smoke import parse_args, shrunk
+from lcn_core.rl import CURRICULA, PRESETS, CurriculumSpec, evaluate, record_trajectory
 from lcn_core.rl.curriculum import make_trainer, run_curriculum
 from lcn_core.sim import SwimmerVectorEnv
 
@@ -53,8 +54,7 @@ def case(policy, target, max_steps, stage) -> dict:
     }
 
 
-def run_seed(seed: int) -> dict:
-    spec = CURRICULA["thesis"]
+def run_seed(seed: int, spec: CurriculumSpec, eval_episodes: int) -> dict:
     trainer = make_trainer(PRESETS["thesis"], spec, seed=seed)
     rows = []
     started = time.perf_counter()
@@ -62,7 +62,9 @@ def run_seed(seed: int) -> dict:
     def stage_done(index, stage, outcome):
         policy = trainer.policy()
         history = outcome.result.history
-        evaluation = evaluate(policy, config=trainer.env_config, episodes=10_000, max_steps=20, seed=99)[20]
+        evaluation = evaluate(
+            policy, config=trainer.env_config, episodes=eval_episodes, max_steps=20, seed=99
+        )[20]
         row = {
             "stage": stage.stage,
             "episodes": outcome.result.episodes,
@@ -95,13 +97,20 @@ def run_seed(seed: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    args = parser.parse_args()
+    parser.add_argument(
+        "--stage-episodes", type=int, default=None, help="every stage's budget (default the thesis's)"
+    )
+    parser.add_argument("--eval-episodes", type=int, default=10_000)
+    args = parse_args(parser, seeds=[0], stage_episodes=3, eval_episodes=100)
+    spec = CURRICULA["thesis"]
+    if args.stage_episodes is not None:
+        spec = shrunk(spec, episodes=args.stage_episodes)
     print(
         "thesis (6.3-6.4): stage 1 reached (150, 400) in 8 steps with return 130; "
         "all stages reached their targets"
     )
-    results = [run_seed(seed) for seed in args.seeds]
-    print("\nsummary: eval success@20 on each stage's own environment (10,000 episodes)")
+    results = [run_seed(seed, spec, args.eval_episodes) for seed in args.seeds]
+    print(f"\nsummary: eval success@20 on each stage's own environment ({args.eval_episodes:,} episodes)")
     print("seed " + " ".join(f"{'stage ' + str(s):>9}" for s in (1, 2, 3, 4)) + "   collapsed")
     for r in results:
         cells = " ".join(f"{row['eval_success@20']:>9.1%}" for row in r["stages"])

@@ -25,6 +25,7 @@ import numpy as np
 import torch
 
 import lcn_core  # noqa: F401  (registers LCNSwimmer-v0)
+from benchmarks.smoke import parse_args, shrunk
 from lcn_core.rl import CURRICULA, PRESETS, GreedyTurnPolicy, Oracle, OracleSpec, evaluate, load_policy
 from lcn_core.rl.evaluation import format_results
 from lcn_core.rl.training_run import run_training
@@ -63,11 +64,17 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=100_000)
     parser.add_argument("--sb3-steps", type=int, default=100_000)
     parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args()
+    parser.add_argument(
+        "--fast-steps", type=int, default=None, help="the fast curriculum's budget (default its own)"
+    )
+    args = parse_args(parser, episodes=200, sb3_steps=200, fast_steps=500)
     eval_seed = 7
+    curriculum = (
+        CURRICULA["fast"] if args.fast_steps is None else shrunk(CURRICULA["fast"], env_steps=args.fast_steps)
+    )
 
     with tempfile.TemporaryDirectory() as out:
-        summary = run_training(PRESETS["fast"], CURRICULA["fast"], out, seed=args.seed, progress=False)
+        summary = run_training(PRESETS["fast"], curriculum, out, seed=args.seed, progress=False)
         fast_best = load_policy(f"{out}/policy_best.pt")
         fast_final = load_policy(f"{out}/policy_final.pt")
     fast_steps = sum(s["env_steps"] for s in summary.stages)

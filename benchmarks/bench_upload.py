@@ -18,7 +18,6 @@ import argparse
 import asyncio
 import json
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -26,9 +25,8 @@ from pathlib import Path
 import httpx
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
 from app.upload_inspector import UploadInspector
+from benchmarks.smoke import parse_args
 from lcn_core.vision.synthetic_strips import StripGeometry, render_strip, write_video
 from tests.serving import lcn_serve
 
@@ -83,10 +81,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--uploads", type=int, default=10)
     parser.add_argument("--baseline-repeats", type=int, default=3)
-    parser.add_argument("--smoke", action="store_true", help="two uploads, one baseline: seconds")
-    args = parser.parse_args()
-    if args.smoke:
-        args.uploads, args.baseline_repeats = 2, 1
+    args = parse_args(parser, uploads=2, baseline_repeats=1)
     with tempfile.TemporaryDirectory() as folder:
         video_path = strip_video(Path(folder))
         video = video_path.read_bytes()

@@ -32,6 +32,7 @@ import time
 import cv2
 import numpy as np
 
+from benchmarks.smoke import parse_args
 from lcn_core.rig.closed_loop import ClosedLoop
 from lcn_core.rig.twin import SimulatedRig
 from lcn_core.rl.policies import resolve_policy
@@ -193,7 +194,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--episodes", type=int, default=20)
-    args = parser.parse_args()
+    args = parse_args(parser, frames=20, episodes=2)
 
     track, full, baseline = tracking(args.frames)
     print(f"tracking mode:      p50 {track['p50']:6.2f} ms  p99 {track['p99']:6.2f} ms")
