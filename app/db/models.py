@@ -108,6 +108,7 @@ class EpisodeMetric(Base):
     env_steps: Mapped[int] = mapped_column(BigInteger)
     wall_time: Mapped[float] = mapped_column(Float)
     saved: Mapped[bool] = mapped_column(Boolean, default=False)
+    loss: Mapped[float | None] = mapped_column(Float, nullable=True)
 
 
 class Artifact(Base):

@@ -19,8 +19,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import optimize, stats
 
+from lcn_core.confidence import LIKELIHOOD_RATIO_95
 from lcn_core.identification.fires import Fire, decompose
 from lcn_core.identification.likelihood import smoothed_logpdf
 from lcn_core.sim.motion import (
@@ -33,7 +33,6 @@ from lcn_core.sim.motion import (
 )
 
 MIN_FIRES = 10  # per leg: fewer and its parameters are reported as not determined
-LIKELIHOOD_RATIO_95 = float(stats.chi2.ppf(0.95, 1))  # 3.84
 HELD_OUT_EVERY = 5  # every fifth fire is kept out of the fit and scores the models
 RESOLUTION = {"pre_turn_deg": 1.0, "advance": 0.5, "post_turn_deg": 1.0}  # a measurement's error (sd)
 
@@ -110,6 +109,8 @@ def mean_interval(values: np.ndarray) -> tuple[float, float]:
 
 def sd_interval(values: np.ndarray) -> tuple[float, float]:
     """All sds with n (r − 1 − ln r) <= 3.84, r = σ̂² / σ² (the mean at its fit)."""
+    from scipy import optimize  # SciPy for the fit, not for the dashboard that imports this module
+
     n, fitted = len(values), float(values.std())
     if fitted == 0.0:
         return 0.0, 0.0
@@ -127,6 +128,8 @@ def sd_interval(values: np.ndarray) -> tuple[float, float]:
 
 def _trend(values: np.ndarray, drive: np.ndarray, name: str) -> dict[str, dict[str, Any]]:
     """How the part grows with the on-time or the power, where they vary: slope with its 95 % interval."""
+    from scipy import stats
+
     known = np.isfinite(drive) & np.isfinite(values)
     if len(np.unique(drive[known])) < 2 or known.sum() < 3:
         return {}

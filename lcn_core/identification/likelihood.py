@@ -7,7 +7,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import stats
 
 from lcn_core.sim.motion import Distribution
 
@@ -17,6 +16,8 @@ SMOOTHING_GRID = 401  # quadrature points for a smoothed triangular density
 def smoothed_logpdf(distribution: Distribution, x: np.ndarray, resolution: float) -> np.ndarray:
     """Log density of a measurement ``x`` of a value drawn from ``distribution`` and taken with
     normal error of sd ``resolution``."""
+    from scipy import stats  # for the fit; the dashboard imports this module without it
+
     x = np.asarray(x, dtype=np.float64)
     kind, a, b = distribution.kind, distribution.a, distribution.b
     if kind in ("normal", "point"):

@@ -15,10 +15,10 @@ from typing import Any
 
 import numpy as np
 
+from lcn_core.confidence import Z_95
 from lcn_core.errors import ConfigError
 from lcn_core.sim.motion import COMPONENTS, LEGS, Distribution, LegMotion, MotionEnsemble, MotionModel
 
-Z_95 = 1.959963984540054
 MAX_MODEL_SAMPLES = 256  # an ensemble's plan holds 3 values per variant and part
 
 

@@ -42,7 +42,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 from lcn_core.errors import ConfigError, require_choice, require_int, require_range
-from lcn_core.rl.networks import NetworkSpec
+from lcn_core.rl.network_spec import NetworkSpec
 
 EPSILON_SCHEDULES = ("multiplicative", "linear")
 TARGET_UPDATES = ("periodic", "soft")

@@ -21,12 +21,15 @@ preset      stages
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from lcn_core.errors import ConfigError, require_choice, require_int
-from lcn_core.rl.trainer import Callback, StopCriteria, Trainer, TrainResult
+from lcn_core.rl.stop_criteria import StopCriteria
 from lcn_core.sim.config import SwimmerConfig, make_config
 from lcn_core.sim.motion import MotionEnsemble, MotionModel
+
+if TYPE_CHECKING:  # the trainer (torch) only where a curriculum is trained
+    from lcn_core.rl.trainer import Trainer, TrainResult
 
 
 @dataclass(frozen=True)
@@ -141,6 +144,8 @@ def with_motion(spec: CurriculumSpec, motion: MotionModel | MotionEnsemble) -> C
 
 def make_trainer(config: Any, spec: CurriculumSpec, seed: int = 0, **kwargs: Any) -> Trainer:
     """A trainer set up for the first stage of ``spec``."""
+    from lcn_core.rl.trainer import Trainer
+
     first = spec.stages[0]
     return Trainer(config, first.env_config(), seed=seed, max_episode_steps=first.max_episode_steps, **kwargs)
 
@@ -178,7 +183,6 @@ def run_curriculum(
 
 __all__ = [
     "CURRICULA",
-    "Callback",
     "CurriculumSpec",
     "CurriculumStage",
     "StageOutcome",

@@ -12,7 +12,6 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-from scipy.stats import binomtest
 
 from lcn_core.budgets import EVAL_EPISODES
 from lcn_core.errors import require_int
@@ -29,6 +28,8 @@ def wilson_interval(successes: int, n: int) -> tuple[float, float]:
     from scipy's ``binomtest``; (0, 1) when there is nothing to count."""
     if n == 0:
         return 0.0, 1.0
+    from scipy.stats import binomtest  # seconds to import: only where an interval is counted
+
     interval = binomtest(successes, n).proportion_ci(confidence_level=0.95, method="wilson")
     return float(interval.low), float(interval.high)
 

@@ -8,34 +8,11 @@ the module, so a saved policy carries it.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
-
 import torch
 from torch import nn
 
-from lcn_core.errors import ConfigError, require_choice, require_int
+from lcn_core.rl.network_spec import NetworkSpec
 from lcn_core.sim.params import DEFAULT_PARAMS
-
-NETWORK_KINDS = ("thesis", "mlp")
-
-
-@dataclass(frozen=True)
-class NetworkSpec:
-    """Which Q-network, its hidden sizes (``"mlp"`` only) and whether inputs are scaled."""
-
-    kind: str = "mlp"
-    hidden: tuple[int, ...] = (64, 64)
-    normalize_obs: bool = True
-
-    def __post_init__(self) -> None:
-        require_choice("network", self.kind, NETWORK_KINDS)
-        if self.kind == "mlp" and len(self.hidden) == 0:
-            raise ConfigError("hidden", "must list at least one layer size")
-        for i, size in enumerate(self.hidden):
-            require_int(f"hidden[{i}]", size, low=1, high=4096)
-
-    def to_dict(self) -> dict:
-        return asdict(self)
 
 
 class ObservationScaling(nn.Module):

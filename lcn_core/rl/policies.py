@@ -15,7 +15,8 @@ import torch
 
 from lcn_core.errors import ConfigError, require_range
 from lcn_core.rl.acting import Policy
-from lcn_core.rl.networks import NetworkSpec, build_q_network
+from lcn_core.rl.network_spec import NetworkSpec
+from lcn_core.rl.networks import build_q_network
 from lcn_core.rl.safe_load import load_trusted_structure
 from lcn_core.sim.motion import MotionModel
 

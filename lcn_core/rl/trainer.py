@@ -14,6 +14,7 @@ and training M more gives the same weights as N + M at once (same seed, CPU).
 
 from __future__ import annotations
 
+import math
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -23,12 +24,13 @@ from typing import Any
 import numpy as np
 import torch
 
-from lcn_core.errors import ConfigError, require_int, require_range
+from lcn_core.errors import ConfigError, require_int
 from lcn_core.rl.agent import DQNAgent
 from lcn_core.rl.config import DQNConfig
 from lcn_core.rl.networks import build_q_network
 from lcn_core.rl.policies import QPolicy, save_policy
 from lcn_core.rl.safe_load import load_trusted_structure
+from lcn_core.rl.stop_criteria import StopCriteria
 from lcn_core.sim import dynamics
 from lcn_core.sim.config import SwimmerConfig
 from lcn_core.sim.vector_env import SwimmerVectorEnv
@@ -53,42 +55,10 @@ class EpisodeRecord:
     env_steps: int
     wall_time: float
     saved: bool = False
+    loss: float | None = None  # the last gradient step's, None before learning starts
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)  # flat fields: a plain copy, much cheaper than asdict()
-
-
-@dataclass(frozen=True)
-class StopCriteria:
-    """When a training run (or one curriculum stage) ends; budgets count within the stage.
-
-    As Program 3: save a policy whenever an episode's return reaches ``save_return_threshold``,
-    and stop when the average return of the last ``average_window`` episodes reaches
-    ``stop_average_return``. With several envs, episodes that end in the same step as the
-    budget are all recorded, so ``max_episodes`` may be passed by fewer than ``num_envs``.
-    """
-
-    max_episodes: int | None = None
-    max_env_steps: int | None = None
-    max_wall_time: float | None = None
-    stop_average_return: float | None = None
-    average_window: int = 5
-    save_return_threshold: float | None = 100.0
-
-    def __post_init__(self) -> None:
-        if self.max_episodes is not None:
-            require_int("max_episodes", self.max_episodes, low=1)
-        if self.max_env_steps is not None:
-            require_int("max_env_steps", self.max_env_steps, low=1)
-        if self.max_wall_time is not None:
-            require_range("max_wall_time", self.max_wall_time, 0.0, None, low_open=True)
-        if self.stop_average_return is not None:
-            require_range("stop_average_return", self.stop_average_return)
-        require_int("average_window", self.average_window, low=1)
-        if self.save_return_threshold is not None:
-            require_range("save_return_threshold", self.save_return_threshold)
-        if self.max_episodes is None and self.max_env_steps is None and self.max_wall_time is None:
-            raise ConfigError("budget", "give at least one of max_episodes, max_env_steps, max_wall_time")
 
 
 class Callback:
@@ -253,6 +223,7 @@ class Trainer:
             env_steps=self.agent.env_steps,
             wall_time=self.wall_time,
             saved=saved,
+            loss=self.agent.last_loss if math.isfinite(self.agent.last_loss) else None,
         )
         self.history.append(record)
         self.stage_episodes += 1

@@ -3,7 +3,8 @@
 The folder receives ``checkpoint.pt`` (after every stage, and when interrupted),
 ``policy_final.pt``, ``policy_best.pt`` (best periodic evaluation of the last stage),
 ``policy_saved.pt`` (the latest episode whose return reached the save threshold, Program 3's
-criterion), ``history.csv`` (one row per episode) and ``summary.json``.
+criterion), ``history.csv`` (one row per episode), ``summary.json`` and ``tensorboard/`` (the curves as
+TensorBoard event files: :mod:`lcn_core.rl.tensorboard`).
 """
 
 from __future__ import annotations
@@ -18,10 +19,12 @@ from pathlib import Path
 from typing import Any
 
 from lcn_core.budgets import CHECKPOINT_EVERY
-from lcn_core.rl.callbacks import PeriodicCheckpoint, PeriodicEvaluation, ProgressBar, StopRequest
+from lcn_core.rl.callbacks import EvalPoint, PeriodicCheckpoint, PeriodicEvaluation, ProgressBar, StopRequest
 from lcn_core.rl.config import DQNConfig
 from lcn_core.rl.curriculum import CurriculumSpec, StageOutcome, make_trainer, run_curriculum
 from lcn_core.rl.evaluation import evaluate, record_trajectory
+from lcn_core.rl.tensorboard import FOLDER as TENSORBOARD_FOLDER
+from lcn_core.rl.tensorboard import TensorBoardLog
 from lcn_core.rl.trainer import Callback, Trainer
 
 THESIS_EVALUATION_TARGET = (250.0, 450.0)
@@ -63,6 +66,17 @@ class RunSummary:
             )
         lines.append(f"wall time {self.wall_time:.1f} s; files in {self.out_dir}")
         return "\n".join(lines)
+
+
+def evaluation_row(point: EvalPoint) -> dict[str, Any]:
+    """A periodic evaluation as summary.json keeps it (``lcn export`` reads it back)."""
+    result = point.result
+    return {
+        "env_steps": point.env_steps,
+        "episodes": point.episodes,
+        "success_rate": result.success_rate,
+        "mean_return": result.mean_return,
+    }
 
 
 def _stage_row(outcome: StageOutcome, stage: int) -> dict[str, Any]:
@@ -112,7 +126,8 @@ def run_training(
     out.mkdir(parents=True, exist_ok=True)
     evaluation = PeriodicEvaluation(every_env_steps=eval_every, episodes=eval_episodes, out_dir=out)
     stop = stop or StopRequest()
-    callbacks: list[Callback] = [evaluation, stop, *(extra_callbacks or [])]
+    scalars = TensorBoardLog(out / TENSORBOARD_FOLDER, evaluation)
+    callbacks: list[Callback] = [evaluation, stop, scalars, *(extra_callbacks or [])]
     if checkpoint_every is not None:
         callbacks.append(PeriodicCheckpoint(out / "checkpoint.pt", checkpoint_every))
     if progress:
@@ -137,6 +152,7 @@ def run_training(
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+        scalars.close()
     summary.interrupted = stop.requested
     summary.wall_time = time.perf_counter() - started
     trainer.save_policy(out / "policy_final.pt")
@@ -165,6 +181,7 @@ def run_training(
                 "stages": summary.stages,
                 "final_eval": summary.final_eval,
                 "best_eval": summary.best_eval,
+                "evaluations": [evaluation_row(point) for point in evaluation.points],
                 "wall_time": summary.wall_time,
                 "interrupted": summary.interrupted,
                 "config": config.to_dict(),

@@ -32,11 +32,10 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from scipy import optimize, stats
 
+from lcn_core.confidence import LIKELIHOOD_RATIO_95
 from lcn_core.errors import ConfigError
 
-LIKELIHOOD_RATIO_95 = float(stats.chi2.ppf(0.95, 1))
 MIN_FRAMES = 12
 PRE_LIGHT_FRAMES = 3  # the baseline's median needs at least these
 
@@ -169,6 +168,8 @@ class _Problem:
 
 def _solve(problem: _Problem, start: np.ndarray, fixed: dict[int, float] | None = None):
     """Least squares over the free entries (``fixed``: index -> value held); (vector, RSS)."""
+    from scipy import optimize  # imported by the fit, not by the dashboard that draws a curve
+
     fixed = fixed or {}
     free = [i for i in range(len(start)) if i not in fixed]
 
@@ -195,6 +196,8 @@ def _profile_interval(
     problem: _Problem, best: np.ndarray, rss: float, index: int
 ) -> tuple[float | None, float | None]:
     """The 95 % profile-likelihood interval of parameter ``index`` (None where it reaches a bound)."""
+    from scipy import optimize
+
     n = len(problem.t)
     excess_at: dict[float, float] = {}
 

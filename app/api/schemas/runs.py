@@ -85,6 +85,9 @@ class EpisodeOut(BaseModel):
     average_return: float | None
     q0: float | None
     epsilon: float | None
+    loss: float | None = Field(
+        None, description="The TD loss of the last gradient step; null before learning."
+    )
     env_steps: int
     wall_time: float | None
 

@@ -73,7 +73,7 @@ def last_episode(session: Session, run_id: int) -> EpisodeMetric | None:
     ).first()
 
 
-EPISODE_AVERAGES = ("episode_return", "length", "average_return", "q0", "epsilon")
+EPISODE_AVERAGES = ("episode_return", "length", "average_return", "q0", "epsilon", "loss")
 
 
 EPISODE_FIELDS = (
@@ -85,6 +85,7 @@ EPISODE_FIELDS = (
     "average_return",
     "q0",
     "epsilon",
+    "loss",
     "env_steps",
     "wall_time",
 )
