@@ -35,7 +35,8 @@ from app.config import Settings
 from app.db import repository
 from app.db.session import open_registry
 from app.jobs.runner import JobRunner
-from app.rig_service import RigService, open_rig
+from app.rig_factory import open_rig
+from app.rig_service import RigService
 from app.upload_inspector import UploadInspector
 from app.viz import proxy
 from lcn_core.errors import ConfigError

@@ -328,12 +328,13 @@ def test_an_analysis_never_reads_a_file_outside_the_data_directory(tmp_path):
     from app.db import repository
     from app.db.session import open_registry
     from app.jobs.specs import from_registry
-    from app.jobs.worker import run_analysis
+    from app.jobs.worker import WorkerJob, run_analysis
 
     data = tmp_path / "data"
     outside = tmp_path / "secret.csv"
     outside.write_text("time_s,angle_deg\n0,1\n")
-    _, factory = open_registry(Settings(data_dir=data))
+    settings = Settings(data_dir=data)
+    _, factory = open_registry(settings)
     job = {
         "job": "analysis",
         "source": "../secret.csv",
@@ -344,7 +345,7 @@ def test_an_analysis_never_reads_a_file_outside_the_data_directory(tmp_path):
     with factory.begin() as session:
         run_id = repository.create_run(session, "analysis", "planted", job, status="running").id
     assert (
-        run_analysis(factory, run_id, from_registry(job), data / "runs" / "x", data, SimpleNamespace()) == 1
+        run_analysis(WorkerJob(factory, run_id, settings, None, SimpleNamespace()), from_registry(job)) == 1
     )
     with factory.begin() as session:
         run = repository.get_run(session, run_id)

@@ -10,7 +10,7 @@ import time
 import pytest
 
 from lcn_core.rig.apt import codec
-from lcn_core.rig.apt.codec import CHANNEL, Frame, FrameReader, MsgId, Status
+from lcn_core.rig.apt.codec import CHANNEL, Frame, FrameReader, MsgId, StatusBits
 from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model
 from lcn_core.rig.apt.emulator_transports import Kdc101TcpServer
 from lcn_core.rig.apt.units import AxisScale
@@ -96,7 +96,7 @@ def test_a_cube_powers_up_enabled_and_homes_without_being_enabled_first(cube):
     state = host.ask(MsgId.MOD_REQ_CHANENABLESTATE, MsgId.MOD_GET_CHANENABLESTATE)
     assert state.param2 == 0x01
     status = codec.DcStatus.unpack(host.ask(MsgId.MOT_REQ_DCSTATUSUPDATE, MsgId.MOT_GET_DCSTATUSUPDATE).data)
-    assert status.bits & Status.ENABLED and not status.bits & Status.HOMED
+    assert status.bits & StatusBits.ENABLED and not status.bits & StatusBits.HOMED
     host.send(codec.short(MsgId.MOT_MOVE_HOME, CHANNEL))
     clock.now += 60
     host.expect(MsgId.MOT_MOVE_HOMED)
@@ -132,7 +132,7 @@ def test_the_kcube_lock_and_the_other_status_messages(cube):
     _, position, encoder, bits = struct.unpack(
         "<HiiI", host.ask(MsgId.MOT_REQ_STATUSUPDATE, MsgId.MOT_GET_STATUSUPDATE).data
     )
-    assert position == encoder == SCALE.counts(3.0) and bits & Status.ENABLED
+    assert position == encoder == SCALE.counts(3.0) and bits & StatusBits.ENABLED
     assert codec.unpack_channel_and_int(host.ask(MsgId.MOT_REQ_ENCCOUNTER, MsgId.MOT_GET_ENCCOUNTER).data)[
         1
     ] == (SCALE.counts(3.0))
@@ -156,7 +156,7 @@ def test_move_velocity_runs_until_a_stop_or_a_limit(cube):
     host.send(codec.short(MsgId.MOT_MOVE_VELOCITY, CHANNEL, 1))  # forward
     clock.now += 1.0
     moving = codec.DcStatus.unpack(host.ask(MsgId.MOT_REQ_DCSTATUSUPDATE, MsgId.MOT_GET_DCSTATUSUPDATE).data)
-    assert moving.bits & Status.MOVING_FWD and SCALE.mm(moving.position) > 3.2
+    assert moving.bits & StatusBits.MOVING_FWD and SCALE.mm(moving.position) > 3.2
     host.send(codec.short(MsgId.MOT_MOVE_STOP, CHANNEL, 1))
     stopped = position_mm(host.expect(MsgId.MOT_MOVE_STOPPED))
     clock.now += 5.0
@@ -165,7 +165,7 @@ def test_move_velocity_runs_until_a_stop_or_a_limit(cube):
     host.send(codec.short(MsgId.MOT_MOVE_VELOCITY, CHANNEL, 2))  # reverse, and nobody stops it
     clock.now += 60
     at_limit = codec.DcStatus.unpack(host.expect(MsgId.MOT_MOVE_STOPPED).data)
-    assert SCALE.mm(at_limit.position) == pytest.approx(0.0) and at_limit.bits & Status.REV_HW_LIMIT
+    assert SCALE.mm(at_limit.position) == pytest.approx(0.0) and at_limit.bits & StatusBits.REV_HW_LIMIT
 
 
 def test_a_continuous_jog_runs_until_stopped(cube):
@@ -177,7 +177,7 @@ def test_a_continuous_jog_runs_until_stopped(cube):
     bits = codec.DcStatus.unpack(
         host.ask(MsgId.MOT_REQ_DCSTATUSUPDATE, MsgId.MOT_GET_DCSTATUSUPDATE).data
     ).bits
-    assert bits & Status.JOGGING_FWD and model.position_mm() > 3.0 + 0.1  # past one step
+    assert bits & StatusBits.JOGGING_FWD and model.position_mm() > 3.0 + 0.1  # past one step
     host.send(codec.short(MsgId.MOT_MOVE_STOP, CHANNEL, 1))
     host.expect(MsgId.MOT_MOVE_STOPPED)
 

@@ -409,11 +409,11 @@ def test_emulated_motion_follows_the_trapezoid_on_an_injected_clock():
     clock.now += model.motion.duration / 2
     assert model.advance() == [] and model.position_mm() == pytest.approx(3.0, abs=1e-5)  # symmetric
     status = codec.DcStatus.unpack(model.handle(codec.short(MsgId.MOT_REQ_DCSTATUSUPDATE, 1))[0].data)
-    assert status.has(codec.Status.MOVING_FWD) and not status.has(codec.Status.SETTLED)
+    assert status.has(codec.StatusBits.MOVING_FWD) and not status.has(codec.StatusBits.SETTLED)
     clock.now = model.motion.start_time + model.motion.duration + 1e-6
     [done] = model.advance()
     assert done.msg_id == MsgId.MOT_MOVE_COMPLETED and codec.DcStatus.unpack(done.data).has(
-        codec.Status.SETTLED
+        codec.StatusBits.SETTLED
     )
 
 

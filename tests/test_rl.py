@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -47,7 +48,7 @@ LCN = [sys.executable, "-m", "app.cli"]
 DATA_DIR = tempfile.mkdtemp(prefix="lcn-test-data-")  # the registry these CLI runs record into
 CLI_ENV = {**os.environ, "LCN_DATA_DIR": DATA_DIR}
 
-SMALL_FAST = PRESETS["fast"].with_overrides(num_envs=4, batch_size=32, buffer_size=5_000, learning_starts=100)
+SMALL_FAST = replace(PRESETS["fast"], num_envs=4, batch_size=32, buffer_size=5_000, learning_starts=100)
 
 
 # -- learning ------------------------------------------------------------------------------------
@@ -162,9 +163,9 @@ def test_bad_criteria_and_configs_name_the_field():
     with pytest.raises(ConfigError, match="budget: give at least one"):
         StopCriteria()
     with pytest.raises(ConfigError, match="gamma: must be in"):
-        PRESETS["fast"].with_overrides(gamma=1.5)
+        replace(PRESETS["fast"], gamma=1.5)
     with pytest.raises(ConfigError, match="loss: must be one of 'mse', 'huber'"):
-        PRESETS["fast"].with_overrides(loss="l1")
+        replace(PRESETS["fast"], loss="l1")
 
 
 # -- networks ------------------------------------------------------------------------------------

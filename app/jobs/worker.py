@@ -13,7 +13,10 @@ import contextlib
 import os
 import sys
 import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -37,11 +40,30 @@ def fail_run(factory: sessionmaker[Session], run_id: int, error: Exception) -> i
     return 1
 
 
-def run_evaluation(
-    factory: sessionmaker[Session], run_id: int, spec: EvaluateSpec, data_dir: Path, beat: WorkerHeartbeat
-) -> int:
+@dataclass(frozen=True)
+class WorkerJob:
+    """What every kind's runner is given: the run, its registry, the settings, the stop request
+    and the heartbeat (each kind takes what it needs)."""
+
+    factory: sessionmaker[Session]
+    run_id: int
+    settings: Settings
+    stop: StopRequest
+    beat: WorkerHeartbeat
+
+    @property
+    def out_dir(self) -> Path:
+        return self.settings.run_dir(self.run_id)
+
+    @property
+    def data_dir(self) -> Path:
+        return self.settings.data_dir
+
+
+def run_evaluation(job: WorkerJob, spec: EvaluateSpec) -> int:
     """An evaluation job: one registry evaluation per step limit (an orphaned one just ends:
     nothing of it is lost that a rerun does not give back)."""
+    factory, run_id, data_dir, beat = job.factory, job.run_id, job.data_dir, job.beat
     beat.on_orphaned = lambda: os._exit(ORPHAN_EXIT_CODE)
     from app.jobs import evaluate
 
@@ -66,16 +88,10 @@ def run_evaluation(
     return 0
 
 
-def run_analysis(
-    factory: sessionmaker[Session],
-    run_id: int,
-    spec: AnalysisSpec,
-    out_dir: Path,
-    data_dir: Path,
-    beat: WorkerHeartbeat,
-) -> int:
+def run_analysis(job: WorkerJob, spec: AnalysisSpec) -> int:
     """A bending-strip analysis: angles.csv, curve.png and summary.json (the figures and the
     model fit) in the run's folder, the files in the registry."""
+    factory, run_id, out_dir, data_dir, beat = job.factory, job.run_id, job.out_dir, job.data_dir, job.beat
     beat.on_orphaned = lambda: os._exit(ORPHAN_EXIT_CODE)
     import json
 
@@ -106,16 +122,10 @@ def run_analysis(
     return 0
 
 
-def run_identification(
-    factory: sessionmaker[Session],
-    run_id: int,
-    spec: IdentifySpec,
-    out_dir: Path,
-    data_dir: Path,
-    beat: WorkerHeartbeat,
-) -> int:
+def run_identification(job: WorkerJob, spec: IdentifySpec) -> int:
     """An identification: the fires gathered and fitted, identification.json and model.json in
     the run's folder, both in the registry (the report's figures on the model's row)."""
+    factory, run_id, out_dir, data_dir, beat = job.factory, job.run_id, job.out_dir, job.data_dir, job.beat
     beat.on_orphaned = lambda: os._exit(ORPHAN_EXIT_CODE)
     from app.jobs import identify
 
@@ -173,27 +183,14 @@ def run_job(run_id: int, settings: Settings, factory: sessionmaker[Session] | No
         return fail_run(factory, run_id, error)
     stop = StopRequest()
     with WorkerHeartbeat(factory, run_id, watch_parent=watch_parent, on_orphaned=stop.request) as beat:
-        if isinstance(spec, EvaluateSpec):
-            return run_evaluation(factory, run_id, spec, settings.data_dir, beat)
-        if isinstance(spec, AnalysisSpec):
-            return run_analysis(factory, run_id, spec, settings.run_dir(run_id), settings.data_dir, beat)
-        if isinstance(spec, IdentifySpec):
-            return run_identification(
-                factory, run_id, spec, settings.run_dir(run_id), settings.data_dir, beat
-            )
-        if isinstance(spec, TrainSpec):
-            return run_train(factory, run_id, spec, settings, stop, beat)
-        return fail_run(factory, run_id, ConfigError("job", f"a {spec.job} job does not run in a worker"))
+        runner = RUNNERS.get(type(spec))
+        if runner is None:
+            return fail_run(factory, run_id, ConfigError("job", f"a {spec.job} job does not run in a worker"))
+        return runner(WorkerJob(factory, run_id, settings, stop, beat), spec)
 
 
-def run_train(
-    factory: sessionmaker[Session],
-    run_id: int,
-    spec: TrainSpec,
-    settings: Settings,
-    stop: StopRequest,
-    beat: WorkerHeartbeat,
-) -> int:
+def run_train(job: WorkerJob, spec: TrainSpec) -> int:
+    factory, run_id, settings, stop, beat = job.factory, job.run_id, job.settings, job.stop, job.beat
     recorded = RecordedTraining.attach(factory, run_id, heartbeat_seconds=1.0)
     try:
         resume = None
@@ -209,6 +206,14 @@ def run_train(
         return 0
     recorded.finish(summary, settings.data_dir, stopped_status="cancelled", exit_code=0)
     return 0
+
+
+RUNNERS: dict[type, Callable[[WorkerJob, Any], int]] = {
+    EvaluateSpec: run_evaluation,
+    AnalysisSpec: run_analysis,
+    IdentifySpec: run_identification,
+    TrainSpec: run_train,
+}  # the kinds a worker process runs (WorkerSpec); a deploy runs in the server, a sweep is its children
 
 
 def main(argv: list[str]) -> int:

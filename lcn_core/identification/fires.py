@@ -19,7 +19,6 @@ from pathlib import Path
 import numpy as np
 
 from lcn_core.errors import ConfigError
-from lcn_core.sim.params import LEGS_BY_K
 
 ADVANCE_FLOOR = 1.0  # simulator units (0.1 mm on the thesis's rig): below it a move has no direction
 REQUIRED_COLUMNS = ("leg", "x0", "y0", "a0", "x1", "y1", "a1")
@@ -37,10 +36,6 @@ class Fire:
     a1: float
     on_time_s: float | None = None
     power_w: float | None = None
-
-    @property
-    def leg_name(self) -> str:
-        return LEGS_BY_K[self.leg]
 
 
 def wrap(degrees: np.ndarray) -> np.ndarray:

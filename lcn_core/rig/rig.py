@@ -22,6 +22,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from lcn_core.errors import ConfigError
+from lcn_core.rig.apt.codec import StatusBits
 from lcn_core.rig.apt.kdc101 import Kdc101
 from lcn_core.rig.command_queue import CommandQueue
 from lcn_core.rig.errors import RigError, RigRefused
@@ -41,6 +42,9 @@ if TYPE_CHECKING:
     from lcn_core.vision.calibration import Calibration
 
 PoseSource = Callable[[], RobotPose | None]
+
+
+REAL_ROBOT_STAGE = 4  # a real robot has all the thesis's randomness
 
 
 class Rig:
@@ -119,7 +123,7 @@ class Rig:
         if all(s is not None for s in statuses):
             motor = tuple(axis.scale.mm(s.position) for axis, s in zip(self.axes, statuses, strict=True))
             spot = self.steering.to_workspace(*motor)
-            homed = all(s.bits & 0x400 for s in statuses)
+            homed = all(s.bits & StatusBits.HOMED for s in statuses)
         return RigState(
             kind=self.kind,
             interlock=self.interlock.state,
@@ -182,9 +186,7 @@ class Rig:
             raise ConfigError("direction", f"dx and dy must be -1, 0 or 1, not both 0; got ({dx}, {dy})")
         if not 0 < speed_mm_s <= HOLD_MAX_SPEED_MM_S:
             raise ConfigError("speed_mm_s", f"must be in (0, {HOLD_MAX_SPEED_MM_S:g}] mm/s; got {speed_mm_s}")
-        area = getattr(self.steering, "area", None)
-        if area is None:
-            raise RigRefused("this steering names no allowed area to jog within")
+        area = self.steering.area
         self._refuse_if_latched()
 
         def run() -> tuple[float, float]:
@@ -285,9 +287,7 @@ class Rig:
             raise ConfigError(
                 "flash_s", f"must be in (0, {min(1.0, self.interlock.max_on_s):g}] s; got {flash_s}"
             )
-        area = getattr(self.steering, "area", None)
-        if area is None:
-            raise RigRefused("this steering names no allowed area to calibrate over")
+        area = self.steering.area
         self._refuse_unless_armed()
         view = self.camera_view()
         if view is None:
@@ -329,6 +329,12 @@ class Rig:
     def reset_robot(self, seed: int | None = None, target_mm: tuple[float, float] | None = None) -> RobotPose:
         """Put the robot back at its start pose (a new episode): the twin's alone."""
         raise RigRefused("only the simulated rig has a robot to put back")
+
+    @property
+    def stage(self) -> int:
+        """The randomness stage a policy on this rig is resolved and scored for: a real robot
+        has all the thesis's randomness (the twin says its own)."""
+        return REAL_ROBOT_STAGE
 
     def begin_episode(self, seed: int, target_mm: tuple[float, float] | None) -> bool:
         """Start a closed loop's episode: True if the rig put the robot at a start pose. A real

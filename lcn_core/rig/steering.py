@@ -23,7 +23,10 @@ THESIS_Y = {"origin": 9.42645, "far": 6.99811, "span_mm": 8 * 9.305264, "offset"
 
 
 class Steering(Protocol):
-    """Where the mirror's two actuators (mm) put the spot in the workspace (mm), both ways."""
+    """Where the mirror's two actuators (mm) put the spot in the workspace (mm), both ways, and
+    the area (mm) the laser may be aimed at."""
+
+    area: Area
 
     def to_motor(self, x_mm: float, y_mm: float) -> tuple[float, float]: ...
 

@@ -15,25 +15,7 @@ preset             what it is                                  source
                    identified from its fires
 =================  ==========================================  ================================
 
-Why ``"fast"`` learns from the ``"potential"`` reward (:mod:`lcn_core.sim.rewards`) at gamma
-0.95: the objective is to reach the target within 20 steps, and the DP oracle shows a
-*stationary* policy of (distance, angle) does that in 97.9 to 98.1 % of stage-4 episodes. The
-thesis reward's sign-only terms pull a well-fitted learner away from it: on them, two gradient
-steps per vector step or a 256-wide network peak near 97.5 % and then drift to 93 to 94 % as the
-fit improves (the old preset, one gradient step at lr 5e-4, stopped at 97.4 % by being
-under-fitted). The potential reward keeps the bare objective's optimal policy, so a better fit
-only helps: 97.6 to 97.7 % over seeds 0 to 2. The learning rate falls linearly to 0 over the
-200,000-step budget, which settles the greedy policy. :data:`PRESET_REWARDS` gives each preset's
-reward for a single stage; the curricula name theirs per stage.
-
-Why ``"thorough"``: on robots whose turns are bigger and noisier than the thesis's, the actions'
-values differ by less against the noise, and twice the fitting per sample finds the difference.
-Trained on the model identified from 300 fires and measured on the true robot at 20 steps
-(``benchmarks/bench_identify.py``), it gained 0.1 to 1.2 pp over ``"fast"`` on all three truths
-and seeds tried (big noisy turns: 97.92/97.84/97.74 % over seeds 0 to 2 against 97.62/97.65/97.78 %,
-where ``"fast"`` ties the best greedy rule's 97.62 %), and nothing on the thesis's stage 4
-(97.67/97.74/97.62 % against 97.74 %), for 60 % more time; so it is the choice for an identified
-robot and ``"fast"`` stays the default.
+Why each preset is what it is, with the measurements that chose it: docs/training.md.
 """
 
 from __future__ import annotations
@@ -134,9 +116,6 @@ class DQNConfig:
         if isinstance(network, dict):
             network = NetworkSpec(**{**network, "hidden": tuple(network.get("hidden", (64, 64)))})
         return cls(network=network, **data)
-
-    def with_overrides(self, **overrides: Any) -> DQNConfig:
-        return replace(self, **overrides)
 
 
 PRESETS: dict[str, DQNConfig] = {

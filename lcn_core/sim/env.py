@@ -12,7 +12,7 @@ from lcn_core.errors import ConfigError
 from lcn_core.sim import dynamics
 from lcn_core.sim.config import SwimmerConfig, make_config
 from lcn_core.sim.params import Action
-from lcn_core.sim.targets import FixedTarget, RandomTargets, TargetCycle, check_target
+from lcn_core.sim.targets import check_target
 
 ACTION_ERROR = "must be one of 0 (clockwise, left leg), 1 (forward, middle leg), 2 (anticlockwise, right leg)"
 
@@ -88,7 +88,7 @@ class SwimmerEnv(gym.Env):
         self._variant = 0  # an ensemble's robot for this episode (drawn at each reset)
         self._episode = -1
         self._target: tuple[float, float] | None = None
-        self._random_target: tuple[float, float] | None = None
+        self._scheduled: tuple[float, float] | None = None  # the schedule's last target (kept between draws)
         self._x = self._y = self._a = self._hx = self._hy = self._d = 0.0
         self._angle = 0.0
         self._steps = 0
@@ -175,13 +175,8 @@ class SwimmerEnv(gym.Env):
     def _next_target(self, options: dict[str, Any] | None) -> tuple[float, float]:
         if options and options.get("target") is not None:
             return check_target("options['target']", options["target"], self.config.params)
-        schedule = self.config.schedule
-        if isinstance(schedule, FixedTarget):
-            return tuple(schedule.target)
-        if isinstance(schedule, TargetCycle):
-            return tuple(schedule.target_for(self._episode))
-        assert isinstance(schedule, RandomTargets)
-        if self._random_target is None or self._episode % schedule.every == 0:
-            xt, yt = schedule.sample(self.np_random, 1, self.config.params)[0].tolist()
-            self._random_target = (xt, yt)
-        return self._random_target
+        current = np.array([self._scheduled or (np.nan, np.nan)], dtype=np.float64)
+        episode = np.array([self._episode])
+        xt, yt = self.config.schedule.next_targets(episode, current, self.np_random, self.config.params)[0]
+        self._scheduled = (float(xt), float(yt))
+        return self._scheduled

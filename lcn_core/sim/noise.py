@@ -61,18 +61,6 @@ class NoiseSpec:
     def forward_noise(self) -> bool:
         return self.forward_rotation_max_deg > 0.0
 
-    @property
-    def draws_per_step(self) -> int:
-        """Uniforms drawn per step: none, U (rotation), or U, U1, U2 (stage 4)."""
-        if self.forward_noise:
-            return 3
-        return 1 if self.random_rotation else 0
-
-    @property
-    def draws_per_forward(self) -> int:
-        """Uniforms drawn by the reset's forward pre-step (U1, U2 when forward is noisy)."""
-        return 2 if self.forward_noise else 0
-
 
 STAGES = (1, 2, 3, 4)
 

@@ -88,6 +88,12 @@ class FixedTarget:
     def validate(self, params: SwimmerParams) -> None:
         check_target("target", self.target, params)
 
+    def next_targets(
+        self, episodes: np.ndarray, current: np.ndarray, rng: np.random.Generator, params: SwimmerParams
+    ) -> np.ndarray:
+        """The targets of ``episodes`` (per environment), as an (n, 2) array: see :func:`next_targets`."""
+        return np.broadcast_to(np.asarray(self.target, np.float64), (len(episodes), 2))
+
 
 @dataclass(frozen=True)
 class TargetCycle:
@@ -104,8 +110,11 @@ class TargetCycle:
             check_target(f"target.targets[{i}]", target, params)
         require_int("target.every", self.every, low=1)
 
-    def target_for(self, episode: int) -> tuple[float, float]:
-        return self.targets[(episode // self.every) % len(self.targets)]
+    def next_targets(
+        self, episodes: np.ndarray, current: np.ndarray, rng: np.random.Generator, params: SwimmerParams
+    ) -> np.ndarray:
+        table = np.asarray(self.targets, dtype=np.float64)
+        return table[(np.asarray(episodes) // self.every) % len(table)]
 
 
 @dataclass(frozen=True)
@@ -127,6 +136,17 @@ class RandomTargets:
         dist = require_finite("target.min_start_distance", self.min_start_distance)
         if not low < dist < radius:
             raise ConfigError("target.min_start_distance", f"must be in ({low:g}, {radius:g}); got {dist!r}")
+
+    def next_targets(
+        self, episodes: np.ndarray, current: np.ndarray, rng: np.random.Generator, params: SwimmerParams
+    ) -> np.ndarray:
+        """A fresh draw where an environment has no target yet (a NaN row) or its episode
+        starts a new period; the others keep theirs."""
+        targets = np.array(current, dtype=np.float64)
+        fresh = np.flatnonzero(np.isnan(targets[:, 0]) | (np.asarray(episodes) % self.every == 0))
+        if fresh.size:
+            targets[fresh] = self.sample(rng, fresh.size, params)
+        return targets
 
     def sample(self, rng: np.random.Generator, count: int, params: SwimmerParams) -> np.ndarray:
         """``count`` targets as a (count, 2) array.
@@ -154,12 +174,7 @@ class RandomTargets:
 
 TargetSchedule = FixedTarget | TargetCycle | RandomTargets
 
-THESIS_SCHEDULES: dict[int, TargetSchedule] = {
-    1: FixedTarget(),
-    2: FixedTarget(),
-    3: TargetCycle(),
-    4: RandomTargets(),
-}
+THESIS_SCHEDULES = {1: "fixed", 2: "fixed", 3: "six", 4: "random"}  # each stage's, by name
 
 SCHEDULE_NAMES = ("fixed", "six", "random")
 
@@ -167,10 +182,8 @@ SCHEDULE_NAMES = ("fixed", "six", "random")
 def resolve_schedule(target: Any, stage: int, params: SwimmerParams) -> TargetSchedule:
     """``None`` (the stage's thesis schedule), a name, an (x, y) pair or a schedule spec."""
     if target is None:
-        schedule = THESIS_SCHEDULES[stage]
-        if isinstance(schedule, FixedTarget):
-            schedule = FixedTarget(tuple(params.default_target))
-    elif isinstance(target, FixedTarget | TargetCycle | RandomTargets):
+        target = THESIS_SCHEDULES[stage]
+    if isinstance(target, FixedTarget | TargetCycle | RandomTargets):
         schedule = target
     elif isinstance(target, str):
         if target not in SCHEDULE_NAMES:

@@ -41,7 +41,7 @@ from lcn_core.errors import ConfigError, require_int
 from lcn_core.sim import dynamics
 from lcn_core.sim.config import SwimmerConfig, make_config
 from lcn_core.sim.env import ACTION_ERROR, observation_space
-from lcn_core.sim.targets import FixedTarget, RandomTargets, TargetCycle, check_targets
+from lcn_core.sim.targets import check_targets
 from lcn_core.sim.uniform_block import UniformBlock
 
 
@@ -278,18 +278,12 @@ class SwimmerVectorEnv(gym.vector.VectorEnv):
         schedule = self.config.schedule
         if targets is not None:
             self.xt[rows], self.yt[rows] = targets[rows, 0], targets[rows, 1]
-        elif isinstance(schedule, FixedTarget):
-            self.xt[rows], self.yt[rows] = schedule.target
-        elif isinstance(schedule, TargetCycle):
-            table = np.asarray(schedule.targets, dtype=np.float64)
-            pick = (self.episode[rows] // schedule.every) % len(table)
-            self.xt[rows], self.yt[rows] = table[pick, 0], table[pick, 1]
         else:
-            assert isinstance(schedule, RandomTargets)
-            fresh = rows if first else rows[self.episode[rows] % schedule.every == 0]
-            if fresh.size:
-                sampled = schedule.sample(self._np_random, fresh.size, self.config.params)
-                self.xt[fresh], self.yt[fresh] = sampled[:, 0], sampled[:, 1]
+            current = (
+                np.full((rows.size, 2), np.nan) if first else np.column_stack((self.xt[rows], self.yt[rows]))
+            )
+            chosen = schedule.next_targets(self.episode[rows], current, self._np_random, self.config.params)
+            self.xt[rows], self.yt[rows] = chosen[:, 0], chosen[:, 1]
 
     def _check_actions(self, actions: Any) -> np.ndarray:
         arr = np.asarray(actions)

@@ -41,14 +41,8 @@ def parse_job(data: Mapping[str, Any]) -> JobSpec:
 
 
 def registry_config(spec: JobSpec) -> dict[str, Any]:
-    """What a run's ``config`` column keeps: the checked spec (a training job's resolved
-    hyper-parameters and stages with it). A spec that cannot run raises ConfigError here."""
-    config = spec.model_dump(mode="json")
-    if isinstance(spec, TrainSpec):
-        config["resolved"] = spec.plan().resolved()
-    elif isinstance(spec, EvaluateSpec | AnalysisSpec | IdentifySpec):
-        spec.check()
-    return config
+    """What a run's ``config`` column keeps (each spec's ``registry_config``)."""
+    return spec.registry_config()
 
 
 def from_registry(config: Mapping[str, Any]) -> JobSpec:

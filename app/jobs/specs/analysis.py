@@ -7,7 +7,7 @@ from typing import Annotated, ClassVar, Literal
 
 from pydantic import Field
 
-from app.jobs.specs.common import Strict
+from app.jobs.specs.common import JobRecord, Strict
 
 Pixel = Annotated[float, Field(ge=0, le=20_000)]
 
@@ -27,7 +27,7 @@ class AnalysisSettings(Strict):
     contact: bool = Field(False, description="The model may touch the substrate.")
 
 
-class AnalysisSpec(AnalysisSettings):
+class AnalysisSpec(AnalysisSettings, JobRecord):
     """The analysis the worker runs: ``source`` is a path inside the data folder."""
 
     job: Literal["analysis"] = "analysis"

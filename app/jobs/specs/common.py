@@ -37,6 +37,19 @@ class Strict(BaseModel):
     setting_kind: ClassVar[str] = "a setting"  # how an unknown key's message names this model
 
 
+class JobRecord:
+    """What every job spec offers the registry (a mixin beside the spec's settings)."""
+
+    def check(self) -> None:
+        """What the fields alone cannot say, as a ConfigError; nothing to check by default."""
+
+    def registry_config(self) -> dict[str, Any]:
+        """What a run's ``config`` column keeps: the checked spec. A spec that cannot run
+        raises ConfigError here."""
+        self.check()
+        return self.model_dump(mode="json")  # type: ignore[attr-defined]  (a pydantic spec's)
+
+
 def one_of_policy_or_baseline(cls: type, policy_id: int | None, info: ValidationInfo) -> int | None:
     """A launch names a registry policy or a baseline, never both or neither (``baseline`` is
     declared before ``policy_id``, so the error names ``policy_id``)."""

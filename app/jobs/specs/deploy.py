@@ -7,7 +7,7 @@ from typing import ClassVar, Literal
 
 from pydantic import Field
 
-from app.jobs.specs.common import MotionSetting, Point, PolicyId, Seed, Strict
+from app.jobs.specs.common import JobRecord, MotionSetting, Point, PolicyId, Seed, Strict
 
 CONTROLLERS = ("greedy", "random", "oracle", "edge", "explore")  # what may run instead of a trained policy
 Controller = Literal[CONTROLLERS]  # type: ignore[valid-type]
@@ -30,7 +30,7 @@ class DeploySettings(Strict):
     )
 
 
-class DeploySpec(DeploySettings):
+class DeploySpec(DeploySettings, JobRecord):
     """The closed loop the rig's job thread runs: ``policy`` is a file or the controller's name."""
 
     job: Literal["deploy"] = "deploy"

@@ -9,6 +9,7 @@ from pydantic import Field, ValidationInfo, field_validator
 
 from app.jobs.specs.common import (
     ForwardNoise,
+    JobRecord,
     MotionSetting,
     Point,
     PolicyId,
@@ -53,7 +54,7 @@ class EvaluateSettings(Strict):
         return tuple(self.target) if self.target is not None else self.schedule
 
 
-class EvaluateSpec(EvaluateSettings):
+class EvaluateSpec(EvaluateSettings, JobRecord):
     """The evaluation job the worker runs: ``policy`` is a file or a baseline name."""
 
     job: Literal["evaluate"] = "evaluate"

@@ -7,7 +7,7 @@ from typing import Annotated, ClassVar, Literal
 
 from pydantic import Field, model_validator
 
-from app.jobs.specs.common import ForwardNoise, StageNumber, Strict
+from app.jobs.specs.common import ForwardNoise, JobRecord, StageNumber, Strict
 
 RunIdList = list[Annotated[int, Field(ge=1, le=2**31 - 1)]]
 # inline JSON stays under the 1 MiB body cap (app/api/security.py); more fires: the fire log
@@ -47,7 +47,7 @@ class IdentifySettings(Strict):
         return self
 
 
-class IdentifySpec(IdentifySettings):
+class IdentifySpec(IdentifySettings, JobRecord):
     job: Literal["identify"] = "identify"
 
     def default_name(self) -> str:

@@ -6,7 +6,7 @@ from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import Field, StringConstraints
 
-from app.jobs.specs.common import Strict
+from app.jobs.specs.common import JobRecord, Strict
 from app.jobs.specs.train import TrainSettings
 
 MAX_CHILDREN = 1000
@@ -33,5 +33,5 @@ class SweepSettings(Strict):
     )
 
 
-class SweepSpec(SweepSettings):
+class SweepSpec(SweepSettings, JobRecord):
     job: Literal["sweep"] = "sweep"

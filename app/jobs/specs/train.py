@@ -16,6 +16,7 @@ from pydantic_core import to_jsonable_python
 from app.jobs.specs.common import (
     CurriculumName,
     ForwardNoise,
+    JobRecord,
     MotionSetting,
     Point,
     PresetName,
@@ -185,7 +186,7 @@ class TrainSettings(Strict):
         return CurriculumSpec(curriculum.name, tuple(stages))
 
 
-class TrainSpec(TrainSettings):
+class TrainSpec(TrainSettings, JobRecord):
     """The training job the worker runs (``resume_from_run``: continue that run's checkpoint)."""
 
     job: Literal["train"] = "train"
@@ -193,6 +194,10 @@ class TrainSpec(TrainSettings):
 
     def default_name(self) -> str:
         return self.plan().curriculum.name
+
+    def registry_config(self) -> dict[str, Any]:
+        """The spec with its resolved hyper-parameters and stages, for the record."""
+        return {**self.model_dump(mode="json"), "resolved": self.plan().resolved()}
 
 
 def _with_dqn_overrides(dqn: DQNConfig, overrides: dict[str, Any] | None) -> DQNConfig:

@@ -8,6 +8,7 @@ docs/apt.md (*The messages used*).
 
 from __future__ import annotations
 
+import enum
 import struct
 from dataclasses import dataclass
 
@@ -92,8 +93,9 @@ class MsgId:
 NAMES = {value: name for name, value in vars(MsgId).items() if name.isupper()}
 
 
-class Status:
-    """Status bits of GET_DCSTATUSUPDATE, MOVE_COMPLETED, MOVE_STOPPED and GET_STATUSBITS."""
+class StatusBits(enum.IntFlag):
+    """Status bits of GET_DCSTATUSUPDATE, MOVE_COMPLETED, MOVE_STOPPED and GET_STATUSBITS
+    (docs/apt.md): a flag set, so ``status.bits & StatusBits.HOMED`` reads as what it tests."""
 
     FWD_HW_LIMIT = 0x00000001
     REV_HW_LIMIT = 0x00000002

@@ -25,7 +25,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from lcn_core.rig.apt import codec
-from lcn_core.rig.apt.codec import DcStatus, Frame, MsgId, Status
+from lcn_core.rig.apt.codec import DcStatus, Frame, MsgId, StatusBits
 from lcn_core.rig.apt.motion_profile import MotionProfile, profile_duration
 from lcn_core.rig.apt.parameter_sets import ParameterSet, z812_sets
 from lcn_core.rig.apt.units import Z812_MAX_ACCELERATION, Z812_MAX_VELOCITY, Z812_TRAVEL_MM, AxisScale
@@ -45,8 +45,8 @@ class Kdc101Config:
     velocity_mm_s: float = 2.3
     acceleration_mm_s2: float = 1.5
     home_velocity_mm_s: float = 1.0
-    forward_limit_bit: int = Status.FWD_HW_LIMIT  # which bit fires at which end is rig-specific
-    reverse_limit_bit: int = Status.REV_HW_LIMIT
+    forward_limit_bit: int = StatusBits.FWD_HW_LIMIT  # which bit fires at which end is rig-specific
+    reverse_limit_bit: int = StatusBits.REV_HW_LIMIT
 
 
 class Kdc101Model:
@@ -114,20 +114,20 @@ class Kdc101Model:
         return self.position if self.motion is None else self.motion.position_at(now)
 
     def status_bits(self, now: float) -> int:
-        bits = Status.MOTOR_CONNECTED | Status.POWER_OK | self.limit_bits
+        bits = StatusBits.MOTOR_CONNECTED | StatusBits.POWER_OK | self.limit_bits
         if self.enabled:
-            bits |= Status.ENABLED
+            bits |= StatusBits.ENABLED
         if self.homed:
-            bits |= Status.HOMED
+            bits |= StatusBits.HOMED
         if self.motion is not None:
             moving_forward = self.motion.end_position >= self.motion.start
             if self.motion.kind == "home":
-                bits |= Status.HOMING
+                bits |= StatusBits.HOMING
             elif self.motion.kind == "jog":
-                bits |= Status.JOGGING_FWD if moving_forward else Status.JOGGING_REV
-            bits |= (Status.MOVING_FWD if moving_forward else Status.MOVING_REV) | Status.ACTIVE
+                bits |= StatusBits.JOGGING_FWD if moving_forward else StatusBits.JOGGING_REV
+            bits |= (StatusBits.MOVING_FWD if moving_forward else StatusBits.MOVING_REV) | StatusBits.ACTIVE
         else:
-            bits |= Status.SETTLED
+            bits |= StatusBits.SETTLED
         return bits
 
     def dc_status(self, now: float) -> DcStatus:

@@ -26,7 +26,7 @@ import serial
 from lcn_core.errors import ConfigError
 from lcn_core.rig import status as rig_status
 from lcn_core.rig.apt import codec
-from lcn_core.rig.apt.codec import DcStatus, Frame, FrameReader, MsgId, Status
+from lcn_core.rig.apt.codec import DcStatus, Frame, FrameReader, MsgId, StatusBits
 from lcn_core.rig.apt.units import Z812_MAX_ACCELERATION, Z812_MAX_VELOCITY, Z812_TRAVEL_MM, AxisScale
 from lcn_core.rig.errors import Disconnected, RigError, RigTimeout
 from lcn_core.rig.transport import open_serial
@@ -355,12 +355,12 @@ class Kdc101:
         self.last_status = status
         return AxisStatus(
             position_mm=self.scale.mm(status.position),
-            homed=status.has(Status.HOMED),
-            moving=bool(status.bits & Status.MOVING),
-            enabled=status.has(Status.ENABLED),
-            forward_limit=status.has(Status.FWD_HW_LIMIT),
-            reverse_limit=status.has(Status.REV_HW_LIMIT),
-            error=bool(status.bits & (Status.ERROR | Status.MOTION_ERROR)),
+            homed=status.has(StatusBits.HOMED),
+            moving=bool(status.bits & StatusBits.MOVING),
+            enabled=status.has(StatusBits.ENABLED),
+            forward_limit=status.has(StatusBits.FWD_HW_LIMIT),
+            reverse_limit=status.has(StatusBits.REV_HW_LIMIT),
+            error=bool(status.bits & (StatusBits.ERROR | StatusBits.MOTION_ERROR)),
             bits=status.bits,
         )
 
