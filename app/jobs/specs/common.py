@@ -53,7 +53,9 @@ class JobRecord:
 def one_of_policy_or_baseline(cls: type, policy_id: int | None, info: ValidationInfo) -> int | None:
     """A launch names a registry policy or a baseline, never both or neither (``baseline`` is
     declared before ``policy_id``, so the error names ``policy_id``)."""
-    if (policy_id is None) == (info.data.get("baseline") is None):
+    if "baseline" not in info.data:  # the baseline itself was refused: that error is the one to read
+        return policy_id
+    if (policy_id is None) == (info.data["baseline"] is None):
         raise ValueError("give exactly one of policy_id (a registry policy) or baseline")
     return policy_id
 

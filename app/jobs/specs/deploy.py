@@ -3,14 +3,32 @@ after episode, from the robot's tracked pose."""
 
 from __future__ import annotations
 
-from typing import ClassVar, Literal
+import re
+from typing import Annotated, ClassVar, Literal
 
-from pydantic import Field
+from pydantic import AfterValidator, Field
 
 from app.jobs.specs.common import JobRecord, MotionSetting, Point, PolicyId, Seed, Strict
 
 CONTROLLERS = ("greedy", "random", "oracle", "edge", "explore")  # what may run instead of a trained policy
-Controller = Literal[CONTROLLERS]  # type: ignore[valid-type]
+GREEDY_THRESHOLD = re.compile(r"greedy:(\d+(?:\.\d+)?)")  # greedy:DEGREES, as lcn eval takes it
+
+
+def controller_name(value: str) -> str:
+    """One of :data:`CONTROLLERS`, or ``greedy:DEGREES`` with a threshold in [0, 180]."""
+    threshold = GREEDY_THRESHOLD.fullmatch(value)
+    if value in CONTROLLERS or (threshold and float(threshold[1]) <= 180):
+        return value
+    raise ValueError(
+        f"must be one of {', '.join(CONTROLLERS)}, or greedy:DEGREES with a threshold in [0, 180]"
+    )
+
+
+Controller = Annotated[
+    str,
+    AfterValidator(controller_name),
+    Field(json_schema_extra={"examples": [*CONTROLLERS, "greedy:30"]}),
+]
 
 
 class DeploySettings(Strict):
