@@ -2,6 +2,10 @@
 # Set up .venv with the test tools and run the whole suite: lint, format check, tests.
 # --quick: the same lint, format check and layer contracts, then only the tests not marked slow
 # (a couple of minutes, for working; CI runs the whole suite). Other arguments go to pytest.
+# The tests run in parallel (pytest-xdist), one worker more than the machine has cores: most of
+# them wait on a server, a worker process or a browser as often as they compute. A module whose
+# fixture is costly to set up stays on one worker (its xdist_group). LCN_TEST_WORKERS=0 runs
+# them in this process, one after another.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 quick=()
@@ -24,4 +28,7 @@ fi
 # the import-layer contracts in pyproject.toml (docs/architecture.md): its report only on a break
 layers=$(.venv/bin/lint-imports 2>&1) || { echo "$layers"; exit 1; }
 echo "import layers: $(grep -o 'Contracts: .*' <<<"$layers")"
-exec .venv/bin/python -m pytest "${quick[@]}" "$@"
+workers=${LCN_TEST_WORKERS:-$(( $(nproc) + 1 ))}
+parallel=(-n "$workers" --dist loadgroup)
+[[ $workers == 0 ]] && parallel=()
+exec .venv/bin/python -m pytest "${parallel[@]}" "${quick[@]}" "$@"

@@ -134,6 +134,8 @@ def test_lcn_train_records_into_the_registry_and_runs_reads_it(tmp_path):
             "--quiet",
             "--eval-every",
             "500",
+            "--final-eval-episodes",
+            "1000",
         ],
         cwd=REPO,
         env=env,

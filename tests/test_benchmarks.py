@@ -7,7 +7,6 @@ root, and checks it ends with its JSON line. Its figures are not checked: a test
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -29,14 +28,13 @@ def test_every_benchmark_is_listed_here_and_in_the_readme():
 
 
 @pytest.mark.parametrize("name", BENCHMARKS)
-def test_benchmark_runs_in_its_smoke_mode(name, tmp_path):
+def test_benchmark_runs_in_its_smoke_mode(name):
     done = subprocess.run(
         [sys.executable, "-m", f"benchmarks.{name}", "--smoke"],
         cwd=REPO,
         capture_output=True,
         text=True,
         timeout=HANG_S,
-        env={**os.environ, "TMPDIR": str(tmp_path)},
     )
     assert done.returncode == 0, (
         f"{name} --smoke exited {done.returncode}:\n{done.stdout[-3000:]}\n{done.stderr[-3000:]}"

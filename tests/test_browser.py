@@ -20,7 +20,13 @@ from tests.waiting import HANG_S, eventually
 
 pytestmark = pytest.mark.slow
 TOKEN = "browser-token-0123456789abcdef"
-SHORT = {"preset": "fast", "stage": 1, "eval_every": 100_000, "eval_episodes": 100}
+SHORT = {
+    "preset": "fast",
+    "stage": 1,
+    "eval_every": 100_000,
+    "eval_episodes": 100,
+    "final_eval_episodes": 1_000,
+}
 
 _missing = missing_reason()
 if _missing:

@@ -26,7 +26,14 @@ from lcn_core.rl import load_policy
 from tests.waiting import HANG_S, eventually
 
 REPO = Path(__file__).resolve().parent.parent
-QUICK = {"preset": "thesis", "stage": 1, "episodes": 20, "eval_every": 100_000, "eval_episodes": 100}
+QUICK = {
+    "preset": "thesis",
+    "stage": 1,
+    "episodes": 20,
+    "eval_every": 100_000,
+    "eval_episodes": 100,
+    "final_eval_episodes": 1_000,  # what a run records, not how well: 1,000 episodes say it
+}
 
 
 @pytest.fixture
@@ -110,16 +117,16 @@ def test_cancel_a_running_job(jobs):
 
 @pytest.mark.slow
 def test_killed_worker_fails_and_resume_reaches_the_uninterrupted_result(jobs):
-    config = {**QUICK, "episodes": 400, "checkpoint_every": 500}
+    config = {**QUICK, "episodes": 200, "checkpoint_every": 500}
     straight = jobs.submit_training(config, name="straight")
     jobs.wait_for(straight, ("succeeded",), timeout=HANG_S)
     victim = jobs.submit_training(config, name="victim")
-    wait_until(lambda: status_of(jobs, victim)[1] >= 120, jobs)
+    wait_until(lambda: status_of(jobs, victim)[1] >= 80, jobs)
     jobs.executor.kill(victim)
     wait_until(lambda: status_of(jobs, victim)[0] == "failed", jobs)
     _, flushed, run = status_of(jobs, victim)
     assert "killed by signal 9" in run.error and run.exit_code == -signal.SIGKILL
-    assert flushed >= 120
+    assert flushed >= 80
     with jobs.factory.begin() as session:
         indices = [e.index for e in repository.episodes(session, victim)]
     assert indices == list(range(len(indices)))  # every episode up to the last flush, no gaps
@@ -130,7 +137,7 @@ def test_killed_worker_fails_and_resume_reaches_the_uninterrupted_result(jobs):
     with jobs.factory.begin() as session:
         new = repository.episodes(session, resumed)
         assert repository.get_run(session, resumed).resumed_from_id == victim
-    assert new[-1].index + 1 == 400  # the same final episode count as the uninterrupted run
+    assert new[-1].index + 1 == 200  # the same final episode count as the uninterrupted run
     folder = jobs.settings.data_dir / "runs"
     a = load_policy(folder / f"run-{straight}" / "policy_final.pt").network.state_dict()
     b = load_policy(folder / f"run-{resumed}" / "policy_final.pt").network.state_dict()

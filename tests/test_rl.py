@@ -337,6 +337,8 @@ def test_lcn_train_eval_and_oracle(tmp_path):
         "--quiet",
         "--reward",
         "thesis-text",
+        "--final-eval-episodes",
+        "1000",
     )
     assert trained.returncode == 0, trained.stderr
     assert "final policy: success@20" in trained.stdout
@@ -365,6 +367,8 @@ def test_lcn_train_eval_and_oracle(tmp_path):
         "--resume",
         str(out / "checkpoint.pt"),
         "--quiet",
+        "--final-eval-episodes",
+        "1000",
     )
     assert resumed.returncode == 0, resumed.stderr
 
@@ -416,6 +420,8 @@ def test_interrupted_training_resumes_to_the_same_result(tmp_path):
         "--quiet",
         "--eval-every",
         "3000",
+        "--final-eval-episodes",
+        "1000",
     ]
     straight = run_lcn(*args, "--out", str(tmp_path / "straight"))
     assert straight.returncode == 0, straight.stderr

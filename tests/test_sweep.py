@@ -310,13 +310,30 @@ def test_lcn_sweep_checks_the_spec_and_queues_it(tmp_path, monkeypatch, capsys):
         assert {c.status for c in children} == {"queued"}
 
 
+def _parent_of(pid: int) -> int:
+    return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+
+
+def _descends_from_this_process(pid: int) -> bool:
+    """This test process started the Ray instance, whose raylet starts the workers: another
+    test's (or benchmark's) Ray instance on the machine is not ours."""
+    while pid > 1:
+        pid = _parent_of(pid)
+        if pid == os.getpid():
+            return True
+    return False
+
+
 def _ray_task_pids() -> list[int]:
-    """Ray names a worker process after the task it runs (``ray::ray_job``)."""
+    """This Ray instance's processes running a job (Ray names a worker after its task,
+    ``ray::ray_job``)."""
     pids = []
     for entry in Path("/proc").iterdir():
         if entry.name.isdigit():
             try:
-                if (entry / "cmdline").read_bytes().startswith(b"ray::ray_job"):
+                if (entry / "cmdline").read_bytes().startswith(
+                    b"ray::ray_job"
+                ) and _descends_from_this_process(int(entry.name)):
                     pids.append(int(entry.name))
             except OSError:  # the process ended while we looked
                 continue

@@ -43,7 +43,16 @@ def read_scalars(folder: Path) -> dict[str, list[tuple[int, float]]]:
 def test_a_training_run_writes_its_curves_and_the_export_writes_the_same(tmp_path):
     env = {"LCN_DATA_DIR": str(tmp_path / "data"), "PATH": "/usr/bin:/bin"}
     episodes = 45
-    budget = ["--episodes", str(episodes), "--eval-every", "300", "--eval-episodes", "50"]
+    budget = [
+        "--episodes",
+        str(episodes),
+        "--eval-every",
+        "300",
+        "--eval-episodes",
+        "50",
+        "--final-eval-episodes",
+        "500",
+    ]
     train = subprocess.run(
         [*LCN, "train", "--preset", "thesis", "--stage", "1", *budget, "--quiet"],
         cwd=REPO,

@@ -29,11 +29,12 @@ def run(args: argparse.Namespace) -> int:
 
     from app.config import Settings
     from app.jobs.specs import registry_config
+
+    spec = spec_from_args(TrainSpec, args)
+    plan = spec.plan()  # a bad combination exits 2 here, before anything is written or torch imported
     from app.jobs.train import train
     from app.recorded_training import RecordedTraining
 
-    spec = spec_from_args(TrainSpec, args)
-    plan = spec.plan()  # a bad combination exits 2 here, before anything is written
     settings = Settings()
     recorded = None
     if not args.no_registry:
