@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import socket
 import subprocess
 import sys
 import time
@@ -17,6 +16,7 @@ from fastapi.testclient import TestClient
 from app.cli import main
 from app.config import Settings
 from app.main import create_app
+from tests.serving import free_port
 from tests.waiting import HANG_S
 
 REPO = Path(__file__).resolve().parent.parent
@@ -68,15 +68,9 @@ def test_bad_arguments_exit_2_with_a_message(argv, message):
     assert message in result.stderr
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.mark.slow
 def test_lcn_serve_answers_health_over_tcp(tmp_path):
-    port = _free_port()
+    port = free_port()
     env = {"LCN_DATA_DIR": str(tmp_path / "data"), "PATH": "/usr/bin:/bin"}
     server = subprocess.Popen(
         [*LCN, "serve", "--port", str(port)],

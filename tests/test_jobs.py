@@ -5,7 +5,6 @@ from __future__ import annotations
 import itertools
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -23,6 +22,7 @@ from app.jobs.runner import JobRunner
 from app.main import create_app
 from lcn_core.errors import ConfigError
 from lcn_core.rl import load_policy
+from tests.serving import free_port
 from tests.waiting import HANG_S, eventually
 
 REPO = Path(__file__).resolve().parent.parent
@@ -144,12 +144,6 @@ def test_killed_worker_fails_and_resume_reaches_the_uninterrupted_result(jobs):
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.mark.slow
 def test_server_killed_while_a_job_runs(tmp_path):
     settings = Settings(data_dir=tmp_path)
@@ -158,7 +152,7 @@ def test_server_killed_while_a_job_runs(tmp_path):
     run_id = runner.submit_training({"preset": "fast", "stage": 4, "steps": 5_000_000, "eval_every": 10**7})
     env = {"LCN_DATA_DIR": str(tmp_path), "PATH": "/usr/bin:/bin"}
     server = subprocess.Popen(
-        [sys.executable, "-m", "app.cli", "serve", "--port", str(_free_port())],
+        [sys.executable, "-m", "app.cli", "serve", "--port", str(free_port())],
         cwd=REPO,
         env=env,
         stdout=subprocess.DEVNULL,
