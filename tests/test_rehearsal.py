@@ -3,6 +3,8 @@ finding, reproduced through the API as the panel meets it."""
 
 from __future__ import annotations
 
+import json
+
 import pytest
 from fastapi.testclient import TestClient
 
@@ -37,3 +39,66 @@ def test_every_baseline_lcn_eval_takes_deploys_and_a_bad_one_gets_one_error(rig_
     eventually(lambda: rig_api.get(f"/api/runs/{run['id']}").json()["status"] != "running")
     detail = rig_api.get(f"/api/runs/{run['id']}").json()
     assert detail["status"] == "succeeded" and detail["config"]["baseline"] == "greedy:30", detail
+
+
+def test_a_command_that_reads_the_registry_names_it_and_refuses_what_is_not_there(
+    tmp_path, monkeypatch, capsys
+):
+    from app.cli import main
+    from app.db import repository
+    from app.db.session import open_registry
+
+    monkeypatch.setenv("LCN_DATA_DIR", str(tmp_path / "elsewhere"))
+    for command in (["identify", "--runs", "1"], ["runs", "list"], ["report", "1"]):
+        with pytest.raises(SystemExit) as refused:
+            main(command)
+        err = capsys.readouterr().err
+        assert refused.value.code == 2 and "no registry at" in err and "LCN_DATA_DIR" in err, command
+    assert not (tmp_path / "elsewhere" / "registry.sqlite3").exists()  # no empty one made
+
+    data = tmp_path / "lab"
+    monkeypatch.setenv("LCN_DATA_DIR", str(data))
+    _, factory = open_registry(Settings(data_dir=data))
+    with factory.begin() as session:
+        run_id = repository.create_run(session, "deploy", "explore", {"job": "deploy"}, status="succeeded").id
+    with pytest.raises(SystemExit) as refused:
+        main(["identify", "--runs", str(run_id), "7"])
+    err = capsys.readouterr().err
+    assert (
+        refused.value.code == 2
+        and f"registry: sqlite:///{data}" in err
+        and "no run 7 in this registry" in err
+    )
+
+
+def test_a_part_the_data_shows_to_be_zero_is_zero_and_lcn_identify_says_how_the_robot_differs(
+    tmp_path, monkeypatch, capsys
+):
+    import csv
+
+    import numpy as np
+
+    from app.cli import main
+    from benchmarks.bench_identify import simulated_fires
+    from lcn_core.identification.fit import identify
+    from lcn_core.sim.motion import thesis_model
+
+    fires = simulated_fires(thesis_model(4), 300, np.random.default_rng(3))
+    found = identify(fires)
+    still = found.legs["middle"]["pre_turn_deg"]  # the thesis's middle leg does not turn first
+    assert (still.mean, still.sd, still.mean_ci95, still.sd_ci95) == (0.0, 0.0, (0.0, 0.0), (0.0, 0.0))
+    assert found.model.leg("middle").component("pre_turn_deg").kind == "point"
+
+    path = tmp_path / "fires.csv"
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["leg", "x0", "y0", "a0", "x1", "y1", "a1"])
+        writer.writerows([f.leg, f.x0, f.y0, f.a0, f.x1, f.y1, f.a1] for f in fires)
+    monkeypatch.chdir(tmp_path)
+    assert main(["identify", "--fires", str(path), "--out", "model.json"]) == 0
+    out = capsys.readouterr()
+    report = json.loads(out.out)
+    assert report["legs"]["middle"]["pre_turn_deg"]["mean"] == 0.0
+    table = out.err.splitlines()
+    assert table[0].startswith("this robot against the thesis's model")
+    assert len([line for line in table if line.startswith(("left", "middle", "right"))]) == 9

@@ -98,5 +98,6 @@ def test_export_refuses_a_run_that_is_not_there(tmp_path):
         capture_output=True,
         text=True,
     )
-    assert done.returncode == 2 and "run: no run 7 in this registry" in done.stderr
+    assert done.returncode == 2 and "registry: no registry at" in done.stderr  # none made either
+    assert not (tmp_path / "registry.sqlite3").exists()
     assert not (tmp_path / "out").exists()

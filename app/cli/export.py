@@ -24,12 +24,11 @@ def add(commands: argparse._SubParsersAction) -> None:
 def run_export(args: argparse.Namespace) -> int:
     from app.config import Settings
     from app.db import repository
-    from app.db.session import open_registry
+    from app.db.session import open_existing_registry
     from lcn_core.rl.tensorboard import EPISODES_PER_POINT, ScalarWriter
 
     settings = Settings()
-    engine, factory = open_registry(settings)
-    print(f"registry: {engine.url.render_as_string(hide_password=True)}")
+    _, factory = open_existing_registry(settings)
     with factory.begin() as session:
         run = repository.get_run(session, args.run_id)
         if run is None or run.deleted_at is not None:

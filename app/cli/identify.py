@@ -6,9 +6,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
+from typing import TYPE_CHECKING
 
 from lcn_core.sim.noise import FORWARD_NOISE_ORDERS, STAGES
+
+if TYPE_CHECKING:
+    from lcn_core.identification.fit import Identification
 
 
 def add(commands: argparse._SubParsersAction) -> None:
@@ -55,9 +60,9 @@ def run(args: argparse.Namespace) -> int:
     )
     if settings.runs or settings.by_hand:  # the fire log is read from the registry
         from app.config import Settings
-        from app.db.session import open_registry
+        from app.db.session import open_existing_registry
 
-        _, factory = open_registry(Settings())
+        _, factory = open_existing_registry(Settings())
         with factory.begin() as session:
             fires = identify.gather(settings, session)
     else:
@@ -65,5 +70,30 @@ def run(args: argparse.Namespace) -> int:
     found = identify.fit(settings, fires)
     found.save_model(args.out)
     print(json.dumps(found.to_dict(), indent=2))
+    print(differences(found), file=sys.stderr)
     print(f"the fitted model is in {args.out} (lcn train --model {args.out} trains for it)", file=sys.stderr)
     return 0
+
+
+def differences(found: Identification) -> str:
+    """How this robot differs from the thesis's model: each part's fit beside the thesis's value,
+    and whether the 95 % interval of the mean leaves the thesis's value out."""
+    head = f"{'leg':<7} {'part':<14} {'fitted mean':>11} {'95 % interval':>19} {'sd':>6} {'thesis':>13}  "
+    lines = [
+        "this robot against the thesis's model (mean and sd; * = the interval leaves the thesis out)",
+        head,
+    ]
+    for leg, parts in found.legs.items():
+        for part, fit in parts.items():
+            thesis = found.thesis.leg(leg).component(part) if found.thesis is not None else None
+            told = "" if thesis is None else f"{thesis.mean:7.2f} ± {thesis.sd:4.2f}"
+            if fit.mean is None:
+                lines.append(f"{leg:<7} {part:<14} {'not measured':>11} {'':>19} {'':>6} {told:>13}")
+                continue
+            low, high = fit.mean_ci95 or (math.nan, math.nan)
+            differs = thesis is not None and not low <= thesis.mean <= high
+            lines.append(
+                f"{leg:<7} {part:<14} {fit.mean:11.2f} {f'[{low:.2f}, {high:.2f}]':>19} {fit.sd or 0.0:6.2f} "
+                f"{told:>13}  {'*' if differs else ''}"
+            )
+    return "\n".join(lines)

@@ -53,9 +53,9 @@ def run_db(args: argparse.Namespace) -> int:
 def run_runs(args: argparse.Namespace) -> int:
     from app.config import Settings
     from app.db import repository
-    from app.db.session import open_registry
+    from app.db.session import open_existing_registry
 
-    _, factory = open_registry(Settings())
+    _, factory = open_existing_registry(Settings())
     with factory.begin() as session:
         if args.action == "list":
             runs = repository.list_runs(session, limit=args.limit, status=args.status)
@@ -95,11 +95,11 @@ def run_report(args: argparse.Namespace) -> int:
 
     from app.config import Settings
     from app.db import repository
-    from app.db.session import open_registry
+    from app.db.session import open_existing_registry
     from app.reports.run_report import run_report as report
 
     settings = Settings()
-    _, factory = open_registry(settings)
+    _, factory = open_existing_registry(settings)
     with factory.begin() as session:
         run = repository.get_run(session, args.run_id)
         if run is None or run.deleted_at is not None:

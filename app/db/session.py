@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from sqlalchemy import Engine
@@ -10,6 +11,22 @@ from sqlalchemy.orm import Session, sessionmaker
 from app.config import Settings
 from app.db import migrate
 from app.db.engine import check_connection, make_engine, session_factory
+from lcn_core.errors import ConfigError
+
+
+def open_existing_registry(settings: Settings) -> tuple[Engine, sessionmaker[Session]]:
+    """For a command that reads runs: the registry, said on stderr, and never an empty one made
+    by mistake (the embedded file is found relative to the folder the command runs in)."""
+    url = settings.resolved_database_url()
+    if settings.database_url is None and not Path(url.removeprefix("sqlite:///")).is_file():
+        raise ConfigError(
+            "registry",
+            f"no registry at {url.removeprefix('sqlite:///')}: run the command in the folder the "
+            "dashboard runs in, or set LCN_DATA_DIR to its data folder (or LCN_DATABASE_URL)",
+        )
+    engine, factory = open_registry(settings)
+    print(f"registry: {engine.url.render_as_string(hide_password=True)}", file=sys.stderr)
+    return engine, factory
 
 
 def open_registry(settings: Settings, upgrade_embedded: bool = True) -> tuple[Engine, sessionmaker[Session]]:

@@ -25,6 +25,9 @@ def gather(settings: IdentifySettings, session: Session | None) -> list[Fire]:
     if settings.runs or settings.by_hand:
         if session is None:
             raise ConfigError("runs", "reading the fire log needs the registry")
+        missing = [run_id for run_id in settings.runs if repository.get_run(session, run_id) is None]
+        if missing:
+            raise ConfigError("runs", f"no run {', '.join(map(str, missing))} in this registry")
         fires = repository.fires_of(session, settings.runs, by_hand=settings.by_hand) + fires
     if not fires:
         raise ConfigError("fires", "no fires to fit: the runs named recorded none, and none were given")

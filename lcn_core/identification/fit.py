@@ -35,6 +35,9 @@ from lcn_core.sim.motion import (
 MIN_FIRES = 10  # per leg: fewer and its parameters are reported as not determined
 HELD_OUT_EVERY = 5  # every fifth fire is kept out of the fit and scores the models
 RESOLUTION = {"pre_turn_deg": 1.0, "advance": 0.5, "post_turn_deg": 1.0}  # a measurement's error (sd)
+# a decomposed part this close to 0 is arithmetic's rounding (a leg with no turn gives 1e-13s),
+# nine orders below any measurement's resolution: it is 0
+ROUNDING = 1e-9
 
 
 @dataclass(frozen=True)
@@ -147,6 +150,9 @@ def _trend(values: np.ndarray, drive: np.ndarray, name: str) -> dict[str, dict[s
 def fit_part(values: np.ndarray, on_time: np.ndarray, power: np.ndarray) -> ParameterFit:
     measured = np.isfinite(values)
     v = values[measured]
+    v = np.where(np.abs(v) <= ROUNDING, 0.0, v)
+    if len(v) >= 2 and not v.any():  # the data shows the part is not there: a point at 0
+        return ParameterFit(len(v), 0.0, 0.0, (0.0, 0.0), (0.0, 0.0), len(v) >= MIN_FIRES)
     trends = {**_trend(values, on_time, "on_time_s"), **_trend(values, power, "power_w")}
     if len(v) < 2:
         mean = float(v[0]) if len(v) else None
@@ -179,7 +185,7 @@ def _model(legs: dict[str, dict[str, ParameterFit]], name: str) -> MotionModel:
     def part(fit: ParameterFit) -> Distribution:
         if fit.mean is None:
             return Distribution.point(0.0)
-        return Distribution.normal(fit.mean, fit.sd or 0.0)
+        return Distribution.normal(fit.mean, fit.sd or 0.0)  # sd 0: a point
 
     motions = {leg: LegMotion(**{c: part(legs[leg][c]) for c in COMPONENTS}) for leg in LEGS}
     return MotionModel(**motions, name=name)
