@@ -155,7 +155,7 @@ def test_launch_follow_events_evaluate_and_download(tmp_path, database_url):
         assert "policy" not in report["request"]  # the server's file path is not shown
         assert len(report["trajectories"]) == 2
         replay = api.get(f"/api/evaluations/{evaluation_id}/trajectories/1").json()
-        assert replay["target"] == [150.0, 400.0] and len(replay["poses"]) == replay["steps"] >= 2
+        assert replay["target"] == [150.0, 400.0] and len(replay["poses"]) == replay["steps"] + 1 >= 2
         assert replay["poses"][0]["action"] is None and replay["poses"][1]["action"] in (0, 1, 2)
         missing = api.get(f"/api/evaluations/{evaluation_id}/trajectories/2")
         assert missing.status_code == 404 and "2 recorded trajectories" in missing.json()["message"]

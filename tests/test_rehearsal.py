@@ -39,6 +39,12 @@ def test_every_baseline_lcn_eval_takes_deploys_and_a_bad_one_gets_one_error(rig_
     eventually(lambda: rig_api.get(f"/api/runs/{run['id']}").json()["status"] != "running")
     detail = rig_api.get(f"/api/runs/{run['id']}").json()
     assert detail["status"] == "succeeded" and detail["config"]["baseline"] == "greedy:30", detail
+    # numbers that read right: a closed loop computes no reward, and its steps are its fires
+    [evaluation] = detail["evaluations"]
+    assert evaluation["mean_return"] is None
+    [summary] = detail["trajectories"]
+    replay = rig_api.get(f"/api/runs/{run['id']}/trajectories/0").json()
+    assert summary["steps"] == replay["steps"] == len(replay["poses"]) - 1 <= launch["max_steps"]
 
 
 def test_a_command_that_reads_the_registry_names_it_and_refuses_what_is_not_there(

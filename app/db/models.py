@@ -144,7 +144,7 @@ class Evaluation(Base):
     ci_low: Mapped[float] = mapped_column(Float)
     ci_high: Mapped[float] = mapped_column(Float)
     mean_steps_success: Mapped[float | None] = mapped_column(Float)
-    mean_return: Mapped[float] = mapped_column(Float)
+    mean_return: Mapped[float | None] = mapped_column(Float, nullable=True)  # a closed loop has none
     created_at: Mapped[datetime] = mapped_column(UtcDateTime(), default=utcnow)
 
 

@@ -192,7 +192,7 @@ def loop_result(outcomes: list[LoopOutcome], max_steps: int):
         low,
         high,
         sum(steps) / len(steps) if steps else float("nan"),
-        0.0,
+        None,  # the rig computes no reward
         sum(o.outcome == "boundary" for o in outcomes) / len(outcomes),
         sum(o.outcome == "step limit" for o in outcomes) / len(outcomes),
     )

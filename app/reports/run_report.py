@@ -207,7 +207,7 @@ def _trajectories(session: Session, run_id: int) -> str:
     for index in range(min(count, TRAJECTORIES_SHOWN)):
         replay = repository.trajectory_replay(session, run_id, index)
         poses = [(p["x"], p["y"], p["a"]) for p in replay["poses"]]
-        title = f"episode {index}: {replay['outcome']} after {max(len(poses) - 1, 0)} steps"
+        title = f"episode {index}: {replay['outcome']} after {replay['steps']} steps"
         figures.append(
             trajectory_figure(
                 poses,

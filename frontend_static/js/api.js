@@ -87,3 +87,19 @@ export function query(params) {
   const text = search.toString();
   return text ? `?${text}` : "";
 }
+
+// The server's own description of its API (/openapi.json), fetched once: the choices a page
+// offers (run kinds and statuses, closed-loop controllers) come from it, never a copied list.
+let openapi = null;
+const described = () => (openapi = openapi || get("/openapi.json"));
+const enumOf = (schema) => (schema.enum ? schema.enum : (schema.anyOf || []).flatMap(enumOf));
+
+export async function queryChoices(path, name) {
+  const parameter = (await described()).paths[path].get.parameters.find((p) => p.name === name);
+  return enumOf(parameter.schema);
+}
+
+export async function fieldExamples(model, field) {
+  const schema = (await described()).components.schemas[model].properties[field];
+  return [schema, ...(schema.anyOf || [])].flatMap((s) => s.examples || []);
+}

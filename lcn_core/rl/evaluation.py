@@ -44,7 +44,7 @@ class EvalResult:
     ci_low: float
     ci_high: float
     mean_steps_success: float
-    mean_return: float
+    mean_return: float | None  # None where no reward is computed (a closed loop on the rig)
     boundary_rate: float
     truncated_rate: float
 
@@ -109,7 +109,8 @@ def format_results(rows: dict[str, dict[int, EvalResult]]) -> str:
             lines.append(
                 f"{name:<16} {limit:>4} {r.episodes:>9,} {r.success_rate:>8.2%} "
                 f"{f'[{r.ci_low:.2%}, {r.ci_high:.2%}]':>17} {r.mean_steps_success:>8.2f} "
-                f"{r.mean_return:>8.2f} {r.boundary_rate:>6.2%}"
+                f"{'-' if r.mean_return is None else format(r.mean_return, '.2f'):>8} "
+                f"{r.boundary_rate:>6.2%}"
             )
     return "\n".join(lines)
 

@@ -118,7 +118,9 @@ class EvaluationResultOut(BaseModel):
     ci_low: float
     ci_high: float
     mean_steps_success: float | None
-    mean_return: float
+    mean_return: float | None = Field(
+        description="null where no reward is computed (a closed loop on the rig)."
+    )
 
 
 class TrajectorySummary(BaseModel):
@@ -127,7 +129,7 @@ class TrajectorySummary(BaseModel):
     target: tuple[float, float]
     max_steps: int
     outcome: str
-    steps: int
+    steps: int = Field(description="Actions taken (fires on the rig): one fewer than the poses.")
 
 
 class TrajectoryStepOut(BaseModel):

@@ -62,11 +62,12 @@ def trajectories_of(session: Session, evaluation_run_id: int) -> list[Trajectory
 
 
 def trajectory_step_counts(session: Session, trajectory_ids: Sequence[int]) -> dict[int, int]:
+    """Per trajectory, its steps: the poses an action led to (the start pose has none)."""
     if not trajectory_ids:
         return {}
     query = (
         select(TrajectoryStep.trajectory_id, func.count())
-        .where(TrajectoryStep.trajectory_id.in_(trajectory_ids))
+        .where(TrajectoryStep.trajectory_id.in_(trajectory_ids), TrajectoryStep.action.is_not(None))
         .group_by(TrajectoryStep.trajectory_id)
     )
     return dict(session.execute(query).all())
@@ -107,6 +108,6 @@ def trajectory_replay(session: Session, run_id: int, index: int) -> dict[str, An
         "target": (trajectory.target_x, trajectory.target_y),
         "max_steps": trajectory.max_steps,
         "outcome": trajectory.outcome,
-        "steps": len(poses),
+        "steps": sum(pose["action"] is not None for pose in poses),  # fires: the first pose is the start
         "poses": poses,
     }

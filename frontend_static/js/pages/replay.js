@@ -45,7 +45,7 @@ export async function render(root, _args, params) {
     try {
       trajectory = await get(`/api/runs/${runId}/trajectories/${index}`);
       slider.max = Math.max(0, trajectory.poses.length - 1); slider.value = 0;
-      info.show(`Run #${runId}, episode ${index}: ${trajectory.outcome} after ${trajectory.steps - 1} steps (stage ${trajectory.stage}, target ${trajectory.target.map((v) => v.toFixed(0)).join(", ")}).`);
+      info.show(`Run #${runId}, episode ${index}: ${trajectory.outcome} after ${trajectory.steps} steps (stage ${trajectory.stage}, target ${trajectory.target.map((v) => v.toFixed(0)).join(", ")}).`);
       show();
     } catch (error) { info.error(error); }
   };

@@ -2,7 +2,7 @@
 // the state, the audit log and closed-loop runs. Keys 1 / 2 / 3 fire a leg, the arrows jog the
 // laser and Space is the e-stop, unless a text field has the focus.
 
-import { api, get, post, query } from "../api.js";
+import { api, fieldExamples, get, post, query } from "../api.js";
 import { clear, el, fmtTime, notice } from "../dom.js";
 import { emergencyStop, renderBadge } from "../rig_badge.js";
 import { legName } from "../legs.js";
@@ -130,7 +130,17 @@ export async function render(root) {
     padButton("jog-right", "Arrow right (hold to keep moving)", 1, 0, "→"));
   const gotoX = el("input", { type: "number", id: "goto-x", min: 0, max: 100, step: 0.1, value: 45 });
   const gotoY = el("input", { type: "number", id: "goto-y", min: 0, max: 100, step: 0.1, value: 35 });
-  const loopSource = el("select", { id: "loop-source" }, ["greedy", "edge", "random", "oracle"].map((b) => el("option", { value: `baseline:${b}` }, b)));
+  // what may choose the legs: the controllers the deploy schema names, and every trained policy
+  const [controllers, policies, models] = await Promise.all([
+    fieldExamples("DeployLaunch", "baseline"), get("/api/policies"),
+    get(`/api/runs${query({ kind: "identify", status: "succeeded" })}`)]);
+  const loopSource = el("select", { id: "loop-source" },
+    el("optgroup", { label: "Controllers" }, controllers.map((c) => el("option", { value: `baseline|${c}` }, c))),
+    el("optgroup", { label: "Trained policies" }, policies.map((p) => el("option", { value: `policy|${p.id}` },
+      `policy ${p.id} (run #${p.run_id}, ${p.role})`))));
+  // the robot the oracle plans for: the rig's stage, or a model identified from its fires
+  const loopModel = el("select", { id: "loop-model" }, el("option", { value: "" }, "the rig's stage"),
+    models.items.map((r) => el("option", { value: r.id }, `identified, run #${r.id}`)));
   const loopEpisodes = el("input", { id: "loop-episodes", type: "number", value: 3, min: 1, max: 500 });
   const loopSteps = el("input", { id: "loop-steps", type: "number", value: 20, min: 1, max: 500 });
   const scene = el("iframe", { id: "viser-frame", src: "/viser/", title: "The rig in the viser scene" });
@@ -139,7 +149,10 @@ export async function render(root) {
   const startLoop = async () => {
     try {
       await takeLease();
-      const body = { baseline: loopSource.value.split(":")[1], episodes: Number(loopEpisodes.value), max_steps: Number(loopSteps.value) };
+      const [kind, value] = loopSource.value.split("|");
+      const body = { episodes: Number(loopEpisodes.value), max_steps: Number(loopSteps.value),
+        ...(kind === "policy" ? { policy_id: Number(value) } : { baseline: value }),
+        ...(loopModel.value ? { model_run: Number(loopModel.value) } : {}) };
       const run = await api("POST", "/api/rig/runs", body, { "X-Rig-Lease": lease.lease_id });
       info.show(`Closed-loop run #${run.id} started.`, "ok");
       clear(loopRuns, el("a", { href: `#/run/${run.id}` }, `Follow run #${run.id}`));
@@ -168,7 +181,8 @@ export async function render(root) {
           el("button", { id: "home", onclick: () => command("home", {}, () => "Axes homed.") }, "Home axes"),
           el("button", { id: "robot-reset", onclick: () => command("robot/reset", {}, () => "The simulated robot is back at its start.") }, "Put robot back"))),
       el("div", { class: "card" }, el("h2", {}, "Closed-loop run"),
-        el("div", { class: "toolbar" }, el("label", {}, "Controller", loopSource), el("label", {}, "Episodes", loopEpisodes),
+        el("div", { class: "toolbar" }, el("label", {}, "Controller", loopSource), el("label", {}, "Robot model", loopModel),
+          el("label", {}, "Episodes", loopEpisodes),
           el("label", {}, "Step limit", loopSteps), el("button", { id: "loop-start", class: "primary", onclick: startLoop }, "Start")),
         loopRuns,
         el("h2", {}, "Rig events"), events)),

@@ -1,13 +1,13 @@
 // Runs: the registry's table with filters; tick two or more to compare them.
 
-import { get, query } from "../api.js";
+import { get, query, queryChoices } from "../api.js";
 import { clear, el, fmtRate, fmtTime, notice, statusBadge } from "../dom.js";
 
-const STATUSES = ["", "queued", "running", "succeeded", "failed", "cancelled", "interrupted"];
-const KINDS = ["", "train", "sweep", "evaluate", "deploy", "analysis"];
 const PAGE = 25;
 
 export async function render(root, _args, params) {
+  const [STATUSES, KINDS] = (await Promise.all([queryChoices("/api/runs", "status"), queryChoices("/api/runs", "kind")]))
+    .map((choices) => ["", ...choices]);
   const filters = {
     status: params.get("status") || "", kind: params.get("kind") || "", q: params.get("q") || "",
     tag: params.get("tag") || "", offset: Number(params.get("offset") || 0),
