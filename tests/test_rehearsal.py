@@ -108,3 +108,41 @@ def test_a_part_the_data_shows_to_be_zero_is_zero_and_lcn_identify_says_how_the_
     table = out.err.splitlines()
     assert table[0].startswith("this robot against the thesis's model")
     assert len([line for line in table if line.startswith(("left", "middle", "right"))]) == 9
+
+
+def test_the_server_reads_a_fires_csv_with_the_one_parser_and_names_a_bad_row(tmp_path):
+    settings = Settings(data_dir=tmp_path, token=TOKEN, run_jobs=False, rig="none", viser=False)
+    with TestClient(create_app(settings), base_url="http://127.0.0.1:8000") as api:
+        api.headers["Authorization"] = f"Bearer {TOKEN}"
+        good = "leg,x0,y0,a0,x1,y1,a1,on_time_s\n1,250,250,0,250,250,-30,0.5\n2,250,250,0,250,268,0,\n"
+        read = api.post("/api/identifications/fires-csv", json={"name": "lab.csv", "text": good})
+        assert read.status_code == 200, read.text
+        assert [f["leg"] for f in read.json()["fires"]] == [1, 2]
+        assert read.json()["fires"][0]["on_time_s"] == 0.5 and read.json()["fires"][1]["on_time_s"] is None
+        bad = api.post(
+            "/api/identifications/fires-csv", json={"name": "lab.csv", "text": good + "3,1,2,x,4,5,6\n"}
+        )
+        assert bad.status_code == 422
+        assert "lab.csv line 4: a0 must be a number; got 'x'" in bad.json()["message"]
+        quoted = 'leg,x0,y0,a0,x1,y1,a1\n"1",250,250,0,250,250,-30\n'  # a real CSV reader, not a comma split
+        assert api.post("/api/identifications/fires-csv", json={"text": quoted}).status_code == 200
+
+
+def test_the_densities_the_identify_page_draws_come_from_the_server():
+    import numpy as np
+
+    from lcn_core.identification.curves import density_curves
+    from lcn_core.sim.motion import Distribution, thesis_model
+
+    x = np.linspace(-50, 50, 20_001)
+    for dist in (Distribution.normal(3, 4), Distribution.uniform(-5, 10), Distribution.triangular(2, 6)):
+        assert np.trapezoid(dist.density(x), x) == pytest.approx(1.0, abs=1e-3), dist.kind
+    assert not Distribution.point(2.0).density(x).any()  # drawn as a line, not a curve
+    measured = {"left": {"pre_turn_deg": [-40.0, -20.0, -30.0]}}
+    curves = density_curves(measured, thesis_model(4), thesis_model(4))
+    left = curves["left"]["pre_turn_deg"]
+    assert left["low"] < -40 and left["high"] > -20 and len(left["x"]) == len(left["fitted"]) == 121
+    assert left["fitted"] == left["thesis"]
+    advance = curves["middle"]["advance"]  # nothing measured: the range holds the models' point value
+    point = thesis_model(4).leg("middle").component("advance")
+    assert point.kind == "point" and advance["low"] < point.a < advance["high"] and not any(advance["fitted"])

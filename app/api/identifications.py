@@ -10,12 +10,13 @@ from fastapi import APIRouter, Query
 
 from app.api.deps import AppSettings, Registry, RunId, Runner, visible_run
 from app.api.errors import responses
-from app.api.schemas.identifications import IdentificationLaunch, IdentificationOut
+from app.api.schemas.identifications import FiresCsv, FiresRead, IdentificationLaunch, IdentificationOut
 from app.api.schemas.runs import RunOut, RunPage
 from app.api.views import run_out, run_page
 from app.config import Settings
 from app.db import repository
 from app.jobs.identify import MODEL, REPORT
+from app.jobs.specs.identify import FireIn
 
 router = APIRouter(prefix="/api/identifications", tags=["identifications"], responses=responses(401, 422))
 
@@ -26,6 +27,15 @@ async def launch_identification(body: IdentificationLaunch, runner: Runner) -> R
     run_id = runner.submit(body.spec(), name=body.name, tags=body.tags)
     with runner.session() as session:
         return run_out(repository.get_run(session, run_id))
+
+
+@router.post("/fires-csv", response_model=FiresRead, responses=responses(422))
+async def read_fires_csv(body: FiresCsv) -> FiresRead:
+    """A lab's CSV of fires read into fires for a launch (the panel sends the file's text here):
+    a bad row is a 422 naming the line and the column."""
+    from lcn_core.identification.fires import parse_fires_csv
+
+    return FiresRead(fires=[FireIn(**vars(fire)) for fire in parse_fires_csv(body.text, body.name)])
 
 
 @router.get("", response_model=RunPage)
@@ -51,9 +61,17 @@ async def get_identification(run_id: RunId, session: Registry, settings: AppSett
     request = {k: v for k, v in run.config.items() if k != "fires"} | {
         "fires_given": len(run.config.get("fires", []))
     }
+    report, model = _read(settings, run_id, REPORT), _read(settings, run_id, MODEL)
     return IdentificationOut(
-        run=run_out(run),
-        request=request,
-        report=_read(settings, run_id, REPORT),
-        model=_read(settings, run_id, MODEL),
+        run=run_out(run), request=request, report=report, model=model, curves=_curves(report, model)
     )
+
+
+def _curves(report: dict[str, Any] | None, model: dict[str, Any] | None) -> dict[str, Any] | None:
+    if not report or not model or "measured" not in report:
+        return None
+    from lcn_core.identification.curves import density_curves
+    from lcn_core.sim.motion import MotionModel
+
+    thesis = MotionModel.from_dict(report["thesis"]) if report.get("thesis") else None
+    return density_curves(report["measured"], MotionModel.from_dict(model), thesis)

@@ -11,6 +11,7 @@ is not measured (docs/identification.md).
 from __future__ import annotations
 
 import csv
+import io
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -74,29 +75,34 @@ def decompose(fires: Iterable[Fire]) -> dict[str, np.ndarray]:
 
 
 def read_fires_csv(path: str | Path) -> list[Fire]:
-    """A lab's recordings, one fire a row: ``leg,x0,y0,a0,x1,y1,a1[,on_time_s,power_w]``. A bad
-    row is a ConfigError naming the file, the line and the column."""
-    source = Path(path)
+    """A lab's recordings from a file (see :func:`parse_fires_csv`)."""
     try:
-        handle = source.open(newline="")
-    except OSError as error:
-        raise ConfigError("fires", f"cannot read {path}: {error.strerror or error}") from None
+        with Path(path).open(newline="") as handle:
+            text = handle.read()
+    except (OSError, UnicodeDecodeError) as error:
+        why = getattr(error, "strerror", None) or error
+        raise ConfigError("fires", f"cannot read {path}: {why}") from None
+    return parse_fires_csv(text, str(path))
+
+
+def parse_fires_csv(text: str, name: str = "the CSV") -> list[Fire]:
+    """A lab's recordings, one fire a row: ``leg,x0,y0,a0,x1,y1,a1[,on_time_s,power_w]``. A bad
+    row is a ConfigError naming ``name``, the line and the column. The one parser of a fires CSV:
+    ``lcn identify --fires`` and the panel (through the API) both use it."""
+    reader = csv.DictReader(io.StringIO(text, newline=""))
+    header = [field.strip() for field in reader.fieldnames or []]
+    missing = [c for c in REQUIRED_COLUMNS if c not in header]
+    if missing:
+        raise ConfigError(
+            "fires",
+            f"{name} line 1: missing column(s) {', '.join(missing)}; need {','.join(REQUIRED_COLUMNS)}",
+        )
     fires = []
-    with handle:
-        reader = csv.DictReader(handle)
-        header = [name.strip() for name in reader.fieldnames or []]
-        missing = [c for c in REQUIRED_COLUMNS if c not in header]
-        if missing:
-            raise ConfigError(
-                "fires",
-                f"{path} line 1: missing column(s) {', '.join(missing)}; need {','.join(REQUIRED_COLUMNS)}",
-            )
-        for row in reader:
-            line = reader.line_num
-            values = {k.strip(): (v or "").strip() for k, v in row.items() if k is not None}
-            fires.append(_fire(values, f"{path} line {line}"))
+    for row in reader:
+        values = {k.strip(): (v or "").strip() for k, v in row.items() if k is not None}
+        fires.append(_fire(values, f"{name} line {reader.line_num}"))
     if not fires:
-        raise ConfigError("fires", f"{path}: no fires (only a header)")
+        raise ConfigError("fires", f"{name}: no fires (only a header)")
     return fires
 
 

@@ -77,6 +77,18 @@ class Distribution:
     def mean(self) -> float:
         return (self.a + self.b) / 2 if self.kind == "uniform" else self.a
 
+    def density(self, x: np.ndarray) -> np.ndarray:
+        """The probability density at ``x`` (a point has none to draw: zeros)."""
+        x = np.asarray(x, dtype=np.float64)
+        if self.kind == "normal":
+            return np.exp(-0.5 * ((x - self.a) / self.b) ** 2) / (self.b * math.sqrt(2 * math.pi))
+        if self.kind == "uniform":
+            low, high = sorted((self.a, self.b))
+            return np.where((x >= low) & (x <= high), 1.0 / (high - low), 0.0) if high > low else 0.0 * x
+        if self.kind == "triangular":
+            return np.maximum(0.0, self.b - np.abs(x - self.a)) / self.b**2 if self.b > 0 else 0.0 * x
+        return np.zeros_like(x)
+
     @property
     def sd(self) -> float:
         if self.kind == "point":

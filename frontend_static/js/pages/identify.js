@@ -9,70 +9,29 @@ const FINISHED = new Set(["succeeded", "failed", "cancelled", "interrupted"]);
 const PARTS = { pre_turn_deg: "turn before (deg)", advance: "advance (units)", post_turn_deg: "turn after (deg)" };
 const LEGS = ["left", "middle", "right"];
 const ROBUST_SAMPLES = 16;
-const COLUMNS = ["leg", "x0", "y0", "a0", "x1", "y1", "a1"];
-
-// A lab's CSV as the API's fires; a bad row is named with its line, as `lcn identify` does.
-export function parseFires(text) {
-  const lines = text.trim().split(/\r?\n/);
-  const header = lines[0].split(",").map((h) => h.trim());
-  const missing = COLUMNS.filter((c) => !header.includes(c));
-  if (missing.length) throw new Error(`line 1: missing column(s) ${missing.join(", ")}`);
-  return lines.slice(1).filter((line) => line.trim()).map((line, i) => {
-    const cells = line.split(",").map((c) => c.trim());
-    const fire = {};
-    header.forEach((name, j) => {
-      if (!COLUMNS.includes(name) && name !== "on_time_s" && name !== "power_w") return;
-      if (cells[j] === undefined || cells[j] === "") { if (COLUMNS.includes(name)) throw new Error(`line ${i + 2}: ${name} is empty`); return; }
-      const value = Number(cells[j]);
-      if (!Number.isFinite(value)) throw new Error(`line ${i + 2}: ${name} must be a number; got '${cells[j]}'`);
-      fire[name] = value;
-    });
-    if (![1, 2, 3].includes(fire.leg)) throw new Error(`line ${i + 2}: leg must be 1, 2 or 3 (the thesis's k)`);
-    return fire;
-  });
-}
-
-function density(dist, x) {
-  if (!dist) return 0;
-  if (dist.kind === "normal") return Math.exp(-0.5 * ((x - dist.mean) / dist.sd) ** 2) / (dist.sd * Math.sqrt(2 * Math.PI));
-  if (dist.kind === "uniform") {
-    const low = Math.min(dist.from, dist.to), high = Math.max(dist.from, dist.to);
-    return x >= low && x <= high && high > low ? 1 / (high - low) : 0;
-  }
-  if (dist.kind === "triangular") {
-    const h = dist.half_width;
-    return h > 0 ? Math.max(0, h - Math.abs(x - dist.centre)) / (h * h) : 0;
-  }
-  return 0; // a point: drawn as a line
-}
-
-function histogram(values, fitted, thesis, label) {
+// the server's curve (lcn_core/identification/curves.py): its range, and the densities over it
+function histogram(values, fitted, thesis, curve, label) {
   const canvas = el("canvas", { class: "ident-hist", width: 300, height: 170, "aria-label": label });
   const ctx = canvas.getContext("2d");
-  const points = [fitted, thesis].filter((d) => d && d.kind === "point").map((d) => d.value);
-  const all = values.concat(points);
-  if (!all.length) { ctx.fillText("not measured", 110, 85); return canvas; }
-  let low = Math.min(...all), high = Math.max(...all);
-  if (high - low < 1) { low -= 1; high += 1; }
-  const pad = (high - low) * 0.1;
-  low -= pad; high += pad;
+  if (curve.low === null) { ctx.fillText("not measured", 110, 85); return canvas; }
+  const low = curve.low, high = curve.high;
   const bins = 24, width = (high - low) / bins, counts = new Array(bins).fill(0);
   for (const v of values) counts[Math.min(bins - 1, Math.floor((v - low) / width))] += 1;
   const area = values.length * width || 1;
-  const curve = (dist) => Array.from({ length: 121 }, (_, i) => low + ((high - low) * i) / 120).map((x) => [x, density(dist, x)]);
-  const top = Math.max(...counts.map((c) => c / area), ...curve(fitted).map((p) => p[1]), ...curve(thesis).map((p) => p[1]), 1e-9);
+  const top = Math.max(...counts.map((c) => c / area), ...curve.fitted, ...curve.thesis, 1e-9);
   const X = (x) => 10 + ((x - low) / (high - low)) * 280, Y = (y) => 150 - (y / top) * 135;
   ctx.fillStyle = "#c9d6ea";
   counts.forEach((c, i) => { const y = Y(c / area); ctx.fillRect(X(low + i * width), y, (280 / bins) - 1, 150 - y); });
-  const draw = (dist, colour, dash) => {
+  const draw = (dist, densities, colour, dash) => {
     if (!dist) return;
     ctx.strokeStyle = colour; ctx.setLineDash(dash); ctx.lineWidth = 2; ctx.beginPath();
     if (dist.kind === "point") { ctx.moveTo(X(dist.value), 150); ctx.lineTo(X(dist.value), 15); }
-    else curve(dist).forEach(([x, y], i) => (i ? ctx.lineTo(X(x), Y(y)) : ctx.moveTo(X(x), Y(y))));
+    else densities.forEach((y, i) => (i ? ctx.lineTo(X(curve.x[i]), Y(y)) : ctx.moveTo(X(curve.x[i]), Y(y))));
     ctx.stroke(); ctx.setLineDash([]);
   };
-  draw(fitted, "#1c5fd1", []);
-  draw(thesis, "#c0392b", [5, 4]);
+  draw(fitted, curve.fitted, "#1c5fd1", []);
+  draw(thesis, curve.thesis, "#c0392b", [5, 4]);
+  const pad = (high - low) / 12;  // the labels: the measured range inside the padding
   ctx.fillStyle = "#333"; ctx.font = "11px sans-serif";
   ctx.fillText(fmtNumber(low + pad, 1), 8, 165); ctx.fillText(fmtNumber(high - pad, 1), 250, 165);
   return canvas;
@@ -81,7 +40,7 @@ function histogram(values, fitted, thesis, label) {
 function interval(pair, digits = 2) { return pair ? `[${fmtNumber(pair[0], digits)}, ${fmtNumber(pair[1], digits)}]` : "–"; }
 
 function showFit(box, result) {
-  const { report, model } = result;
+  const { report, model, curves } = result;
   const table = el("table", { id: "ident-table" },
     el("thead", {}, el("tr", {}, ["Leg", "Part", "Fires", "Mean", "95 % interval", "SD", "95 % interval", ""].map((h) => el("th", {}, h)))),
     el("tbody", {}, LEGS.flatMap((leg) => Object.keys(PARTS).map((part) => {
@@ -96,7 +55,7 @@ function showFit(box, result) {
   for (const leg of LEGS) {
     for (const part of Object.keys(PARTS)) {
       const fitted = model.legs[leg][part], thesis = report.thesis ? report.thesis.legs[leg][part] : null;
-      grid.append(el("figure", {}, histogram(report.measured[leg][part], fitted, thesis, `${leg} ${part}`),
+      grid.append(el("figure", {}, histogram(report.measured[leg][part], fitted, thesis, curves[leg][part], `${leg} ${part}`),
         el("figcaption", {}, `${leg}: ${PARTS[part]}`)));
     }
   }
@@ -149,8 +108,9 @@ export async function render(root, args) {
     if (ids.some((n) => !Number.isInteger(n) || n < 1)) { info.show("Runs: run ids (whole numbers), separated by commas.", "error"); return; }
     let fires = [];
     if (file.files.length) {
-      try { fires = parseFires(await file.files[0].text()); }
-      catch (error) { info.show(`${file.files[0].name} ${error.message}`, "error"); return; }
+      // read by the server's one parser: a bad row comes back named with its line and column
+      try { ({ fires } = await post("/api/identifications/fires-csv", { name: file.files[0].name, text: await file.files[0].text() })); }
+      catch (error) { info.show(error.message, "error"); return; }
     }
     try {
       const run = await post("/api/identifications", { runs: ids, by_hand: byHand.checked, fires });
