@@ -79,6 +79,7 @@ class RigService:
         self._deploy: threading.Thread | None = None
         self._deploy_run: int | None = None
         self._deploy_stop = threading.Event()
+        self._deploy_lease_id: str | None = None
         self._holds: dict[str, HeldJog] = {}
 
     # -- the lease ----------------------------------------------------------------------------
@@ -88,20 +89,34 @@ class RigService:
         panel tabs and viser scene are one operator at one screen)."""
         with self._lock:
             now = time.monotonic()
-            current = self.lease
-            if join and current is not None and current.expires_at > now and current.holder == holder:
+            current = self._live(now)
+            if join and current is not None and current.holder == holder:
                 lease_id = current.lease_id
-            if current is not None and current.expires_at > now and current.lease_id != lease_id:
+            if current is not None and current.lease_id != lease_id:
                 raise LeaseConflict(
                     f"{current.holder!r} controls the rig for {current.expires_in():.0f} s more "
                     "(the lease expires when unused)"
                 )
-            if current is not None and current.lease_id == lease_id and current.expires_at > now:
+            if current is not None:
                 current.expires_at = now + self.lease_s
                 return current
             self.lease = Lease(secrets.token_urlsafe(16), holder, now + self.lease_s)
             self.audit(holder, "lease", {}, "granted")
             return self.lease
+
+    def live_lease(self) -> Lease | None:
+        """The lease, if it is live: within its lifetime since its last use, or held by the closed
+        loop now running (a loop of any length keeps the lease it was started with)."""
+        with self._lock:
+            return self._live(time.monotonic())
+
+    def _live(self, now: float) -> Lease | None:
+        lease = self.lease
+        if lease is None:
+            return None
+        if lease.lease_id == self._deploy_lease_id and (self.deploying() or self._deploy_claimed):
+            lease.expires_at = max(lease.expires_at, now + self.lease_s)
+        return lease if lease.expires_at > now else None
 
     def release(self, lease_id: str | None) -> None:
         with self._lock:
@@ -111,8 +126,8 @@ class RigService:
 
     def _holder(self, lease_id: str | None) -> str:
         with self._lock:
-            lease = self.lease
-            if lease is None or lease.expires_at <= time.monotonic():
+            lease = self._live(time.monotonic())
+            if lease is None:
                 raise LeaseConflict("take the rig lease first: POST /api/rig/lease")
             if lease.lease_id != lease_id:
                 raise LeaseConflict(
@@ -323,6 +338,7 @@ class RigService:
             if state != "armed":
                 raise RigRefused(f"a closed-loop run needs an armed rig; it is {state} (arm it first)")
             self._deploy_claimed = True
+            self._deploy_lease_id = lease_id  # kept live while the loop runs (_live)
             # this launch's own stop event, from the claim on: a stop, e-stop or disarm while the
             # controller resolves (seconds for the oracle) sets it, and start_deploy then refuses
             self._deploy_stop = threading.Event()
@@ -348,6 +364,17 @@ class RigService:
             )
             self._deploy.start()
             self._deploy_claimed = False
+
+    def deploy_ended(self, run_id: int, episodes: int) -> None:
+        """The loop's end: its lease gets a fresh lifetime, for the operator to decide what next,
+        and the Rig page says the rig's state (a loop never disarms: the operator does)."""
+        with self._lock:
+            if self.lease is not None and self.lease.lease_id == self._deploy_lease_id:
+                self.lease.expires_at = time.monotonic() + self.lease_s
+            self._deploy_lease_id = None
+        state = self.rig.interlock.state
+        advice = ": disarm it, or start another run" if state == "armed" else ""
+        self.rig.note(f"closed-loop run {run_id} ended after {episodes} episodes; the rig is {state}{advice}")
 
     def cancel_deploy(self, run_id: int) -> bool:
         if self._deploy_run == run_id and self.deploying():

@@ -146,3 +146,39 @@ def test_the_densities_the_identify_page_draws_come_from_the_server():
     advance = curves["middle"]["advance"]  # nothing measured: the range holds the models' point value
     point = thesis_model(4).leg("middle").component("advance")
     assert point.kind == "point" and advance["low"] < point.a < advance["high"] and not any(advance["fitted"])
+
+
+def test_a_running_loop_keeps_its_lease_and_its_end_says_the_rig_is_still_armed(tmp_path):
+    settings = Settings(
+        data_dir=tmp_path, token=TOKEN, run_jobs=False, rig_time_scale=20.0, viser=False, rig_lease_s=1.0
+    )
+    with TestClient(create_app(settings), base_url="http://127.0.0.1:8000") as api:
+        api.headers["Authorization"] = f"Bearer {TOKEN}"
+        api.headers["X-Rig-Lease"] = api.post("/api/rig/lease", json={"holder": "lab"}).json()["lease_id"]
+        assert api.post("/api/rig/arm").status_code == 200
+        launch = {"baseline": "greedy", "episodes": 200, "max_steps": 20, "fire_duration_s": 0.05}
+        run = api.post("/api/rig/runs", json={**launch, "frame_period_s": 5.0}).json()
+        # the loop outlives the lease's lifetime several times over, still holding it
+        eventually(
+            lambda: (
+                api.get(f"/api/runs/{run['id']}").json()["episode_count"] >= 0
+                and _trajectories(api, run) >= 3
+            )
+        )
+        state = api.get("/api/rig").json()
+        assert state["lease_holder"] == "lab"
+        other = api.post("/api/rig/lease", json={"holder": "intruder"}, headers={"X-Rig-Lease": ""})
+        assert other.status_code == 409 and "'lab' controls the rig" in other.json()["message"]
+        assert api.post(f"/api/runs/{run['id']}/cancel").status_code == 202
+        eventually(lambda: api.get(f"/api/runs/{run['id']}").json()["status"] != "running")
+        state = api.get("/api/rig").json()
+        assert state["armed"] and state["lease_holder"] == "lab"  # a fresh lifetime to decide
+        assert any(
+            f"closed-loop run {run['id']} ended" in e and "the rig is armed: disarm it" in e
+            for e in state["events"]
+        )
+        assert api.post("/api/rig/disarm").status_code == 200  # the operator decides, on the same lease
+
+
+def _trajectories(api, run) -> int:
+    return len(api.get(f"/api/runs/{run['id']}").json()["trajectories"])

@@ -54,8 +54,8 @@ Result = TypeVar("Result")
 
 def state_out(service: RigService) -> RigStateOut:
     state = service.state()
-    lease = service.lease
-    live = lease is not None and lease.expires_in() > 0
+    lease = service.live_lease()
+    live = lease is not None
     return RigStateOut(
         connected=True,
         kind=state.kind,

@@ -138,6 +138,7 @@ def run_closed_loop(
             repository.finish_run(session, run_id, "failed", error=f"{type(error).__name__}: {error}")
     finally:
         service.audit(holder, "deploy", {"run_id": run_id}, f"ended after {len(outcomes)} episodes")
+        service.deploy_ended(run_id, len(outcomes))
 
 
 def _episode(rig: Rig, loop: ClosedLoop, spec: DeploySpec, episode: int) -> LoopOutcome | None:

@@ -84,7 +84,7 @@ class DashboardViz:
             return
         state = service.state()
         self.scene.show_rig(state.pose, state.spot_mm, state.interlock == "firing")
-        self.panel.show_status(state, service.lease)
+        self.panel.show_status(state, service.live_lease())
 
     def follow_camera(self) -> None:
         service = self.rig()
