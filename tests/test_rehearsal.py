@@ -45,6 +45,17 @@ def test_every_baseline_lcn_eval_takes_deploys_and_a_bad_one_gets_one_error(rig_
     [summary] = detail["trajectories"]
     replay = rig_api.get(f"/api/runs/{run['id']}/trajectories/0").json()
     assert summary["steps"] == replay["steps"] == len(replay["poses"]) - 1 <= launch["max_steps"]
+    # progress as a training run's: the episodes counted, each with its fires as its length
+    assert detail["episode_count"] == 1 and detail["last_episode"]["length"] == summary["steps"]
+    assert detail["last_episode"]["env_steps"] == summary["steps"]
+
+    explore = rig_api.post("/api/rig/runs", json={**launch, "baseline": "explore", "targets": [[45.0, 58.0]]})
+    assert explore.status_code == 202, explore.text
+    eventually(lambda: rig_api.get(f"/api/runs/{explore.json()['id']}").json()["status"] != "running")
+    explored = rig_api.get(f"/api/runs/{explore.json()['id']}").json()
+    assert explored["status"] == "succeeded" and explored["evaluations"] == []  # no success to rate
+    [listed] = [r for r in rig_api.get("/api/runs?kind=deploy").json()["items"] if r["id"] == explored["id"]]
+    assert listed["success_rate"] is None and listed["fires"] == explored["last_episode"]["env_steps"] >= 1
 
 
 def test_a_command_that_reads_the_registry_names_it_and_refuses_what_is_not_there(

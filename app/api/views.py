@@ -41,11 +41,16 @@ def run_page(session: Any, limit: int, offset: int, **filters: Any) -> RunPage:
     items = repository.list_runs(session, limit=limit, offset=offset, **filters)
     total = repository.count_runs(session, **filters)
     figures = repository.run_figures(session, [r.id for r in items])
-    rows = [list_item(r, *figures.get(r.id, (None, None))) for r in items]
+    fires = repository.fire_counts(session, [r.id for r in items if r.kind == "deploy"])
+    rows = [list_item(r, *figures.get(r.id, (None, None)), fires.get(r.id)) for r in items]
     return RunPage(items=rows, total=total, limit=limit, offset=offset)
 
 
-def list_item(run: Run, stage: int | None, success_rate: float | None) -> RunListItem:
+def list_item(
+    run: Run, stage: int | None, success_rate: float | None, fires: int | None = None
+) -> RunListItem:
     if stage is None and isinstance(run.config.get("stage"), int):
         stage = run.config["stage"]
-    return RunListItem(**run_out(run).model_dump(), stage=stage, success_rate=success_rate)
+    if run.kind == "deploy":
+        fires = fires or 0
+    return RunListItem(**run_out(run).model_dump(), stage=stage, success_rate=success_rate, fires=fires)

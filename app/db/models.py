@@ -98,13 +98,13 @@ class EpisodeMetric(Base):
     run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"), primary_key=True)
     index: Mapped[int] = mapped_column(Integer, primary_key=True)
     stage: Mapped[int] = mapped_column(Integer)
-    episode_return: Mapped[float] = mapped_column(Float)
+    episode_return: Mapped[float | None] = mapped_column(Float, nullable=True)  # null: a closed loop's
     length: Mapped[int] = mapped_column(Integer)
     success: Mapped[bool] = mapped_column(Boolean)
     termination: Mapped[str] = mapped_column(String(16))
-    average_return: Mapped[float] = mapped_column(Float)
-    q0: Mapped[float] = mapped_column(Float)
-    epsilon: Mapped[float] = mapped_column(Float)
+    average_return: Mapped[float | None] = mapped_column(Float, nullable=True)  # null: a closed loop's
+    q0: Mapped[float | None] = mapped_column(Float, nullable=True)  # null: a closed loop's
+    epsilon: Mapped[float | None] = mapped_column(Float, nullable=True)  # null: a closed loop's
     env_steps: Mapped[int] = mapped_column(BigInteger)
     wall_time: Mapped[float] = mapped_column(Float)
     saved: Mapped[bool] = mapped_column(Boolean, default=False)

@@ -11,7 +11,10 @@ from __future__ import annotations
 
 import contextlib
 import threading
+import time
 from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
 
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -103,6 +106,7 @@ def run_closed_loop(
         on_fire=lambda fired: service.log_fire(fired, spec.fire_duration_s, f"deploy run {run_id}", run_id),
     )
     outcomes: list[LoopOutcome] = []
+    progress = LoopProgress()
     try:
         with factory.begin() as session:
             repository.mark_running(session, run_id, f"rig-service:{threading.get_ident()}")
@@ -113,13 +117,13 @@ def run_closed_loop(
             if outcome is None:  # stopped while waiting for the robot
                 break
             outcomes.append(outcome)
-            _record_episode(factory, run_id, rig, outcome, episode, spec, stage, holder)
+            _record_episode(factory, run_id, rig, outcome, episode, spec, stage, holder, progress)
             if outcome.outcome == "fault":
                 raise RigError(outcome.detail)
             if outcome.outcome == "stopped":
                 stop.set()
                 break
-        if outcomes:
+        if outcomes and spec.baseline != "explore":  # an explore run collects fires: no success to rate
             with factory.begin() as session:
                 repository.add_evaluation(
                     session,
@@ -167,8 +171,12 @@ def _record_episode(
     spec: DeploySpec,
     stage: int,
     holder: str,
+    progress: LoopProgress,
 ) -> None:
+    """The episode's trajectory, its fires in the audit log, and its row among the run's
+    episodes (what the run's page counts and draws live, as for a training run)."""
     with factory.begin() as session:
+        repository.add_episodes(session, run_id, [progress.row(episode, stage, outcome)])
         if outcome.records:
             target = rig.workspace.to_sim(*outcome.target_mm)
             repository.add_trajectory(session, outcome.rows(), target, stage, spec.max_steps, run_id=run_id)
@@ -177,6 +185,34 @@ def _record_episode(
                 fired = {"episode": episode, "step": record.step, "leg": record.action + 1}
                 repository.append_audit(session, holder, "fire", fired, f"deploy run {run_id}")
         repository.heartbeat(session, run_id)
+
+
+@dataclass
+class LoopProgress:
+    """The running counts a closed loop's episode rows carry: its fires (env steps) and time."""
+
+    fires: int = 0
+    started: float = field(default_factory=time.monotonic)
+
+    def row(self, episode: int, stage: int, outcome: LoopOutcome) -> dict[str, Any]:
+        """An episode as the registry keeps a training episode; the rig computes no reward,
+        Q-value or epsilon (null)."""
+        self.fires += outcome.steps
+        return {
+            "index": episode,
+            "stage": stage,
+            "episode_return": None,
+            "length": outcome.steps,
+            "success": outcome.success,
+            "termination": outcome.outcome[:16],
+            "average_return": None,
+            "q0": None,
+            "epsilon": None,
+            "env_steps": self.fires,
+            "wall_time": time.monotonic() - self.started,
+            "saved": False,
+            "loss": None,
+        }
 
 
 def loop_result(outcomes: list[LoopOutcome], max_steps: int):

@@ -39,6 +39,7 @@ class RunListItem(RunOut):
     success_rate: float | None = Field(
         None, description="First evaluation's success rate (a training run's final policy)."
     )
+    fires: int | None = Field(None, description="A closed loop's fires on the rig (an explore run's yield).")
 
 
 class RunPage(BaseModel):

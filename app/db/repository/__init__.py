@@ -19,7 +19,7 @@ from app.db.repository.episodes import (
     last_episode,
 )
 from app.db.repository.evaluations import add_evaluation, evaluations_by_run, evaluations_of, run_figures
-from app.db.repository.fires import add_fires, fires_of
+from app.db.repository.fires import add_fires, fire_counts, fires_of
 from app.db.repository.provenance import REPO, git_commit, sha256_of
 from app.db.repository.runs import (
     children_of,
@@ -68,6 +68,7 @@ __all__ = [
     "evaluations_by_run",
     "evaluations_of",
     "finish_run",
+    "fire_counts",
     "fires_of",
     "get_artifact",
     "get_run",

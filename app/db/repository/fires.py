@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 
-from sqlalchemy import or_, select
+from sqlalchemy import func, or_, select
 from sqlalchemy.orm import Session
 
 from app.db.models import FireRecord
@@ -39,3 +39,15 @@ def fires_of(session: Session, run_ids: Sequence[int] = (), by_hand: bool = Fals
         return []
     query = select(FireRecord).where(or_(*conditions)).order_by(FireRecord.id)
     return [Fire(**{name: getattr(row, name) for name in FIRE_FIELDS}) for row in session.scalars(query)]
+
+
+def fire_counts(session: Session, run_ids: Sequence[int]) -> dict[int, int]:
+    """Per run, its fires in the log (what an explore run reports instead of a success rate)."""
+    if not run_ids:
+        return {}
+    query = (
+        select(FireRecord.run_id, func.count())
+        .where(FireRecord.run_id.in_(run_ids))
+        .group_by(FireRecord.run_id)
+    )
+    return dict(session.execute(query).all())

@@ -51,7 +51,7 @@ export async function render(root, _args, params) {
         el("td", {}, run.name, run.parent_id ? el("a", { class: "muted", href: `#/sweep/${run.parent_id}` }, `  in sweep #${run.parent_id}`) : null,
           run.tags.length ? el("span", { class: "muted" }, `  ${run.tags.join(", ")}`) : null),
         el("td", {}, run.kind), el("td", {}, statusBadge(run.status)),
-        el("td", { class: "num" }, run.stage ?? "–"), el("td", { class: "num" }, fmtRate(run.success_rate)),
+        el("td", { class: "num" }, run.stage ?? "–"), el("td", { class: "num" }, run.success_rate == null && run.fires != null ? `${run.fires} fires` : fmtRate(run.success_rate)),
         el("td", {}, fmtTime(run.created_at)));
     }));
     if (!page.items.length) info.show("No runs match. Launch one from the Launch page.");
