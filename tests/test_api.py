@@ -23,20 +23,13 @@ from app.db import migrate, repository
 from app.db.engine import make_engine
 from app.main import create_app
 from lcn_core.rl import load_policy
+from tests.budgets import QUICK
 from tests.serving import free_port
 from tests.waiting import HANG_S
 
 REPO = Path(__file__).resolve().parent.parent
 TOKEN = "test-token-0123456789abcdef"
 BASE = "http://127.0.0.1:8000"
-QUICK = {
-    "preset": "thesis",
-    "stage": 1,
-    "episodes": 20,
-    "eval_every": 100_000,
-    "eval_episodes": 100,
-    "final_eval_episodes": 1_000,
-}
 
 
 def client_for(settings: Settings, auth: bool = True) -> TestClient:

@@ -22,18 +22,11 @@ from app.jobs.runner import JobRunner
 from app.main import create_app
 from lcn_core.errors import ConfigError
 from lcn_core.rl import load_policy
+from tests.budgets import QUICK
 from tests.serving import free_port
 from tests.waiting import HANG_S, eventually
 
 REPO = Path(__file__).resolve().parent.parent
-QUICK = {
-    "preset": "thesis",
-    "stage": 1,
-    "episodes": 20,
-    "eval_every": 100_000,
-    "eval_episodes": 100,
-    "final_eval_episodes": 1_000,  # what a run records, not how well: 1,000 episodes say it
-}
 
 
 @pytest.fixture

@@ -21,6 +21,10 @@ REPO = Path(__file__).resolve().parent.parent
 LCN = [sys.executable, "-m", "app.cli"]
 
 
+def lcn(env: dict[str, str], *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([*LCN, *args], cwd=REPO, env=env, capture_output=True, text=True)
+
+
 def read_scalars(folder: Path) -> dict[str, list[tuple[int, float]]]:
     """Every scalar in the folder's event files: tag -> [(step, value)], in file order."""
     scalars: dict[str, list[tuple[int, float]]] = defaultdict(list)
@@ -53,13 +57,7 @@ def test_a_training_run_writes_its_curves_and_the_export_writes_the_same(tmp_pat
         "--final-eval-episodes",
         "500",
     ]
-    train = subprocess.run(
-        [*LCN, "train", "--preset", "thesis", "--stage", "1", *budget, "--quiet"],
-        cwd=REPO,
-        env=env,
-        capture_output=True,
-        text=True,
-    )
+    train = lcn(env, "train", "--preset", "thesis", "--stage", "1", *budget, "--quiet")
     assert train.returncode == 0, train.stderr
     live = read_scalars(tmp_path / "data" / "runs" / "run-1" / "tensorboard")
     points = -(-episodes // EPISODES_PER_POINT)  # the last, partial bucket too
@@ -71,13 +69,7 @@ def test_a_training_run_writes_its_curves_and_the_export_writes_the_same(tmp_pat
     assert live["episode/loss"], "the loss curve is written once learning starts"
     assert len(live["evaluation/success_rate"]) >= 2  # periodic ones, and the stage's last
 
-    export = subprocess.run(
-        [*LCN, "export", "1", "--tensorboard", str(tmp_path / "exported")],
-        cwd=REPO,
-        env=env,
-        capture_output=True,
-        text=True,
-    )
+    export = lcn(env, "export", "1", "--tensorboard", str(tmp_path / "exported"))
     assert export.returncode == 0, export.stderr
     assert (
         "registry: sqlite:///" in export.stdout and f"{episodes} episodes as {points} points" in export.stdout
@@ -91,13 +83,7 @@ def test_a_training_run_writes_its_curves_and_the_export_writes_the_same(tmp_pat
 
 def test_export_refuses_a_run_that_is_not_there(tmp_path):
     env = {"LCN_DATA_DIR": str(tmp_path), "PATH": "/usr/bin:/bin"}
-    done = subprocess.run(
-        [*LCN, "export", "7", "--tensorboard", str(tmp_path / "out")],
-        cwd=REPO,
-        env=env,
-        capture_output=True,
-        text=True,
-    )
+    done = lcn(env, "export", "7", "--tensorboard", str(tmp_path / "out"))
     assert done.returncode == 2 and "registry: no registry at" in done.stderr  # none made either
     assert not (tmp_path / "registry.sqlite3").exists()
     assert not (tmp_path / "out").exists()

@@ -22,6 +22,7 @@ def add(commands: argparse._SubParsersAction) -> None:
 
 
 def run_export(args: argparse.Namespace) -> int:
+    from app.cli.registry import visible_run
     from app.config import Settings
     from app.db import repository
     from app.db.session import open_existing_registry
@@ -30,9 +31,7 @@ def run_export(args: argparse.Namespace) -> int:
     settings = Settings()
     _, factory = open_existing_registry(settings)
     with factory.begin() as session:
-        run = repository.get_run(session, args.run_id)
-        if run is None or run.deleted_at is not None:
-            raise ConfigError("run", f"no run {args.run_id} in this registry (lcn runs list)")
+        run = visible_run(session, args.run_id)
         if run.kind != "train":
             raise ConfigError("run", f"run {args.run_id} is a {run.kind} run: only training runs have curves")
         total = repository.episode_count(session, run.id)

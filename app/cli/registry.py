@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 from app.db.statuses import RUN_STATUSES
 from lcn_core.errors import ConfigError
@@ -31,6 +32,16 @@ def add(commands: argparse._SubParsersAction) -> None:
     report.add_argument("run_id", type=int, metavar="RUN")
     report.add_argument("--out", help="where to write it (default run-RUN-report.html)")
     report.set_defaults(run=run_report)
+
+
+def visible_run(session: Any, run_id: int, field: str = "run") -> Any:
+    """The run a command names, or a ConfigError (exit 2) when this registry has none by that id."""
+    from app.db import repository
+
+    run = repository.get_run(session, run_id)
+    if run is None or run.deleted_at is not None:
+        raise ConfigError(field, f"no run {run_id} in this registry (lcn runs list)")
+    return run
 
 
 def run_db(args: argparse.Namespace) -> int:
@@ -94,17 +105,13 @@ def run_report(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from app.config import Settings
-    from app.db import repository
     from app.db.session import open_existing_registry
     from app.reports.run_report import run_report as report
 
     settings = Settings()
     _, factory = open_existing_registry(settings)
     with factory.begin() as session:
-        run = repository.get_run(session, args.run_id)
-        if run is None or run.deleted_at is not None:
-            raise ConfigError("run", f"no run {args.run_id} in the registry (lcn runs list)")
-        page = report(session, settings, run)
+        page = report(session, settings, visible_run(session, args.run_id))
     out = Path(args.out or f"run-{args.run_id}-report.html")
     out.write_text(page)
     print(f"run {args.run_id}'s report is in {out} ({len(page) / 1024:.0f} KiB, self-contained)")
