@@ -86,3 +86,19 @@ def test_a_training_and_an_evaluation_report_with_curves_ceiling_and_episodes(ap
         [sys.executable, "-m", "app.cli", "report", "999"], cwd=REPO, env=env, capture_output=True, text=True
     )
     assert missing.returncode == 2 and "run: no run 999 in the registry" in missing.stderr
+
+
+def test_axis_labels_stay_distinct_on_any_range():
+    from app.reports.svg import _fmt, _ticks
+
+    for low, high in (
+        (150_000, 250_000),
+        (0, 400_000),
+        (0, 2.4e6),
+        (1_990_000, 2_010_000),
+        (0, 1),
+        (0, 2e-4),
+    ):
+        labels = [_fmt(t) for t in _ticks(low, high)]
+        assert len(set(labels)) == len(labels) >= 2, (low, high, labels)
+    assert [_fmt(t) for t in _ticks(150_000, 250_000)][:3] == ["160k", "180k", "200k"]

@@ -60,7 +60,7 @@ def launch(
                 session,
                 "deploy",
                 name or f"deploy {what} on the {service.rig.kind} rig",
-                registry_config(spec),
+                {**registry_config(spec), "rig": service.rig.kind},  # which rig it ran on, for the record
                 tags=tags,
                 status="running",
             )

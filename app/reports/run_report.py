@@ -88,7 +88,7 @@ def _model_table(model: MotionModel) -> str:
 
 
 def _training_model(run: Run) -> MotionModel | None:
-    return motion_model(run.config.get("model")) if run.kind in ("train", "evaluate") else None
+    return motion_model(run.config.get("model")) if run.kind in ("train", "evaluate", "deploy") else None
 
 
 def _curves(session: Session, run_id: int) -> str:
@@ -163,6 +163,17 @@ def _ceiling(run: Run, evaluation: Evaluation) -> float | None:
     return oracle_ceiling(stage, target, forward_noise, model, episodes, seed, evaluation.max_steps)
 
 
+EVALUATION_COLUMNS = [
+    "Policy",
+    "Step limit",
+    "Episodes",
+    "Success",
+    "95 % interval",
+    "Oracle ceiling",
+    "Mean steps",
+]
+
+
 def _evaluations(session: Session, run: Run) -> str:
     rows = []
     for e in repository.evaluations_of(session, run.id):
@@ -180,7 +191,13 @@ def _evaluations(session: Session, run: Run) -> str:
         )
     if not rows:
         return '<p class="muted">No evaluations.</p>'
-    head = ["Policy", "Step limit", "Episodes", "Success", "95 % interval", "Oracle ceiling", "Mean steps"]
+    if run.kind == "deploy":
+        rows_note = (
+            '<p class="muted">No oracle ceiling for a closed loop: its episodes start where the rig\'s robot '
+            "is, not from a distribution the oracle can be solved over.</p>"
+        )
+        return _table(EVALUATION_COLUMNS, rows) + rows_note
+    head = EVALUATION_COLUMNS
     if run.config.get("model_samples"):
         rows_note = (
             '<p class="muted">This training evaluated on its plausible robots (one per episode); the '
@@ -273,6 +290,15 @@ def run_report(session: Session, settings: Settings, run: Run) -> str:
         ["lcn-lab version", run.package_version],
         ["Commit", run.git_commit or "not recorded"],
     ]
+    if run.kind == "deploy":  # a closed loop: on which rig, by what, for which robot
+        controller = run.config.get("baseline") or f"policy {run.config.get('policy_id')}"
+        planned_for = _training_model(run)
+        robot = f"{planned_for.name} (the oracle's plan)" if planned_for is not None else "the rig's stage"
+        facts += [
+            ["Rig", run.config.get("rig", "not recorded")],
+            ["Controller", controller],
+            ["Robot model", robot],
+        ]
     sections = [
         f"<h1>Run #{run.id}: {escape(run.name)}</h1>",
         _table(["", ""], facts, numeric_from=9),

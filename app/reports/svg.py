@@ -33,8 +33,15 @@ def _ticks(low: float, high: float, count: int = 5) -> list[float]:
 
 
 def _fmt(value: float) -> str:
-    if value != 0 and (abs(value) >= 1e5 or abs(value) < 1e-3):
-        return f"{value:.0e}"
+    """A tick's label, short and distinct from its neighbours' (150k and 250k, never 2e+05
+    twice: the ticks are 1, 2 or 5 times a power of ten apart, four significant digits hold them)."""
+    magnitude = abs(value)
+    if magnitude >= 1e6:
+        return f"{value / 1e6:.4g}M"
+    if magnitude >= 1e4:
+        return f"{value / 1e3:.4g}k"
+    if value != 0 and magnitude < 1e-3:
+        return f"{value:.2g}"
     return f"{value:,.3f}".rstrip("0").rstrip(".")
 
 

@@ -31,7 +31,7 @@ SPECS: dict[str, type[JobSpec]] = {
     "deploy": DeploySpec,
     "sweep": SweepSpec,
 }
-RECORD_ONLY = ("resolved", "children")  # what the registry adds to a spec: not settings
+RECORD_ONLY = ("resolved", "children", "rig")  # what the registry adds to a spec: not settings
 
 
 def parse_job(data: Mapping[str, Any]) -> JobSpec:
