@@ -47,7 +47,7 @@ def test_every_baseline_lcn_eval_takes_deploys_and_a_bad_one_gets_one_error(rig_
     assert summary["steps"] == replay["steps"] == len(replay["poses"]) - 1 <= launch["max_steps"]
     page = rig_api.get(f"/api/runs/{run['id']}/report").text  # names the rig, the controller, the robot
     assert "<td>Rig</td><td>simulated</td>" in page and "<td>Controller</td><td>greedy:30</td>" in page
-    assert "No oracle ceiling for a closed loop" in page and "after 2 steps" in page or "after 1 steps" in page
+    assert "No oracle ceiling for a closed loop" in page and f"after {summary['steps']} steps" in page
     # progress as a training run's: the episodes counted, each with its fires as its length
     assert detail["episode_count"] == 1 and detail["last_episode"]["length"] == summary["steps"]
     assert detail["last_episode"]["env_steps"] == summary["steps"]
