@@ -61,11 +61,18 @@ def browser():
         chromium.close()
 
 
+def new_context(browser):
+    """A browser context whose every action waits as long as an expectation does (Playwright's
+    default is 30 s, a race against a busy machine)."""
+    context = browser.new_context(viewport={"width": 1280, "height": 800})
+    context.set_default_timeout(HANG_MS)
+    return context
+
+
 @pytest.fixture
 def page(browser, server):
     """A logged-in tab (the token URL that ``lcn serve`` prints); its console errors fail the test."""
-    context = browser.new_context(viewport={"width": 1280, "height": 800})
-    context.set_default_timeout(HANG_MS)
+    context = new_context(browser)
     tab = context.new_page()
     errors: list[str] = []
     tab.on("pageerror", lambda error: errors.append(str(error)))
@@ -77,8 +84,7 @@ def page(browser, server):
 
 
 def test_without_the_token_the_panel_shows_the_login_page(browser, server):
-    context = browser.new_context(viewport={"width": 1280, "height": 800})
-    context.set_default_timeout(HANG_MS)
+    context = new_context(browser)
     tab = context.new_page()
     tab.goto(f"{server}/#/rig")
     expect(tab.get_by_label("Access token")).to_be_visible()
@@ -438,7 +444,7 @@ def test_calibrate_the_mirror_from_the_rig_page(browser, tmp_path):
     another_mirror().save(mirror)
     settings = {"rig_camera": "true", "rig_true_steering": str(mirror), "rig_time_scale": "20"}
     with lcn_serve(tmp_path / "data", token=TOKEN, **settings) as base:
-        context = browser.new_context(viewport={"width": 1280, "height": 800})
+        context = new_context(browser)
         page = context.new_page()
         page.goto(f"{base}/?token={TOKEN}#/rig")
         card = page.locator("#steering-card")

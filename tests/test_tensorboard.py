@@ -72,7 +72,7 @@ def test_a_training_run_writes_its_curves_and_the_export_writes_the_same(tmp_pat
     export = lcn(env, "export", "1", "--tensorboard", str(tmp_path / "exported"))
     assert export.returncode == 0, export.stderr
     assert (
-        "registry: sqlite:///" in export.stdout and f"{episodes} episodes as {points} points" in export.stdout
+        "registry: sqlite:///" in export.stderr and f"{episodes} episodes as {points} points" in export.stdout
     )
     exported = read_scalars(tmp_path / "exported")
     assert set(exported) == set(live)

@@ -29,7 +29,7 @@ async def launch_identification(body: IdentificationLaunch, runner: Runner) -> R
         return run_out(repository.get_run(session, run_id))
 
 
-@router.post("/fires-csv", response_model=FiresRead, responses=responses(422))
+@router.post("/fires-csv", response_model=FiresRead, responses=responses(413, 422))
 async def read_fires_csv(body: FiresCsv) -> FiresRead:
     """A lab's CSV of fires read into fires for a launch (the panel sends the file's text here):
     a bad row is a 422 naming the line and the column."""
