@@ -22,10 +22,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
-import os
-import socket
-import subprocess
-import sys
 import tempfile
 import time
 import urllib.request
@@ -34,15 +30,9 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.smoke import parse_args
+from tests.serving import start_lcn_serve
 
-REPO = Path(__file__).resolve().parent.parent
 TOKEN = "bench-token-0123456789abcdef"
-
-
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 def call(port: int, method: str, path: str, body: dict | None = None) -> dict:
@@ -126,18 +116,10 @@ def main() -> None:
     )
     args = parse_args(parser, clients=4, seconds=0.5, reference_episodes=20)
 
-    port = free_port()
     data = Path(tempfile.mkdtemp(prefix="lcn-bench-api-"))
-    env = {**os.environ, "LCN_DATA_DIR": str(data), "LCN_TOKEN": TOKEN, "PYTHONPATH": str(REPO)}
-    server = subprocess.Popen(
-        [sys.executable, "-m", "app.cli", "serve", "--port", str(port)],
-        cwd=REPO,
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+    server, base = start_lcn_serve(data, token=TOKEN)
+    port = int(base.rsplit(":", 1)[1])
     try:
-        wait_for(lambda: _health(port), 60, "the server did not start")
         # a finished run with a realistic number of episodes to read
         read_id = call(
             port,
@@ -179,14 +161,6 @@ def main() -> None:
     finally:
         server.terminate()
         server.wait(timeout=30)
-
-
-def _health(port: int) -> bool:
-    try:
-        with urllib.request.urlopen(f"http://127.0.0.1:{port}/health", timeout=2) as reply:
-            return reply.status == 200
-    except OSError:
-        return False
 
 
 if __name__ == "__main__":

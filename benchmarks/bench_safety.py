@@ -28,11 +28,8 @@ import argparse
 import contextlib
 import itertools
 import json
-import os
 import signal
-import socket
 import subprocess
-import sys
 import tempfile
 import threading
 import time
@@ -49,29 +46,10 @@ from lcn_core.rig.apt.emulator_transports import Kdc101TcpServer
 from lcn_core.rig.shutter.emulator import LineTcpServer
 from lcn_core.rig.shutter.sc10_model import Sc10Model
 from lcn_core.rig.steering import LinearSteering
+from tests.serving import start_lcn_serve
 
-REPO = Path(__file__).resolve().parent.parent
 TOKEN = "bench-safety-token-0123456789abcdef"
 Span = tuple[float, float, int]  # an upload: started, ended (monotonic s), HTTP status
-
-
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
-def wait_for_health(base: str, process: subprocess.Popen, log: Path) -> None:
-    deadline = time.monotonic() + 90
-    while True:
-        try:
-            if httpx.get(f"{base}/health", timeout=2).status_code == 200:
-                return
-        except httpx.HTTPError:
-            pass
-        if process.poll() is not None or time.monotonic() > deadline:
-            raise RuntimeError(f"lcn serve did not start: {log.read_text()[-2000:]}")
-        time.sleep(0.2)
 
 
 class Devices:
@@ -104,27 +82,8 @@ class Devices:
 
 
 def start_server(data_dir: Path, devices: Devices) -> tuple[subprocess.Popen, str]:
-    port = free_port()
-    env = {
-        **os.environ,
-        "LCN_DATA_DIR": str(data_dir),
-        "LCN_TOKEN": TOKEN,
-        "LCN_RIG_X_PORT": devices.axes[0].url,
-        "LCN_RIG_Y_PORT": devices.axes[1].url,
-        "LCN_LASER": "sc10",
-        "LCN_LASER_PORT": devices.shutter.url,
-    }
-    log = (data_dir / "server.log").open("a")
-    process = subprocess.Popen(
-        [sys.executable, "-m", "app.cli", "serve", "--port", str(port)],
-        cwd=REPO,
-        env=env,
-        stdout=log,
-        stderr=log,
-    )
-    base = f"http://127.0.0.1:{port}"
-    wait_for_health(base, process, data_dir / "server.log")
-    return process, base
+    rig = {"rig_x_port": devices.axes[0].url, "rig_y_port": devices.axes[1].url}
+    return start_lcn_serve(data_dir, token=TOKEN, **rig, laser="sc10", laser_port=devices.shutter.url)
 
 
 def client(base: str) -> httpx.Client:

@@ -11,6 +11,7 @@ import urllib.request
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 from tests.waiting import HANG_S
 
@@ -38,10 +39,9 @@ def wait_for_health(
             time.sleep(0.2)
 
 
-@contextmanager
-def lcn_serve_process(data_dir: Path, **settings: str) -> Iterator[tuple[subprocess.Popen, str]]:
-    """``lcn serve`` on a free port with ``LCN_*`` settings, answering /health; yields the process
-    (to signal it) and its base URL. It is terminated, or killed, on the way out."""
+def start_lcn_serve(data_dir: Path, **settings: str) -> tuple[subprocess.Popen, str]:
+    """``lcn serve`` on a free port with ``LCN_*`` settings, answering /health: the process (to
+    signal and end: the caller's) and its base URL. Its output goes to ``data_dir/server.log``."""
     port = free_port()
     env = {
         **os.environ,
@@ -50,7 +50,7 @@ def lcn_serve_process(data_dir: Path, **settings: str) -> Iterator[tuple[subproc
     }
     log_path = Path(data_dir) / "server.log"
     Path(data_dir).mkdir(parents=True, exist_ok=True)
-    with log_path.open("w") as log:
+    with log_path.open("a") as log:
         process = subprocess.Popen(
             [sys.executable, "-m", "app.cli", "serve", "--port", str(port)],
             cwd=REPO,
@@ -61,6 +61,18 @@ def lcn_serve_process(data_dir: Path, **settings: str) -> Iterator[tuple[subproc
     base = f"http://127.0.0.1:{port}"
     try:
         wait_for_health(base, process, log_path)
+    except BaseException:
+        process.kill()
+        process.wait(timeout=30)
+        raise
+    return process, base
+
+
+@contextmanager
+def lcn_serve_process(data_dir: Path, **settings: str) -> Iterator[tuple[subprocess.Popen, str]]:
+    """:func:`start_lcn_serve` as a context: the process is terminated, or killed, on the way out."""
+    process, base = start_lcn_serve(data_dir, **settings)
+    try:
         yield process, base
     finally:
         if process.poll() is None:
@@ -77,3 +89,18 @@ def lcn_serve(data_dir: Path, **settings: str) -> Iterator[str]:
     """``lcn serve`` on a free port with ``LCN_*`` settings; yields its base URL."""
     with lcn_serve_process(data_dir, **settings) as (_, base):
         yield base
+
+
+@contextmanager
+def dashboard(data_dir: Path, token: str, **settings: object) -> Iterator[Any]:
+    """The dashboard in this process (FastAPI's TestClient, lifespan and all), its requests
+    carrying ``token``; ``settings`` are :class:`app.config.Settings` fields."""
+    from fastapi.testclient import TestClient
+
+    from app.config import Settings
+    from app.main import create_app
+
+    app = create_app(Settings(data_dir=data_dir, token=token, **settings))
+    with TestClient(app, base_url="http://127.0.0.1:8000") as client:
+        client.headers["Authorization"] = f"Bearer {token}"
+        yield client

@@ -6,10 +6,9 @@ from __future__ import annotations
 import json
 
 import pytest
-from fastapi.testclient import TestClient
 
 from app.config import Settings
-from app.main import create_app
+from tests.serving import dashboard
 from tests.waiting import eventually
 
 TOKEN = "rehearsal-token-0123456789"
@@ -17,9 +16,7 @@ TOKEN = "rehearsal-token-0123456789"
 
 @pytest.fixture
 def rig_api(tmp_path):
-    settings = Settings(data_dir=tmp_path, token=TOKEN, run_jobs=False, rig_time_scale=20.0, viser=False)
-    with TestClient(create_app(settings), base_url="http://127.0.0.1:8000") as api:
-        api.headers["Authorization"] = f"Bearer {TOKEN}"
+    with dashboard(tmp_path, TOKEN, run_jobs=False, rig_time_scale=20.0, viser=False) as api:
         api.headers["X-Rig-Lease"] = api.post("/api/rig/lease", json={"holder": "lab"}).json()["lease_id"]
         assert api.post("/api/rig/arm").status_code == 200
         yield api
@@ -125,9 +122,7 @@ def test_a_part_the_data_shows_to_be_zero_is_zero_and_lcn_identify_says_how_the_
 
 
 def test_the_server_reads_a_fires_csv_with_the_one_parser_and_names_a_bad_row(tmp_path):
-    settings = Settings(data_dir=tmp_path, token=TOKEN, run_jobs=False, rig="none", viser=False)
-    with TestClient(create_app(settings), base_url="http://127.0.0.1:8000") as api:
-        api.headers["Authorization"] = f"Bearer {TOKEN}"
+    with dashboard(tmp_path, TOKEN, run_jobs=False, rig="none", viser=False) as api:
         good = "leg,x0,y0,a0,x1,y1,a1,on_time_s\n1,250,250,0,250,250,-30,0.5\n2,250,250,0,250,268,0,\n"
         read = api.post("/api/identifications/fires-csv", json={"name": "lab.csv", "text": good})
         assert read.status_code == 200, read.text
@@ -163,11 +158,8 @@ def test_the_densities_the_identify_page_draws_come_from_the_server():
 
 
 def test_a_running_loop_keeps_its_lease_and_its_end_says_the_rig_is_still_armed(tmp_path):
-    settings = Settings(
-        data_dir=tmp_path, token=TOKEN, run_jobs=False, rig_time_scale=20.0, viser=False, rig_lease_s=1.0
-    )
-    with TestClient(create_app(settings), base_url="http://127.0.0.1:8000") as api:
-        api.headers["Authorization"] = f"Bearer {TOKEN}"
+    settings = {"run_jobs": False, "rig_time_scale": 20.0, "viser": False, "rig_lease_s": 1.0}
+    with dashboard(tmp_path, TOKEN, **settings) as api:
         api.headers["X-Rig-Lease"] = api.post("/api/rig/lease", json={"holder": "lab"}).json()["lease_id"]
         assert api.post("/api/rig/arm").status_code == 200
         launch = {"baseline": "greedy", "episodes": 200, "max_steps": 20, "fire_duration_s": 0.05}

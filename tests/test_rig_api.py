@@ -21,7 +21,7 @@ from app.config import Settings
 from app.db import repository
 from app.db.models import AuditEntry
 from app.main import create_app
-from tests.serving import lcn_serve
+from tests.serving import dashboard, lcn_serve
 from tests.waiting import HANG_S
 
 REPO = Path(__file__).resolve().parent.parent
@@ -30,9 +30,7 @@ TOKEN = "rig-token-0123456789abcdef"
 
 @pytest.fixture
 def api(tmp_path):
-    settings = Settings(data_dir=tmp_path, token=TOKEN, run_jobs=False)
-    with TestClient(create_app(settings), base_url="http://127.0.0.1:8000") as client:
-        client.headers["Authorization"] = f"Bearer {TOKEN}"
+    with dashboard(tmp_path, TOKEN, run_jobs=False) as client:
         yield client
 
 

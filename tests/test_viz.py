@@ -12,9 +12,7 @@ import pytest
 from fastapi.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
 
-from app.config import Settings
 from app.db import repository
-from app.main import create_app
 from app.rig_service import RigService
 from app.viz.geometry import SceneFrame, ray_hits_floor
 from app.viz.markdown import plain
@@ -23,6 +21,7 @@ from app.viz.scene import CAMERA_PX_PER_MM, top_down_view
 from lcn_core.rig.twin import SimulatedRig
 from lcn_core.rl.trainer import EpisodeRecord
 from lcn_core.vision.synthetic import SyntheticCamera
+from tests.serving import dashboard
 from tests.waiting import eventually
 
 TOKEN = "viz-token-0123456789abcdef"
@@ -32,9 +31,7 @@ SOCKET = "ws://127.0.0.1:8000/viser"  # the Host the server allows (TestClient w
 
 @pytest.fixture
 def api(tmp_path):
-    settings = Settings(data_dir=tmp_path, token=TOKEN, run_jobs=False)
-    with TestClient(create_app(settings), base_url="http://127.0.0.1:8000") as client:
-        client.headers["Authorization"] = f"Bearer {TOKEN}"
+    with dashboard(tmp_path, TOKEN, run_jobs=False) as client:
         yield client
 
 
