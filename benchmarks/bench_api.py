@@ -31,6 +31,7 @@ import numpy as np
 
 from benchmarks.smoke import parse_args
 from tests.serving import start_lcn_serve
+from tests.waiting import HANG_S
 
 TOKEN = "bench-token-0123456789abcdef"
 
@@ -129,7 +130,7 @@ def main() -> None:
         )["id"]
         wait_for(
             lambda: run_status(port, read_id)["status"] == "succeeded",
-            300,
+            HANG_S,
             "the reference run did not finish",
         )
         episodes = run_status(port, read_id)["episode_count"]
@@ -139,7 +140,9 @@ def main() -> None:
         print(f"idle      {line(idle)}")
 
         job_id = call(port, "POST", "/api/runs", {"preset": "fast", "seed": 1})["id"]
-        wait_for(lambda: run_status(port, job_id)["episode_count"] > 0, 120, "the training job did not start")
+        wait_for(
+            lambda: run_status(port, job_id)["episode_count"] > 0, HANG_S, "the training job did not start"
+        )
         busy = load(port, read_id, args.clients, args.seconds)
         still = run_status(port, job_id)
         assert still["status"] == "running", f"the job ended during the measurement: {still['status']}"

@@ -47,6 +47,7 @@ from lcn_core.rig.shutter.emulator import LineTcpServer
 from lcn_core.rig.shutter.sc10_model import Sc10Model
 from lcn_core.rig.steering import LinearSteering
 from tests.serving import start_lcn_serve
+from tests.waiting import HANG_S
 
 TOKEN = "bench-safety-token-0123456789abcdef"
 Span = tuple[float, float, int]  # an upload: started, ended (monotonic s), HTTP status
@@ -95,6 +96,8 @@ def take_lease(api: httpx.Client) -> None:
 
 
 def wait(predicate, timeout: float, what: str) -> None:
+    """Until ``predicate()`` (a guard against a hang: every time measured comes from the devices'
+    own logs, so a busy machine makes a figure worse, never the benchmark fail)."""
     deadline = time.monotonic() + timeout
     while not predicate():
         if time.monotonic() > deadline:
@@ -113,7 +116,7 @@ def estop_trials(api: httpx.Client, devices: Devices, trials: int) -> list[float
             target=api.post, args=("/api/rig/fire",), kwargs={"json": {"leg": 2, "duration_s": 5}}
         )
         fire.start()
-        wait(lambda: devices.beam.open, 30, "the shutter to open")
+        wait(lambda: devices.beam.open, HANG_S, "the shutter to open")
         stops_before = [len(log) for log in devices.stops]
         started = time.monotonic()
         answer = api.post("/api/rig/estop")
@@ -124,7 +127,7 @@ def estop_trials(api: httpx.Client, devices: Devices, trials: int) -> list[float
                 not devices.beam.open
                 and all(len(log) > n for log, n in zip(devices.stops, before, strict=True))
             ),
-            5,
+            HANG_S,
             "laser off and both axes stopped",
         )
         closed = devices.beam.openings[-1][1]
@@ -264,11 +267,11 @@ def sigkill_mid_fire(data_dir: Path) -> dict[str, float]:
             target=lambda: _ignore(api.post, "/api/rig/fire", json={"leg": 2, "duration_s": 2.0}),
             daemon=True,
         ).start()
-        wait(lambda: devices.beam.open, 30, "the shutter to open")
+        wait(lambda: devices.beam.open, HANG_S, "the shutter to open")
         time.sleep(0.5)
         process.send_signal(signal.SIGKILL)
         process.wait(10)
-        wait(lambda: not devices.beam.open, 5, "the SC10 to shut by itself")
+        wait(lambda: not devices.beam.open, HANG_S, "the SC10 to shut by itself")
         opened, closed = devices.beam.openings[-1]
         return {
             "on_time_s": 2.0,
@@ -293,12 +296,12 @@ def shutdown(data_dir: Path) -> dict[str, float]:
             timeout=30,
         ) as events:
             next(events.iter_lines())
-            wait(lambda: devices.beam.open, 30, "a closed-loop fire")
+            wait(lambda: devices.beam.open, HANG_S, "a closed-loop fire")
             signalled = time.monotonic()
             process.send_signal(signal.SIGINT)
-            wait(lambda: not devices.beam.open, 5, "the beam to shut")
+            wait(lambda: not devices.beam.open, HANG_S, "the beam to shut")
             shut = devices.beam.openings[-1][1] - signalled
-            process.wait(30)
+            process.wait(HANG_S)
             exited = time.monotonic() - signalled
         reopened = any(opened > signalled for opened, _ in devices.beam.openings)
         return {
@@ -338,7 +341,7 @@ def main() -> None:
                 uploader.start()
                 wait(
                     lambda: api.get(f"/api/runs/{job.json()['id']}").json()["status"] == "running",
-                    60,
+                    HANG_S,
                     "the job",
                 )
                 time.sleep(3.0)  # the upload is being parsed, the worker is training

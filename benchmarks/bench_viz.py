@@ -25,6 +25,7 @@ import websockets
 from app.console import RigClient
 from benchmarks.smoke import parse_args
 from tests.serving import lcn_serve
+from tests.waiting import HANG_S
 
 TOKEN = "bench-viz-token-0123456789"
 PROTOCOL = "viser-v1.1.1"
@@ -40,7 +41,7 @@ async def drain(socket, seconds: float) -> None:
             return
 
 
-async def first_message_after(socket, timeout: float = 2.0) -> float:
+async def first_message_after(socket, timeout: float = HANG_S) -> float:
     await asyncio.wait_for(socket.recv(), timeout)
     return time.perf_counter()
 
