@@ -250,3 +250,29 @@ def test_the_heartbeat_beats_while_the_job_is_busy_and_a_terminal_status_is_fina
         assert not repository.finish_run(session, run_id, "succeeded", exit_code=0)  # a late worker
         run = repository.get_run(session, run_id)
         assert run.status == "interrupted" and run.error == "the server stopped"
+
+
+@pytest.mark.slow
+def test_a_job_whose_worker_has_not_started_is_not_failed_for_silence(tmp_path):
+    """Before: the runner started a job's heartbeat clock when it handed the job over, so a
+    worker slow to start on a busy machine (imports, a Ray worker to spawn) was failed with "no
+    heartbeat" before it ran. The clock now starts with the worker's own first beat."""
+    settings = Settings(data_dir=tmp_path, heartbeat_timeout_s=0.5)
+    _, factory = open_registry(settings)
+    runner = JobRunner(settings, factory, poll_interval=0.05)
+    run_id = runner.submit_training(QUICK)
+    runner.tick()  # handed to a worker process
+    pid = runner.executor.processes[run_id].pid
+    os.kill(pid, signal.SIGSTOP)  # a worker that has not started yet, as on a starved machine
+    try:
+        with factory.begin() as session:
+            assert repository.get_run(session, run_id).heartbeat_at is None
+        started = time.monotonic()
+        while time.monotonic() - started < 10 * settings.heartbeat_timeout_s:  # many timeouts over
+            runner.tick()
+            assert status_of(runner, run_id)[0] == "running"
+            time.sleep(0.05)
+    finally:
+        settings.heartbeat_timeout_s = 60  # a beat a second from here on
+        os.kill(pid, signal.SIGCONT)
+    runner.wait_for(run_id, ("succeeded",), timeout=HANG_S)

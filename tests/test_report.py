@@ -85,7 +85,7 @@ def test_a_training_and_an_evaluation_report_with_curves_ceiling_and_episodes(ap
     missing = subprocess.run(
         [sys.executable, "-m", "app.cli", "report", "999"], cwd=REPO, env=env, capture_output=True, text=True
     )
-    assert missing.returncode == 2 and "run: no run 999 in the registry" in missing.stderr
+    assert missing.returncode == 2 and "run: no run 999 in this registry" in missing.stderr
 
 
 def test_axis_labels_stay_distinct_on_any_range():

@@ -264,7 +264,7 @@ class JobRunner:
             queued = repository.runs_with_status(session, "queued", limit=room, parent_id=self.only_parent)
             for run in queued:
                 handle = self.executor.submit(run.id)
-                repository.mark_running(session, run.id, handle)
+                repository.mark_running(session, run.id, handle, alive=False)  # its worker beats
 
     def _settle_sweeps(self) -> None:
         with self.factory.begin() as session:

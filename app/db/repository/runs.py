@@ -46,19 +46,21 @@ def create_run(
     return run
 
 
-def mark_running(session: Session, run_id: int, executor_handle: str | None = None) -> None:
+def mark_running(
+    session: Session, run_id: int, executor_handle: str | None = None, alive: bool = True
+) -> None:
     """A queued (or already running) run is running from now; a run that has ended stays ended.
 
     The runner and its worker both call this, in either order (a warm Ray worker can start
     before the runner's transaction commits), so the handle is only written when given and the
-    status never goes back from an end state.
+    status never goes back from an end state. ``alive``: the caller is the worker (or the rig's
+    loop) itself, so the heartbeat clock starts now. The runner passes False: a job handed to an
+    executor may wait for a process or a Ray worker to start (minutes on a busy machine), and
+    that wait is not silence.
     """
     now = utcnow()
-    session.execute(
-        update(Run)
-        .where(Run.id == run_id, Run.status.in_(ACTIVE_STATUSES))
-        .values(status="running", started_at=now, heartbeat_at=now)
-    )
+    values = {"status": "running", "started_at": now} | ({"heartbeat_at": now} if alive else {})
+    session.execute(update(Run).where(Run.id == run_id, Run.status.in_(ACTIVE_STATUSES)).values(**values))
     if executor_handle is not None:
         session.execute(update(Run).where(Run.id == run_id).values(executor_handle=executor_handle))
 
