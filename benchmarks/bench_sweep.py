@@ -80,8 +80,10 @@ def main() -> None:
 
         import ray
 
+        from app.jobs.ray_executor import local_instance_options
+
         started = time.perf_counter()
-        ray.init(num_cpus=args.cpus, include_dashboard=False, log_to_driver=False)
+        ray.init(**local_instance_options(Settings(), num_cpus=args.cpus))  # as the executor starts one
         ray_start_s = time.perf_counter() - started
         try:
             ray_s, on_ray = run_sweep(spec, Path(scratch) / "ray", executor="ray")

@@ -172,9 +172,12 @@ def test_a_sweep_runs_on_the_local_executor(tmp_path):
 # -- Ray ------------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def ray_instance():
-    """One real local Ray instance, with 2 CPUs, for this module's tests."""
+    """One real local Ray instance, with 2 CPUs, for this module's tests, started as the executor
+    starts its own."""
     ray = pytest.importorskip("ray", reason="the ray extra is not installed (pip install 'lcn-lab[ray]')")
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    from app.jobs.ray_executor import local_instance_options
+
+    ray.init(**local_instance_options(Settings(), num_cpus=2))
     yield
     ray.shutdown()
 
@@ -352,6 +355,8 @@ def test_a_killed_ray_worker_fails_its_child_and_keeps_its_episodes(ray_runner):
         ray_runner.tick()
         time.sleep(0.2)
     (pid,) = _ray_task_pids()  # only the long child is still running
+    # at the dashboard's niceness (the suite's), not the 15 Ray gives its workers of its own accord
+    assert os.getpriority(os.PRIO_PROCESS, pid) == Settings().worker_nice == 0
     os.kill(pid, signal.SIGKILL)
     assert _wait_settled(ray_runner, sweep_id) == "failed"
     with ray_runner.factory.begin() as session:

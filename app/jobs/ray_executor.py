@@ -53,6 +53,21 @@ def require_ray() -> Any:
     return ray
 
 
+def local_instance_options(settings: Settings, num_cpus: int | None = None) -> dict[str, Any]:
+    """``ray.init``'s options for a private local instance on this computer.
+
+    Its workers run at ``LCN_WORKER_NICE``, like the local executor's: Ray's raylet starts workers
+    at niceness 15 of its own accord, which beside other work at normal priority (a shared
+    machine) leaves a job a twentieth of a core, and no setting of ours could lower it again.
+    """
+    return {
+        "num_cpus": settings.ray_num_cpus if num_cpus is None else num_cpus,
+        "include_dashboard": False,
+        "log_to_driver": False,
+        "_system_config": {"worker_niceness": settings.worker_nice},
+    }
+
+
 def worker_settings(settings: Settings) -> dict[str, Any]:
     """What a Ray worker needs to reach the same registry and run folders as the server."""
     return {
@@ -71,12 +86,10 @@ class RayExecutor:
         self.owns_ray = not ray.is_initialized()
         if self.owns_ray:
             started = time.perf_counter()
-            options: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
-            if settings.ray_address:
-                options["address"] = settings.ray_address
+            if settings.ray_address:  # a cluster's workers keep its niceness, or ours if higher
+                ray.init(address=settings.ray_address, include_dashboard=False, log_to_driver=False)
             else:
-                options["num_cpus"] = settings.ray_num_cpus
-            ray.init(**options)
+                ray.init(**local_instance_options(settings))
             log.info("ray ready in %.1f s: %s", time.perf_counter() - started, ray.cluster_resources())
         if settings.ray_address and settings.resolved_database_url().startswith("sqlite"):
             log.warning(
