@@ -11,10 +11,38 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from app.cli import bend, devices, evaluate, export, identify, registry, rig, serve, sim, sweep, train, vision
+from app.cli import (
+    bend,
+    devices,
+    evaluate,
+    export,
+    identify,
+    lab,
+    registry,
+    rig,
+    serve,
+    sim,
+    sweep,
+    train,
+    vision,
+)
 from lcn_core.errors import ConfigError
 
-COMMAND_GROUPS = (serve, sim, train, evaluate, identify, devices, vision, rig, bend, sweep, registry, export)
+COMMAND_GROUPS = (
+    serve,
+    sim,
+    train,
+    evaluate,
+    identify,
+    devices,
+    lab,
+    vision,
+    rig,
+    bend,
+    sweep,
+    registry,
+    export,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -3,12 +3,19 @@ laser) and a pose source (the camera tracker or the thesis's vision link)."""
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 from lcn_core.rig.apt.kdc101 import Kdc101
 from lcn_core.rig.laser import LaserSource
 from lcn_core.rig.rig import PoseSource, Rig
 from lcn_core.rig.steering import Area, LinearSteering, Steering
+from lcn_core.workspace import RobotPose
+
+# a frame that reaches us this soon after the shutter closed may have been exposed while the beam
+# was on (a camera's exposure, its encoder and the stream's buffers lag): the spot on a leg pad
+# hides the pad and the tracker reports FAIL, so the pose after a fire waits for a later frame
+LIT_FRAME_LAG_S = 0.12
 
 
 class HardwareRig(Rig):
@@ -42,3 +49,16 @@ class HardwareRig(Rig):
             return None
         source, calibration = self.camera
         return source.latest(2.0).image, calibration
+
+    def _pose_after(self) -> RobotPose | None:
+        """The robot after a fire, from a frame exposed after the beam closed (None: the camera
+        gave no frame in time, or the tracker lost the robot)."""
+        if self.camera is not None:
+            source, _ = self.camera
+            closed = time.monotonic()
+            try:
+                while source.latest(2.0).timestamp < closed + LIT_FRAME_LAG_S:
+                    pass
+            except (TimeoutError, EOFError):
+                return None
+        return self.observe()

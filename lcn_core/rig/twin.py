@@ -9,8 +9,6 @@ it fires that leg; anywhere else nothing.
 from __future__ import annotations
 
 import itertools
-import math
-import threading
 import time
 from typing import TYPE_CHECKING, Any
 
@@ -18,10 +16,10 @@ from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model
 from lcn_core.rig.apt.emulator_transports import register_emulator
 from lcn_core.rig.apt.kdc101 import Kdc101
 from lcn_core.rig.laser import LaserSource, SimulatedLaser
-from lcn_core.rig.rig import LEGS, PoseSource, Rig
+from lcn_core.rig.rig import PoseSource, Rig
 from lcn_core.rig.steering import LinearSteering, Steering
+from lcn_core.rig.world import World
 from lcn_core.sim.motion import MotionModel
-from lcn_core.sim.params import LEG_NAMES, from_thesis_k
 from lcn_core.workspace import RobotPose, WorkspaceTransform
 
 if TYPE_CHECKING:
@@ -64,9 +62,6 @@ class SimulatedRig(Rig):
         controller sees the robot (default: the camera's frames if there is a camera, else the
         simulator's own state). ``truth``: a motion model the robot moves by instead of the
         stage's thesis noise (a robot that is not the thesis's, for identification on the twin)."""
-        from lcn_core.sim.env import SwimmerEnv
-
-        self.hit_radius_mm = hit_radius_mm
         steering = steering or LinearSteering()
         self.true_steering = true_steering or steering
         self.models: list[Kdc101Model] = []
@@ -98,14 +93,11 @@ class SimulatedRig(Rig):
             max_on_s=max_on_s,
             workspace=workspace,
         )
-        self.env = SwimmerEnv(stage=stage, target=target, model=truth)
-        self.seed = seed
-        self.env.reset(seed=seed)
-        self.outcome: str | None = None
-        self._lock_env = threading.Lock()
         from lcn_core.vision.synthetic import RobotShape
 
-        self.shape = camera.shape if camera is not None else RobotShape()  # where the legs are, in mm
+        shape = camera.shape if camera is not None else RobotShape()  # where the legs are, in mm
+        self.world = World(stage, seed, target, truth, self.workspace, shape, hit_radius_mm)
+        self.env = self.world.env
         self.camera, self.tracker, self.last_track = camera, None, None
         if camera is not None:
             from lcn_core.vision.tracking import synthetic_tracker
@@ -115,7 +107,7 @@ class SimulatedRig(Rig):
     @property
     def stage(self) -> int:
         """The randomness stage its simulated robot moves with."""
-        return self.env.config.stage
+        return self.world.stage
 
     def seen_pose(self) -> RobotPose | None:
         """The pose as the controller sees it: the simulator's state, or the camera's frame
@@ -142,18 +134,12 @@ class SimulatedRig(Rig):
         return frame, self.tracker.calibration
 
     def true_pose(self) -> RobotPose:
-        with self._lock_env:
-            x, y, a = self.env.pose
-            target = self.env.target
-        left, middle, right = self.shape.legs(*self.workspace.to_mm(x, y), a)
-        return RobotPose(
-            left=tuple(map(float, left)),
-            middle=tuple(map(float, middle)),
-            right=tuple(map(float, right)),
-            angle_deg=a,
-            target=None if target is None else self.workspace.to_mm(*target),
-            timestamp=time.time(),
-        )
+        return self.world.pose()
+
+    @property
+    def outcome(self) -> str | None:
+        """How the simulated robot's episode ended (None: it goes on)."""
+        return self.world.outcome
 
     def _pose_after(self) -> RobotPose:
         return self.true_pose()  # for the report only: no need to film it
@@ -162,19 +148,12 @@ class SimulatedRig(Rig):
         return self.true_steering.to_workspace(*(axis.status().position_mm for axis in self.axes))
 
     def _light(self, spot: tuple[float, float], duration_s: float) -> str | None:
-        pose = self.true_pose()  # physics acts on the real robot, not on what the camera saw
-        distances = {k: math.dist(spot, pose.leg(k)) for k in LEGS}
-        k = min(distances, key=distances.get)
         self.commands.pause(duration_s)  # a stop cuts the pulse short: the robot does not move
-        if distances[k] > self.hit_radius_mm:
-            return None
-        with self._lock_env:
-            if self.outcome is None:
-                _, _, terminated, _, info = self.env.step(int(from_thesis_k(k)))
-                if terminated:
-                    self.outcome = info["termination"]
-                    self._event(f"robot: {self.outcome}")
-        return LEG_NAMES[from_thesis_k(k)]
+        ended = self.world.outcome
+        hit = self.world.light(spot)  # physics acts on the real robot, not on what the camera saw
+        if ended is None and self.world.outcome is not None:
+            self._event(f"robot: {self.world.outcome}")
+        return hit
 
     def begin_episode(self, seed: int, target_mm: tuple[float, float] | None) -> bool:
         """The twin puts its robot back at the stage's start pose for each episode."""
@@ -184,10 +163,4 @@ class SimulatedRig(Rig):
     def reset_robot(self, seed: int | None = None, target_mm: tuple[float, float] | None = None) -> RobotPose:
         """Put the simulated robot back at its start pose (a new episode), optionally with a
         given target instead of the stage's schedule."""
-        options = None
-        if target_mm is not None:
-            options = {"target": self.workspace.to_sim(*target_mm)}
-        with self._lock_env:
-            self.env.reset(seed=self.seed if seed is None else seed, options=options)
-            self.outcome = None
-        return self.true_pose()
+        return self.world.reset(seed, target_mm)

@@ -144,6 +144,21 @@ class SwimmerEnv(gym.Env):
         }
         return self._observation(), reward, terminated, False, info
 
+    def place(self, x: float, y: float, a_deg: float) -> np.ndarray:
+        """Put the robot at (x, y), heading ``a_deg`` (simulator units), towards the current
+        target: an episode that starts where a real robot is (the lab's operator, a dish whose
+        robot is never put back); returns the observation."""
+        if self._target is None:
+            raise RuntimeError("place() before reset(): there is no target yet")
+        self._x, self._y, self._a = float(x), float(y), float(a_deg)
+        self._hx, self._hy = dynamics.heading(self._a)
+        xt, yt = self._target
+        self._d, self._angle, _ = dynamics.measure(self._x, self._y, self._hx, self._hy, xt, yt)
+        self._steps = 0
+        self._done = False
+        self.trajectory = [(self._x, self._y, self._a)]
+        return self._observation()
+
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None

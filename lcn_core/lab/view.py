@@ -1,0 +1,61 @@
+"""The lab's camera: frames of the world as the thesis's DCC1545M would see them.
+
+1280 x 1024 monochrome at 25 fps (the synthetic camera's renderer: the robot with its three
+legs, the target marker, sensor noise, optional tilt and lens distortion), the laser spot while
+the shutter is open (it leaks through the camera's filter), or the dot-grid plate when the
+operator has put it in. Frames are rendered at most once a frame period, whoever asks: every
+viewer of the stream gets the same frame.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import cv2
+import numpy as np
+
+from lcn_core.lab.beam import BeamOnDish
+from lcn_core.rig.world import World
+from lcn_core.vision.synthetic import SyntheticCamera
+
+FRAME_PERIOD_S = 1 / 25  # the DCC1545M's 25 fps
+JPEG_QUALITY = 90
+
+
+class LabCamera:
+    def __init__(self, world: World, beam: BeamOnDish, camera: SyntheticCamera | None = None) -> None:
+        self.world, self.beam = world, beam
+        self.camera = camera or SyntheticCamera(shape=world.shape, noise_sigma=4.0)
+        self.grid_in = False  # the dot-grid plate lies over the dish
+        self.frozen = False  # a fault: the camera keeps sending its last frame
+        self.index = 0
+        self._jpeg: bytes | None = None
+        self._taken_at = -1.0
+        self._lock = threading.Lock()
+
+    def grid_origin_mm(self) -> tuple[float, float]:
+        """The plate's reference dot (its first column, bottom row), in workspace mm: where the
+        operator lays it, what a calibration from it names as its origin."""
+        _, dots = self.camera.render_grid()
+        return float(dots[-6][0]), float(dots[-6][1])
+
+    def render(self) -> np.ndarray:
+        """The frame the sensor exposes now."""
+        if self.grid_in:
+            return self.camera.render_grid()[0]
+        pose = self.world.pose()
+        spot = self.beam.spot() if self.beam.beam_on() else None
+        return self.camera.render((*pose.middle, pose.angle_deg), pose.target, spot_mm=spot)
+
+    def jpeg(self) -> tuple[bytes, int]:
+        """The current frame as JPEG and its index (a new one once a frame period)."""
+        with self._lock:
+            now = time.monotonic()
+            if self._jpeg is None or (not self.frozen and now - self._taken_at >= FRAME_PERIOD_S):
+                ok, encoded = cv2.imencode(".jpg", self.render(), [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+                if not ok:
+                    raise RuntimeError("OpenCV could not encode the frame as JPEG")
+                self._jpeg, self._taken_at = encoded.tobytes(), now
+                self.index += 1
+            return self._jpeg, self.index

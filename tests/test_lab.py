@@ -1,0 +1,303 @@
+"""The lab in a box: the world the twin and the lab share, the beam on the dish, the operator's
+hands, and the hardware path (``LCN_RIG=hardware``'s own rig) driving ``lcn lab`` in its own
+process over TCP and HTTP, checked from the lab's own logs."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import urllib.error
+import urllib.request
+
+import pytest
+
+from lcn_core.lab.beam import BeamOnDish
+from lcn_core.lab.lab import Lab
+from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model
+from lcn_core.rig.shutter.sc10_model import Sc10Model
+from lcn_core.rig.steering import LinearSteering
+from lcn_core.rig.world import World
+from tests.serving import REPO
+from tests.waiting import HANG_S, eventually
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+# -- the world -------------------------------------------------------------------------------
+def test_a_beam_on_a_leg_fires_it_and_a_beam_beside_the_robot_does_nothing():
+    world = World(stage=1, seed=0)
+    before = world.pose()
+    assert world.light((before.middle[0] + 3.0, before.middle[1])) is None
+    assert world.pose().middle == before.middle and world.fires == 0
+    assert world.light(before.middle) == "middle"
+    assert world.pose().middle != before.middle and world.fires == 1
+
+
+def test_the_operator_places_the_robot_and_the_target_inside_the_dish_only():
+    world = World(stage=1, seed=0)
+    (cx, cy), radius = world.dish_mm()
+    placed = world.place(cx + 5.0, cy - 2.0, 30.0)
+    assert placed.middle == pytest.approx((cx + 5.0, cy - 2.0)) and placed.angle_deg == 30.0
+    moved = world.set_target((cx - 10.0, cy + 10.0))
+    assert moved.middle == placed.middle and moved.target == pytest.approx((cx - 10.0, cy + 10.0))
+    with pytest.raises(ValueError, match=r"x_mm: must lie in the dish, within 25 mm"):
+        world.place(cx + radius + 1.0, cy, 0.0)
+    with pytest.raises(ValueError, match=r"target: must lie in the dish"):
+        world.set_target((cx, cy - radius - 0.5))
+
+
+# -- the beam on the dish ------------------------------------------------------------------
+def _bench():
+    clock = Clock()
+    world = World(stage=1, seed=0)
+    mirror = LinearSteering()
+    aim = mirror.to_motor(*world.pose().middle)
+    axes = tuple(Kdc101Model(Kdc101Config(serial=27000001 + i, start_mm=aim[i]), clock=clock) for i in (0, 1))
+    shutter = Sc10Model(clock=clock)
+    return clock, world, shutter, BeamOnDish(world, shutter, axes, mirror)
+
+
+def _open(shutter: Sc10Model, milliseconds: int) -> None:
+    for command in ("mode=3", f"open={milliseconds}", "ens"):
+        shutter.handle(command)
+
+
+def test_a_timed_opening_run_to_its_end_on_a_leg_fires_it():
+    clock, world, shutter, beam = _bench()
+    before = world.pose().middle
+    _open(shutter, 300)
+    beam.step()  # the lab sees the opening start
+    clock.now += 0.3
+    shutter.advance()
+    beam.step()
+    (fire,) = beam.fires
+    assert fire.leg == "middle" and fire.closed - fire.opened == pytest.approx(0.3) and fire.set_s == 0.3
+    assert world.pose().middle != before
+
+
+def test_an_opening_cut_short_moves_nothing():
+    clock, world, shutter, beam = _bench()
+    before = world.pose().middle
+    _open(shutter, 2000)
+    beam.step()
+    clock.now += 0.5
+    shutter.handle("mode=1")  # the driver's stop: a mode change ends the opening
+    beam.step()
+    (fire,) = beam.fires
+    assert fire.leg is None and fire.closed - fire.opened == pytest.approx(0.5)
+    assert world.pose().middle == before and world.fires == 0
+
+
+# -- the operator's HTTP ----------------------------------------------------------------------
+def _post(url: str, body: dict) -> tuple[int, dict]:
+    request = urllib.request.Request(url, json.dumps(body).encode(), {"Content-Type": "application/json"})
+    try:
+        with urllib.request.urlopen(request, timeout=HANG_S) as reply:
+            return reply.status, json.load(reply)
+    except urllib.error.HTTPError as error:
+        return error.code, json.load(error)
+
+
+def _state(base: str) -> dict:
+    with urllib.request.urlopen(f"{base}/state", timeout=HANG_S) as reply:
+        return json.load(reply)
+
+
+def test_the_operator_interface_names_the_field_of_a_bad_request():
+    with Lab(port_base=0) as lab:
+        base = lab.http.url
+        status, body = _post(f"{base}/robot", {"x_mm": 200.0, "y_mm": 35.0})
+        assert status == 422 and body["field"] == "x_mm" and "must lie in the dish" in body["message"]
+        status, body = _post(f"{base}/grid", {"in": "yes"})
+        assert status == 422 and body["field"] == "in"
+        status, body = _post(f"{base}/robot", {"x_mm": 40.0, "y_mm": 30.0, "angle_deg": 90.0})
+        assert status == 200 and body["robot"]["middle_mm"] == pytest.approx([40.0, 30.0])
+        assert _post(f"{base}/grid", {"in": True})[1]["grid"]["in"] is True
+        assert _post(f"{base}/nothing", {})[0] == 404
+
+
+# -- the hardware path against lcn lab in its own process ----------------------------------
+@pytest.fixture
+def lab_process():
+    """``lcn lab`` on free ports, with the thesis's exact mirror (this test aims by it); yields
+    the LCN_* settings it printed."""
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "app.cli",
+            "lab",
+            "--port-base",
+            "0",
+            "--env",
+            "--mirror",
+            "thesis",
+            "--seed",
+            "3",
+        ],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    lines = []
+    for line in process.stdout:  # the lab prints its devices, its settings, then that it runs
+        lines.append(line.rstrip())
+        if line.startswith("the lab is running"):
+            break
+    assert process.poll() is None, "\n".join(lines)
+    settings = dict(line.split("=", 1) for line in lines if line.startswith("LCN_"))
+    assert any(line.startswith("KDC101 x") for line in lines) and "SC10" in "\n".join(lines)
+    yield settings
+    process.terminate()
+    process.wait(timeout=HANG_S)
+
+
+def _close(actual, expected, tolerance_mm: float) -> bool:
+    return math.dist(actual, expected) <= tolerance_mm
+
+
+@pytest.mark.slow
+def test_the_hardware_rig_calibrates_sees_and_fires_on_the_lab(lab_process, tmp_path):
+    from app.config import Settings
+    from app.rig_factory import open_rig
+
+    operator = _operator(lab_process)
+    assert lab_process["LCN_RIG"] == "hardware" and lab_process["LCN_LASER"] == "sc10"
+
+    # 1. the camera, calibrated from the lab's grid plate by lcn vision calibrate (frames over HTTP)
+    calibration_file = _calibrate_from_plate(lab_process, tmp_path)
+
+    # 2. the rig LCN_RIG=hardware opens, from the settings lcn lab printed
+    settings = Settings(
+        data_dir=tmp_path,
+        rig=lab_process["LCN_RIG"],
+        rig_x_port=lab_process["LCN_RIG_X_PORT"],
+        rig_y_port=lab_process["LCN_RIG_Y_PORT"],
+        laser=lab_process["LCN_LASER"],
+        laser_port=lab_process["LCN_LASER_PORT"],
+        camera=lab_process["LCN_CAMERA"],
+        calibration_file=calibration_file,
+    )
+    rig = open_rig(settings)
+    try:
+        assert rig.kind == "hardware"
+        truth = _state(operator)["robot"]
+        seen = eventually(lambda: rig.observe(), what="the robot tracked on the lab's camera")
+        assert _close(seen.middle, truth["middle_mm"], 0.05), (seen.middle, truth)
+
+        # 3. a fire: the lab's own shutter log has one opening of its on-time, on the middle leg
+        rig.arm().wait(HANG_S)
+        result = rig.fire(2, 0.3).wait(HANG_S)
+        lab = eventually(lambda: (s := _state(operator))["fires"] and s, what="the lab logging the fire")
+        (fire,) = lab["fires"]
+        assert fire["leg"] == "middle" and fire["set_s"] == 0.3
+        assert 0.3 - 0.002 <= fire["on_s"] <= 0.3 + 0.020
+        moved = lab["robot"]["middle_mm"]
+        assert not _close(moved, truth["middle_mm"], 0.01)  # the robot swam
+        # the pose after the fire is from a frame without the beam: where the lab moved the robot
+        assert result.pose_after is not None and _close(result.pose_after.middle, moved, 0.05)
+
+        # 4. a stop while the beam is on ends the opening at once, and the robot stays put
+        pending = rig.fire(2, 5.0)
+        eventually(lambda: _state(operator)["shutter"]["open"], what="the second opening")
+        rig.stop()
+        with pytest.raises(Exception):  # noqa: B017 - the fire reports the stop, whatever its type
+            pending.wait(HANG_S)
+        after = eventually(lambda: len((s := _state(operator))["fires"]) == 2 and s, what="the stop's close")
+        assert after["fires"][1]["leg"] is None and after["fires"][1]["on_s"] < 5.0
+        assert after["robot"]["middle_mm"] == moved and not after["shutter"]["open"]
+    finally:
+        rig.close()
+
+
+def _operator(lab_settings: dict[str, str]) -> str:
+    return lab_settings["LCN_CAMERA"].rsplit("/", 1)[0]
+
+
+def _calibrate_from_plate(lab_settings: dict[str, str], folder) -> object:
+    """The operator puts the grid plate in, ``lcn vision calibrate --camera URL`` calibrates from
+    it, the plate comes out: the calibration file."""
+    from app.cli import main
+    from lcn_core.vision.calibration import Calibration
+    from lcn_core.vision.sources import OpenCVSource
+
+    camera_url, operator = lab_settings["LCN_CAMERA"], _operator(lab_settings)
+    source = OpenCVSource(camera_url)
+    try:
+        assert source.latest(HANG_S).image.shape == (1024, 1280)
+        plate = _post(f"{operator}/grid", {"in": True})[1]["grid"]
+        origin = tuple(plate["origin_mm"])
+        eventually(lambda: _calibrated(source, origin), what="the camera showing the grid plate")
+    finally:
+        source.close()
+    calibration_file = folder / "calibration.json"
+    command = ["vision", "calibrate", "--camera", camera_url, "--frames", "2", "--out", str(calibration_file)]
+    assert main([*command, "--origin", *map(str, origin)]) == 0
+    assert Calibration.load(calibration_file).worst_grid_error_mm < 0.05
+    _post(f"{operator}/grid", {"in": False})
+    return calibration_file
+
+
+def _calibrated(source, origin):
+    from lcn_core.vision.calibration import CalibrationError, calibrate
+
+    try:
+        return calibrate([source.latest(HANG_S).image], origin_mm=origin)
+    except CalibrationError:  # a frame from before the plate went in
+        return None
+
+
+@pytest.mark.slow
+def test_a_closed_loop_on_the_hardware_path_logs_what_the_lab_shutter_did(lab_process, tmp_path):
+    """A deploy through the dashboard on LCN_RIG=hardware: episodes start where the robot is,
+    towards the marker the camera sees; the registry's fire log is the lab's shutter log, fire
+    for fire."""
+    from app.config import Settings
+    from app.db import repository
+    from app.db.session import open_existing_registry
+    from tests.serving import dashboard
+
+    calibration_file = _calibrate_from_plate(lab_process, tmp_path)
+    operator = _operator(lab_process)
+    hardware = {
+        "rig": "hardware",
+        "rig_x_port": lab_process["LCN_RIG_X_PORT"],
+        "rig_y_port": lab_process["LCN_RIG_Y_PORT"],
+        "laser": "sc10",
+        "laser_port": lab_process["LCN_LASER_PORT"],
+        "camera": lab_process["LCN_CAMERA"],
+        "calibration_file": calibration_file,
+    }
+    token = "lab-in-a-box-token-0123456789"
+    with dashboard(tmp_path, token, run_jobs=False, viser=False, **hardware) as api:
+        assert api.get("/api/rig").json()["kind"] == "hardware"
+        api.headers["X-Rig-Lease"] = api.post("/api/rig/lease", json={"holder": "lab"}).json()["lease_id"]
+        assert api.post("/api/rig/arm").status_code == 200
+        # frame_period_s: a pose is stale after two periods; a busy machine tracks slowly
+        launch = {"episodes": 2, "max_steps": 3, "fire_duration_s": 0.2, "frame_period_s": 5.0}
+        started = api.post("/api/rig/runs", json={**launch, "baseline": "edge"})
+        assert started.status_code == 202, started.text
+        run_id = started.json()["id"]
+        eventually(lambda: api.get(f"/api/runs/{run_id}").json()["status"] != "running", what="the deploy")
+        detail = api.get(f"/api/runs/{run_id}").json()
+    assert detail["status"] == "succeeded", detail.get("error")
+    assert detail["config"]["rig"] == "hardware" and detail["episode_count"] == 2
+
+    lab = _state(operator)
+    _, factory = open_existing_registry(Settings(data_dir=tmp_path))
+    with factory.begin() as session:
+        logged = repository.fires_of(session, [run_id])
+    fired_steps = sum(t["steps"] for t in detail["trajectories"])
+    assert fired_steps >= 1 and len(lab["fires"]) == fired_steps == len(logged)
+    names = {1: "left", 2: "middle", 3: "right"}
+    assert [names[fire.leg] for fire in logged] == [fire["leg"] for fire in lab["fires"]]
+    assert all(fire["set_s"] == 0.2 and 0.2 - 0.002 <= fire["on_s"] <= 0.2 + 0.020 for fire in lab["fires"])
