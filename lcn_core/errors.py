@@ -1,4 +1,5 @@
-"""One error type for bad configuration, and the checks that raise it.
+"""The errors every layer shares: bad configuration (and the checks that raise it), and a
+camera that stopped giving frames.
 
 Every message names the argument and what it accepts, so a physicist reading a traceback (or a
 422 body built from it) knows what to change.
@@ -9,6 +10,11 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 from typing import Any
+
+
+class CameraFault(RuntimeError):
+    """The camera gave no frame in time, or its stream ended: whatever watches through it stops
+    (a closed loop ends its episode with the laser off and says so)."""
 
 
 class ConfigError(ValueError):

@@ -4,6 +4,7 @@ process over TCP and HTTP, checked from the lab's own logs."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import subprocess
@@ -192,7 +193,7 @@ def test_the_hardware_rig_calibrates_sees_and_fires_on_the_lab(lab_process, tmp_
         assert rig.kind == "hardware"
         truth = _state(operator)["robot"]
         seen = eventually(lambda: rig.observe(), what="the robot tracked on the lab's camera")
-        assert _close(seen.middle, truth["middle_mm"], 0.05), (seen.middle, truth)
+        assert _close(seen.middle, truth["middle_mm"], 0.1), (seen.middle, truth)
 
         # 3. a fire: the lab's own shutter log has one opening of its on-time, on the middle leg
         rig.arm().wait(HANG_S)
@@ -204,7 +205,7 @@ def test_the_hardware_rig_calibrates_sees_and_fires_on_the_lab(lab_process, tmp_
         moved = lab["robot"]["middle_mm"]
         assert not _close(moved, truth["middle_mm"], 0.01)  # the robot swam
         # the pose after the fire is from a frame without the beam: where the lab moved the robot
-        assert result.pose_after is not None and _close(result.pose_after.middle, moved, 0.05)
+        assert result.pose_after is not None and _close(result.pose_after.middle, moved, 0.1)
 
         # 4. a stop while the beam is on ends the opening at once, and the robot stays put
         pending = rig.fire(2, 5.0)
@@ -217,6 +218,28 @@ def test_the_hardware_rig_calibrates_sees_and_fires_on_the_lab(lab_process, tmp_
         assert after["robot"]["middle_mm"] == moved and not after["shutter"]["open"]
     finally:
         rig.close()
+
+
+@contextlib.contextmanager
+def _hardware_dashboard(lab_settings: dict[str, str], folder):
+    """The dashboard in this process on LCN_RIG=hardware against the lab (its camera calibrated
+    from the plate), with the lease, armed."""
+    from tests.serving import dashboard
+
+    hardware = {
+        "rig": "hardware",
+        "rig_x_port": lab_settings["LCN_RIG_X_PORT"],
+        "rig_y_port": lab_settings["LCN_RIG_Y_PORT"],
+        "laser": "sc10",
+        "laser_port": lab_settings["LCN_LASER_PORT"],
+        "camera": lab_settings["LCN_CAMERA"],
+        "calibration_file": _calibrate_from_plate(lab_settings, folder),
+    }
+    with dashboard(folder, "lab-in-a-box-token-0123456789", run_jobs=False, viser=False, **hardware) as api:
+        assert api.get("/api/rig").json()["kind"] == "hardware"
+        api.headers["X-Rig-Lease"] = api.post("/api/rig/lease", json={"holder": "lab"}).json()["lease_id"]
+        assert api.post("/api/rig/arm").status_code == 200
+        yield api
 
 
 def _operator(lab_settings: dict[str, str]) -> str:
@@ -242,7 +265,8 @@ def _calibrate_from_plate(lab_settings: dict[str, str], folder) -> object:
     calibration_file = folder / "calibration.json"
     command = ["vision", "calibrate", "--camera", camera_url, "--frames", "2", "--out", str(calibration_file)]
     assert main([*command, "--origin", *map(str, origin)]) == 0
-    assert Calibration.load(calibration_file).worst_grid_error_mm < 0.05
+    # a fifth of the hit radius: through JPEG frames with sensor noise, not the ideal grid
+    assert Calibration.load(calibration_file).worst_grid_error_mm < 0.1
     _post(f"{operator}/grid", {"in": False})
     return calibration_file
 
@@ -264,24 +288,9 @@ def test_a_closed_loop_on_the_hardware_path_logs_what_the_lab_shutter_did(lab_pr
     from app.config import Settings
     from app.db import repository
     from app.db.session import open_existing_registry
-    from tests.serving import dashboard
 
-    calibration_file = _calibrate_from_plate(lab_process, tmp_path)
     operator = _operator(lab_process)
-    hardware = {
-        "rig": "hardware",
-        "rig_x_port": lab_process["LCN_RIG_X_PORT"],
-        "rig_y_port": lab_process["LCN_RIG_Y_PORT"],
-        "laser": "sc10",
-        "laser_port": lab_process["LCN_LASER_PORT"],
-        "camera": lab_process["LCN_CAMERA"],
-        "calibration_file": calibration_file,
-    }
-    token = "lab-in-a-box-token-0123456789"
-    with dashboard(tmp_path, token, run_jobs=False, viser=False, **hardware) as api:
-        assert api.get("/api/rig").json()["kind"] == "hardware"
-        api.headers["X-Rig-Lease"] = api.post("/api/rig/lease", json={"holder": "lab"}).json()["lease_id"]
-        assert api.post("/api/rig/arm").status_code == 200
+    with _hardware_dashboard(lab_process, tmp_path) as api:
         # frame_period_s: a pose is stale after two periods; a busy machine tracks slowly
         launch = {"episodes": 2, "max_steps": 3, "fire_duration_s": 0.2, "frame_period_s": 5.0}
         started = api.post("/api/rig/runs", json={**launch, "baseline": "edge"})
@@ -301,3 +310,22 @@ def test_a_closed_loop_on_the_hardware_path_logs_what_the_lab_shutter_did(lab_pr
     names = {1: "left", 2: "middle", 3: "right"}
     assert [names[fire.leg] for fire in logged] == [fire["leg"] for fire in lab["fires"]]
     assert all(fire["set_s"] == 0.2 and 0.2 - 0.002 <= fire["on_s"] <= 0.2 + 0.020 for fire in lab["fires"])
+
+
+@pytest.mark.slow
+def test_a_camera_that_freezes_ends_the_closed_loop_with_the_laser_off_and_says_so(lab_process, tmp_path):
+    operator = _operator(lab_process)
+    with _hardware_dashboard(lab_process, tmp_path) as api:
+        launch = {"episodes": 50, "max_steps": 50, "fire_duration_s": 0.2, "frame_period_s": 5.0}
+        run_id = api.post("/api/rig/runs", json={**launch, "baseline": "edge"}).json()["id"]
+        eventually(lambda: _state(operator)["fires"], what="the loop's first fire")
+        frozen = _post(f"{operator}/fault", {"device": "camera", "fault": "freeze"})[1]
+        assert frozen["faults"] == ["camera:freeze"]
+        eventually(lambda: api.get(f"/api/runs/{run_id}").json()["status"] != "running", what="the run's end")
+        detail = api.get(f"/api/runs/{run_id}").json()
+        assert detail["status"] == "failed" and "the camera gave no frame within" in detail["error"], detail
+        state = api.get("/api/rig").json()
+        assert state["interlock"] != "firing", state
+    lab = _state(operator)  # the device's side: the shutter is shut, and every opening ended on time
+    assert not lab["shutter"]["open"] and lab["shutter"]["openings"] == len(lab["fires"])
+    assert all(fire["on_s"] <= 0.2 + 0.020 for fire in lab["fires"])

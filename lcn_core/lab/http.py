@@ -3,8 +3,9 @@
 ``GET /camera.mjpg`` is a ``multipart/x-mixed-replace`` stream of JPEG frames, as IP cameras and
 mjpg-streamer serve it (OpenCV opens it by URL: ``LCN_CAMERA=http://HOST:PORT/camera.mjpg``);
 ``GET /frame.jpg`` one frame. The operator: ``GET /state``; ``POST /grid`` ``{"in": true}``,
-``POST /robot`` ``{"x_mm", "y_mm", "angle_deg"}``, ``POST /target`` ``{"x_mm", "y_mm"}``. A bad
-request is a 422 whose body names the field and the allowed range (docs/lab.md).
+``POST /robot`` ``{"x_mm", "y_mm", "angle_deg"}``, ``POST /target`` ``{"x_mm", "y_mm"}``, and
+faults: ``POST /fault`` ``{"device", "fault", "on"}`` (:data:`lcn_core.lab.faults.FAULTS`). A bad
+request is a 422 whose body names the field and the allowed values (docs/lab.md).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 
 from lcn_core.errors import ConfigError, require_range
+from lcn_core.lab.faults import LabFaults
 from lcn_core.lab.view import FRAME_PERIOD_S, LabCamera
 
 BOUNDARY = "lcnframe"
@@ -25,8 +27,15 @@ BOUNDARY = "lcnframe"
 class LabHttpServer:
     """The camera and the operator on one port (0: any free one), each request on its own thread."""
 
-    def __init__(self, camera: LabCamera, state: Callable[[], dict], host: str = "127.0.0.1", port: int = 0):
-        self.camera, self.state = camera, state
+    def __init__(
+        self,
+        camera: LabCamera,
+        faults: LabFaults,
+        state: Callable[[], dict],
+        host: str = "127.0.0.1",
+        port: int = 0,
+    ):
+        self.camera, self.faults, self.state = camera, faults, state
         self._stop = threading.Event()
         self.server = ThreadingHTTPServer((host, port), self._handler())
         self.server.daemon_threads = True
@@ -62,6 +71,8 @@ class LabHttpServer:
         elif path == "/target":
             x, y = (require_range(f, body.get(f)) for f in ("x_mm", "y_mm"))
             world.set_target((x, y))
+        elif path == "/fault":
+            self.faults.set(body.get("device"), body.get("fault"), body.get("on", True))
         else:
             raise LookupError(path)
         return self.state()
@@ -106,7 +117,7 @@ class LabHttpServer:
                         raise ConfigError("body", "must be a JSON object")
                     self._json(200, lab.operate(self.path, body))
                 except LookupError:
-                    self._json(404, {"message": f"no {self.path}: POST /grid, /robot or /target"})
+                    self._json(404, {"message": f"no {self.path}: POST /grid, /robot, /target or /fault"})
                 except ValueError as error:  # ConfigError, or a body that is not JSON
                     field = getattr(error, "field", "body")
                     self._json(422, {"field": field, "message": str(error)})
@@ -120,6 +131,10 @@ class LabHttpServer:
                 next_at = time.monotonic()
                 try:
                     while not lab._stop.is_set():
+                        if lab.camera.frozen:  # a stalled camera: the connection stays, no frames come
+                            lab._stop.wait(FRAME_PERIOD_S)
+                            next_at = time.monotonic()
+                            continue
                         jpeg, _ = lab.camera.jpeg()
                         head = (
                             f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {len(jpeg)}\r\n\r\n"

@@ -10,6 +10,7 @@ that turns the shutter's openings into fires through the hidden true mirror, and
 from __future__ import annotations
 
 from lcn_core.lab.beam import BeamOnDish
+from lcn_core.lab.faults import LabFaults
 from lcn_core.lab.http import LabHttpServer
 from lcn_core.lab.view import LabCamera
 from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model
@@ -48,6 +49,7 @@ class Lab:
         self.shutter = Sc10Model()
         self.beam = BeamOnDish(self.world, self.shutter, self.axes, self.mirror)
         self.camera = LabCamera(self.world, self.beam)
+        self.faults = LabFaults(self.axes, self.shutter, self.camera)
 
         def port(offset: int) -> int:
             return 0 if port_base == 0 else port_base + offset
@@ -57,7 +59,7 @@ class Lab:
             "y": Kdc101TcpServer(self.axes[1], host, port(2)),
             "sc10": LineTcpServer(self.shutter, host, port(3)),
         }
-        self.http = LabHttpServer(self.camera, self.state, host, port(80))
+        self.http = LabHttpServer(self.camera, self.faults, self.state, host, port(80))
 
     def start(self) -> Lab:
         for server in self.servers.values():
@@ -121,4 +123,6 @@ class Lab:
             "spot_mm": list(self.beam.spot()),
             "fires": [fire.to_dict() for fire in self.beam.fires],
             "frames": self.camera.index,
+            "faults": sorted(f"{device}:{fault}" for device, fault in self.faults.active),
+            "faults_injected": sum(entry["on"] for entry in self.faults.log),
         }

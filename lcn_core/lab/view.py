@@ -28,7 +28,8 @@ class LabCamera:
         self.world, self.beam = world, beam
         self.camera = camera or SyntheticCamera(shape=world.shape, noise_sigma=4.0)
         self.grid_in = False  # the dot-grid plate lies over the dish
-        self.frozen = False  # a fault: the camera keeps sending its last frame
+        self.frozen = False  # a fault: the camera sends no more frames (its stream stalls)
+        self.robot_hidden = False  # a fault: the robot out of the camera's view
         self.index = 0
         self._jpeg: bytes | None = None
         self._taken_at = -1.0
@@ -46,13 +47,14 @@ class LabCamera:
             return self.camera.render_grid()[0]
         pose = self.world.pose()
         spot = self.beam.spot() if self.beam.beam_on() else None
-        return self.camera.render((*pose.middle, pose.angle_deg), pose.target, spot_mm=spot)
+        seen = None if self.robot_hidden else (*pose.middle, pose.angle_deg)
+        return self.camera.render(seen, pose.target, spot_mm=spot)
 
     def jpeg(self) -> tuple[bytes, int]:
         """The current frame as JPEG and its index (a new one once a frame period)."""
         with self._lock:
             now = time.monotonic()
-            if self._jpeg is None or (not self.frozen and now - self._taken_at >= FRAME_PERIOD_S):
+            if self._jpeg is None or now - self._taken_at >= FRAME_PERIOD_S:
                 ok, encoded = cv2.imencode(".jpg", self.render(), [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
                 if not ok:
                     raise RuntimeError("OpenCV could not encode the frame as JPEG")

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from lcn_core.errors import CameraFault
 from lcn_core.rig.errors import RigCancelled, RigError
 from lcn_core.rig.rig import Rig
 from lcn_core.rig.state import FireResult
@@ -190,7 +191,7 @@ class ClosedLoop:
         except RigCancelled as error:  # a stop, e-stop or disarm: the loop ends here
             result.outcome, result.detail = "stopped", str(error)
             return result
-        except RigError as error:
+        except (RigError, CameraFault) as error:
             result.outcome, result.detail = "fault", str(error)
             return result
         finally:

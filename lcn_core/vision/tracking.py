@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from lcn_core.errors import CameraFault
 from lcn_core.vision.calibration import Calibration
 from lcn_core.vision.synthetic import RobotShape
 from lcn_core.workspace import RobotPose
@@ -255,7 +256,12 @@ def tracked_pose_source(source: object, tracker: Tracker, timeout_s: float = 1.0
     loop can refuse a stale one."""
 
     def pose() -> RobotPose | None:
-        frame = source.latest(timeout_s)
+        try:
+            frame = source.latest(timeout_s)
+        except TimeoutError:
+            raise CameraFault(f"the camera gave no frame within {timeout_s:g} s") from None
+        except EOFError:
+            raise CameraFault("the camera's stream ended") from None
         exposed = time.time() - (time.monotonic() - frame.timestamp)
         return tracker.track(frame.image, timestamp=exposed).pose
 
