@@ -9,6 +9,7 @@ import json
 import math
 import subprocess
 import sys
+import time
 import urllib.error
 import urllib.request
 
@@ -211,11 +212,14 @@ def test_the_hardware_rig_calibrates_sees_and_fires_on_the_lab(lab_process, tmp_
         pending = rig.fire(2, 5.0)
         eventually(lambda: _state(operator)["shutter"]["open"], what="the second opening")
         rig.stop()
+        stopped_at = time.monotonic()  # the lab's logs are on this machine's monotonic clock too
         with pytest.raises(Exception):  # noqa: B017 - the fire reports the stop, whatever its type
             pending.wait(HANG_S)
         after = eventually(lambda: len((s := _state(operator))["fires"]) == 2 and s, what="the stop's close")
         assert after["fires"][1]["leg"] is None and after["fires"][1]["on_s"] < 5.0
         assert after["robot"]["middle_mm"] == moved and not after["shutter"]["open"]
+        assert after["fires"][1]["closed"] <= stopped_at
+        assert after["moves"] and all(at < stopped_at for at, _, _ in after["moves"])  # the cubes' own log
     finally:
         rig.close()
 

@@ -129,6 +129,25 @@ def test_pose_error_at_any_angle(k1, noise, position_mm, angle_deg):
     assert worst_position <= position_mm and worst_angle <= angle_deg
 
 
+@pytest.mark.slow
+def test_the_heading_is_never_read_backwards():
+    """The lab's soak found fires on the opposite leg. Tracking mode, after the robot jumped (a
+    placement by hand), read a body cut by the search region's edge, and the nose's side was read
+    along the blob's principal axis, for this nearly square body often the lateral one: 6 of these
+    300 poses came out 180 degrees off."""
+    camera = SyntheticCamera(noise_sigma=4.0, seed=0)
+    tracker = Tracker(calibrated(camera), shape=camera.shape)
+    rng = np.random.default_rng(0)
+    backwards = []
+    for _ in range(300):
+        x, y, angle = rng.uniform(25, 65), rng.uniform(15, 55), rng.uniform(-180, 180)
+        pose = tracker.track(camera.render((x, y, angle))).pose  # tracking mode from the last one
+        assert pose is not None
+        if abs((pose.angle_deg - angle + 180) % 360 - 180) > 90:
+            backwards.append(round(angle, 1))
+    assert backwards == []
+
+
 def test_tracking_mode_follows_and_a_frame_without_a_robot_fails():
     camera = SyntheticCamera(noise_sigma=4.0)
     tracker = Tracker(calibrated(camera), shape=camera.shape)

@@ -13,6 +13,8 @@ from lcn_core.lab.beam import BeamOnDish
 from lcn_core.lab.faults import LabFaults
 from lcn_core.lab.http import LabHttpServer
 from lcn_core.lab.view import LabCamera
+from lcn_core.rig.apt import codec
+from lcn_core.rig.apt.codec import Frame, MsgId
 from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model
 from lcn_core.rig.apt.emulator_transports import Kdc101TcpServer
 from lcn_core.rig.shutter.emulator import LineTcpServer
@@ -21,8 +23,29 @@ from lcn_core.rig.steering import Steering
 from lcn_core.rig.world import World
 from lcn_core.sim.motion import MotionModel
 
+MOVES = {
+    MsgId.MOT_MOVE_ABSOLUTE,
+    MsgId.MOT_MOVE_RELATIVE,
+    MsgId.MOT_MOVE_JOG,
+    MsgId.MOT_MOVE_VELOCITY,
+    MsgId.MOT_MOVE_HOME,
+}
 SERIALS = (27000001, 27000002)  # the x and y cubes' serial numbers
 DEFAULT_PORT_BASE = 4100  # x cube 4101, y cube 4102, SC10 4103, camera and operator 4180
+
+
+class LabCube(Kdc101Model):
+    """A KDC101 that keeps its own log of every command that moved it: when it arrived (its
+    clock, ``time.monotonic``) and what it was, for checks made from the devices' side."""
+
+    def __init__(self, config: Kdc101Config) -> None:
+        super().__init__(config)
+        self.moves: list[tuple[float, str]] = []
+
+    def handle(self, frame: Frame) -> list[Frame]:
+        if frame.msg_id in MOVES and not (self.silent or self.disconnected):
+            self.moves.append((self.clock(), codec.NAMES.get(frame.msg_id, hex(frame.msg_id))))
+        return super().handle(frame)
 
 
 class Lab:
@@ -43,7 +66,7 @@ class Lab:
         # the cubes start where the true mirror puts the spot on the dish's centre
         centre = self.mirror.to_motor(*self.world.dish_mm()[0])
         self.axes = tuple(
-            Kdc101Model(Kdc101Config(serial=serial, start_mm=start))
+            LabCube(Kdc101Config(serial=serial, start_mm=start))
             for serial, start in zip(SERIALS, centre, strict=True)
         )
         self.shutter = Sc10Model()
@@ -122,6 +145,12 @@ class Lab:
             "shutter": {"open": self.beam.beam_on(), "openings": len(self.shutter.openings)},
             "spot_mm": list(self.beam.spot()),
             "fires": [fire.to_dict() for fire in self.beam.fires],
+            "moves": sorted(
+                [at, axis, name]
+                for axis, cube in zip("xy", self.axes, strict=True)
+                for at, name in cube.moves
+            ),
+            "clock": "time.monotonic",
             "frames": self.camera.index,
             "faults": sorted(f"{device}:{fault}" for device, fault in self.faults.active),
             "faults_injected": sum(entry["on"] for entry in self.faults.log),

@@ -150,9 +150,19 @@ class Rig:
         return RigStatus.completed("disarm")
 
     def reset(self) -> RigStatus:
-        """Clear a latched e-stop or fault (the rig comes back disarmed)."""
+        """Clear a latched e-stop or fault (the rig comes back disarmed); an actuator whose line
+        was lost is connected again first (a reset fails, and the rig stays latched, while its
+        cable is still out)."""
         self.last_error = None
-        return self.commands.submit("reset", self.interlock.reset)
+
+        def run() -> None:
+            for axis in self.axes:
+                if axis.disconnected is not None:
+                    axis.reconnect()
+                    axis.enable()
+            self.interlock.reset()
+
+        return self.commands.submit("reset", run)
 
     def goto(self, x_mm: float, y_mm: float) -> RigStatus:
         self._refuse_if_latched()

@@ -130,6 +130,10 @@ class Tracker:
             return self._fail("no blob of the robot's size", mode, region)
         best = plausible[np.argmin(np.abs(np.log(areas[plausible] / self.body_area_px)))] + 1
         bx, by, bw, bh = (int(v) for v in stats[best, :4])
+        if mode == "track" and (bx == 0 or by == 0 or bx + bw >= w or by + bh >= h):
+            # cut by the search region's edge (the robot jumped: it was placed by hand, or
+            # frames were missed): a part of the body reads as a wrong pose; look at the whole frame
+            return self._fail("the robot crosses the search region's edge", mode, region)
         pad = max(2, int(0.3 * self.px_per_mm))
         ax0, ay0 = max(0, bx - pad), max(0, by - pad)
         ax1, ay1 = min(w, bx + bw + pad), min(h, by + bh + pad)
@@ -158,9 +162,8 @@ class Tracker:
         middle = 3 - i - j
         lateral = legs_mm[j] - legs_mm[i]
         angle = math.degrees(math.atan2(lateral[1], lateral[0]))  # i -> j taken as left -> right
-        nose = self._nose_direction(body_mask, offset)
         heading = np.array([-math.sin(math.radians(angle)), math.cos(math.radians(angle))])
-        if nose is not None and float(np.dot(nose, heading)) < 0:  # the pad line was read backwards
+        if self._nose_skew(body_mask, offset, heading) < 0:  # the pad line was read backwards
             i, j, angle = j, i, angle + 180.0
         angle = (angle + 180.0) % 360.0 - 180.0
         centre = legs_mm[middle]
@@ -181,17 +184,18 @@ class Tracker:
         legs_order = [tuple(map(float, legs_px[k])) for k in (i, middle, j)]
         return TrackResult("PASS", pose, "ok", float(score), mode, region, body_box, legs_order)
 
-    def _nose_direction(self, body_mask: np.ndarray, offset: np.ndarray) -> np.ndarray | None:
-        """Unit vector (mm frame) from the blob's centroid towards its heavier-tailed end."""
+    def _nose_skew(self, body_mask: np.ndarray, offset: np.ndarray, heading: np.ndarray) -> float:
+        """The body's third moment along ``heading`` (the pad line's normal, mm frame): positive
+        when the heavier-tailed end, the nose's triangle, lies ahead. Measured along the pad
+        line's normal, not the blob's principal axis: the body is nearly as wide as it is long,
+        so its principal axis is often the lateral one, along which the skew is noise (a heading
+        read 180 degrees off in 2 % of frames, and a fire on the opposite leg)."""
         ys, xs = np.nonzero(body_mask)
         if xs.size < 10:
-            return None
+            return 0.0
         points = self.calibration.px_to_mm(np.column_stack([xs, ys]) + offset)
-        centred = points - points.mean(axis=0)
-        _, _, axes = np.linalg.svd(centred, full_matrices=False)
-        axis = axes[0]
-        skew = float(np.mean((centred @ axis) ** 3))
-        return axis if skew > 0 else -axis
+        along = (points - points.mean(axis=0)) @ heading
+        return float(np.mean(along**3))
 
     def _overlap(self, body_mask: np.ndarray, offset: np.ndarray, centre: np.ndarray, angle: float) -> float:
         outline_px = self.calibration.mm_to_px(self.shape.outline(centre[0], centre[1], angle)) - offset

@@ -208,6 +208,16 @@ class Kdc101:
             with contextlib.suppress(OSError, serial.SerialException):
                 self.port.close()
 
+    def reconnect(self) -> Kdc101:
+        """Open the line again after it was lost (the cable back in, the bridge restarted): a
+        fresh connection, the cube identified anew. A motion cut off by the loss stays ended."""
+        self.close()
+        self._threads = []
+        self._stopping = threading.Event()
+        self._waiting, self._motion, self._stops_unanswered = None, None, []
+        self.disconnected = None
+        return self.connect()
+
     def __enter__(self) -> Kdc101:
         return self.connect()
 
