@@ -333,3 +333,35 @@ def test_a_camera_that_freezes_ends_the_closed_loop_with_the_laser_off_and_says_
     lab = _state(operator)  # the device's side: the shutter is shut, and every opening ended on time
     assert not lab["shutter"]["open"] and lab["shutter"]["openings"] == len(lab["fires"])
     assert all(fire["on_s"] <= 0.2 + 0.020 for fire in lab["fires"])
+
+
+@pytest.mark.slow
+def test_a_pulled_cube_cable_plugged_back_is_reconnected_by_a_reset(lab_process):
+    """Found by the soak: a lost line stayed lost until the dashboard restarted."""
+    from lcn_core.rig.hardware import HardwareRig
+    from lcn_core.rig.shutter.sc10 import Sc10Shutter
+
+    operator = _operator(lab_process)
+    laser = Sc10Shutter(lab_process["LCN_LASER_PORT"])
+    rig = HardwareRig(lab_process["LCN_RIG_X_PORT"], lab_process["LCN_RIG_Y_PORT"], laser, lambda: None)
+    try:
+        rig.goto(40.0, 30.0).wait(HANG_S)
+        _post(f"{operator}/fault", {"device": "x", "fault": "disconnect"})
+        with pytest.raises(Exception, match="disconnected"):
+            rig.goto(42.0, 30.0).wait(HANG_S)
+        with pytest.raises(Exception, match="disconnected|serial port failed"):  # the cable still out
+            rig.reset().wait(HANG_S)
+        assert rig.state().interlock == "fault"  # still latched
+        _post(f"{operator}/fault", {"device": "x", "fault": "disconnect", "on": False})
+        rig.reset().wait(HANG_S)
+        moves_before = len(_state(operator)["moves"])
+        rig.goto(42.0, 30.0).wait(HANG_S)
+        assert rig.state().interlock == "disarmed"
+        assert (
+            len(_state(operator)["moves"]) == moves_before + 2
+        )  # both cubes told to move, from the lab's log
+        assert rig.axes[0].status().position_mm == pytest.approx(
+            rig.steering.to_motor(42.0, 30.0)[0], abs=1e-3
+        )
+    finally:
+        rig.close()
