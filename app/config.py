@@ -96,7 +96,9 @@ class Settings(BaseSettings):
         "program over the thesis's TCP link, or none (no firing).",
     )
     camera: str = Field("0", description="Hardware rig: the camera (an index or a device) or a video file.")
-    calibration_file: Path | None = Field(None, description="Hardware rig: the camera calibration (JSON).")
+    calibration_file: Path | None = Field(
+        None, description="Hardware rig: the camera calibration (JSON); none: DATA_DIR/calibration.json."
+    )
     vision_port: int = Field(4000, ge=1, le=65535, description="The vision link's port (rig_pose = link).")
     steering_file: Path | None = Field(
         None,
@@ -196,6 +198,12 @@ class Settings(BaseSettings):
     def run_dir(self, run_id: int) -> Path:
         """A run's folder (policies, checkpoints, history, log): the one place it is spelled."""
         return Path(self.data_dir) / "runs" / f"run-{run_id}"
+
+    def calibration_path(self) -> Path:
+        """Where the camera's calibration is kept: ``calibration_file``, or DATA_DIR/calibration.json."""
+        return (
+            Path(self.calibration_file) if self.calibration_file else Path(self.data_dir) / "calibration.json"
+        )
 
     def steering_path(self) -> Path:
         """Where the mirror's calibration is kept: ``steering_file``, or DATA_DIR/steering.json."""

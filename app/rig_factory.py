@@ -103,10 +103,12 @@ def hardware_pose_source(settings: Settings) -> tuple[PoseSource, tuple | None]:
     from lcn_core.vision.sources import OpenCVSource
     from lcn_core.vision.tracking import Tracker, tracked_pose_source
 
-    if settings.calibration_file is None:
-        raise ConfigError(
-            "calibration_file", "a camera pose source needs LCN_CALIBRATION_FILE (lcn vision calibrate)"
-        )
     camera = int(settings.camera) if settings.camera.isdigit() else settings.camera
-    source, calibration = OpenCVSource(camera), Calibration.load(settings.calibration_file)
+    source = OpenCVSource(camera)
+    path = settings.calibration_path()
+    if not path.is_file():
+        # not calibrated yet: the rig opens, sees no robot, and the Rig page (or
+        # POST /api/rig/camera/calibrate) calibrates it from the grid plate, saving it here
+        return (lambda: None), (source, None)
+    calibration = Calibration.load(path)
     return tracked_pose_source(source, Tracker(calibration)), (source, calibration)

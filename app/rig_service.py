@@ -27,6 +27,7 @@ from lcn_core.rig.rig import Rig
 from lcn_core.rig.state import FireResult, RigState
 from lcn_core.rig.status import RigStatus, Status
 from lcn_core.rig.steering_calibration import SteeringCalibration
+from lcn_core.vision.calibration import Calibration
 from lcn_core.workspace import RobotPose
 
 DASHBOARD_HOLDER = "dashboard"  # the browser panel's tabs and its viser scene: one operator
@@ -226,6 +227,36 @@ class RigService:
         with self._lock:
             self.rig.steering = result.steering  # the next aim uses it
         self.audit(actor, "steering-applied", {"file": str(save_to)}, "ok")
+        return result
+
+    def calibrate_camera(
+        self,
+        lease_id: str | None,
+        actor: str,
+        origin_mm: tuple[float, float],
+        pattern: tuple[int, int],
+        pitch_mm: float,
+        frames: int,
+        save_to: Path,
+    ) -> Calibration:
+        """Calibrate the camera from the grid plate in its view (:meth:`HardwareRig.calibrate_camera`),
+        save it to ``save_to`` and track by it from now on; the ``Calibration``."""
+        arguments = {
+            "origin_mm": list(origin_mm),
+            "pattern": list(pattern),
+            "pitch_mm": pitch_mm,
+            "frames": frames,
+        }
+        result = self._execute(
+            "calibrate-camera",
+            lease_id,
+            actor,
+            arguments,
+            lambda rig: rig.calibrate_camera(origin_mm, pattern, pitch_mm, frames),
+            timeout=30.0 + 5.0 * frames,
+        )
+        result.save(save_to)
+        self.audit(actor, "camera-calibration-applied", {"file": str(save_to)}, "ok")
         return result
 
     def log_fire(self, result: FireResult, duration_s: float, source: str, run_id: int | None = None) -> None:

@@ -32,12 +32,9 @@ import contextlib
 import json
 import os
 import random
-import subprocess
-import sys
 import tempfile
 import time
 from collections import Counter
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -45,7 +42,7 @@ import httpx
 import numpy as np
 
 from benchmarks.smoke import parse_args
-from tests.serving import REPO, start_lcn_serve
+from tests.serving import hardware_settings, lcn_lab, start_lcn_serve
 from tests.waiting import HANG_S
 
 TOKEN = "bench-soak-token-0123456789abcdef"
@@ -292,41 +289,6 @@ def audit_log(api: httpx.Client) -> list[dict]:
 
 
 # -- the lab and the dashboard -------------------------------------------------------------------
-@contextlib.contextmanager
-def lab_process(seed: int) -> Iterator[dict[str, str]]:
-    process = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "app.cli",
-            "lab",
-            "--port-base",
-            "0",
-            "--env",
-            "--mirror",
-            "thesis",
-            "--seed",
-            str(seed),
-        ],
-        cwd=REPO,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    try:
-        lines = []
-        for line in process.stdout:
-            lines.append(line.rstrip())
-            if line.startswith("the lab is running"):
-                break
-        if process.poll() is not None:
-            raise SystemExit("lcn lab did not start:\n" + "\n".join(lines))
-        yield dict(line.split("=", 1) for line in lines if line.startswith("LCN_"))
-    finally:
-        process.terminate()
-        process.wait(timeout=HANG_S)
-
-
 def calibrate_camera(settings: dict[str, str], operator: httpx.Client, out: Path) -> Path:
     """The grid plate in, ``lcn vision calibrate --camera``, the plate out."""
     from app.cli import main
@@ -362,20 +324,12 @@ def main() -> None:
     args = parse_args(parser, operations=25, fault_rate=0.3)
     rng = random.Random(args.seed)
     kinds, weights = zip(*OPERATIONS.items(), strict=True)
-    with tempfile.TemporaryDirectory(prefix="bench-soak-") as scratch, lab_process(args.seed) as lab:
+    lab_process = lcn_lab("--mirror", "thesis", "--seed", str(args.seed))
+    with tempfile.TemporaryDirectory(prefix="bench-soak-") as scratch, lab_process as lab:
         operator_url = lab["LCN_CAMERA"].rsplit("/", 1)[0]
         with httpx.Client(base_url=operator_url, timeout=REQUEST_TIMEOUT_S) as operator:
             calibration = calibrate_camera(lab, operator, Path(scratch) / "calibration.json")
-            hardware = {
-                "rig": "hardware",
-                "rig_x_port": lab["LCN_RIG_X_PORT"],
-                "rig_y_port": lab["LCN_RIG_Y_PORT"],
-                "laser": "sc10",
-                "laser_port": lab["LCN_LASER_PORT"],
-                "camera": lab["LCN_CAMERA"],
-                "calibration_file": str(calibration),
-                "viser": "false",
-            }
+            hardware = {**hardware_settings(lab), "calibration_file": str(calibration), "viser": "false"}
             process, base = start_lcn_serve(Path(scratch) / "data", token=TOKEN, **hardware)
             try:
                 headers = {"Authorization": f"Bearer {TOKEN}"}

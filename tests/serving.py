@@ -104,3 +104,39 @@ def dashboard(data_dir: Path, token: str, **settings: object) -> Iterator[Any]:
     with TestClient(app, base_url="http://127.0.0.1:8000") as client:
         client.headers["Authorization"] = f"Bearer {token}"
         yield client
+
+
+@contextmanager
+def lcn_lab(*arguments: str) -> Iterator[dict[str, str]]:
+    """``lcn lab`` in its own process on free ports (``arguments`` added, e.g. ``--mirror thesis``):
+    yields the ``LCN_*`` settings it printed; terminated on the way out."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "lab", "--port-base", "0", "--env", *arguments],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        lines = []
+        for line in process.stdout:  # the lab prints its devices, its settings, then that it runs
+            lines.append(line.rstrip())
+            if line.startswith("the lab is running"):
+                break
+        assert process.poll() is None, "lcn lab did not start:\n" + "\n".join(lines)
+        yield dict(line.split("=", 1) for line in lines if line.startswith("LCN_"))
+    finally:
+        process.terminate()
+        process.wait(timeout=HANG_S)
+
+
+def hardware_settings(lab: dict[str, str]) -> dict[str, str]:
+    """The settings that point a dashboard's hardware rig at an ``lcn lab``."""
+    return {
+        "rig": "hardware",
+        "rig_x_port": lab["LCN_RIG_X_PORT"],
+        "rig_y_port": lab["LCN_RIG_Y_PORT"],
+        "laser": "sc10",
+        "laser_port": lab["LCN_LASER_PORT"],
+        "camera": lab["LCN_CAMERA"],
+    }

@@ -436,6 +436,35 @@ def test_identify_a_robot_from_a_csv_and_train_on_it(page, tmp_path):
     assert run["config"]["model_samples"] == 16 and run["name"].endswith("robust")
 
 
+def test_calibrate_the_camera_of_a_hardware_rig_from_the_rig_page(browser, tmp_path):
+    """On the hardware path against the lab in a box: the rig opens with an uncalibrated camera;
+    the operator lays the grid plate in and calibrates from the Rig page."""
+    import json
+    import urllib.request
+
+    from tests.serving import hardware_settings, lcn_lab
+
+    with (
+        lcn_lab("--mirror", "thesis") as lab,
+        lcn_serve(tmp_path / "data", token=TOKEN, **hardware_settings(lab)) as base,
+    ):
+        operator = lab["LCN_CAMERA"].rsplit("/", 1)[0]
+        plate = urllib.request.Request(f"{operator}/grid", json.dumps({"in": True}).encode(), method="POST")
+        origin = json.load(urllib.request.urlopen(plate, timeout=HANG_MS / 1000))["grid"]["origin_mm"]
+        context = new_context(browser)
+        page = context.new_page()
+        page.goto(f"{base}/?token={TOKEN}#/rig")
+        card = page.locator("#camera-card")
+        card.locator("input[name=origin_x_mm]").fill(str(origin[0]))
+        card.locator("input[name=origin_y_mm]").fill(str(origin[1]))
+        card.locator("input[name=frames]").fill("2")
+        card.get_by_role("button", name="Calibrate the camera").click()
+        expect(page.locator("#rig-message")).to_contain_text("Camera calibrated", timeout=HANG_MS)
+        expect(card.locator("#camera-status")).to_contain_text("worst dot")
+        assert (tmp_path / "data" / "calibration.json").is_file()
+        context.close()
+
+
 def test_calibrate_the_mirror_from_the_rig_page(browser, tmp_path):
     """On a twin whose camera shows the spot and whose mirror is not the thesis's."""
     from tests.test_steering_calibration import another_mirror

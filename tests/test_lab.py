@@ -7,8 +7,6 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import subprocess
-import sys
 import time
 import urllib.error
 import urllib.request
@@ -21,7 +19,7 @@ from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model
 from lcn_core.rig.shutter.sc10_model import Sc10Model
 from lcn_core.rig.steering import LinearSteering
 from lcn_core.rig.world import World
-from tests.serving import REPO
+from tests.serving import hardware_settings, lcn_lab
 from tests.waiting import HANG_S, eventually
 
 
@@ -129,38 +127,10 @@ def test_the_operator_interface_names_the_field_of_a_bad_request():
 # -- the hardware path against lcn lab in its own process ----------------------------------
 @pytest.fixture
 def lab_process():
-    """``lcn lab`` on free ports, with the thesis's exact mirror (this test aims by it); yields
+    """``lcn lab`` on free ports, with the thesis's exact mirror (these tests aim by it); yields
     the LCN_* settings it printed."""
-    process = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "app.cli",
-            "lab",
-            "--port-base",
-            "0",
-            "--env",
-            "--mirror",
-            "thesis",
-            "--seed",
-            "3",
-        ],
-        cwd=REPO,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    lines = []
-    for line in process.stdout:  # the lab prints its devices, its settings, then that it runs
-        lines.append(line.rstrip())
-        if line.startswith("the lab is running"):
-            break
-    assert process.poll() is None, "\n".join(lines)
-    settings = dict(line.split("=", 1) for line in lines if line.startswith("LCN_"))
-    assert any(line.startswith("KDC101 x") for line in lines) and "SC10" in "\n".join(lines)
-    yield settings
-    process.terminate()
-    process.wait(timeout=HANG_S)
+    with lcn_lab("--mirror", "thesis", "--seed", "3") as settings:
+        yield settings
 
 
 def _close(actual, expected, tolerance_mm: float) -> bool:
@@ -231,12 +201,7 @@ def _hardware_dashboard(lab_settings: dict[str, str], folder):
     from tests.serving import dashboard
 
     hardware = {
-        "rig": "hardware",
-        "rig_x_port": lab_settings["LCN_RIG_X_PORT"],
-        "rig_y_port": lab_settings["LCN_RIG_Y_PORT"],
-        "laser": "sc10",
-        "laser_port": lab_settings["LCN_LASER_PORT"],
-        "camera": lab_settings["LCN_CAMERA"],
+        **hardware_settings(lab_settings),
         "calibration_file": _calibrate_from_plate(lab_settings, folder),
     }
     with dashboard(folder, "lab-in-a-box-token-0123456789", run_jobs=False, viser=False, **hardware) as api:
@@ -349,7 +314,7 @@ def test_a_pulled_cube_cable_plugged_back_is_reconnected_by_a_reset(lab_process)
         _post(f"{operator}/fault", {"device": "x", "fault": "disconnect"})
         with pytest.raises(Exception, match="disconnected"):
             rig.goto(42.0, 30.0).wait(HANG_S)
-        with pytest.raises(Exception, match="disconnected|serial port failed"):  # the cable still out
+        with pytest.raises(Exception, match=r"disconnected|serial port failed"):  # the cable still out
             rig.reset().wait(HANG_S)
         assert rig.state().interlock == "fault"  # still latched
         _post(f"{operator}/fault", {"device": "x", "fault": "disconnect", "on": False})
@@ -365,3 +330,51 @@ def test_a_pulled_cube_cable_plugged_back_is_reconnected_by_a_reset(lab_process)
         )
     finally:
         rig.close()
+
+
+@pytest.mark.slow
+def test_a_new_hardware_rig_opens_uncalibrated_and_the_api_calibrates_its_camera(lab_process, tmp_path):
+    """The newcomer's first step: the rig opens with a camera and no calibration (it sees no
+    robot), the plate goes in, POST /api/rig/camera/calibrate, the plate comes out: the robot is
+    tracked where the lab has it, and the calibration is kept for the next start."""
+    from tests.serving import dashboard
+
+    operator = _operator(lab_process)
+    hardware = hardware_settings(lab_process)
+    with dashboard(tmp_path, "lab-in-a-box-token-0123456789", run_jobs=False, viser=False, **hardware) as api:
+        assert api.get("/api/rig").json()["pose"] is None  # a camera, not calibrated: no robot seen
+        schema = api.get("/api/rig/camera/schema").json()
+        assert {"origin_x_mm", "origin_y_mm"} <= set(schema["required"]) and schema["properties"]["columns"][
+            "default"
+        ] == 6
+        lease = {"X-Rig-Lease": api.post("/api/rig/lease", json={"holder": "lab"}).json()["lease_id"]}
+        plate = _post(f"{operator}/grid", {"in": True})[1]["grid"]
+        body = {"origin_x_mm": plate["origin_mm"][0], "origin_y_mm": plate["origin_mm"][1], "frames": 2}
+        bad = api.post("/api/rig/camera/calibrate", json={**body, "frames": 0}, headers=lease)
+        assert bad.status_code == 422 and bad.json()["fields"][0]["field"] == "frames"
+        assert api.post("/api/rig/camera/calibrate", json=body).status_code == 409  # no lease
+        done = eventually(
+            lambda: (
+                (reply := api.post("/api/rig/camera/calibrate", json=body, headers=lease)).status_code == 200
+                and reply.json()
+            ),
+            what="a calibration from frames that show the plate",
+        )
+        assert done["worst_grid_error_mm"] < 0.1 and done["file"] == str(tmp_path / "calibration.json")
+        _post(f"{operator}/grid", {"in": False})
+        truth = _state(operator)["robot"]["middle_mm"]
+        assert api.post("/api/rig/arm", headers=lease).status_code == 200
+        fired = eventually(  # refused (nothing fires) while frames from before the plate came out arrive
+            lambda: (
+                (
+                    reply := api.post("/api/rig/fire", json={"leg": 2, "duration_s": 0.2}, headers=lease)
+                ).status_code
+                == 200
+                and reply
+            ),
+            what="a fire aimed by the robot the calibrated camera sees",
+        )
+        seen = fired.json()["fire"]["pose_before"]["middle"]
+        assert _close(seen, truth, 0.1), (seen, truth)
+        assert _state(operator)["fires"][0]["leg"] == "middle"
+    assert (tmp_path / "calibration.json").is_file()

@@ -22,6 +22,8 @@ from app.api.deps import Actor, AppSettings, Factory, Registry, RigAfterBody, Ri
 from app.api.errors import Conflict, Unavailable, responses
 from app.api.schemas.rig import (
     AuditOut,
+    CameraCalibrationOut,
+    CameraCalibrationRequest,
     DeployLaunch,
     FireOut,
     FireRequest,
@@ -257,6 +259,47 @@ async def calibrate_steering(
         seen=data["seen"],
         points=[SteeringPointOut(**p) for p in data["points"]],
         applied=True,
+    )
+
+
+@router.get("/camera/schema", response_model=dict[str, Any])
+async def camera_calibration_schema() -> dict[str, Any]:
+    """The camera calibration's settings as JSON schema (the Rig page builds its form from it)."""
+    return CameraCalibrationRequest.model_json_schema()
+
+
+@router.post("/camera/calibrate", response_model=CameraCalibrationOut)
+async def calibrate_camera(
+    body: CameraCalibrationRequest,
+    slot: RigAfterBody,
+    actor: Actor,
+    settings: AppSettings,
+    lease_id: LeaseHeader = None,
+) -> CameraCalibrationOut:
+    """Calibrate the camera from the dot-grid plate in its view (lay it over the dish first):
+    the frames are fitted, the calibration saved (``LCN_CALIBRATION_FILE``, or
+    DATA_DIR/calibration.json) and the robot tracked by it from now on. Needs the lease and a
+    hardware rig's camera; nothing moves and the laser stays off. A view without the grid is a
+    422 naming ``images``."""
+    service = slot.get()
+    path = settings.calibration_path()
+    pattern = (body.columns, body.rows)
+    calibration = await controlling(
+        service.calibrate_camera,
+        lease_id,
+        actor,
+        (body.origin_x_mm, body.origin_y_mm),
+        pattern,
+        body.pitch_mm,
+        body.frames,
+        path,
+    )
+    return CameraCalibrationOut(
+        file=str(path),
+        reprojection_error_px=calibration.reprojection_error_px,
+        worst_grid_error_mm=calibration.worst_grid_error_mm,
+        px_per_mm=calibration.px_per_mm(),
+        warnings=list(calibration.warnings),
     )
 
 

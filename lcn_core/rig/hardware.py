@@ -7,10 +7,14 @@ import time
 from typing import Any
 
 from lcn_core.rig.apt.kdc101 import Kdc101
+from lcn_core.rig.errors import RigRefused
 from lcn_core.rig.laser import LaserSource
 from lcn_core.rig.rig import PoseSource, Rig
+from lcn_core.rig.status import RigStatus
 from lcn_core.rig.steering import Area, LinearSteering, Steering
-from lcn_core.workspace import RobotPose
+from lcn_core.vision.calibration import Calibration, calibrate
+from lcn_core.vision.tracking import Tracker, tracked_pose_source
+from lcn_core.workspace import GRID_PITCH_MM, RobotPose
 
 # a frame that reaches us this soon after the shutter closed may have been exposed while the beam
 # was on (a camera's exposure, its encoder and the stream's buffers lag): the spot on a leg pad
@@ -35,7 +39,8 @@ class HardwareRig(Rig):
         **options: Any,
     ) -> None:
         """``camera``: a frame source and its calibration (the tracker's), for the dashboard's
-        view and the mirror's calibration (None: the rig sees no frames, e.g. the vision link)."""
+        view and the mirror's calibration (None: the rig sees no frames, e.g. the vision link); a
+        calibration of None: the camera is not calibrated yet (:meth:`calibrate_camera`)."""
         axes = (Kdc101(x_port, name="x").connect(), Kdc101(y_port, name="y").connect())
         for axis in axes:
             axis.enable()
@@ -44,11 +49,42 @@ class HardwareRig(Rig):
         self.camera = camera
 
     def camera_view(self):
-        """The camera's newest frame (exposed now, not a buffered one) and its calibration."""
-        if self.camera is None:
+        """The camera's newest frame (exposed now, not a buffered one) and its calibration (None:
+        no camera, or one not calibrated yet, whose frames cannot be placed in the workspace)."""
+        if self.camera is None or self.camera[1] is None:
             return None
         source, calibration = self.camera
         return source.latest(2.0).image, calibration
+
+    def calibrate_camera(
+        self,
+        origin_mm: tuple[float, float],
+        pattern: tuple[int, int] = (6, 5),
+        pitch_mm: float = GRID_PITCH_MM,
+        frames: int = 3,
+    ) -> RigStatus:
+        """Calibrate the camera from the dot-grid plate in its view (``origin_mm``: where the
+        plate's reference dot lies in the workspace; docs/vision.md) and track the robot by the
+        calibration from now on; the status's value is the :class:`Calibration`. Nothing moves
+        and the laser stays off; a view without the grid is a ConfigError naming ``images``."""
+        if self.camera is None:
+            raise RigRefused("cannot calibrate the camera: this rig has none (LCN_RIG_POSE=camera)")
+        source = self.camera[0]
+
+        def run() -> Calibration:
+            calibration = calibrate(
+                [source.latest(2.0).image for _ in range(frames)], pattern, pitch_mm, origin_mm
+            )
+            self.use_calibration(calibration)
+            return calibration
+
+        return self.commands.submit("calibrate-camera", run)
+
+    def use_calibration(self, calibration: Calibration) -> None:
+        """See through ``calibration`` from now on: the camera's view and the tracker's poses."""
+        source = self.camera[0]
+        self.camera = (source, calibration)
+        self.pose_source = tracked_pose_source(source, Tracker(calibration))
 
     def _pose_after(self) -> RobotPose | None:
         """The robot after a fire, from a frame exposed after the beam closed (None: the camera

@@ -31,7 +31,7 @@ from lcn_core.rig.state import FireResult, RigState
 from lcn_core.rig.status import AllOf, RigStatus
 from lcn_core.rig.steering import Steering
 from lcn_core.sim.params import LEGS_BY_K
-from lcn_core.workspace import RobotPose, WorkspaceTransform
+from lcn_core.workspace import GRID_PITCH_MM, RobotPose, WorkspaceTransform
 
 LEGS = LEGS_BY_K  # the thesis's k (1, 2, 3) -> the leg it fires
 HOLD_MAX_SPEED_MM_S = 2.0  # a held jog's fastest, on the workspace (the Z812 runs 2.6 mm/s at most)
@@ -335,6 +335,17 @@ class Rig:
         self.interlock.estop(reason)
         self._await_stops(stopping)
         return RigStatus.completed("estop")
+
+    def calibrate_camera(
+        self,
+        origin_mm: tuple[float, float],
+        pattern: tuple[int, int] = (6, 5),
+        pitch_mm: float = GRID_PITCH_MM,
+        frames: int = 3,
+    ) -> RigStatus:
+        """Calibrate the camera from the dot-grid plate in its view: a hardware rig's alone (the
+        twin's synthetic camera is calibrated on its own grid when it starts)."""
+        raise RigRefused(f"the {self.kind} rig has no camera of its own to calibrate")
 
     def reset_robot(self, seed: int | None = None, target_mm: tuple[float, float] | None = None) -> RobotPose:
         """Put the robot back at its start pose (a new episode): the twin's alone."""

@@ -11,6 +11,7 @@ from app.jobs.specs import DeploySettings, DeploySpec, Labels
 from app.jobs.specs.common import ModelRun, PolicyId, Strict, one_model, one_of_policy_or_baseline
 from app.jobs.specs.deploy import Controller
 from lcn_core.rig.laser import STATES as INTERLOCK_STATES
+from lcn_core.workspace import GRID_PITCH_MM
 
 InterlockState = Literal[INTERLOCK_STATES]  # type: ignore[valid-type]
 
@@ -105,6 +106,27 @@ class SteeringCalibrationRequest(RigCommand):
         0.1, gt=0, le=1, description="Laser on-time at each aim, s (the camera sees it halfway)."
     )
     model: Literal["affine", "homography"] = Field("homography", description="The map fitted to the pairs.")
+
+
+class CameraCalibrationRequest(RigCommand):
+    """Calibrate the camera from the dot-grid plate, laid in its view first (docs/vision.md)."""
+
+    origin_x_mm: float = Field(
+        ge=-500, le=500, description="Where the plate's reference dot (first column, bottom row) lies: x, mm."
+    )
+    origin_y_mm: float = Field(ge=-500, le=500, description="The reference dot's y in the workspace, mm.")
+    columns: int = Field(6, ge=3, le=40, description="Dots per row of the plate.")
+    rows: int = Field(5, ge=3, le=40, description="Rows of dots on the plate.")
+    pitch_mm: float = Field(GRID_PITCH_MM, gt=0, le=100, description="The dots' spacing, mm.")
+    frames: int = Field(3, ge=1, le=20, description="Frames to average the calibration over.")
+
+
+class CameraCalibrationOut(BaseModel):
+    file: str = Field(description="Where it was saved (LCN_CALIBRATION_FILE, or DATA_DIR/calibration.json).")
+    reprojection_error_px: float
+    worst_grid_error_mm: float = Field(description="The worst dot's distance from where the fit puts it, mm.")
+    px_per_mm: float = Field(description="Pixels per mm at the image's centre.")
+    warnings: list[str]
 
 
 class SteeringPointOut(BaseModel):

@@ -6,6 +6,7 @@ import { api, fieldExamples, get, post, query } from "../api.js";
 import { clear, el, fmtTime, notice } from "../dom.js";
 import { emergencyStop, renderBadge } from "../rig_badge.js";
 import { legName } from "../legs.js";
+import { cameraCard } from "./camera.js";
 import { steeringCard } from "./steering.js";
 
 const HOLDER = "dashboard"; // shared with the viser scene's controls: one operator
@@ -186,6 +187,7 @@ export async function render(root) {
           el("label", {}, "Step limit", loopSteps), el("button", { id: "loop-start", class: "primary", onclick: startLoop }, "Start")),
         loopRuns,
         el("h2", {}, "Rig events"), events)),
+    await cameraCard({ takeLease, info }),
     await steeringCard({ takeLease, info }),
     el("div", { class: "card" }, el("h2", {}, "Audit log"), el("div", { class: "log" }, el("table", {}, el("tbody", {}, audit)))));
 
