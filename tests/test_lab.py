@@ -20,15 +20,8 @@ from lcn_core.rig.shutter.sc10_model import Sc10Model
 from lcn_core.rig.steering import LinearSteering
 from lcn_core.rig.world import World
 from tests.serving import hardware_settings, lcn_lab
+from tests.test_rig import FakeClock
 from tests.waiting import HANG_S, eventually
-
-
-class Clock:
-    def __init__(self) -> None:
-        self.now = 100.0
-
-    def __call__(self) -> float:
-        return self.now
 
 
 # -- the world -------------------------------------------------------------------------------
@@ -56,7 +49,7 @@ def test_the_operator_places_the_robot_and_the_target_inside_the_dish_only():
 
 # -- the beam on the dish ------------------------------------------------------------------
 def _bench():
-    clock = Clock()
+    clock = FakeClock()
     world = World(stage=1, seed=0)
     mirror = LinearSteering()
     aim = mirror.to_motor(*world.pose().middle)
