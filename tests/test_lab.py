@@ -371,3 +371,29 @@ def test_a_new_hardware_rig_opens_uncalibrated_and_the_api_calibrates_its_camera
         assert _close(seen, truth, 0.1), (seen, truth)
         assert _state(operator)["fires"][0]["leg"] == "middle"
     assert (tmp_path / "calibration.json").is_file()
+
+
+@pytest.mark.slow
+def test_a_camera_unplugged_refuses_fires_and_is_seen_again_once_plugged_back(lab_process, tmp_path):
+    """Found by the soak: a fire whose pose the camera could not give answered 500, and a live
+    stream that broke off stayed dead until the dashboard restarted."""
+    operator = _operator(lab_process)
+    with _hardware_dashboard(lab_process, tmp_path) as api:
+        fire = {"leg": 2, "duration_s": 0.1}
+        _post(f"{operator}/fault", {"device": "camera", "fault": "disconnect"})
+
+        def refused_fire():  # fires may still go out by frames already on their way
+            openings = _state(operator)["shutter"]["openings"]
+            reply = api.post("/api/rig/fire", json=fire)
+            return reply.status_code != 200 and (reply, openings)
+
+        refused, openings = eventually(refused_fire, what="a fire refused for want of frames")
+        assert refused.status_code == 409 and "cannot see the robot" in refused.json()["message"], (
+            refused.text
+        )
+        assert _state(operator)["shutter"]["openings"] == openings  # nothing fired for it
+        _post(f"{operator}/fault", {"device": "camera", "fault": "disconnect", "on": False})
+        eventually(
+            lambda: api.post("/api/rig/fire", json=fire).status_code == 200, what="a fire once it sees again"
+        )
+        assert _state(operator)["shutter"]["openings"] == openings + 1  # that fire, and only it

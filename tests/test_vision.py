@@ -270,6 +270,29 @@ def test_the_edge_rule_pushes_the_robot_towards_the_target():
         rig.close()
 
 
+def test_a_fire_a_stop_cut_off_is_no_step_of_the_closed_loop():
+    """Found by the soak: the step's action was set before its fire, so a fire a stop cut off
+    was in the registry's fire log, one more than the shutter had opened."""
+    rig = SimulatedRig(stage=1, time_scale=20.0)
+    try:
+        rig.arm().wait()
+        loop = ClosedLoop(rig, EdgeRule(), fire_duration_s=5.0, frame_period_s=60.0)
+        ended = []
+        running = threading.Thread(target=lambda: ended.append(loop.run_episode(rig.true_pose().target, 4)))
+        running.start()
+        deadline = time.monotonic() + 300
+        while rig.interlock.state != "firing":
+            assert time.monotonic() < deadline, "the loop never fired"
+            time.sleep(0.01)
+        rig.stop()
+        running.join(timeout=300)
+        (outcome,) = ended
+        assert outcome.outcome == "stopped" and [r.action for r in outcome.records] == [None]
+        assert not any(row["action"] is not None for row in outcome.rows())
+    finally:
+        rig.close()
+
+
 @pytest.mark.slow
 def test_closed_loop_with_camera_and_tracker_matches_pure_simulation():
     from lcn_core.rl import PRESETS, StopCriteria, Trainer

@@ -7,6 +7,7 @@
 | ``sc10`` | ``silent``, ``disconnect`` | the same, on the shutter (its own timer still ends a fire) |
 | | ``late`` | every reply comes 0.3 s late |
 | ``camera`` | ``freeze`` | the stream stalls: the connection stays, no frame comes |
+| | ``disconnect`` | the cable is out: the streams end and a new one is refused (503) |
 | ``robot`` | ``out_of_view`` | the camera does not see the robot |
 
 ``"on": false`` clears the fault. The list of injected faults is in ``GET /state`` (``faults``).
@@ -27,7 +28,7 @@ FAULTS: dict[str, tuple[str, ...]] = {
     "x": ("silent", "disconnect"),
     "y": ("silent", "disconnect"),
     "sc10": ("silent", "late", "disconnect"),
-    "camera": ("freeze",),
+    "camera": ("freeze", "disconnect"),
     "robot": ("out_of_view",),
 }
 
@@ -55,7 +56,7 @@ class LabFaults:
 
     def _apply(self, device: str, fault: str, on: bool) -> None:
         if device == "camera":
-            self.camera.frozen = on
+            setattr(self.camera, "frozen" if fault == "freeze" else "unplugged", on)
         elif device == "robot":
             self.camera.robot_hidden = on
         elif fault == "late":

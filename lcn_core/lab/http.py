@@ -104,6 +104,8 @@ class LabHttpServer:
                     self.send_header("Content-Length", str(len(jpeg)))
                     self.end_headers()
                     self.wfile.write(jpeg)
+                elif self.path == "/camera.mjpg" and lab.camera.unplugged:
+                    self._json(503, {"message": "the camera is unplugged (a fault the lab was asked for)"})
                 elif self.path == "/camera.mjpg":
                     self._stream()
                 else:
@@ -130,7 +132,7 @@ class LabHttpServer:
                 self.end_headers()
                 next_at = time.monotonic()
                 try:
-                    while not lab._stop.is_set():
+                    while not lab._stop.is_set() and not lab.camera.unplugged:
                         if lab.camera.frozen:  # a stalled camera: the connection stays, no frames come
                             lab._stop.wait(FRAME_PERIOD_S)
                             next_at = time.monotonic()

@@ -30,6 +30,7 @@ class LabCamera:
         self.grid_in = False  # the dot-grid plate lies over the dish
         self.frozen = False  # a fault: the camera sends no more frames (its stream stalls)
         self.robot_hidden = False  # a fault: the robot out of the camera's view
+        self.unplugged = False  # a fault: the camera's cable out (streams end, none opens)
         self.index = 0
         self._jpeg: bytes | None = None
         self._taken_at = -1.0

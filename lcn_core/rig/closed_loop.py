@@ -179,11 +179,12 @@ class ClosedLoop:
                     action = self.policy.act_on_pose(pose, target_mm)
                 else:
                     action = int(choose(self.policy, obs[None, :], step)[0])
-                record.action = action
                 record.frame_to_command_ms = (self.clock() - pose.timestamp) * 1000
                 fired = self.rig.fire(
                     thesis_k(action), self.fire_duration_s, pose=pose, unless=self.should_stop
                 ).wait(60)
+                # only a fire that happened is the step's action: one a stop cut off is in no log
+                record.action = action
                 record.laser_x, record.laser_y = self.transform.to_sim(*fired.spot_mm)
                 if self.on_fire is not None:
                     self.on_fire(fired)

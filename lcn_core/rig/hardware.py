@@ -97,4 +97,4 @@ class HardwareRig(Rig):
                     pass
             except (TimeoutError, EOFError):
                 return None
-        return self.observe()
+        return super()._pose_after()

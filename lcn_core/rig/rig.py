@@ -21,7 +21,7 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
-from lcn_core.errors import ConfigError
+from lcn_core.errors import CameraFault, ConfigError
 from lcn_core.rig.apt.codec import StatusBits
 from lcn_core.rig.apt.kdc101 import Kdc101
 from lcn_core.rig.command_queue import CommandQueue
@@ -101,8 +101,13 @@ class Rig:
 
     # -- state --------------------------------------------------------------------------------
     def observe(self) -> RobotPose | None:
-        """The robot now, from the pose source (None: not seen)."""
-        self.last_pose = self.pose_source()
+        """The robot now, from the pose source (None: not seen); a camera that gives no frame is
+        a refusal of whatever needed the pose (nothing has moved or fired for it)."""
+        try:
+            self.last_pose = self.pose_source()
+        except CameraFault as error:
+            self.last_pose = None
+            raise RigRefused(f"cannot see the robot: {error}") from None
         return self.last_pose
 
     def camera_view(self) -> tuple[np.ndarray, Calibration] | None:
@@ -444,7 +449,12 @@ class Rig:
         return self.steering.to_workspace(*(axis.status().position_mm for axis in self.axes))
 
     def _pose_after(self) -> RobotPose | None:
-        return self.observe()
+        """The robot after a fire (None: not seen). Never raises: the fire has happened, and a
+        camera that cannot show it after is no failure of the fire (its answer must say done)."""
+        try:
+            return self.observe()
+        except RigRefused:
+            return None
 
     def _light(self, spot: tuple[float, float], duration_s: float) -> str | None:
         """The laser is on: wait out the pulse (the hardware robot reacts by itself)."""

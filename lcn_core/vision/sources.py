@@ -20,6 +20,8 @@ from lcn_core.vision.synthetic import Frame, SyntheticSource
 
 __all__ = ["Frame", "ImageFolderSource", "OpenCVSource", "SyntheticSource"]
 
+REOPEN_WAIT_S = 0.5  # between tries to open a live stream that broke off
+
 
 class OpenCVSource:
     """A camera (an index or a device path) or a video file, read on its own thread.
@@ -27,6 +29,8 @@ class OpenCVSource:
     A file is played at its recorded frame rate (``realtime``) or as fast as it decodes."""
 
     def __init__(self, source: int | str, realtime: bool = True) -> None:
+        self.source = source
+        self.reopened = 0  # a live stream that broke off and was opened again
         self.capture = cv2.VideoCapture(source)
         if not self.capture.isOpened():
             raise ConfigError(
@@ -49,6 +53,9 @@ class OpenCVSource:
         while not self._stop.is_set():
             started = time.monotonic()
             ok, image = self.capture.read()
+            if not ok and not self.is_file:  # a live stream broke off (a camera stalled, a cable):
+                self._reopen()  # open it again, as the camera comes back; meanwhile no frames
+                continue
             if not ok:
                 with self._condition:
                     self.ended = True
@@ -64,6 +71,14 @@ class OpenCVSource:
                 self._condition.notify_all()
             if self.period_s:
                 self._stop.wait(max(0.0, self.period_s - (time.monotonic() - started)))
+
+    def _reopen(self) -> None:
+        self.capture.release()
+        while not self._stop.wait(REOPEN_WAIT_S):
+            self.capture = cv2.VideoCapture(self.source)
+            if self.capture.isOpened():
+                self.reopened += 1
+                return
 
     def latest(self, timeout: float = 2.0) -> Frame:
         """The newest frame not returned before (waits up to ``timeout`` for one)."""
