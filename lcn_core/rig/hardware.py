@@ -20,6 +20,7 @@ from lcn_core.workspace import GRID_PITCH_MM, RobotPose
 # was on (a camera's exposure, its encoder and the stream's buffers lag): the spot on a leg pad
 # hides the pad and the tracker reports FAIL, so the pose after a fire waits for a later frame
 LIT_FRAME_LAG_S = 0.12
+POSE_AFTER_S = 2.0  # the most a fire waits, after the beam closed, for a frame that shows the robot
 
 
 class HardwareRig(Rig):
@@ -47,6 +48,12 @@ class HardwareRig(Rig):
         steering = steering or (LinearSteering(area=area) if area else LinearSteering())
         super().__init__(axes, steering, laser, pose_source, **options)
         self.camera = camera
+
+    def close(self) -> None:
+        """The rig's devices, and the camera's reader (which would go on opening a lost stream)."""
+        super().close()
+        if self.camera is not None:
+            self.camera[0].close()
 
     def camera_view(self):
         """The camera's newest frame (exposed now, not a buffered one) and its calibration (None:
@@ -87,14 +94,19 @@ class HardwareRig(Rig):
         self.pose_source = tracked_pose_source(source, Tracker(calibration))
 
     def _pose_after(self) -> RobotPose | None:
-        """The robot after a fire, from a frame exposed after the beam closed (None: the camera
-        gave no frame in time, or the tracker lost the robot)."""
-        if self.camera is not None:
-            source, _ = self.camera
-            closed = time.monotonic()
-            try:
-                while source.latest(2.0).timestamp < closed + LIT_FRAME_LAG_S:
-                    pass
-            except (TimeoutError, EOFError):
-                return None
-        return super()._pose_after()
+        """The robot after a fire, from a frame exposed after the beam closed: the first frame
+        that reached us ``LIT_FRAME_LAG_S`` after the close, or a later one while the tracker
+        cannot find the robot in it (a late lit frame), for up to ``POSE_AFTER_S`` (None: the
+        camera gave none in time, or the robot is not to be seen)."""
+        if self.camera is None:
+            return super()._pose_after()
+        source = self.camera[0]
+        closed = time.monotonic()
+        try:
+            while source.latest(2.0).timestamp < closed + LIT_FRAME_LAG_S:
+                pass
+        except (TimeoutError, EOFError):
+            return None
+        while (pose := super()._pose_after()) is None and time.monotonic() < closed + POSE_AFTER_S:
+            pass
+        return pose

@@ -118,6 +118,9 @@ class ImageFolderSource:
             raise ConfigError("folder", f"{path} is not an image OpenCV can read")
         return Frame(image, time.monotonic(), self.position)
 
+    def close(self) -> None:
+        """Nothing to release (every source has a close: the rig closes whichever it has)."""
+
 
 def grab(source: object, count: int) -> list[np.ndarray]:
     """``count`` frames from any source (e.g. to calibrate from a live camera)."""

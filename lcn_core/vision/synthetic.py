@@ -278,6 +278,9 @@ class SyntheticSource:
         self.index += 1
         return Frame(image, time.monotonic(), self.index)
 
+    def close(self) -> None:
+        """Nothing to release (every source has a close: the rig closes whichever it has)."""
+
 
 @dataclass(frozen=True)
 class WanderingRobot:
