@@ -270,9 +270,10 @@ def test_the_edge_rule_pushes_the_robot_towards_the_target():
         rig.close()
 
 
-def test_a_fire_a_stop_cut_off_is_no_step_of_the_closed_loop():
-    """Found by the soak: the step's action was set before its fire, so a fire a stop cut off
-    was in the registry's fire log, one more than the shutter had opened."""
+def test_a_fire_a_stop_cut_short_is_the_step_of_the_closed_loop_it_opened_in():
+    """Found by the soak: a step's action was set before its fire, so a fire a stop cancelled
+    before the beam came on was in the registry's fire log, one more than the shutter opened;
+    a step's fire is logged once its beam has come on, also when a stop cuts it short."""
     rig = SimulatedRig(stage=1, time_scale=20.0)
     try:
         rig.arm().wait()
@@ -286,9 +287,9 @@ def test_a_fire_a_stop_cut_off_is_no_step_of_the_closed_loop():
             time.sleep(0.01)
         rig.stop()
         running.join(timeout=300)
-        (outcome,) = ended
-        assert outcome.outcome == "stopped" and [r.action for r in outcome.records] == [None]
-        assert not any(row["action"] is not None for row in outcome.rows())
+        (outcome,) = ended  # the beam came on before the stop: the shutter's log has it, so the step does
+        assert outcome.outcome == "stopped" and rig.interlock.fires == 1
+        assert [r.action is not None for r in outcome.records] == [True]
     finally:
         rig.close()
 

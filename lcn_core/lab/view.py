@@ -46,6 +46,7 @@ class LabCamera:
         """The frame the sensor exposes now."""
         if self.grid_in:
             return self.camera.render_grid()[0]
+        self.beam.step()  # the shutter's log dealt with first: a frame never shows the dish behind it
         pose = self.world.pose()
         spot = self.beam.spot() if self.beam.beam_on() else None
         seen = None if self.robot_hidden else (*pose.middle, pose.angle_deg)

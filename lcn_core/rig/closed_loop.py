@@ -180,11 +180,14 @@ class ClosedLoop:
                 else:
                     action = int(choose(self.policy, obs[None, :], step)[0])
                 record.frame_to_command_ms = (self.clock() - pose.timestamp) * 1000
-                fired = self.rig.fire(
-                    thesis_k(action), self.fire_duration_s, pose=pose, unless=self.should_stop
-                ).wait(60)
-                # only a fire that happened is the step's action: one a stop cut off is in no log
-                record.action = action
+                opened = self.rig.interlock.fires
+                try:
+                    fired = self.rig.fire(
+                        thesis_k(action), self.fire_duration_s, pose=pose, unless=self.should_stop
+                    ).wait(60)
+                finally:  # the step's action is a fire whose beam came on, even if a stop cut it short
+                    if self.rig.interlock.fires > opened:
+                        record.action = action
                 record.laser_x, record.laser_y = self.transform.to_sim(*fired.spot_mm)
                 if self.on_fire is not None:
                     self.on_fire(fired)
