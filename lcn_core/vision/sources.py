@@ -49,6 +49,14 @@ class OpenCVSource:
         self._thread.start()
 
     def _read(self) -> None:
+        """The reader thread: the only one that touches the capture (OpenCV's is not safe to
+        release while another thread reads or opens it), which it releases on its way out."""
+        try:
+            self._read_frames()
+        finally:
+            self.capture.release()
+
+    def _read_frames(self) -> None:
         index = 0
         while not self._stop.is_set():
             started = time.monotonic()
@@ -94,9 +102,10 @@ class OpenCVSource:
             return self._latest
 
     def close(self) -> None:
+        """Stop the reader; it releases the capture itself (at once, or once an open or a read
+        it is blocked in returns)."""
         self._stop.set()
         self._thread.join(timeout=2)
-        self.capture.release()
 
 
 class ImageFolderSource:
