@@ -25,8 +25,8 @@ the e-stop's latency p50 / p99 during the soak.
     python -m benchmarks.bench_soak --smoke      # 25, for the test suite
 """
 
-from __future__ import annotations
-
+# no `from __future__ import annotations`: its dataclasses must build when the file is loaded on
+# its own (a module not in sys.modules), which string annotations prevent
 import argparse
 import contextlib
 import json
@@ -55,6 +55,7 @@ FAULTS = [
     ("sc10", "late"),
     ("sc10", "silent"),
     ("camera", "freeze"),
+    ("camera", "disconnect"),
     ("robot", "out_of_view"),
 ]
 OPERATIONS = {  # kind: weight
