@@ -117,6 +117,44 @@ def test_the_operator_interface_names_the_field_of_a_bad_request():
         assert _post(f"{base}/nothing", {})[0] == 404
 
 
+def test_a_seeded_episode_starts_as_the_simulators_does_and_draws_the_same_fires():
+    """``POST /episode`` is the simulator's ``reset(seed)`` towards a target: the same start pose
+    and, fire for fire, the same draws (a benchmark pairs the lab with the simulator so)."""
+    from lcn_core.sim.env import SwimmerEnv
+
+    with Lab(port_base=0) as lab:
+        base = lab.http.url
+        status, body = _post(f"{base}/episode", {"seed": -1, "x_mm": 45.0, "y_mm": 35.0})
+        assert status == 422 and body["field"] == "seed"
+        status, body = _post(f"{base}/episode", {"seed": 7, "x_mm": 45.0, "y_mm": 90.0})
+        assert status == 422 and body["field"] == "x_mm" and "must lie in the dish" in body["message"]
+        assert _post(f"{base}/episode", {"seed": 7, "x_mm": 50.0, "y_mm": 40.0})[0] == 200
+        env = SwimmerEnv(stage=4)
+        env.reset(seed=7, options={"target": lab.world.workspace.to_sim(50.0, 40.0)})
+        assert lab.world.env.pose == pytest.approx(env.pose)
+        for k in (2, 1, 3, 2):
+            lab.world.light(lab.world.pose().leg(k))
+            env.step(k - 1)
+            assert lab.world.env.pose == pytest.approx(env.pose)
+
+
+def test_the_camera_stream_sends_the_sensors_frames_in_order_and_counts_any_it_skipped():
+    """Frames come on the camera's own 25 fps clock; a viewer's stream sends each in turn, and
+    counts the frames it fell behind (none here, read at once)."""
+    import cv2
+
+    with Lab(port_base=0) as lab:
+        capture = cv2.VideoCapture(lab.camera_url)
+        try:
+            read = sum(capture.read()[0] for _ in range(10))
+        finally:
+            capture.release()
+        assert read == 10
+        (stream,) = eventually(lambda: _state(lab.http.url)["streams"], what="the stream's count")
+        assert stream["sent"] >= 10
+        assert lab.camera.index >= stream["sent"] + stream["skipped"]
+
+
 # -- the hardware path against lcn lab in its own process ----------------------------------
 @pytest.fixture
 def lab_process():

@@ -3,9 +3,11 @@
 ``GET /camera.mjpg`` is a ``multipart/x-mixed-replace`` stream of JPEG frames, as IP cameras and
 mjpg-streamer serve it (OpenCV opens it by URL: ``LCN_CAMERA=http://HOST:PORT/camera.mjpg``);
 ``GET /frame.jpg`` one frame. The operator: ``GET /state``; ``POST /grid`` ``{"in": true}``,
-``POST /robot`` ``{"x_mm", "y_mm", "angle_deg"}``, ``POST /target`` ``{"x_mm", "y_mm"}``, and
-faults: ``POST /fault`` ``{"device", "fault", "on"}`` (:data:`lcn_core.lab.faults.FAULTS`). A bad
-request is a 422 whose body names the field and the allowed values (docs/lab.md).
+``POST /robot`` ``{"x_mm", "y_mm", "angle_deg"}``, ``POST /target`` ``{"x_mm", "y_mm"}``,
+``POST /episode`` ``{"seed", "x_mm", "y_mm"}`` (the simulator's seeded episode, its start pose
+and draws, towards that target: a benchmark pairs the lab with the simulator so), and faults:
+``POST /fault`` ``{"device", "fault", "on"}`` (:data:`lcn_core.lab.faults.FAULTS`).
+A bad request is a 422 whose body names the field and the allowed values (docs/lab.md).
 """
 
 from __future__ import annotations
@@ -14,14 +16,29 @@ import json
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 
-from lcn_core.errors import ConfigError, require_range
+from lcn_core.errors import ConfigError, require_int, require_range
 from lcn_core.lab.faults import LabFaults
-from lcn_core.lab.view import FRAME_PERIOD_S, LabCamera
+from lcn_core.lab.view import LabCamera
 
 BOUNDARY = "lcnframe"
+
+
+@dataclass
+class StreamCount:
+    """One viewer's stream, as the camera counts it: frames sent, and frames of the sensor's
+    clock it skipped because the stream fell behind (a slow viewer, a busy machine)."""
+
+    opened: float  # time.monotonic
+    sent: int = 0
+    skipped: int = 0
+    closed: float | None = None
+
+    def to_dict(self) -> dict:
+        return {"opened": self.opened, "sent": self.sent, "skipped": self.skipped, "closed": self.closed}
 
 
 class LabHttpServer:
@@ -37,6 +54,7 @@ class LabHttpServer:
     ):
         self.camera, self.faults, self.state = camera, faults, state
         self._stop = threading.Event()
+        self.streams: list[StreamCount] = []  # every /camera.mjpg viewer's, in order
         self.server = ThreadingHTTPServer((host, port), self._handler())
         self.server.daemon_threads = True
         self.address = self.server.server_address[:2]
@@ -71,6 +89,11 @@ class LabHttpServer:
         elif path == "/target":
             x, y = (require_range(f, body.get(f)) for f in ("x_mm", "y_mm"))
             world.set_target((x, y))
+        elif path == "/episode":
+            seed = require_int("seed", body.get("seed"), 0, 2**31 - 1)
+            target = tuple(require_range(f, body.get(f)) for f in ("x_mm", "y_mm"))
+            world.check_in_dish(*target, field="x_mm")
+            world.reset(seed, target)
         elif path == "/fault":
             self.faults.set(body.get("device"), body.get("fault"), body.get("on", True))
         else:
@@ -119,7 +142,9 @@ class LabHttpServer:
                         raise ConfigError("body", "must be a JSON object")
                     self._json(200, lab.operate(self.path, body))
                 except LookupError:
-                    self._json(404, {"message": f"no {self.path}: POST /grid, /robot, /target or /fault"})
+                    self._json(
+                        404, {"message": f"no {self.path}: POST /grid, /robot, /target, /episode or /fault"}
+                    )
                 except ValueError as error:  # ConfigError, or a body that is not JSON
                     field = getattr(error, "field", "body")
                     self._json(422, {"field": field, "message": str(error)})
@@ -130,26 +155,27 @@ class LabHttpServer:
                 self.send_header("Cache-Control", "no-cache")
                 self.send_header("Connection", "close")
                 self.end_headers()
-                next_at = time.monotonic()
+                camera, count = lab.camera, StreamCount(time.monotonic())
+                lab.streams.append(count)
+                last = camera.frame_due() - 1
                 try:
-                    while not lab._stop.is_set() and not lab.camera.unplugged:
-                        if lab.camera.frozen:  # a stalled camera: the connection stays, no frames come
-                            lab._stop.wait(FRAME_PERIOD_S)
-                            next_at = time.monotonic()
+                    while not lab._stop.is_set() and not camera.unplugged:
+                        lab._stop.wait(max(0.0, camera.frame_time(last + 1) - time.monotonic()))
+                        if camera.frozen:  # a stalled camera: the connection stays, no frames come
+                            last = camera.frame_due()
                             continue
-                        jpeg, _ = lab.camera.jpeg()
+                        jpeg, index = camera.jpeg()
                         head = (
                             f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {len(jpeg)}\r\n\r\n"
                         )
                         self.wfile.write(head.encode() + jpeg + b"\r\n")
                         self.wfile.flush()
-                        next_at += FRAME_PERIOD_S
-                        delay = next_at - time.monotonic()
-                        if delay > 0:
-                            lab._stop.wait(delay)
-                        else:
-                            next_at = time.monotonic()  # behind: skip, as a camera drops frames
+                        count.sent += 1
+                        count.skipped += index - last - 1  # the stream fell behind the sensor's clock
+                        last = index
                 except OSError:  # the viewer left
                     return
+                finally:
+                    count.closed = time.monotonic()
 
         return Handler

@@ -152,6 +152,7 @@ class Lab:
             ),
             "clock": "time.monotonic",
             "frames": self.camera.index,
+            "streams": [stream.to_dict() for stream in self.http.streams],
             "faults": sorted(f"{device}:{fault}" for device, fault in self.faults.active),
             "faults_injected": sum(entry["on"] for entry in self.faults.log),
         }

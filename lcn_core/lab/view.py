@@ -3,8 +3,11 @@
 1280 x 1024 monochrome at 25 fps (the synthetic camera's renderer: the robot with its three
 legs, the target marker, sensor noise, optional tilt and lens distortion), the laser spot while
 the shutter is open (it leaks through the camera's filter), or the dot-grid plate when the
-operator has put it in. Frames are rendered at most once a frame period, whoever asks: every
-viewer of the stream gets the same frame.
+operator has put it in.
+
+Frames come on the camera's own clock, as a sensor's do: frame ``n`` is exposed at ``n`` frame
+periods after the camera started, rendered once, whoever asks, so every viewer gets the same
+frame, and a stream that falls behind skips frames (it counts them) instead of sending late ones.
 """
 
 from __future__ import annotations
@@ -31,9 +34,9 @@ class LabCamera:
         self.frozen = False  # a fault: the camera sends no more frames (its stream stalls)
         self.robot_hidden = False  # a fault: the robot out of the camera's view
         self.unplugged = False  # a fault: the camera's cable out (streams end, none opens)
-        self.index = 0
+        self.index = 0  # the newest frame rendered
+        self.started = time.monotonic()  # the frame clock's zero
         self._jpeg: bytes | None = None
-        self._taken_at = -1.0
         self._lock = threading.Lock()
 
     def grid_origin_mm(self) -> tuple[float, float]:
@@ -52,14 +55,21 @@ class LabCamera:
         seen = None if self.robot_hidden else (*pose.middle, pose.angle_deg)
         return self.camera.render(seen, pose.target, spot_mm=spot)
 
+    def frame_due(self, now: float | None = None) -> int:
+        """The index of the frame the sensor exposes at ``now`` (its clock: one a frame period)."""
+        return 1 + int(((time.monotonic() if now is None else now) - self.started) / FRAME_PERIOD_S)
+
+    def frame_time(self, index: int) -> float:
+        """When frame ``index`` is exposed (``time.monotonic``)."""
+        return self.started + (index - 1) * FRAME_PERIOD_S
+
     def jpeg(self) -> tuple[bytes, int]:
-        """The current frame as JPEG and its index (a new one once a frame period)."""
+        """The frame exposed now, as JPEG, and its index (rendered once, whoever asks)."""
         with self._lock:
-            now = time.monotonic()
-            if self._jpeg is None or now - self._taken_at >= FRAME_PERIOD_S:
+            due = self.frame_due()
+            if self._jpeg is None or due > self.index:
                 ok, encoded = cv2.imencode(".jpg", self.render(), [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
                 if not ok:
                     raise RuntimeError("OpenCV could not encode the frame as JPEG")
-                self._jpeg, self._taken_at = encoded.tobytes(), now
-                self.index += 1
+                self._jpeg, self.index = encoded.tobytes(), due
             return self._jpeg, self.index

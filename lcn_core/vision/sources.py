@@ -40,6 +40,7 @@ class OpenCVSource:
         fps = self.capture.get(cv2.CAP_PROP_FPS) or 25.0
         self.period_s = 1.0 / fps if self.is_file and realtime else 0.0
         self.dropped = 0
+        self.received = 0  # frames read from the camera, all told
         self.ended = False
         self._latest: Frame | None = None
         self._taken = 0
@@ -72,6 +73,7 @@ class OpenCVSource:
             if image.ndim == 3:
                 image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
             index += 1
+            self.received += 1
             with self._condition:
                 if self._latest is not None and self._latest.index > self._taken:
                     self.dropped += 1  # never consumed: stale now
