@@ -12,7 +12,7 @@ import ipaddress
 import json
 import os
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import (
@@ -22,6 +22,9 @@ from pydantic_settings import (
     SettingsConfigDict,
     TomlConfigSettingsSource,
 )
+
+if TYPE_CHECKING:
+    from lcn_core.vision.genicam import GenICamSettings
 
 LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
 
@@ -95,7 +98,20 @@ class Settings(BaseSettings):
         description="Hardware rig: the robot's pose from our tracker on a camera, from an external vision "
         "program over the thesis's TCP link, or none (no firing).",
     )
-    camera: str = Field("0", description="Hardware rig: the camera (an index or a device) or a video file.")
+    camera: str = Field(
+        "0",
+        description="Hardware rig: the camera: an index, a device, a video file or a stream URL (OpenCV), "
+        "or genicam:PRODUCER.cti#DEVICE (an industrial camera through its GenTL producer).",
+    )
+    camera_pixel_format: str = Field(
+        "Mono8", min_length=1, description="A GenICam camera's PixelFormat (Mono8: the tracker's grey scale)."
+    )
+    camera_exposure_us: float | None = Field(
+        None, gt=0, description="A GenICam camera's ExposureTime in µs (none: as the camera is set)."
+    )
+    camera_gain_db: float | None = Field(
+        None, ge=0, description="A GenICam camera's Gain in dB (none: as the camera is set)."
+    )
     calibration_file: Path | None = Field(
         None, description="Hardware rig: the camera calibration (JSON); none: DATA_DIR/calibration.json."
     )
@@ -198,6 +214,12 @@ class Settings(BaseSettings):
     def run_dir(self, run_id: int) -> Path:
         """A run's folder (policies, checkpoints, history, log): the one place it is spelled."""
         return Path(self.data_dir) / "runs" / f"run-{run_id}"
+
+    def genicam(self) -> GenICamSettings:
+        """What a GenICam camera is set to before it streams (``camera_pixel_format`` ...)."""
+        from lcn_core.vision.genicam import GenICamSettings
+
+        return GenICamSettings(self.camera_pixel_format, self.camera_exposure_us, self.camera_gain_db)
 
     def calibration_path(self) -> Path:
         """Where the camera's calibration is kept: ``calibration_file``, or DATA_DIR/calibration.json."""

@@ -100,11 +100,10 @@ def hardware_pose_source(settings: Settings) -> tuple[PoseSource, tuple | None]:
 
         return VisionLinkController(port=settings.vision_port).pose_source(), None
     from lcn_core.vision.calibration import Calibration
-    from lcn_core.vision.sources import OpenCVSource
+    from lcn_core.vision.cameras import open_camera
     from lcn_core.vision.tracking import Tracker, tracked_pose_source
 
-    camera = int(settings.camera) if settings.camera.isdigit() else settings.camera
-    source = OpenCVSource(camera)
+    source = open_camera(settings.camera, settings.genicam())
     path = settings.calibration_path()
     if not path.is_file():
         # not calibrated yet: the rig opens, sees no robot, and the Rig page (or

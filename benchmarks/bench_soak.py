@@ -52,6 +52,8 @@ FAULTS = [
     ("x", "silent"),
     ("y", "silent"),
     ("x", "disconnect"),
+    ("x", "corrupt"),
+    ("y", "corrupt"),
     ("sc10", "late"),
     ("sc10", "silent"),
     ("camera", "freeze"),

@@ -205,6 +205,33 @@ def test_silence_times_out_and_a_stalled_move_is_stopped(cube):
         driver.status()
 
 
+@pytest.mark.slow
+def test_on_a_noisy_line_a_move_ends_where_the_cube_is_or_fails_saying_so(cube):
+    """Line noise (the emulator's corrupt fault: a bit flipped in every third frame the cube
+    sends; APT has no checksum): the driver never reports a position the cube is not at. A
+    position beyond the travel is read again or refused; a lost reply fails the move by its
+    timeout; and once the noise stops, moves and status reads are right again."""
+    model, driver = cube
+    driver.enable()
+    model.corrupt = True
+
+    def where_the_cube_is() -> float:
+        return model.config.scale.mm(model.dc_status(model.clock()).position)
+
+    done = 0
+    for i in range(10):
+        try:
+            reached = driver.move_to(1.0 + 0.2 * i).wait(1.0)  # a lost end-of-move: this timeout
+        except RigError:
+            continue
+        done += 1
+        assert reached == pytest.approx(where_the_cube_is(), abs=1e-3)
+    assert model.corrupted >= 3 and done >= 1
+    model.corrupt = False
+    assert driver.move_to(2.0).wait(HANG_S) == pytest.approx(2.0, abs=1e-3)
+    assert driver.status().position_mm == pytest.approx(where_the_cube_is(), abs=1e-3)
+
+
 def test_a_disconnect_mid_move_fails_the_move(cube):
     model, driver = cube
     driver.enable()

@@ -19,7 +19,9 @@ def add(commands: argparse._SubParsersAction) -> None:
     actions = vision.add_subparsers(dest="action", required=True, metavar="ACTION")
     calibrate = actions.add_parser("calibrate", help="calibrate the camera from the dot grid")
     calibrate.add_argument("--images", nargs="*", default=[], help="image files of the dot grid")
-    calibrate.add_argument("--camera", help="a camera index or device to grab frames from instead")
+    calibrate.add_argument(
+        "--camera", help="a camera to grab frames from instead (as LCN_CAMERA: an index, URL or genicam:...)"
+    )
     calibrate.add_argument("--frames", type=int, default=5, help="frames to grab from --camera")
     calibrate.add_argument("--columns", type=int, default=6, help="dots per row of the grid")
     calibrate.add_argument("--rows", type=int, default=5, help="rows of dots")
@@ -48,7 +50,7 @@ def add(commands: argparse._SubParsersAction) -> None:
         "--connect", required=True, metavar="HOST:PORT", help="the controller (e.g. 127.0.0.1:4000)"
     )
     source = link.add_mutually_exclusive_group(required=True)
-    source.add_argument("--camera", help="a camera index or device (with --calibration)")
+    source.add_argument("--camera", help="a camera, as LCN_CAMERA names one (with --calibration)")
     source.add_argument(
         "--synthetic", action="store_true", help="a dry run: a synthetic camera and a robot swimming a circle"
     )
@@ -63,10 +65,10 @@ def run_calibrate(args: argparse.Namespace) -> int:
     import cv2
 
     from lcn_core.vision.calibration import calibrate
-    from lcn_core.vision.sources import OpenCVSource, grab
+    from lcn_core.vision.sources import grab
 
     if args.camera is not None:
-        source = OpenCVSource(int(args.camera) if args.camera.isdigit() else args.camera)
+        source = _camera(args.camera)
         try:
             images = grab(source, args.frames)
         finally:
@@ -92,6 +94,14 @@ def run_calibrate(args: argparse.Namespace) -> int:
         print(f"warning: {warning}", file=sys.stderr)
     print(f"saved to {args.out}")
     return 0
+
+
+def _camera(spec: str):
+    """The camera ``--camera`` names, a GenICam one set up by the ``LCN_CAMERA_*`` settings."""
+    from app.config import Settings
+    from lcn_core.vision.cameras import open_camera
+
+    return open_camera(spec, Settings().genicam())
 
 
 def controller_address(text: str) -> tuple[str, int]:
@@ -121,10 +131,9 @@ def run_link(args: argparse.Namespace) -> int:
         if not args.calibration:
             raise ConfigError("calibration", "--camera needs --calibration FILE (lcn vision calibrate)")
         from lcn_core.vision.calibration import Calibration
-        from lcn_core.vision.sources import OpenCVSource
 
         tracker = Tracker(Calibration.load(args.calibration))
-        source = OpenCVSource(int(args.camera) if args.camera.isdigit() else args.camera)
+        source = _camera(args.camera)
         what = f"camera {args.camera}"
     peer = VisionLinkPeer(tracked_pose_source(source, tracker), host, port).start()
     print(f"answering the controller at {host}:{port} with poses from {what}; Ctrl-C stops", flush=True)

@@ -4,6 +4,7 @@
 |---|---|---|
 | ``x``, ``y`` (KDC101) | ``silent`` | the cube answers nothing (a dropped reply, every one while on) |
 | | ``disconnect`` | the cable is pulled: the connection closes and a new one is dropped at once |
+| | ``corrupt`` | line noise: one bit flipped in every third frame the cube sends |
 | ``sc10`` | ``silent``, ``disconnect`` | the same, on the shutter (its own timer still ends a fire) |
 | | ``late`` | every reply comes 0.3 s late |
 | ``camera`` | ``freeze`` | the stream stalls: the connection stays, no frame comes |
@@ -25,8 +26,8 @@ from lcn_core.rig.shutter.sc10_model import Sc10Model
 
 LATE_REPLY_S = 0.3
 FAULTS: dict[str, tuple[str, ...]] = {
-    "x": ("silent", "disconnect"),
-    "y": ("silent", "disconnect"),
+    "x": ("silent", "disconnect", "corrupt"),
+    "y": ("silent", "disconnect", "corrupt"),
     "sc10": ("silent", "late", "disconnect"),
     "camera": ("freeze", "disconnect"),
     "robot": ("out_of_view",),
@@ -62,7 +63,8 @@ class LabFaults:
         elif fault == "late":
             self.devices[device].reply_delay_s = LATE_REPLY_S if on else 0.0
         else:
-            setattr(self.devices[device], "disconnected" if fault == "disconnect" else "silent", on)
+            name = {"disconnect": "disconnected", "corrupt": "corrupt"}.get(fault, "silent")
+            setattr(self.devices[device], name, on)
 
     def clear(self) -> None:
         for device, fault in sorted(self.active):

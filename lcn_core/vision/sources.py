@@ -23,6 +23,52 @@ __all__ = ["Frame", "ImageFolderSource", "OpenCVSource", "SyntheticSource"]
 REOPEN_WAIT_S = 0.5  # between tries to open a live stream that broke off
 
 
+class NewestFrame:
+    """What a live source's reader thread hands over: only the newest frame, each returned once.
+
+    The reader puts every frame it reads (stamped with the ``time.monotonic()`` it
+    arrived at); a frame replaced before anyone took it is counted in ``dropped``. Every live
+    source (OpenCV, GenICam) keeps its frames in one of these, so all wait and skip alike."""
+
+    def __init__(self) -> None:
+        self.dropped = 0
+        self.received = 0  # frames read from the camera, all told
+        self.ended = False
+        self._latest: Frame | None = None
+        self._taken = 0
+        self._condition = threading.Condition()
+
+    def put(self, image: np.ndarray) -> None:
+        """A frame that just arrived (grey scale: a colour one is converted)."""
+        if image.ndim == 3:
+            image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        with self._condition:
+            self.received += 1
+            if self._latest is not None and self._latest.index > self._taken:
+                self.dropped += 1  # never consumed: stale now
+            self._latest = Frame(image, time.monotonic(), self.received)
+            self._condition.notify_all()
+
+    def end(self) -> None:
+        """No frame will come again (a video file played to its end)."""
+        with self._condition:
+            self.ended = True
+            self._condition.notify_all()
+
+    def latest(self, timeout: float = 2.0) -> Frame:
+        """The newest frame not returned before (waits up to ``timeout`` for one)."""
+        with self._condition:
+            ready = self._condition.wait_for(
+                lambda: (self._latest is not None and self._latest.index > self._taken) or self.ended, timeout
+            )
+            if not ready:
+                raise TimeoutError(f"no new frame within {timeout:g} s")
+            if self._latest is None or self._latest.index <= self._taken:
+                raise EOFError("the video has ended")
+            self._taken = self._latest.index
+            return self._latest
+
+
 class OpenCVSource:
     """A camera (an index or a device path) or a video file, read on its own thread.
 
@@ -39,15 +85,18 @@ class OpenCVSource:
         self.is_file = isinstance(source, str) and Path(source).is_file()
         fps = self.capture.get(cv2.CAP_PROP_FPS) or 25.0
         self.period_s = 1.0 / fps if self.is_file and realtime else 0.0
-        self.dropped = 0
-        self.received = 0  # frames read from the camera, all told
-        self.ended = False
-        self._latest: Frame | None = None
-        self._taken = 0
-        self._condition = threading.Condition()
+        self.frames = NewestFrame()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._read, name="opencv-source", daemon=True)
         self._thread.start()
+
+    @property
+    def dropped(self) -> int:
+        return self.frames.dropped
+
+    @property
+    def received(self) -> int:
+        return self.frames.received
 
     def _read(self) -> None:
         """The reader thread: the only one that touches the capture (OpenCV's is not safe to
@@ -58,7 +107,6 @@ class OpenCVSource:
             self.capture.release()
 
     def _read_frames(self) -> None:
-        index = 0
         while not self._stop.is_set():
             started = time.monotonic()
             ok, image = self.capture.read()
@@ -66,19 +114,9 @@ class OpenCVSource:
                 self._reopen()  # open it again, as the camera comes back; meanwhile no frames
                 continue
             if not ok:
-                with self._condition:
-                    self.ended = True
-                    self._condition.notify_all()
+                self.frames.end()
                 return
-            if image.ndim == 3:
-                image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-            index += 1
-            self.received += 1
-            with self._condition:
-                if self._latest is not None and self._latest.index > self._taken:
-                    self.dropped += 1  # never consumed: stale now
-                self._latest = Frame(image, time.monotonic(), index)
-                self._condition.notify_all()
+            self.frames.put(image)
             if self.period_s:
                 self._stop.wait(max(0.0, self.period_s - (time.monotonic() - started)))
 
@@ -92,16 +130,7 @@ class OpenCVSource:
 
     def latest(self, timeout: float = 2.0) -> Frame:
         """The newest frame not returned before (waits up to ``timeout`` for one)."""
-        with self._condition:
-            ready = self._condition.wait_for(
-                lambda: (self._latest is not None and self._latest.index > self._taken) or self.ended, timeout
-            )
-            if not ready:
-                raise TimeoutError(f"no new frame within {timeout:g} s")
-            if self._latest is None or self._latest.index <= self._taken:
-                raise EOFError("the video has ended")
-            self._taken = self._latest.index
-            return self._latest
+        return self.frames.latest(timeout)
 
     def close(self) -> None:
         """Stop the reader; it releases the capture itself (at once, or once an open or a read

@@ -19,6 +19,7 @@ The motion itself is :mod:`lcn_core.rig.apt.motion_profile`; the transports that
 from __future__ import annotations
 
 import math
+import random
 import struct
 import time
 from collections.abc import Callable
@@ -33,6 +34,7 @@ from lcn_core.rig.apt.units import Z812_MAX_ACCELERATION, Z812_MAX_VELOCITY, Z81
 UPDATE_PERIOD_S = 0.1
 UNACKED_LIMIT = 50
 END_OF_MOVE = (MsgId.MOT_MOVE_COMPLETED, MsgId.MOT_MOVE_STOPPED, MsgId.MOT_MOVE_HOMED)
+CORRUPT_EVERY = 3  # with the corrupt fault on, every third frame the cube sends has a bit flipped
 CONTINUOUS_JOG = 1  # JogParams.mode: 1 continuous (until a stop), 2 single step
 
 
@@ -68,6 +70,10 @@ class Kdc101Model:
         self.silent = False
         self.stall = False
         self.disconnected = False
+        self.corrupt = False  # line noise: one bit of every CORRUPT_EVERY-th frame sent is flipped
+        self.corrupted = 0  # frames sent with a flipped bit
+        self._sent = 0
+        self._noise = random.Random(self.config.serial)
         self.errors: dict[int, tuple[int, str]] = {}
         self.injected: list[Frame] = []
 
@@ -104,6 +110,20 @@ class Kdc101Model:
 
     def disconnect(self) -> None:
         self.disconnected = True
+
+    def line_bytes(self, frames: list[Frame]) -> bytes:
+        """What reaches the host's line for ``frames``: their bytes, and with the ``corrupt``
+        fault on, one bit flipped in every :data:`CORRUPT_EVERY`-th frame (APT frames carry no
+        checksum: the host reads a wrong message id, a wrong length or wrong data, docs/apt.md)."""
+        out = bytearray()
+        for frame in frames:
+            encoded = bytearray(frame.encode())
+            self._sent += 1
+            if self.corrupt and self._sent % CORRUPT_EVERY == 0:
+                encoded[self._noise.randrange(len(encoded))] ^= 1 << self._noise.randrange(8)
+                self.corrupted += 1
+            out += encoded
+        return bytes(out)
 
     def inject(self, frame: Frame) -> None:
         """Send ``frame`` as it is, unasked (a corrupted or malformed frame on the line)."""

@@ -50,8 +50,7 @@ class EmulatedPort:
         self._check()
         with self._lock:
             for frame in self._reader.feed(bytes(data)):
-                for reply in self.model.handle(frame):
-                    self._out += reply.encode()
+                self._out += self.model.line_bytes(self.model.handle(frame))
         return len(data)
 
     def read(self, size: int = 1) -> bytes:
@@ -59,8 +58,7 @@ class EmulatedPort:
         while True:
             self._check()
             with self._lock:
-                for frame in self.model.advance():
-                    self._out += frame.encode()
+                self._out += self.model.line_bytes(self.model.advance())
                 if self._out:
                     chunk = bytes(self._out[:size])
                     del self._out[:size]
@@ -113,6 +111,6 @@ class Kdc101TcpServer(TcpDevice):
             replies += self.model.advance()
             if replies:
                 try:
-                    connection.sendall(b"".join(frame.encode() for frame in replies))
+                    connection.sendall(self.model.line_bytes(replies))
                 except OSError:
                     return

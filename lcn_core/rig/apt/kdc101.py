@@ -36,6 +36,9 @@ log = logging.getLogger("lcn.rig.kdc101")
 THORLABS_VID = 0x0403
 THORLABS_KCUBE_PID = 0xFAF0
 PACE_S = 0.003
+# how far beyond its travel a cube may report itself: a little once homed; a whole travel before
+# (an unhomed cube counts from where it was switched on)
+HOMED_SLACK_MM = 0.5
 
 
 class DeviceError(RigError):
@@ -313,8 +316,17 @@ class Kdc101:
             elif motion is not None and not motion.done:
                 motion._finish(error=error)
             return
+        status = None  # the position a status-bearing frame reports, if it can be right
         if frame.msg_id in (MsgId.MOT_GET_DCSTATUSUPDATE, MsgId.MOT_MOVE_COMPLETED, MsgId.MOT_MOVE_STOPPED):
-            self.last_status = DcStatus.unpack(frame.data)
+            status = DcStatus.unpack(frame.data)
+            if self._plausible(status):
+                self.last_status = status
+            else:  # a noisy line: its end-of-move still counts, its position is read again
+                self.bad_frames += 1
+                log.warning(
+                    "%s: %s reports %s counts, beyond the travel: ignored", self.name, frame.name, status
+                )
+                status = None
         answered = None  # the serial a MOVE_STOPPED answers; None: unsolicited (a limit switch)
         if frame.msg_id == MsgId.MOT_MOVE_STOPPED:
             with self._stop_lock:
@@ -325,14 +337,23 @@ class Kdc101:
                 event.set()
         if motion is not None and not motion.done:
             if frame.msg_id == MsgId.MOT_MOVE_COMPLETED and motion.kind in ("move", "jog"):
-                motion._finish(final=self.last_status)
+                motion._finish(final=status)
             elif frame.msg_id == MsgId.MOT_MOVE_HOMED and motion.kind == "home":
                 motion._finish()
             elif frame.msg_id == MsgId.MOT_MOVE_STOPPED and (answered is None or motion.serial <= answered):
-                motion._finish(final=self.last_status, stopped=True)
+                motion._finish(final=status, stopped=True)
         if waiting is not None and frame.msg_id == waiting[0]:
             waiting[2].append(frame)
             waiting[1].set()
+
+    def _plausible(self, status: DcStatus) -> bool:
+        """Whether ``status``'s position can be the cube's: inside its travel, give or take
+        :data:`HOMED_SLACK_MM` (a whole travel while not homed). APT frames carry no checksum, so
+        a bit flipped on the line reads as a frame that parses; a position beyond the travel is
+        the one sign of it the host can see (docs/apt.md, "Line noise")."""
+        low, high = self.travel_mm
+        slack = HOMED_SLACK_MM if status.has(StatusBits.HOMED) else high - low
+        return low - slack <= self.scale.mm(status.position) <= high + slack
 
     def _keepalive_loop(self) -> None:
         while not self._stopping.wait(self.keepalive_s):
@@ -362,6 +383,12 @@ class Kdc101:
             codec.short(MsgId.MOT_REQ_DCSTATUSUPDATE, codec.CHANNEL), MsgId.MOT_GET_DCSTATUSUPDATE
         )
         status = DcStatus.unpack(reply.data)
+        if not self._plausible(status):
+            self.bad_frames += 1
+            raise RigError(
+                f"{self.name}: the cube reported {self.scale.mm(status.position):.4f} mm, beyond its "
+                f"travel {self.travel_mm[0]:g}-{self.travel_mm[1]:g} mm (a noisy line?); position unknown"
+            )
         self.last_status = status
         return AxisStatus(
             position_mm=self.scale.mm(status.position),
