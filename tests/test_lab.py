@@ -439,3 +439,85 @@ def test_a_camera_unplugged_refuses_fires_and_is_seen_again_once_plugged_back(la
             lambda: api.post("/api/rig/fire", json=fire).status_code == 200, what="a fire once it sees again"
         )
         assert _state(operator)["shutter"]["openings"] == openings + 1  # that fire, and only it
+
+
+@pytest.mark.slow
+def test_the_whole_workflow_on_the_hardware_path_from_a_new_rig_to_a_fitted_controller(tmp_path):
+    """Through LCN_RIG=hardware against lcn lab (its hidden mirror off the thesis's map), as a lab
+    does it, each step from the API: the camera from the plate, the mirror from the camera,
+    explore, identify the robot from the fires, train on the identified model, a closed loop with
+    the trained policy, its report; the registry's fires are the lab's openings on legs."""
+    from tests.budgets import QUICK
+    from tests.serving import dashboard
+
+    with (
+        lcn_lab("--seed", "5") as lab,
+        dashboard(tmp_path, "lab-in-a-box-token-0123456789", viser=False, **hardware_settings(lab)) as api,
+    ):
+        operator = _operator(lab)
+        api.headers["X-Rig-Lease"] = api.post("/api/rig/lease", json={"holder": "lab"}).json()["lease_id"]
+
+        def finished(run_id: int) -> dict:
+            done = eventually(
+                lambda: (
+                    (d := api.get(f"/api/runs/{run_id}").json())["status"] not in ("queued", "running") and d
+                ),
+                what=f"run {run_id}",
+            )
+            assert done["status"] == "succeeded", done.get("error")
+            return done
+
+        # 1. the camera, from the lab's grid plate
+        plate = _post(f"{operator}/grid", {"in": True})[1]["grid"]
+        body = {"origin_x_mm": plate["origin_mm"][0], "origin_y_mm": plate["origin_mm"][1], "frames": 2}
+        eventually(
+            lambda: api.post("/api/rig/camera/calibrate", json=body).status_code == 200,
+            what="a calibration from frames that show the plate",
+        )
+        _post(f"{operator}/grid", {"in": False})
+        assert api.post("/api/rig/arm").status_code == 200
+
+        # 2. the mirror, from the camera: flashes over what it sees
+        mirror = api.post(
+            "/api/rig/steering/calibrate",
+            json={"columns": 4, "rows": 4, "flash_s": 0.2, "model": "homography"},
+        )
+        assert mirror.status_code == 200, mirror.text
+        assert mirror.json()["seen"] == 16 and mirror.json()["max_residual_mm"] < 0.05
+        openings_before = len(_state(operator)["fires"])  # the flashes: openings, no fires of a leg
+
+        # 3. explore (the fires the identification needs), identify, train on the identified robot
+        loop = {"fire_duration_s": 0.05, "frame_period_s": 5.0}
+        explore = api.post(
+            "/api/rig/runs", json={**loop, "baseline": "explore", "episodes": 1, "max_steps": 25}
+        )
+        assert explore.status_code == 202, explore.text
+        explored = finished(explore.json()["id"])
+        fires = sum(t["steps"] for t in explored["trajectories"])
+        identify = api.post(
+            "/api/identifications", json={"runs": [explored["id"]], "name": "the lab's robot"}
+        )
+        assert identify.status_code == 202, identify.text
+        finished(identify.json()["id"])
+        report = api.get(f"/api/identifications/{identify.json()['id']}").json()["report"]
+        assert report["fires"] == fires >= 10
+        train = api.post("/api/runs", json={**QUICK, "stage": 4, "model_run": identify.json()["id"]})
+        assert train.status_code == 202, train.text
+        finished(train.json()["id"])
+        policy = next(p for p in api.get("/api/policies", params={"run_id": train.json()["id"]}).json())
+
+        # 4. the trained policy in the closed loop, from where the robot is; 5. its report
+        deploy = api.post(
+            "/api/rig/runs", json={**loop, "policy_id": policy["id"], "episodes": 1, "max_steps": 3}
+        )
+        assert deploy.status_code == 202, deploy.text
+        deployed = finished(deploy.json()["id"])
+        assert deployed["config"]["rig"] == "hardware"
+        page = api.get(f"/api/runs/{deployed['id']}/report").text
+        assert "<td>Rig</td><td>hardware</td>" in page
+
+        state = _state(operator)
+        fired = state["fires"][openings_before:]
+        deployed_fires = sum(t["steps"] for t in deployed["trajectories"])
+        assert len(fired) == fires + deployed_fires  # every fire the registry has, the shutter opened
+        assert all(fire["leg"] is not None for fire in fired), fired  # aimed by the calibrated mirror
