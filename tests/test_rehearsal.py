@@ -58,6 +58,32 @@ def test_every_baseline_lcn_eval_takes_deploys_and_a_bad_one_gets_one_error(rig_
     assert listed["success_rate"] is None and listed["fires"] == explored["last_episode"]["env_steps"] >= 1
 
 
+def test_a_deploy_with_random_targets_draws_them_as_training_does(rig_api):
+    """Item 7: a twin's closed loop can ask for a target drawn each episode (seeded), starting as
+    training does, so its success compares with the simulator's; not together with targets."""
+    import numpy as np
+
+    from lcn_core.sim.config import make_config
+    from lcn_core.sim.targets import RandomTargets
+
+    launch = {"episodes": 3, "max_steps": 2, "fire_duration_s": 0.01, "frame_period_s": 5.0, "seed": 7}
+    both = rig_api.post(
+        "/api/rig/runs",
+        json={**launch, "baseline": "greedy", "random_targets": True, "targets": [[45.0, 58.0]]},
+    )
+    assert both.status_code == 422 and [f["field"] for f in both.json()["fields"]] == ["random_targets"]
+    started = rig_api.post("/api/rig/runs", json={**launch, "baseline": "greedy", "random_targets": True})
+    assert started.status_code == 202, started.text
+    run_id = started.json()["id"]
+    eventually(lambda: rig_api.get(f"/api/runs/{run_id}").json()["status"] != "running")
+    detail = rig_api.get(f"/api/runs/{run_id}").json()
+    assert detail["status"] == "succeeded", detail["error"]
+    params = make_config(stage=4).params
+    drawn = [RandomTargets().sample(np.random.default_rng(7 + e), 1, params)[0].tolist() for e in range(3)]
+    seen = [rig_api.get(f"/api/runs/{run_id}/trajectories/{i}").json()["target"] for i in range(3)]
+    assert np.allclose(seen, drawn, atol=1e-6) and len({tuple(t) for t in seen}) == 3
+
+
 def test_a_command_that_reads_the_registry_names_it_and_refuses_what_is_not_there(
     tmp_path, monkeypatch, capsys
 ):

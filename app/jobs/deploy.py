@@ -113,7 +113,7 @@ def run_closed_loop(
         for episode in range(spec.episodes):
             if stop.is_set():
                 break
-            outcome = _episode(rig, loop, spec, episode)
+            outcome = _episode(rig, loop, spec, episode, stage)
             if outcome is None:  # stopped while waiting for the robot
                 break
             outcomes.append(outcome)
@@ -145,11 +145,27 @@ def run_closed_loop(
         service.deploy_ended(run_id, len(outcomes))
 
 
-def _episode(rig: Rig, loop: ClosedLoop, spec: DeploySpec, episode: int) -> LoopOutcome | None:
+def episode_target(spec: DeploySpec, episode: int, rig: Rig, stage: int) -> tuple[float, float] | None:
+    """Episode ``episode``'s target in mm: drawn as stage-4 training draws them
+    (``random_targets``, seeded by seed + episode), the next of ``targets``, or None (the
+    marker the camera sees)."""
+    if spec.random_targets:
+        import numpy as np
+
+        from lcn_core.sim.config import make_config
+        from lcn_core.sim.targets import RandomTargets
+
+        params = make_config(stage=stage).params
+        x, y = RandomTargets().sample(np.random.default_rng(spec.seed + episode), 1, params)[0]
+        return rig.workspace.to_mm(float(x), float(y))
+    targets = spec.targets or []
+    return tuple(targets[episode % len(targets)]) if targets else None
+
+
+def _episode(rig: Rig, loop: ClosedLoop, spec: DeploySpec, episode: int, stage: int) -> LoopOutcome | None:
     """One episode: on the twin from its start pose, on hardware from where the robot is (once
     it is seen inside the workspace); None if a stop came while waiting for it."""
-    targets = spec.targets or []
-    target = tuple(targets[episode % len(targets)]) if targets else None
+    target = episode_target(spec, episode, rig, stage)
     if rig.begin_episode(spec.seed + episode, target):  # the twin put its robot back
         pose = rig.observe()
     else:  # a real robot: wherever it is, once seen inside the workspace (and its target)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import re
 from typing import Annotated, ClassVar, Literal
 
-from pydantic import AfterValidator, Field
+from pydantic import AfterValidator, Field, ValidationInfo, field_validator
 
 from app.jobs.specs.common import JobRecord, MotionSetting, Point, PolicyId, Seed, Strict
 
@@ -42,7 +42,20 @@ class DeploySettings(Strict):
     targets: list[Point] | None = Field(
         None, max_length=100, description="Targets in mm, in turn (default: the marker)."
     )
+    random_targets: bool = Field(
+        False,
+        description="A target drawn for each episode as stage-4 training draws them (seeded by seed + "
+        "episode), so a twin's result compares with the simulator's; not with targets.",
+    )
     seed: Seed = 0
+
+    @field_validator("random_targets")
+    @classmethod
+    def _targets_or_random(cls, random_targets: bool, info: ValidationInfo) -> bool:
+        if random_targets and info.data.get("targets"):
+            raise ValueError("give targets or random_targets, not both")
+        return random_targets
+
     model: MotionSetting = Field(
         None, description="The robot's motion model the oracle baseline plans for (default: the rig's stage)."
     )

@@ -144,6 +144,8 @@ export async function render(root) {
     models.items.map((r) => el("option", { value: r.id }, `identified, run #${r.id}`)));
   const loopEpisodes = el("input", { id: "loop-episodes", type: "number", value: 3, min: 1, max: 500 });
   const loopSteps = el("input", { id: "loop-steps", type: "number", value: 20, min: 1, max: 500 });
+  // as training draws them: a twin's result then compares with the simulator's (else the marker)
+  const loopRandom = el("input", { id: "loop-random-targets", type: "checkbox" });
   const scene = el("iframe", { id: "viser-frame", src: "/viser/", title: "The rig in the viser scene" });
 
   const loopRuns = el("div", { id: "loop-runs" });
@@ -153,7 +155,8 @@ export async function render(root) {
       const [kind, value] = loopSource.value.split("|");
       const body = { episodes: Number(loopEpisodes.value), max_steps: Number(loopSteps.value),
         ...(kind === "policy" ? { policy_id: Number(value) } : { baseline: value }),
-        ...(loopModel.value ? { model_run: Number(loopModel.value) } : {}) };
+        ...(loopModel.value ? { model_run: Number(loopModel.value) } : {}),
+        ...(loopRandom.checked ? { random_targets: true } : {}) };
       const run = await api("POST", "/api/rig/runs", body, { "X-Rig-Lease": lease.lease_id });
       info.show(`Closed-loop run #${run.id} started.`, "ok");
       clear(loopRuns, el("a", { href: `#/run/${run.id}` }, `Follow run #${run.id}`));
@@ -184,7 +187,10 @@ export async function render(root) {
       el("div", { class: "card" }, el("h2", {}, "Closed-loop run"),
         el("div", { class: "toolbar" }, el("label", {}, "Controller", loopSource), el("label", {}, "Robot model", loopModel),
           el("label", {}, "Episodes", loopEpisodes),
-          el("label", {}, "Step limit", loopSteps), el("button", { id: "loop-start", class: "primary", onclick: startLoop }, "Start")),
+          el("label", {}, "Step limit", loopSteps),
+          el("label", { class: "inline", title: "a target drawn for each episode as stage-4 training draws them" },
+            loopRandom, " random targets"),
+          el("button", { id: "loop-start", class: "primary", onclick: startLoop }, "Start")),
         loopRuns,
         el("h2", {}, "Rig events"), events)),
     await cameraCard({ takeLease, info }),
