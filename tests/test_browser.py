@@ -436,6 +436,79 @@ def test_identify_a_robot_from_a_csv_and_train_on_it(page, tmp_path):
     assert run["config"]["model_samples"] == 16 and run["name"].endswith("robust")
 
 
+def test_the_whole_rehearsal_from_the_panel_each_step_a_click_from_the_last(page, rest):
+    """Issue #33: on the twin, from the panel alone: explore, identify the robot from the
+    explore run's fires, train on the model, deploy the trained policy and the oracle on the
+    model, compare the two closed loops, and the report; small budgets."""
+    root = page.url.split("#")[0]
+
+    def closed_loop(episodes: int, steps: int) -> int:
+        """Start the Rig page's closed loop as it is set; follow it to its end; its run id."""
+        page.locator("#loop-episodes").fill(str(episodes))
+        page.locator("#loop-steps").fill(str(steps))
+        page.locator("#loop-start").click()
+        page.locator("#loop-runs a").click()
+        page.wait_for_url(re.compile(r"#/run/\d+$"))
+        run_id = int(page.url.rsplit("/", 1)[1])
+        expect(page.locator("h1 .badge")).to_have_text("succeeded", timeout=HANG_MS)
+        return run_id
+
+    # 1. explore, from the Rig page
+    page.goto(root + "#/rig")
+    page.locator("#arm").click()
+    expect(page.locator("#rig-state")).to_contain_text("ARMED")
+    page.locator("#loop-source").select_option("baseline|explore")
+    explore_id = closed_loop(2, 15)
+    fires = rest.call("GET", f"/api/runs/{explore_id}")["last_episode"]["env_steps"]
+    assert fires >= 10
+
+    # 2. identify, from the explore run's page
+    page.locator("#run-identify").click()
+    page.wait_for_url(re.compile(r"#/identify/\d+$"))
+    identification = int(page.url.rsplit("/", 1)[1])
+    expect(page.locator("#ident-table")).to_be_visible(timeout=HANG_MS)
+    expect(page.locator("#ident-result")).to_contain_text(f"{fires} fires")
+
+    # 3. train on the model, from the identification (a small budget)
+    page.locator("#ident-train-episodes").fill("30")
+    page.get_by_role("button", name="Train on this model").click()
+    page.wait_for_url(re.compile(r"#/run/\d+$"))
+    train_id = int(page.url.rsplit("/", 1)[1])
+    assert rest.call("GET", f"/api/runs/{train_id}")["config"]["model_run"] == identification
+    expect(page.locator("h1 .badge")).to_have_text("succeeded", timeout=HANG_MS)
+
+    # 4. deploy the trained policy, from the training run's page ...
+    page.locator("#run-deploy").click()
+    page.wait_for_url(re.compile(r"#/rig\?policy=\d+$"))
+    assert page.locator("#loop-source").input_value().startswith("policy|")
+    policy_run = closed_loop(2, 5)
+    assert rest.call("GET", f"/api/runs/{policy_run}")["config"]["policy_id"] is not None
+    # ... and the oracle on the identified model, from the identification's page
+    page.goto(root + f"#/identify/{identification}")
+    page.locator("#ident-oracle").click()
+    page.wait_for_url(re.compile(r"#/rig\?controller=oracle&model=\d+$"))
+    assert page.locator("#loop-source").input_value() == "baseline|oracle"
+    assert page.locator("#loop-model").input_value() == str(identification)
+    oracle_run = closed_loop(2, 5)
+    oracle = rest.call("GET", f"/api/runs/{oracle_run}")
+    assert oracle["config"]["baseline"] == "oracle" and oracle["config"]["model"] is not None
+
+    # 5. compare the two closed loops, and 6. a report
+    page.goto(root + "#/runs?kind=deploy")
+    for run_id in (policy_run, oracle_run):
+        page.get_by_label(f"select run {run_id}").check()
+    page.get_by_role("button", name="Compare selected").click()
+    page.wait_for_url(re.compile(r"#/compare\?ids="))
+    expect(page.locator("#compare-diff")).to_contain_text("baseline")
+    page.goto(root + f"#/run/{oracle_run}")
+    with page.expect_popup() as opened:
+        page.locator("#run-report").click()
+    report = opened.value
+    report.wait_for_load_state()
+    expect(report.locator("body")).to_contain_text("oracle")
+    report.close()
+
+
 def test_calibrate_the_camera_of_a_hardware_rig_from_the_rig_page(browser, tmp_path):
     """On the hardware path against the lab in a box: the rig opens with an uncalibrated camera;
     the operator lays the grid plate in and calibrates from the Rig page."""

@@ -114,6 +114,35 @@ def test_a_command_that_reads_the_registry_names_it_and_refuses_what_is_not_ther
     )
 
 
+@pytest.mark.slow
+def test_lcn_identify_fits_in_the_running_dashboard_and_names_a_run_it_lacks(tmp_path, monkeypatch, capsys):
+    """Item 4: with a dashboard running, ``lcn identify --server`` fits in it, on its registry
+    (not a file here, which it never opens), and saves and prints the fit as a local one."""
+    from app.cli import main
+    from app.console import RigClient
+    from lcn_core.sim.motion import MotionModel
+    from tests.serving import lcn_serve
+
+    with lcn_serve(tmp_path / "server", token=TOKEN, rig_time_scale="20") as base:
+        rest = RigClient(base, TOKEN)
+        rest.take_lease("lab")
+        rest.call("POST", "/api/rig/arm")
+        for leg in [1, 2, 3] * 4:  # twelve fires by hand, in the server's fire log
+            rest.call("POST", "/api/rig/fire", {"leg": leg, "duration_s": 0.01})
+        monkeypatch.setenv("LCN_TOKEN", TOKEN)
+        monkeypatch.setenv("LCN_DATA_DIR", str(tmp_path / "here"))  # no registry here: none is opened
+        with pytest.raises(SystemExit) as refused:
+            main(["identify", "--runs", "99", "--server", base])
+        assert refused.value.code == 2 and "no run 99 in this registry" in capsys.readouterr().err
+        out = tmp_path / "robot.json"
+        assert main(["identify", "--by-hand", "--server", base, "--out", str(out)]) == 0
+    printed = capsys.readouterr()
+    assert json.loads(printed.out)["fires"] == 12
+    assert "identification run" in printed.err and "this robot against the thesis's model" in printed.err
+    assert MotionModel.load(out).middle.advance.mean > 0  # a model training can take: the robot swims
+    assert not (tmp_path / "here" / "registry.sqlite3").exists()
+
+
 def test_a_part_the_data_shows_to_be_zero_is_zero_and_lcn_identify_says_how_the_robot_differs(
     tmp_path, monkeypatch, capsys
 ):

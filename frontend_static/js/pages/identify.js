@@ -79,17 +79,21 @@ async function follow(box, runId, info) {
     const train = el("button", { type: "button", id: "ident-train" }, "Train on this model");
     // robust: each episode moves by one of 16 robots drawn from the fit's intervals
     const robust = el("input", { type: "checkbox", id: "ident-robust" });
+    const episodes = el("input", { type: "number", id: "ident-train-episodes", min: 10, step: 10, placeholder: "the preset's" });
     train.addEventListener("click", async () => {
       train.disabled = true;
       // "thorough" fits more per sample: it is what an identified robot's noisier turns need
       const body = { preset: "thorough", model_run: run.id, name: `thorough on identification ${run.id}` };
+      if (episodes.value) Object.assign(body, { episodes: Number(episodes.value) });
       if (robust.checked) Object.assign(body, { model_samples: ROBUST_SAMPLES, name: `${body.name}, robust` });
       try {
         const launched = await post("/api/runs", body);
         location.hash = `#/run/${launched.id}`;
       } catch (error) { info.show(error.message, "error"); train.disabled = false; }
     });
-    box.append(el("p", {}, train, " ", el("label", {}, robust, ` robust: train on ${ROBUST_SAMPLES} plausible robots drawn from the intervals`)));
+    box.append(el("p", { class: "toolbar" }, el("label", {}, "Episodes", episodes), train,
+      el("a", { href: `#/rig?controller=oracle&model=${run.id}`, id: "ident-oracle" }, "Deploy the oracle on this model"),
+      el("label", { class: "inline" }, robust, `robust: train on ${ROBUST_SAMPLES} plausible robots drawn from the intervals`)));
     showFit(box, result);
     info.show("");
     return;

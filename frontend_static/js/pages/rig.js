@@ -18,7 +18,7 @@ export function typingIn(target) {
   return tag === "input" || tag === "textarea" || tag === "select" || target.isContentEditable;
 }
 
-export async function render(root) {
+export async function render(root, _args, params = new URLSearchParams()) {
   let lease = null;
   let busy = false;
   const info = notice();
@@ -142,6 +142,10 @@ export async function render(root) {
   // the robot the oracle plans for: the rig's stage, or a model identified from its fires
   const loopModel = el("select", { id: "loop-model" }, el("option", { value: "" }, "the rig's stage"),
     models.items.map((r) => el("option", { value: r.id }, `identified, run #${r.id}`)));
+  // handed over by another page: #/rig?policy=ID (a trained policy), ?controller=oracle&model=RUN
+  if (params.get("policy")) loopSource.value = `policy|${params.get("policy")}`;
+  else if (params.get("controller")) loopSource.value = `baseline|${params.get("controller")}`;
+  if (params.get("model")) loopModel.value = params.get("model");
   const loopEpisodes = el("input", { id: "loop-episodes", type: "number", value: 3, min: 1, max: 500 });
   const loopSteps = el("input", { id: "loop-steps", type: "number", value: 20, min: 1, max: 500 });
   // as training draws them: a twin's result then compares with the simulator's (else the marker)
@@ -189,7 +193,7 @@ export async function render(root) {
           el("label", {}, "Episodes", loopEpisodes),
           el("label", {}, "Step limit", loopSteps),
           el("label", { class: "inline", title: "a target drawn for each episode as stage-4 training draws them" },
-            loopRandom, " random targets"),
+            loopRandom, "random targets"),
           el("button", { id: "loop-start", class: "primary", onclick: startLoop }, "Start")),
         loopRuns,
         el("h2", {}, "Rig events"), events)),

@@ -75,8 +75,19 @@ export async function render(root, args) {
       try { const r = await post(`/api/runs/${runId}/resume`); location.hash = `#/run/${r.id}`; }
       catch (error) { info.error(error); }
     } }, "Resume from checkpoint");
+    // the rehearsal's next step, a click from this one's result (docs/hardware.md, README "Identifying your robot")
+    const identify = el("button", { id: "run-identify", onclick: async () => {
+      try {
+        const launched = await post("/api/identifications", { runs: [runId], name: `the robot of explore run #${runId}` });
+        location.hash = `#/identify/${launched.id}`;
+      } catch (error) { info.error(error); }
+    } }, "Identify the robot from these fires");
+    const explored = run.kind === "deploy" && run.config.baseline === "explore" && run.status === "succeeded";
+    const final = (run.artifacts || []).find((a) => a.kind === "policy" && a.role === "final");
     return el("div", { class: "toolbar" },
       LIVE.has(run.status) ? cancel : null,
+      explored ? identify : null,
+      run.kind === "train" && final ? el("a", { href: `#/rig?policy=${final.id}`, id: "run-deploy" }, "Deploy this policy on the rig") : null,
       el("a", { href: `/api/runs/${runId}/report`, target: "_blank", id: "run-report" }, "Report for the lab notebook"),
       run.kind === "train" && RESUMABLE.has(run.status) ? resume : null,
       run.kind === "evaluate" || run.kind === "deploy" ? el("a", { href: `#/replay?run=${runId}` }, "Replay its episodes") : null,
