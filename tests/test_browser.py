@@ -462,7 +462,12 @@ def test_the_whole_rehearsal_from_the_panel_each_step_a_click_from_the_last(page
     fires = rest.call("GET", f"/api/runs/{explore_id}")["last_episode"]["env_steps"]
     assert fires >= 10
 
-    # 2. identify, from the explore run's page
+    # 2. identify: the Identify page shows how wide each interval is with the fires so far ...
+    page.goto(root + f"#/identify?runs={explore_id}")
+    expect(page.locator("#ident-widths")).to_contain_text(f"The fires so far: {fires} fires")
+    expect(page.locator("#ident-widths")).to_contain_text("a leg is enough to train on")
+    # ... and the explore run's page identifies the robot from its fires
+    page.goto(root + f"#/run/{explore_id}")
     page.locator("#run-identify").click()
     page.wait_for_url(re.compile(r"#/identify/\d+$"))
     identification = int(page.url.rsplit("/", 1)[1])

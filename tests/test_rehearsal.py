@@ -84,6 +84,24 @@ def test_a_deploy_with_random_targets_draws_them_as_training_does(rig_api):
     assert np.allclose(seen, drawn, atol=1e-6) and len({tuple(t) for t in seen}) == 3
 
 
+def test_the_identify_page_learns_how_wide_each_interval_is_as_fires_come_in(rig_api):
+    """Item 6: with the fires so far (here, by hand), each leg's part and its interval's
+    half-width, and whether every leg has enough to train on; a run not there is named."""
+    empty = rig_api.get("/api/identifications/widths", params={"by_hand": True}).json()
+    assert empty["fires"] == 0 and empty["ready"] is False
+    for leg in [1, 2, 3] * 2:
+        assert rig_api.post("/api/rig/fire", json={"leg": leg, "duration_s": 0.01}).status_code == 200
+    now = rig_api.get("/api/identifications/widths", params={"by_hand": True}).json()
+    assert (
+        now["fires"] == 6
+        and [now["legs"][leg]["advance"]["fires"] for leg in ("left", "middle", "right")] == [2] * 3
+    )
+    assert now["legs"]["middle"]["advance"]["half_width"] is not None and now["ready"] is False
+    assert now["enough_per_leg"] == 100
+    missing = rig_api.get("/api/identifications/widths", params={"runs": [999]})
+    assert missing.status_code == 422 and "no run 999" in missing.text
+
+
 def test_a_command_that_reads_the_registry_names_it_and_refuses_what_is_not_there(
     tmp_path, monkeypatch, capsys
 ):

@@ -17,6 +17,7 @@ from app.config import Settings
 from app.db import repository
 from app.jobs.identify import MODEL, REPORT
 from app.jobs.specs.identify import FireIn
+from lcn_core.errors import ConfigError
 
 router = APIRouter(prefix="/api/identifications", tags=["identifications"], responses=responses(401, 422))
 
@@ -36,6 +37,29 @@ async def read_fires_csv(body: FiresCsv) -> FiresRead:
     from lcn_core.identification.fires import parse_fires_csv
 
     return FiresRead(fires=[FireIn(**vars(fire)) for fire in parse_fires_csv(body.text, body.name)])
+
+
+@router.get("/widths", response_model=dict[str, Any], responses=responses(404))
+def identification_widths(
+    session: Registry,
+    runs: Annotated[list[int], Query(max_length=100, description="Runs whose fires to fit.")] = [],  # noqa: B006
+    by_hand: bool = False,
+) -> dict[str, Any]:
+    """How wide each part's interval is with the fires so far (an explore run still collecting
+    them): per leg and part the fires, the mean and its 95 % interval's half-width, and whether
+    every leg has the fires to train on (``enough_per_leg``, docs/identification.md)."""
+    from app.jobs.identify import gather
+    from app.jobs.specs import IdentifySettings, parse
+    from lcn_core.identification.fit import widths
+
+    settings = parse(IdentifySettings, {"runs": runs, "by_hand": by_hand})
+    try:
+        fires = gather(settings, session)
+    except ConfigError as error:
+        if error.field == "fires":  # none yet: nothing measured
+            return widths([])
+        raise
+    return widths(fires)
 
 
 @router.get("", response_model=RunPage)

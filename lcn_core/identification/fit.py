@@ -205,6 +205,35 @@ def loglik(model: MotionModel, parts: dict[str, np.ndarray]) -> float:
     return float(total.mean()) if len(total) else math.nan
 
 
+ENOUGH_PER_LEG = 100  # fires a leg: where bench_identify's intervals held the truth 93 % of the time
+
+
+def widths(fires: Sequence[Fire]) -> dict[str, Any]:
+    """How far the fires so far pin each part down: per leg and part, the fires, the mean and
+    the half-width of its 95 % interval (None: not measured yet), without the held-out scoring
+    :func:`identify` adds (cheap enough to show live while an explore run collects fires)."""
+    legs = _fit_legs(decompose(fires))
+    out = {
+        leg: {
+            part: {
+                "fires": fit.fires,
+                "mean": fit.mean,
+                "half_width": None if fit.mean_ci95 is None else (fit.mean_ci95[1] - fit.mean_ci95[0]) / 2,
+                "determined": fit.determined,
+            }
+            for part, fit in parts.items()
+        }
+        for leg, parts in legs.items()
+    }
+    fewest = min(parts["advance"].fires for parts in legs.values())
+    return {
+        "fires": len(fires),
+        "legs": out,
+        "enough_per_leg": ENOUGH_PER_LEG,
+        "ready": fewest >= ENOUGH_PER_LEG,
+    }
+
+
 def identify(
     fires: Sequence[Fire], thesis: MotionModel | None = None, name: str = "identified"
 ) -> Identification:

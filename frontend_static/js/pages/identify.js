@@ -100,7 +100,27 @@ async function follow(box, runId, info) {
   }
 }
 
-export async function render(root, args) {
+// as fires come in (an explore run still collecting them): how wide each part's interval is now,
+// and whether every leg has the fires the README's figures call enough to train on
+function widthsCard() {
+  const box = el("div", { class: "card", id: "ident-widths", hidden: true });
+  const show = (w) => {
+    const fewest = Math.min(...LEGS.map((leg) => w.legs[leg].advance.fires));
+    const cell = (p) => el("td", { class: "num" }, p.half_width === null ? "–" : `±${fmtNumber(p.half_width, 2)}`);
+    clear(box, el("h2", {}, `The fires so far: ${w.fires} fires`),
+      el("table", {}, el("thead", {}, el("tr", {}, ["Leg", "Fires", ...Object.values(PARTS)].map((h) => el("th", {}, h)))),
+        el("tbody", {}, LEGS.map((leg) => el("tr", {}, el("td", {}, leg), el("td", { class: "num" }, w.legs[leg].advance.fires),
+          ...Object.keys(PARTS).map((part) => cell(w.legs[leg][part])))))),
+      el("p", { class: w.ready ? "notice" : "muted", "data-kind": w.ready ? "ok" : "" }, w.ready
+        ? `Every leg has ${w.enough_per_leg} fires or more: enough to train on.`
+        : `${fmtNumber(fewest, 0)} fires on the leg with fewest; ${w.enough_per_leg} a leg is enough to train on `
+          + "(or train sooner with robust, on robots drawn from the intervals as wide as they are)."));
+    box.hidden = false;
+  };
+  return { box, show };
+}
+
+export async function render(root, args, params = new URLSearchParams()) {
   const runs = el("input", { name: "runs", id: "ident-runs", placeholder: "e.g. 12, 15" });
   const byHand = el("input", { type: "checkbox", name: "by_hand", id: "ident-by-hand" });
   const file = el("input", { type: "file", accept: ".csv,text/csv", id: "ident-csv" });
@@ -133,6 +153,24 @@ export async function render(root, args) {
       el("label", {}, "CSV", file), el("button", { type: "submit" }, "Identify")),
     info);
   form.addEventListener("submit", submit);
-  clear(root, form, result);
+  const live = widthsCard();
+  let stopped = false;
+  const poll = async () => {
+    await new Promise((r) => setTimeout(r, 0));  // once the card is on the page
+    while (!stopped && live.box.isConnected) {  // until the page is left
+      const ids = runs.value.split(",").map((v) => v.trim()).filter(Boolean).map(Number);
+      if ((ids.length && ids.every((n) => Number.isInteger(n) && n > 0)) || byHand.checked) {
+        const search = new URLSearchParams(ids.map((id) => ["runs", String(id)]));
+        search.set("by_hand", String(byHand.checked));
+        try { live.show(await get(`/api/identifications/widths?${search}`)); }
+        catch { live.box.hidden = true; }
+      } else live.box.hidden = true;
+      await new Promise((r) => setTimeout(r, 2000));
+    }
+  };
+  if (args.length === 0 && params.get("runs")) runs.value = params.get("runs");
+  clear(root, form, live.box, result);
+  poll();
   if (args[0]) { result.hidden = false; await follow(result, Number(args[0]), info); }
+  return () => { stopped = true; };
 }
