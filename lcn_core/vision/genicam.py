@@ -23,8 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from lcn_core.errors import ConfigError
-from lcn_core.vision.sources import NewestFrame
-from lcn_core.vision.synthetic import Frame
+from lcn_core.vision.sources import LiveSource, NewestFrame
 
 PREFIX = "genicam:"
 FETCH_TIMEOUT_S = 0.5  # one wait of the reader for a buffer; it waits again until closed
@@ -53,7 +52,7 @@ def parse_camera(spec: str) -> tuple[Path, str | None]:
     return path, device or None
 
 
-class GenICamSource:
+class GenICamSource(LiveSource):
     """A GenICam camera, streaming from construction until :meth:`close`."""
 
     def __init__(self, spec: str, settings: GenICamSettings | None = None) -> None:
@@ -132,18 +131,6 @@ class GenICamSource:
                     return
                 continue
             self.frames.put(image)
-
-    @property
-    def dropped(self) -> int:
-        return self.frames.dropped
-
-    @property
-    def received(self) -> int:
-        return self.frames.received
-
-    def latest(self, timeout: float = 2.0) -> Frame:
-        """The newest frame not returned before (waits up to ``timeout`` for one)."""
-        return self.frames.latest(timeout)
 
     def close(self) -> None:
         """Stop the reader, then the stream, and let the producer go."""

@@ -18,7 +18,7 @@ import numpy as np
 from lcn_core.errors import ConfigError
 from lcn_core.vision.synthetic import Frame, SyntheticSource
 
-__all__ = ["Frame", "ImageFolderSource", "OpenCVSource", "SyntheticSource"]
+__all__ = ["Frame", "ImageFolderSource", "LiveSource", "NewestFrame", "OpenCVSource", "SyntheticSource"]
 
 REOPEN_WAIT_S = 0.5  # between tries to open a live stream that broke off
 
@@ -69,7 +69,25 @@ class NewestFrame:
             return self._latest
 
 
-class OpenCVSource:
+class LiveSource:
+    """What every live source shares: its reader thread's :class:`NewestFrame` and the counts."""
+
+    frames: NewestFrame
+
+    @property
+    def dropped(self) -> int:
+        return self.frames.dropped
+
+    @property
+    def received(self) -> int:
+        return self.frames.received
+
+    def latest(self, timeout: float = 2.0) -> Frame:
+        """The newest frame not returned before (waits up to ``timeout`` for one)."""
+        return self.frames.latest(timeout)
+
+
+class OpenCVSource(LiveSource):
     """A camera (an index or a device path) or a video file, read on its own thread.
 
     A file is played at its recorded frame rate (``realtime``) or as fast as it decodes."""
@@ -89,14 +107,6 @@ class OpenCVSource:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._read, name="opencv-source", daemon=True)
         self._thread.start()
-
-    @property
-    def dropped(self) -> int:
-        return self.frames.dropped
-
-    @property
-    def received(self) -> int:
-        return self.frames.received
 
     def _read(self) -> None:
         """The reader thread: the only one that touches the capture (OpenCV's is not safe to
@@ -127,10 +137,6 @@ class OpenCVSource:
             if self.capture.isOpened():
                 self.reopened += 1
                 return
-
-    def latest(self, timeout: float = 2.0) -> Frame:
-        """The newest frame not returned before (waits up to ``timeout`` for one)."""
-        return self.frames.latest(timeout)
 
     def close(self) -> None:
         """Stop the reader; it releases the capture itself (at once, or once an open or a read
