@@ -479,7 +479,10 @@ def test_the_whole_rehearsal_from_the_panel_each_step_a_click_from_the_last(page
     page.get_by_role("button", name="Train on this model").click()
     page.wait_for_url(re.compile(r"#/run/\d+$"))
     train_id = int(page.url.rsplit("/", 1)[1])
-    assert rest.call("GET", f"/api/runs/{train_id}")["config"]["model_run"] == identification
+    trained = rest.call("GET", f"/api/runs/{train_id}")
+    assert trained["config"]["model"] is not None and trained["name"].endswith(
+        f"identification {identification}"
+    )
     expect(page.locator("h1 .badge")).to_have_text("succeeded", timeout=HANG_MS)
 
     # 4. deploy the trained policy, from the training run's page ...

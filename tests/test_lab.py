@@ -483,7 +483,8 @@ def test_the_whole_workflow_on_the_hardware_path_from_a_new_rig_to_a_fitted_cont
             json={"columns": 4, "rows": 4, "flash_s": 0.2, "model": "homography"},
         )
         assert mirror.status_code == 200, mirror.text
-        assert mirror.json()["seen"] == 16 and mirror.json()["max_residual_mm"] < 0.05
+        fitted = mirror.json()
+        assert fitted["seen"] == 16 and fitted["applied"] and fitted["steering"]["max_residual_mm"] < 0.05
         openings_before = len(_state(operator)["fires"])  # the flashes: openings, no fires of a leg
 
         # 3. explore (the fires the identification needs), identify, train on the identified robot

@@ -84,7 +84,8 @@ async function follow(box, runId, info) {
       train.disabled = true;
       // "thorough" fits more per sample: it is what an identified robot's noisier turns need
       const body = { preset: "thorough", model_run: run.id, name: `thorough on identification ${run.id}` };
-      if (episodes.value) Object.assign(body, { episodes: Number(episodes.value) });
+      // a budget: the thorough curriculum's one stage (stage 4, random targets) for that many episodes
+      if (episodes.value) Object.assign(body, { stage: 4, episodes: Number(episodes.value) });
       if (robust.checked) Object.assign(body, { model_samples: ROBUST_SAMPLES, name: `${body.name}, robust` });
       try {
         const launched = await post("/api/runs", body);
