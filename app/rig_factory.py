@@ -9,7 +9,7 @@ from lcn_core.rig.hardware import HardwareRig
 from lcn_core.rig.laser import LaserSource
 from lcn_core.rig.rig import PoseSource, Rig
 from lcn_core.rig.steering import FittedSteering
-from lcn_core.sim.motion import MotionModel
+from lcn_core.sim.schedule import load_truth
 
 
 def open_laser(settings: Settings) -> LaserSource:
@@ -54,7 +54,7 @@ def open_rig(settings: Settings) -> Rig | None:
             from lcn_core.vision.synthetic import SyntheticCamera
 
             camera = SyntheticCamera(noise_sigma=4.0)
-        truth = MotionModel.load(settings.rig_truth) if settings.rig_truth else None
+        truth = load_truth(settings.rig_truth) if settings.rig_truth else None
         true_steering = (
             FittedSteering.load(settings.rig_true_steering) if settings.rig_true_steering else None
         )

@@ -49,12 +49,12 @@ def run_lab(args: argparse.Namespace) -> int:
 
     from lcn_core.lab.lab import Lab
     from lcn_core.lab.mirror import load_mirror
-    from lcn_core.sim.motion import MotionModel
+    from lcn_core.sim.schedule import load_truth
 
     require_int("stage", args.stage, low=1, high=4)
     require_int("seed", args.seed, low=0, high=2**32 - 1)
     require_int("port_base", args.port_base, low=0, high=65535 - 80)
-    truth = MotionModel.load(args.truth) if args.truth else None
+    truth = load_truth(args.truth) if args.truth else None
     lab = Lab(
         stage=args.stage,
         seed=args.seed,

@@ -22,6 +22,7 @@ from lcn_core.rig.shutter.sc10_model import Sc10Model
 from lcn_core.rig.steering import Steering
 from lcn_core.rig.world import World
 from lcn_core.sim.motion import MotionModel
+from lcn_core.sim.schedule import MotionSchedule
 
 MOVES = {
     MsgId.MOT_MOVE_ABSOLUTE,
@@ -53,7 +54,7 @@ class Lab:
         self,
         stage: int = 4,
         seed: int = 0,
-        truth: MotionModel | None = None,
+        truth: MotionModel | MotionSchedule | None = None,
         mirror: Steering | None = None,
         host: str = "127.0.0.1",
         port_base: int = DEFAULT_PORT_BASE,

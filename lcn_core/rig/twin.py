@@ -20,6 +20,7 @@ from lcn_core.rig.rig import PoseSource, Rig
 from lcn_core.rig.steering import LinearSteering, Steering
 from lcn_core.rig.world import World
 from lcn_core.sim.motion import MotionModel
+from lcn_core.sim.schedule import MotionSchedule
 from lcn_core.workspace import RobotPose, WorkspaceTransform
 
 if TYPE_CHECKING:
@@ -52,7 +53,7 @@ class SimulatedRig(Rig):
         time_scale: float = 1.0,
         laser: LaserSource | None = None,
         pose_source: PoseSource | None = None,
-        truth: MotionModel | None = None,
+        truth: MotionModel | MotionSchedule | None = None,
     ) -> None:
         """``laser``: the beam gate (default a :class:`SimulatedLaser`; the twin can drive an
         emulated SC10 too). ``camera`` (a :class:`~lcn_core.vision.synthetic.SyntheticCamera`):

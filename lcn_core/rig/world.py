@@ -21,6 +21,7 @@ import time
 from lcn_core.errors import ConfigError
 from lcn_core.sim.motion import MotionModel
 from lcn_core.sim.params import LEG_NAMES, from_thesis_k
+from lcn_core.sim.schedule import MotionSchedule
 from lcn_core.vision.synthetic import RobotShape
 from lcn_core.workspace import RobotPose, WorkspaceTransform
 
@@ -35,7 +36,7 @@ class World:
         stage: int = 4,
         seed: int = 0,
         target: object = None,
-        truth: MotionModel | None = None,
+        truth: MotionModel | MotionSchedule | None = None,
         workspace: WorkspaceTransform | None = None,
         shape: RobotShape | None = None,
         hit_radius_mm: float = 0.5,

@@ -60,7 +60,9 @@ class SwimmerEnv(gym.Env):
     (default) or ``"before"`` orders stage 4's extra forward rotation around the move.
 
     **Motion** (:mod:`lcn_core.sim.motion`): ``model``, a :class:`MotionModel` or the path of
-    its JSON file (``lcn identify`` writes one), moves the robot instead of the stage's noise.
+    its JSON file (``lcn identify`` writes one), moves the robot instead of the stage's noise; a
+    :class:`~lcn_core.sim.schedule.MotionSchedule` (or its file) is a robot that changes with
+    its fires, counted in ``fires`` over episodes.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 5}
@@ -77,6 +79,13 @@ class SwimmerEnv(gym.Env):
         config: SwimmerConfig | None = None,
         model: Any = None,
     ) -> None:
+        from lcn_core.sim.schedule import as_schedule
+
+        # a robot that changes: moved by schedule.model_at(fires), its fires counted over episodes
+        self.schedule = None if config is not None else as_schedule(model)
+        self.fires = 0
+        if self.schedule is not None:
+            model = self.schedule.model_at(0)
         self.config = config or make_config(stage, reward, reset_mode, target, forward_noise, params, model)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ConfigError("render_mode", f"must be None or 'rgb_array'; got {render_mode!r}")
@@ -124,6 +133,12 @@ class SwimmerEnv(gym.Env):
         if self._done:
             raise RuntimeError("step() called on an ended episode; call reset() first")
         cfg = self.config
+        if self.schedule is not None:  # the robot as it is at this fire
+            from lcn_core.sim.motion_plan import compile_plan
+
+            self._plan = compile_plan(self.schedule.model_at(self.fires))
+            self._draws = self._plan.draws_per_step
+        self.fires += 1
         u = self.np_random.random(self._draws).tolist() if self._draws else ()
         pre_d = self._d
         self._x, self._y, self._a, self._hx, self._hy = dynamics.advance(

@@ -1,0 +1,105 @@
+"""A robot that changes: the motion schedule (a truth that changes with its fires), the
+simulator moving by it, and the online estimator's change detector (docs/adaptation.md)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from benchmarks.bench_adapt import BASE, fires_of
+from lcn_core.errors import ConfigError
+from lcn_core.identification.online import OnlineEstimator
+from lcn_core.sim.schedule import Change, MotionSchedule, as_schedule, load_truth
+
+
+def test_each_kind_of_change_moves_the_part_as_it_says():
+    def mean_at(change: Change, fire: int) -> float:
+        return MotionSchedule(BASE, (change,)).part_at(change.leg, change.part, fire).mean
+
+    linear = Change("middle", "advance", "mean", "linear", 100, 12.0, 500)
+    assert [mean_at(linear, f) for f in (0, 100, 300, 500, 900)] == pytest.approx([20, 20, 16, 12, 12])
+    fatigue = Change("middle", "advance", "mean", "fatigue", 0, 12.0, rate=100.0)
+    assert mean_at(fatigue, 100) == pytest.approx(12 + 8 / math.e)
+    step = Change("left", "pre_turn_deg", "mean", "step", 200, -10.0)
+    assert (mean_at(step, 199), mean_at(step, 200)) == (-30.0, -10.0)
+    damaged_then_healed = MotionSchedule(
+        BASE, (step, Change("left", "pre_turn_deg", "mean", "recovery", 300, end=400))
+    )
+    assert [damaged_then_healed.part_at("left", "pre_turn_deg", f).mean for f in (250, 350, 400)] == (
+        pytest.approx([-10.0, -20.0, -30.0])
+    )
+    wider = MotionSchedule(BASE, (Change("middle", "advance", "sd", "step", 10, 5.0),))
+    assert wider.model_at(10).middle.advance.sd == 5.0 and wider.model_at(10).middle.advance.mean == 20.0
+
+
+def test_a_schedule_is_a_motion_file_with_its_changes_and_a_bad_change_is_named(tmp_path):
+    schedule = MotionSchedule(BASE, (Change("left", "pre_turn_deg", "mean", "step", 200, -10.0),))
+    path = schedule.save(tmp_path / "ageing.json")
+    assert load_truth(path) == schedule and as_schedule(str(path)) == schedule
+    assert as_schedule(BASE.save(tmp_path / "fixed.json")) is None
+    data = json.loads(path.read_text())
+    data["changes"][0]["kind"] = "melt"
+    (tmp_path / "bad.json").write_text(json.dumps(data))
+    with pytest.raises(ConfigError, match=r"changes\[left.pre_turn_deg.mean\].kind: must be one of"):
+        load_truth(tmp_path / "bad.json")
+    with pytest.raises(ConfigError, match=r"\.end: a linear change needs an end after its start 5"):
+        Change("middle", "advance", "mean", "linear", 5, 1.0)
+
+
+def test_the_simulator_moves_by_the_robot_as_it_is_at_each_fire():
+    """A middle leg that stops advancing at its third fire: the simulator's robot (and so the
+    twin's and the lab's) advances twice, then not at all, over episodes too."""
+    from lcn_core.sim.env import SwimmerEnv
+
+    seized = MotionSchedule(BASE, (Change("middle", "advance", "mean", "step", 2, 0.0),))
+    env = SwimmerEnv(stage=1, reset_mode="clean", model=seized)
+    env.reset(seed=0)
+    moved = []
+    for _ in range(4):
+        before = env.pose
+        env.step(1)
+        moved.append(math.dist(before[:2], env.pose[:2]))
+    assert moved[0] > 10 and moved[1] > 10 and moved[2] < 8 and moved[3] < 8
+    env.reset(seed=1)  # a new episode: the robot stays as worn as it was
+    before = env.pose
+    env.step(1)
+    assert math.dist(before[:2], env.pose[:2]) < 8 and env.fires == 5
+
+
+def test_an_unchanging_robot_raises_no_alarm_and_a_damaged_leg_is_named_soon_after():
+    from lcn_core.identification.fit import identify
+
+    static = fires_of(MotionSchedule(BASE, ()), 2300, np.random.default_rng(7))
+    calm = OnlineEstimator(identify(static[:300]).model)
+    for fire in static[300:]:
+        calm.observe(fire)
+    assert calm.alarms == []
+
+    damaged = MotionSchedule(BASE, (Change("left", "pre_turn_deg", "mean", "step", 500, -10.0),))
+    fires = fires_of(damaged, 900, np.random.default_rng(8))
+    watcher = OnlineEstimator(identify(fires[:300]).model)
+    for fire in fires[300:]:
+        watcher.observe(fire)
+    first = watcher.alarms[0]
+    assert (first.leg, first.part, first.direction) == ("left", "pre_turn_deg", "up")
+    assert 200 <= first.fire <= 300 and abs(first.began - 200) <= 20  # fires counted from the 300th
+    assert first.now > first.was + 5 and "left pre_turn_deg changed (up)" in str(first)
+    low, high = watcher.snapshot()["legs"]["left"]["pre_turn_deg"]["mean_ci95"]
+    assert low < -10.0 + 6 and high > -10.0 - 6  # the estimate followed the leg
+
+
+def test_a_model_put_in_use_starts_the_detector_afresh():
+    damaged = MotionSchedule(BASE, (Change("left", "pre_turn_deg", "mean", "step", 0, -10.0),))
+    watcher = OnlineEstimator(BASE)
+    fires = fires_of(damaged, 300, np.random.default_rng(9))
+    for fire in fires[:150]:
+        watcher.observe(fire)
+    assert watcher.alarms
+    watcher.use(damaged.model_at(0))  # re-planned on the damaged leg: nothing to alarm about
+    raised = len(watcher.alarms)
+    for fire in fires[150:]:
+        watcher.observe(fire)
+    assert len(watcher.alarms) == raised
