@@ -15,8 +15,8 @@ step). A part the model says is constant gets the sd floor ``MIN_SD`` (the track
 so a measurement's noise is no alarm. The alarm's ``began`` is the fire after which the sum that
 raised it last stood at 0: the change point's estimate (the fires count from the first one the
 estimator saw); the part's estimate then starts again from the fires since it, so what the alarm
-reports (and a re-plan would use) is the changed robot's alone. After an alarm the part's CUSUM starts again from
-0 against whatever model the caller puts in use (:meth:`OnlineEstimator.use`).
+reports (and a re-plan would use) is the changed robot's alone. After an alarm the part's CUSUM
+starts again from 0, against whatever model the caller puts in use (:meth:`OnlineEstimator.use`).
 """
 
 from __future__ import annotations
@@ -115,7 +115,8 @@ class Alarm:
     def __str__(self) -> str:
         return (
             f"{self.leg} {self.part} changed ({self.direction}) from about fire {self.began}: "
-            f"{self.was:.2f} -> {self.now:.2f} (CUSUM {self.evidence:.1f} > {self.threshold:g}, at fire {self.fire})"
+            f"{self.was:.2f} -> {self.now:.2f} "
+            f"(CUSUM {self.evidence:.1f} > {self.threshold:g}, at fire {self.fire})"
         )
 
 
