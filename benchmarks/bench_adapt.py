@@ -18,7 +18,15 @@ identified from the robot's first ``--warmup`` fires (the model in use; fit by
    never forgets: after the step (fires 250-600; how soon it follows) and on the robot that does
    not change (how much it wanders).
 
-Re-planning on an alarm (the oracle re-solved, the controller swapped) is not measured here yet.
+4. **The oracle's solve** at each of ``--horizons``: the fast solver (turns by FFT, the
+   advance's quadrature as one sparse operator) and the dense reference, in the same run.
+5. **The adaptive loop**: each changing truth deployed for ``--deploy-fires`` fires after the
+   warm-up (consecutive stage-4 episodes to random targets, 20 steps), ``--deploy-seeds`` times,
+   by the oracle on the first identification (static), the adaptive oracle (re-plans on the
+   estimate at each alarm, swapped in before the next step), and the clairvoyant (the oracle on
+   the true current robot, re-solved every 25 fires): success over the deployment and in windows
+   of 50 fires. The policy trained by DQN on the first identification is not among them (it
+   takes a training run per truth).
 
     python -m benchmarks.bench_adapt            # full
     python -m benchmarks.bench_adapt --smoke    # seconds
@@ -150,6 +158,105 @@ def forgetting(seeds: int, warmup: int) -> dict[str, dict[str, float]]:
     return out
 
 
+CONTROLLERS = ("static oracle", "adaptive oracle", "clairvoyant")
+WINDOW_FIRES = 50
+CLAIRVOYANT_EVERY = 25  # fires between the clairvoyant's re-solves on the true current robot
+
+
+def deployment(schedule: MotionSchedule, controller: str, seed: int, warmup: int, fires: int, horizon: int):
+    """One deployment after the warm-up: consecutive episodes (stage 4's start, random targets,
+    ``horizon`` steps) until ``fires`` more fires, the robot moving by ``schedule`` at each fire.
+    Returns the episodes (the fire each began at, success), the swaps and the solve times."""
+    from lcn_core.identification.fit import identify
+    from lcn_core.rl.adaptive import AdaptiveOracle
+    from lcn_core.rl.oracle import Oracle, OracleSpec
+    from lcn_core.sim.env import SwimmerEnv
+    from lcn_core.sim.targets import RandomTargets
+
+    spec = OracleSpec(stage=4, horizon=horizon)
+    first = identify(fires_of(schedule, warmup, np.random.default_rng(400 + seed))).model
+    solves = []
+
+    def solve(model):
+        started = time.perf_counter()
+        oracle = Oracle(spec, model=model)
+        solves.append(time.perf_counter() - started)
+        return oracle.policy()
+
+    env = SwimmerEnv(stage=4, model=schedule)
+    env.fires = warmup  # the explore run's fires aged the robot first
+    adaptive = AdaptiveOracle(first, spec, background=False) if controller == "adaptive oracle" else None
+    policy = (
+        adaptive if adaptive else solve(first if controller == "static oracle" else schedule.model_at(warmup))
+    )
+    solved_at = warmup
+    targets = RandomTargets().sample(np.random.default_rng(500 + seed), 10_000, env.config.params)
+    episodes = []
+    for episode in range(len(targets)):
+        if env.fires >= warmup + fires:
+            break
+        obs, _ = env.reset(seed=seed * 100_000 + episode, options={"target": tuple(targets[episode])})
+        began, reached = env.fires, False
+        for step in range(horizon):
+            if controller == "clairvoyant" and env.fires - solved_at >= CLAIRVOYANT_EVERY:
+                policy, solved_at = solve(schedule.model_at(env.fires)), env.fires
+            action = int(policy.act_at(obs[None, :], step)[0])
+            x0, y0, a0 = env.pose
+            obs, _, terminated, _, info = env.step(action)
+            if adaptive is not None:
+                adaptive.observe(Fire(action + 1, x0, y0, a0, *env.pose))
+            if terminated:
+                reached = info["termination"] == "target"
+                break
+        episodes.append((began - warmup, reached))
+    if adaptive is not None:
+        solves.append(float("nan"))  # the adaptive loop's own solves are timed below
+    return episodes, (adaptive.swaps if adaptive else []), solves
+
+
+def adaptive_loop(seeds: int, warmup: int, fires: int, horizon: int) -> dict[str, dict]:
+    """Success within ``horizon`` steps over the deployment and in windows of 50 fires, per
+    changing truth and controller."""
+    out: dict[str, dict] = {}
+    for name, (schedule, _, start) in truths(warmup).items():
+        row: dict[str, dict] = {}
+        for controller in CONTROLLERS:
+            windows = np.zeros((fires // WINDOW_FIRES, 2))
+            swaps = []
+            for seed in range(seeds):
+                episodes, swapped, _ = deployment(schedule, controller, seed, warmup, fires, horizon)
+                for began, reached in episodes:
+                    w = min(began // WINDOW_FIRES, len(windows) - 1)
+                    windows[w] += (reached, 1)
+                swaps += [s.fire for s in swapped]  # the estimator counts the deployment's fires
+            rates = windows[:, 0] / np.maximum(windows[:, 1], 1)
+            row[controller] = {
+                "success": round(float(windows[:, 0].sum() / windows[:, 1].sum()), 4),
+                "by_window": [round(float(r), 3) for r in rates],
+                "episodes": int(windows[:, 1].sum()),
+                **({"swaps_at_fire": sorted(swaps)} if controller == "adaptive oracle" else {}),
+            }
+        out[name] = {"change_starts_at_fire": start - warmup, **row}
+    return out
+
+
+def solve_times(horizons: tuple[int, ...]) -> dict[str, dict[str, float]]:
+    """The oracle's solve on a robot whose parts are normals (9 quadrature advances), fast and the
+    dense reference, in the same run."""
+    from lcn_core.rl.oracle import Oracle, OracleSpec
+
+    out = {}
+    for horizon in horizons:
+        row = {}
+        for label, fast in (("fast", True), ("dense reference", False)):
+            started = time.perf_counter()
+            Oracle(OracleSpec(stage=4, horizon=horizon), model=BASE, fast=fast)
+            row[label] = round(time.perf_counter() - started, 3)
+        row["speed-up"] = round(row["dense reference"] / row["fast"], 2)
+        out[str(horizon)] = row
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -157,7 +264,20 @@ def main() -> None:
     parser.add_argument("--static-fires", type=int, default=10_000)
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--warmup", type=int, default=300)
-    args = parse_args(parser, static_fires=300, seeds=2, warmup=150)
+    parser.add_argument("--deploy-seeds", type=int, default=3)
+    parser.add_argument("--deploy-fires", type=int, default=600)
+    parser.add_argument("--horizons", type=int, nargs="+", default=[20, 200])
+    parser.add_argument("--deploy-horizon", type=int, default=20, help="the episodes' step limit")
+    args = parse_args(
+        parser,
+        static_fires=300,
+        seeds=2,
+        warmup=150,
+        deploy_seeds=1,
+        deploy_fires=60,
+        horizons=[5],
+        deploy_horizon=5,
+    )
     started = time.perf_counter()
     alarms = false_alarms(args.static_fires, max(args.seeds // 4, 1), args.warmup)
     print(f"false alarms per 1,000 fires on a robot that does not change, by CUSUM threshold h: {alarms}")
@@ -166,7 +286,17 @@ def main() -> None:
         print(f"{name:>12} (h = {CUSUM_H:g}): {row}")
     errors = forgetting(max(args.seeds // 4, 1), args.warmup)
     print(f"left turn's estimate error (deg), by half-life in fires: {errors}")
+    times = solve_times(tuple(args.horizons))
+    print(f"the oracle's solve (s), a robot of normal parts, by horizon: {times}")
+    loop = adaptive_loop(args.deploy_seeds, args.warmup, args.deploy_fires, args.deploy_horizon)
+    for name, row in loop.items():
+        print(f"{name}: " + "; ".join(f"{c} {row[c]['success']:.1%}" for c in CONTROLLERS))
+        for c in CONTROLLERS:
+            print(f"    {c:>15} by 50 fires: {row[c]['by_window']}")
+        print(f"    adaptive swaps at fire: {row['adaptive oracle']['swaps_at_fire']}")
     result = {
+        "oracle_solve_s": times,
+        "deployment": loop,
         "false_alarms_per_1000": alarms,
         "h": CUSUM_H,
         "delays": found,

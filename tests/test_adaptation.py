@@ -13,6 +13,7 @@ from benchmarks.bench_adapt import BASE, fires_of
 from lcn_core.errors import ConfigError
 from lcn_core.identification.online import OnlineEstimator
 from lcn_core.sim.schedule import Change, MotionSchedule, as_schedule, load_truth
+from tests.waiting import eventually
 
 
 def test_each_kind_of_change_moves_the_part_as_it_says():
@@ -103,3 +104,37 @@ def test_a_model_put_in_use_starts_the_detector_afresh():
     for fire in fires[150:]:
         watcher.observe(fire)
     assert len(watcher.alarms) == raised
+
+
+def test_the_fast_oracle_solves_what_the_dense_reference_solves():
+    """Turns by FFT and the advance's quadrature as one sparse operator: the same value tables,
+    to rounding (their policies differ only where two legs tie to rounding)."""
+    from lcn_core.rl.oracle import Oracle, OracleSpec
+
+    for model in (None, BASE):  # the thesis's stage 4 (uniform turns), and normal parts
+        fast = Oracle(OracleSpec(stage=4, horizon=6), model=model)
+        dense = Oracle(OracleSpec(stage=4, horizon=6), model=model, fast=False)
+        assert np.abs(fast.ceiling_table - dense.ceiling_table).max() < 1e-12
+        assert np.abs(fast.discounted_value - dense.discounted_value).max() < 1e-12
+        assert (fast.policy_tables == dense.policy_tables).mean() > 0.9
+
+
+def test_the_adaptive_oracle_re_plans_on_the_estimate_and_swaps_between_steps():
+    from lcn_core.rl.adaptive import AdaptiveOracle
+    from lcn_core.rl.oracle import OracleSpec
+
+    damaged = MotionSchedule(BASE, (Change("left", "pre_turn_deg", "mean", "step", 60, -10.0),))
+    controller = AdaptiveOracle(BASE, OracleSpec(stage=4, horizon=4), background=True)
+    try:
+        obs = np.array([[200.0, 30.0, 150.0, 200.0, 0.0, 250.0, 380.0]])
+        assert controller.act_at(obs, 0)[0] in (0, 1, 2) and controller.version == 0
+        for fire in fires_of(damaged, 300, np.random.default_rng(11)):
+            controller.observe(fire)
+        eventually(lambda: controller._pending is None or controller._pending[0].done(), what="the re-plan")
+        controller.act_at(obs, 0)  # the swap comes between two steps, when the loop asks
+        first = controller.swaps[0]
+        assert controller.version >= 1 and first.alarms[0].leg == "left"
+        assert first.model.left.pre_turn_deg.mean == pytest.approx(-10.0, abs=6.0)
+        assert controller.estimator.model is not BASE  # the detector compares with the new plan's robot
+    finally:
+        controller.close()

@@ -32,6 +32,7 @@ from lcn_core.sim.motion import COMPONENTS, LEGS, MotionModel
 
 CUSUM_K = 0.5  # the shift looked for, in sds
 CUSUM_H = 8.0  # the alarm threshold (bench_adapt.py: false alarms per 1,000 fires and delays by h)
+MIN_WEIGHT = 5.0  # fires' weight a part's estimate needs before a re-plan uses it
 RECENT_VALUES = 400  # per part: what an estimate restarts from after a change
 HALF_LIFE_FIRES = 50.0  # a leg's fire weighs half after this many more fires of that leg
 MIN_SD = {"pre_turn_deg": 1.0, "advance": 0.2, "post_turn_deg": 1.0}  # a constant part's floor
@@ -183,6 +184,25 @@ class OnlineEstimator:
         self.alarms += raised
         self.fires += 1
         return raised
+
+    def current_model(self, min_weight: float = MIN_WEIGHT) -> MotionModel:
+        """The robot as the estimate has it now (what a re-plan plans for): each part a normal of
+        its estimated mean and sd, where its fires weigh at least ``min_weight``; the model in
+        use's part where they do not yet."""
+        from dataclasses import replace
+
+        from lcn_core.sim.motion import Distribution
+
+        legs = {}
+        for leg in LEGS:
+            parts = {}
+            for part in COMPONENTS:
+                estimate = self.estimates[leg, part]
+                in_use = self.model.leg(leg).component(part)
+                known = estimate.weight >= min_weight
+                parts[part] = Distribution.normal(estimate.mean, estimate.sd) if known else in_use
+            legs[leg] = replace(self.model.leg(leg), **parts)
+        return replace(self.model, **legs, name=f"estimate at fire {self.fires}")
 
     def snapshot(self) -> dict[str, Any]:
         """The estimate now, per leg and part: mean, sd, its interval and the fires' weight."""

@@ -59,17 +59,46 @@ class OracleSpec:
         require_range("discount", self.discount, 0.0, 1.0, low_open=True)
 
 
-def circulant(samples_deg: np.ndarray, probs: np.ndarray, n_phi: int, angle_step: float) -> np.ndarray:
-    """Matrix ``M`` with ``(V @ M)[:, j] = E[V(phi_j + s)]`` for the shift ``s`` distributed as
-    ``probs`` over ``samples_deg``, with V linear between grid angles."""
+def turn_kernel(samples_deg: np.ndarray, probs: np.ndarray, n_phi: int, angle_step: float) -> np.ndarray:
+    """The probability of each grid shift of ``phi`` for a turn distributed as ``probs`` over
+    ``samples_deg`` (V linear between grid angles)."""
     kernel = np.zeros(n_phi)
     pos = samples_deg / angle_step
     lo = np.floor(pos)
     frac = pos - lo
     np.add.at(kernel, lo.astype(np.int64) % n_phi, probs * (1 - frac))
     np.add.at(kernel, (lo.astype(np.int64) + 1) % n_phi, probs * frac)
+    return kernel
+
+
+def circulant(samples_deg: np.ndarray, probs: np.ndarray, n_phi: int, angle_step: float) -> np.ndarray:
+    """Matrix ``M`` with ``(V @ M)[:, j] = E[V(phi_j + s)]`` for the shift ``s`` distributed as
+    ``probs`` over ``samples_deg``, with V linear between grid angles."""
+    kernel = turn_kernel(samples_deg, probs, n_phi, angle_step)
     j = np.arange(n_phi)
     return kernel[(j[:, None] - j[None, :]) % n_phi]
+
+
+class Turn:
+    """A random turn applied to a value table: ``E[V(d, phi + s)]``, the circulant's product
+    computed as a circular cross-correlation along ``phi`` by FFT (n log n a row, not n²)."""
+
+    def __init__(self, samples_deg: np.ndarray, probs: np.ndarray, n_phi: int, angle_step: float) -> None:
+        self.n_phi = n_phi
+        self.spectrum = np.conj(np.fft.rfft(turn_kernel(samples_deg, probs, n_phi, angle_step)))
+
+    def __call__(self, value: np.ndarray) -> np.ndarray:
+        return np.fft.irfft(np.fft.rfft(value, axis=-1) * self.spectrum, n=self.n_phi, axis=-1)
+
+
+class Matrix:
+    """A turn as the dense circulant (the reference the FFT is checked and timed against)."""
+
+    def __init__(self, samples_deg: np.ndarray, probs: np.ndarray, n_phi: int, angle_step: float) -> None:
+        self.matrix = circulant(samples_deg, probs, n_phi, angle_step)
+
+    def __call__(self, value: np.ndarray) -> np.ndarray:
+        return value @ self.matrix
 
 
 def _moves(distribution: Distribution) -> bool:
@@ -80,10 +109,18 @@ class Oracle:
     """Solves the DP once; :attr:`ceiling_table` and :attr:`policy_table` hold the results."""
 
     def __init__(
-        self, spec: OracleSpec, params: SwimmerParams = DEFAULT_PARAMS, model: MotionModel | None = None
+        self,
+        spec: OracleSpec,
+        params: SwimmerParams = DEFAULT_PARAMS,
+        model: MotionModel | None = None,
+        fast: bool = True,
     ) -> None:
-        """``model``: the motion to plan for (default: the spec's thesis stage)."""
+        """``model``: the motion to plan for (default: the spec's thesis stage). ``fast``: turns
+        by FFT and the advance's quadrature as one sparse operator (re-planning while the robot
+        swims, docs/adaptation.md); False: the dense circulants and a gather per quadrature value,
+        the straightforward reference it is checked and timed against (``bench_adapt.py``)."""
         self.spec = spec
+        self.fast = fast
         self.params = params
         self.model = model or thesis_model(spec.stage, spec.forward_noise, params)
         d_max = 2 * params.circle.radius + 3 * params.step_length
@@ -91,25 +128,19 @@ class Oracle:
         self.n_phi = round(360.0 / spec.angle_step)
         self.phi = -180.0 + spec.angle_step * np.arange(self.n_phi)
         self._build_operators()
-        self.ceiling_table = self._sweep(discount=1.0)[0]
-        self.discounted_value, self.policy_tables = self._sweep(discount=spec.discount)
+        self.ceiling_table, self.discounted_value, self.policy_tables = self._sweeps()
 
     def _build_operators(self) -> None:
         """Per leg (action 0 left, 1 middle, 2 right): its turns as circulants over ``phi`` and
         its advances as moves read off the grid (one per quadrature value of the advance)."""
         step = self.spec.angle_step
         d, phi = np.meshgrid(self.d, np.radians(self.phi), indexing="ij")
+        turn = Turn if self.fast else Matrix
         self.legs = []
         for leg in self.model.by_action():
-            pre = (
-                circulant(*leg.pre_turn_deg.discretised(), self.n_phi, step)
-                if _moves(leg.pre_turn_deg)
-                else None
-            )
-            post = (
-                circulant(*leg.post_turn_deg.discretised(), self.n_phi, step)
-                if _moves(leg.post_turn_deg)
-                else None
+            pre, post = (
+                turn(*part.discretised(), self.n_phi, step) if _moves(part) else None
+                for part in (leg.pre_turn_deg, leg.post_turn_deg)
             )
             moves = (
                 []
@@ -119,7 +150,42 @@ class Oracle:
                     for advance, probability in zip(*leg.advance.quadrature(), strict=True)
                 ]
             )
+            if self.fast and moves:
+                moves = self._sparse_moves(moves)
             self.legs.append((pre, moves, post))
+
+    def _sparse_moves(self, moves: list[tuple[float, tuple]]) -> tuple[np.ndarray, Any]:
+        """The advance's quadrature values as one operator: the chance of arriving from each cell
+        (a constant) and a sparse matrix that takes the value table after the move to the
+        expected value of not arriving (its bilinear reads, weighted by each value's chance).
+        Every row has the same four reads per value, so the matrix is built in CSR directly."""
+        from scipy import sparse
+
+        shape = (len(self.d), self.n_phi)
+        cells = shape[0] * shape[1]
+        reads = 4 * len(moves)
+        columns = np.empty((cells, reads), np.int64)
+        weights = np.empty((cells, reads))
+        arrived = np.zeros(cells)
+        for q, (probability, (success, i0, wd, j0, j1, wp)) in enumerate(moves):
+            arrived += probability * success.ravel()
+            stay = probability * (~success).ravel()
+            i0, wd, j0, j1, wp = (a.ravel() for a in (i0, wd, j0, j1, wp))
+            base = i0 * self.n_phi
+            for r, (column, weight) in enumerate(
+                (
+                    (base + j0, (1 - wd) * (1 - wp)),
+                    (base + j1, (1 - wd) * wp),
+                    (base + self.n_phi + j0, wd * (1 - wp)),
+                    (base + self.n_phi + j1, wd * wp),
+                )
+            ):
+                columns[:, 4 * q + r] = column
+                weights[:, 4 * q + r] = stay * weight
+        matrix = sparse.csr_matrix(
+            (weights.ravel(), columns.ravel(), np.arange(0, cells * reads + 1, reads)), shape=(cells, cells)
+        )
+        return arrived.reshape(shape), matrix
 
     def _move_operator(self, d: np.ndarray, phi: np.ndarray, advance: float) -> tuple:
         """Where a move of ``advance`` along the heading takes every grid cell, and whether it arrives."""
@@ -144,15 +210,40 @@ class Oracle:
     def _leg_value(self, value: np.ndarray, leg: tuple, discount: float) -> np.ndarray:
         """The expected value of firing this leg: turn before, advance (arriving or not), turn after."""
         pre, moves, post = leg
-        after = value @ post if post is not None else value
+        after = post(value) if post is not None else value
         if not moves:
             reached = discount * after
+        elif isinstance(moves, tuple):  # the sparse operator (fast): both sweeps' tables at once
+            arrived, matrix = moves
+            flat = after.reshape(len(after), -1)
+            reached = arrived + discount * (matrix @ flat.T).T.reshape(after.shape)
         elif len(moves) == 1:
             success = moves[0][1][0]
             reached = success + (~success) * discount * self._moved(after, moves[0][1])
         else:
             reached = sum(p * (m[0] + (~m[0]) * discount * self._moved(after, m)) for p, m in moves)
-        return reached @ pre if pre is not None else reached
+        return pre(reached) if pre is not None else reached
+
+    def _sweeps(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Both value iterations (the ceiling's, undiscounted, and the policy's, discounted) in
+        one pass of K steps; returns the ceiling's V_K, the policy's V_K and its policies."""
+        if not self.fast:
+            ceiling = self._sweep(discount=1.0)[0]
+            return (ceiling, *self._sweep(discount=self.spec.discount))
+        discounts = np.array([1.0, self.spec.discount])[:, None, None]
+        value = np.zeros((2, len(self.d), self.n_phi))
+        policies = np.empty((self.spec.horizon, *value.shape[1:]), np.int8)
+        for k in range(self.spec.horizon):
+            q = [self._leg_value(value, leg, discounts) for leg in self.legs]
+            best = q[0][1].copy()  # the policy's: the first leg of the highest value, as argmax picks
+            policy = np.zeros(best.shape, np.int8)
+            for action in (1, 2):
+                better = q[action][1] > best
+                policy[better] = action
+                np.maximum(best, q[action][1], out=best)
+            policies[k] = policy
+            value = np.maximum(np.maximum(q[0], q[1]), q[2])
+        return value[0], value[1], policies
 
     def _sweep(self, discount: float) -> tuple[np.ndarray, np.ndarray]:
         """K steps of value iteration; returns V_K and the policies for 1..K steps left."""
