@@ -138,3 +138,35 @@ def test_the_adaptive_oracle_re_plans_on_the_estimate_and_swaps_between_steps():
         assert controller.estimator.model is not BASE  # the detector compares with the new plan's robot
     finally:
         controller.close()
+
+
+@pytest.mark.slow
+def test_an_adaptive_closed_loop_notices_the_twins_damaged_leg_and_re_plans(tmp_path):
+    """The twin's hidden robot loses most of its left turn after 15 fires; a closed loop with
+    the adaptive oracle (planned for the robot as it was) says which leg changed, re-plans on the
+    estimate, and the audit log says which plan chose each fire and what each re-plan was for."""
+    from tests.serving import dashboard
+
+    damaged = MotionSchedule(BASE, (Change("left", "pre_turn_deg", "mean", "step", 15, 20.0),))
+    truth = damaged.save(tmp_path / "ageing.json")
+    settings = {"rig_stage": 4, "rig_truth": truth, "rig_time_scale": 20.0, "viser": False, "run_jobs": False}
+    with dashboard(tmp_path, "adaptive-token-0123456789", **settings) as api:
+        api.headers["X-Rig-Lease"] = api.post("/api/rig/lease", json={"holder": "lab"}).json()["lease_id"]
+        assert api.post("/api/rig/arm").status_code == 200
+        launch = {"episodes": 12, "max_steps": 20, "fire_duration_s": 0.01, "frame_period_s": 5.0}
+        refused = api.post("/api/rig/runs", json={**launch, "baseline": "greedy", "adaptive": True})
+        assert refused.status_code == 422 and "adaptive" in refused.text
+        started = api.post(
+            "/api/rig/runs", json={**launch, "baseline": "oracle", "adaptive": True, "model": BASE.to_dict()}
+        )
+        assert started.status_code == 202, started.text
+        run_id = started.json()["id"]
+        eventually(lambda: api.get(f"/api/runs/{run_id}").json()["status"] != "running", what="the deploy")
+        assert api.get(f"/api/runs/{run_id}").json()["status"] == "succeeded"
+        audit = api.get("/api/rig/audit", params={"limit": 500}).json()
+    changed = [a for a in audit if a["command"] == "robot-changed"]
+    replans = [a for a in audit if a["command"] == "re-plan"]
+    fires = [a for a in audit if a["command"] == "fire" and "plan" in a["arguments"]]
+    assert changed and changed[-1]["arguments"]["leg"] == "left", changed  # newest first: the first
+    assert replans and replans[-1]["arguments"]["version"] == 1 and replans[-1]["arguments"]["model"]
+    assert {f["arguments"]["plan"] for f in fires} >= {0, 1}  # chosen by the first plan and the re-plan

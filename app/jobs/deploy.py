@@ -14,7 +14,7 @@ import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -22,22 +22,50 @@ from app.db import repository
 from app.jobs.specs import DeploySpec, registry_config
 from app.jobs.specs.common import motion_model
 from app.rig_service import RigService
+from lcn_core.errors import ConfigError
 from lcn_core.identification.explore import ExploreRule
 from lcn_core.rig.closed_loop import ClosedLoop, EdgeRule, LoopOutcome
 from lcn_core.rig.errors import RigCancelled, RigError, RigRefused
 from lcn_core.rig.rig import Rig
+from lcn_core.rig.state import FireResult
 from lcn_core.rl.acting import Policy
+from lcn_core.rl.adaptive import AdaptiveOracle, Swap
+from lcn_core.workspace import WorkspaceTransform
+
+if TYPE_CHECKING:
+    from lcn_core.identification.fires import Fire
 
 
 def controller(spec: DeploySpec, stage: int) -> Policy | EdgeRule:
     """What chooses the legs: the film swimmer's edge rule, a baseline, or a policy file."""
     from lcn_core.rl.policies import resolve_policy
 
+    if spec.adaptive:
+        if spec.baseline != "oracle":
+            raise ConfigError(
+                "adaptive", f"re-planning is the oracle's; got {spec.baseline or spec.policy!r}"
+            )
+        from lcn_core.rl.oracle import OracleSpec
+        from lcn_core.sim.motion import thesis_model
+
+        model = motion_model(spec.model) or thesis_model(stage)
+        return AdaptiveOracle(model, OracleSpec(stage=stage, horizon=spec.max_steps))
     if spec.baseline == "edge":
         return EdgeRule()
     if spec.baseline == "explore":
         return ExploreRule(spec.seed)
     return resolve_policy(spec.policy, stage, spec.max_steps, model=motion_model(spec.model))
+
+
+def watched_fire(fired: FireResult, workspace: WorkspaceTransform) -> Fire | None:
+    """A fire as the online estimator reads it (simulator units, as the fire log keeps it);
+    None where the camera did not see the robot before or after."""
+    from lcn_core.identification.fires import Fire
+
+    if fired.pose_before is None or fired.pose_after is None:
+        return None
+    before, after = (workspace.to_sim(*pose.middle) for pose in (fired.pose_before, fired.pose_after))
+    return Fire(fired.leg, *before, fired.pose_before.angle_deg, *after, fired.pose_after.angle_deg)
 
 
 def launch(
@@ -103,9 +131,18 @@ def run_closed_loop(
         fire_duration_s=spec.fire_duration_s,
         frame_period_s=spec.frame_period_s,
         should_stop=stop.is_set,
-        on_fire=lambda fired: service.log_fire(fired, spec.fire_duration_s, f"deploy run {run_id}", run_id),
+        on_fire=lambda fired: on_fire(fired),
     )
+
+    def on_fire(fired: FireResult) -> None:
+        service.log_fire(fired, spec.fire_duration_s, f"deploy run {run_id}", run_id)
+        if isinstance(chooser, AdaptiveOracle) and (fire := watched_fire(fired, rig.workspace)) is not None:
+            for alarm in chooser.observe(fire):  # the estimate it will re-plan on: the audit's re-plan
+                service.audit(holder, "robot-changed", alarm.to_dict(), str(alarm))
+                rig.note(f"closed loop: {alarm}; re-planning on the estimate")
+
     outcomes: list[LoopOutcome] = []
+    recorded_swaps = 0  # an adaptive controller's plans already in the audit log
     progress = LoopProgress()
     try:
         with factory.begin() as session:
@@ -117,7 +154,9 @@ def run_closed_loop(
             if outcome is None:  # stopped while waiting for the robot
                 break
             outcomes.append(outcome)
-            _record_episode(factory, run_id, rig, outcome, episode, spec, stage, holder, progress)
+            swaps = chooser.swaps[recorded_swaps:] if isinstance(chooser, AdaptiveOracle) else []
+            recorded_swaps += len(swaps)
+            _record_episode(factory, run_id, rig, outcome, episode, spec, stage, holder, progress, swaps)
             if outcome.outcome == "fault":
                 raise RigError(outcome.detail)
             if outcome.outcome == "stopped":
@@ -141,6 +180,8 @@ def run_closed_loop(
         with contextlib.suppress(Exception), factory.begin() as session:
             repository.finish_run(session, run_id, "failed", error=f"{type(error).__name__}: {error}")
     finally:
+        if isinstance(chooser, AdaptiveOracle):
+            chooser.close()  # a re-plan under way is dropped
         service.audit(holder, "deploy", {"run_id": run_id}, f"ended after {len(outcomes)} episodes")
         service.deploy_ended(run_id, len(outcomes))
 
@@ -188,8 +229,10 @@ def _record_episode(
     stage: int,
     holder: str,
     progress: LoopProgress,
+    swaps: Sequence[Swap] = (),
 ) -> None:
-    """The episode's trajectory, its fires in the audit log, and its row among the run's
+    """The episode's trajectory, its fires in the audit log (with the plan that chose each, for
+    an adaptive controller), the plans swapped in during it, and its row among the run's
     episodes (what the run's page counts and draws live, as for a training run)."""
     with factory.begin() as session:
         repository.add_episodes(session, run_id, [progress.row(episode, stage, outcome)])
@@ -199,7 +242,12 @@ def _record_episode(
         for record in outcome.records:
             if record.action is not None:
                 fired = {"episode": episode, "step": record.step, "leg": record.action + 1}
+                if record.plan is not None:  # which of an adaptive controller's plans chose it
+                    fired["plan"] = record.plan
                 repository.append_audit(session, holder, "fire", fired, f"deploy run {run_id}")
+        for swap in swaps:  # each new plan, with the alarms that asked for it and its robot
+            detail = f"deploy run {run_id}: plan {swap.version} in use from fire {swap.fire}"
+            repository.append_audit(session, holder, "re-plan", swap.to_dict(), detail)
         repository.heartbeat(session, run_id)
 
 

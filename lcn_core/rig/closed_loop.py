@@ -54,6 +54,7 @@ class StepRecord:
     laser_x: float | None
     laser_y: float | None
     frame_to_command_ms: float | None
+    plan: int | None = None  # an adaptive controller's plan that chose the step (its version)
 
 
 @dataclass
@@ -179,6 +180,7 @@ class ClosedLoop:
                     action = self.policy.act_on_pose(pose, target_mm)
                 else:
                     action = int(choose(self.policy, obs[None, :], step)[0])
+                    record.plan = getattr(self.policy, "version", None)
                 record.frame_to_command_ms = (self.clock() - pose.timestamp) * 1000
                 opened = self.rig.interlock.fires
                 try:

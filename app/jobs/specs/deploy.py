@@ -48,6 +48,11 @@ class DeploySettings(Strict):
         "episode), so a twin's result compares with the simulator's; not with targets.",
     )
     seed: Seed = 0
+    adaptive: bool = Field(
+        False,
+        description="With the oracle: estimate the robot from every fire, and re-plan on the estimate "
+        "when it changes (docs/adaptation.md).",
+    )
 
     @field_validator("random_targets")
     @classmethod

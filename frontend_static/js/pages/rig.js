@@ -150,6 +150,8 @@ export async function render(root, _args, params = new URLSearchParams()) {
   const loopSteps = el("input", { id: "loop-steps", type: "number", value: 20, min: 1, max: 500 });
   // as training draws them: a twin's result then compares with the simulator's (else the marker)
   const loopRandom = el("input", { id: "loop-random-targets", type: "checkbox" });
+  // the oracle only: estimate the robot from every fire, re-plan when it changes (docs/adaptation.md)
+  const loopAdaptive = el("input", { id: "loop-adaptive", type: "checkbox" });
   const scene = el("iframe", { id: "viser-frame", src: "/viser/", title: "The rig in the viser scene" });
 
   const loopRuns = el("div", { id: "loop-runs" });
@@ -160,7 +162,8 @@ export async function render(root, _args, params = new URLSearchParams()) {
       const body = { episodes: Number(loopEpisodes.value), max_steps: Number(loopSteps.value),
         ...(kind === "policy" ? { policy_id: Number(value) } : { baseline: value }),
         ...(loopModel.value ? { model_run: Number(loopModel.value) } : {}),
-        ...(loopRandom.checked ? { random_targets: true } : {}) };
+        ...(loopRandom.checked ? { random_targets: true } : {}),
+        ...(loopAdaptive.checked ? { adaptive: true } : {}) };
       const run = await api("POST", "/api/rig/runs", body, { "X-Rig-Lease": lease.lease_id });
       info.show(`Closed-loop run #${run.id} started.`, "ok");
       clear(loopRuns, el("a", { href: `#/run/${run.id}` }, `Follow run #${run.id}`));
@@ -194,6 +197,8 @@ export async function render(root, _args, params = new URLSearchParams()) {
           el("label", {}, "Step limit", loopSteps),
           el("label", { class: "inline", title: "a target drawn for each episode as stage-4 training draws them" },
             loopRandom, "random targets"),
+          el("label", { class: "inline", title: "the oracle: re-plan on the estimate when the robot changes" },
+            loopAdaptive, "re-plan when the robot changes"),
           el("button", { id: "loop-start", class: "primary", onclick: startLoop }, "Start")),
         loopRuns,
         el("h2", {}, "Rig events"), events)),
