@@ -164,6 +164,8 @@ def test_an_adaptive_closed_loop_notices_the_twins_damaged_leg_and_re_plans(tmp_
         eventually(lambda: api.get(f"/api/runs/{run_id}").json()["status"] != "running", what="the deploy")
         assert api.get(f"/api/runs/{run_id}").json()["status"] == "succeeded"
         audit = api.get("/api/rig/audit", params={"limit": 500}).json()
+        page = api.get(f"/api/runs/{run_id}/report").text  # the report lists the alarms and re-plans
+        assert "The robot's changes" in page and "left pre_turn_deg up" in page and "plan 1 in use" in page
     changed = [a for a in audit if a["command"] == "robot-changed"]
     replans = [a for a in audit if a["command"] == "re-plan"]
     fires = [a for a in audit if a["command"] == "fire" and "plan" in a["arguments"]]

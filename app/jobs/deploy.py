@@ -138,7 +138,7 @@ def run_closed_loop(
         service.log_fire(fired, spec.fire_duration_s, f"deploy run {run_id}", run_id)
         if isinstance(chooser, AdaptiveOracle) and (fire := watched_fire(fired, rig.workspace)) is not None:
             for alarm in chooser.observe(fire):  # the estimate it will re-plan on: the audit's re-plan
-                service.audit(holder, "robot-changed", alarm.to_dict(), str(alarm))
+                service.audit(holder, "robot-changed", alarm.to_dict(), f"deploy run {run_id}: {alarm}")
                 rig.note(f"closed loop: {alarm}; re-planning on the estimate")
 
     outcomes: list[LoopOutcome] = []

@@ -215,6 +215,26 @@ def _evaluations(session: Session, run: Run) -> str:
     )
 
 
+def _changes(session: Session, run_id: int) -> str:
+    """An adaptive closed loop's alarms and re-plans, from the audit log (docs/adaptation.md)."""
+    entries = repository.deploy_audit(session, run_id, ("robot-changed", "re-plan"))
+    if not entries:
+        return "<p>No change noticed: the robot moved as the plan it started with expected.</p>"
+    rows = []
+    for entry in entries:
+        a = entry.arguments
+        if entry.command == "robot-changed":
+            what = f"{a['leg']} {a['part']} {a['direction']}: {a['was']:.2f} → {a['now']:.2f}"
+            rows.append(
+                [a["fire"], "alarm", what, f"from about fire {a['began']}; CUSUM {a['evidence']:.1f}"]
+            )
+        else:
+            rows.append(
+                [a["fire"], "re-plan", f"plan {a['version']} in use", f"asked at fire {a['asked_at']}"]
+            )
+    return _table(["Fire", "", "What", "Evidence"], rows, numeric_from=9)
+
+
 def _trajectories(session: Session, run_id: int) -> str:
     count = len(repository.trajectories_of(session, run_id))
     if not count:
@@ -316,6 +336,8 @@ def run_report(session: Session, settings: Settings, run: Run) -> str:
         sections.append("<h2>Training curves</h2>" + _curves(session, run.id))
     if run.kind == "analysis":
         sections.append("<h2>Bending analysis</h2>" + _analysis(settings, run))
+    if run.kind == "deploy" and run.config.get("adaptive"):
+        sections.append("<h2>The robot's changes</h2>" + _changes(session, run.id))
     if run.kind in ("train", "evaluate", "deploy"):
         sections.append("<h2>Evaluations</h2>" + _evaluations(session, run))
         sections.append("<h2>Recorded episodes</h2>" + _trajectories(session, run.id))

@@ -5,7 +5,7 @@ gathers them."""
 from __future__ import annotations
 
 from app.db.repository.artifacts import add_artifact, artifacts, get_artifact
-from app.db.repository.audit import append_audit, audit_entries
+from app.db.repository.audit import append_audit, audit_entries, deploy_audit
 from app.db.repository.episodes import (
     EPISODE_AVERAGES,
     EPISODE_FIELDS,
@@ -60,6 +60,7 @@ __all__ = [
     "children_of",
     "count_runs",
     "create_run",
+    "deploy_audit",
     "env_steps_of",
     "episode_buckets",
     "episode_count",

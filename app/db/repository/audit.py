@@ -32,3 +32,14 @@ def audit_entries(session: Session, limit: int = 50, before_id: int | None = Non
     if before_id is not None:
         query = query.where(AuditEntry.id < before_id)
     return list(session.scalars(query))
+
+
+def deploy_audit(session: Session, run_id: int, commands: tuple[str, ...]) -> list[AuditEntry]:
+    """A deploy run's own entries of these commands, oldest first (their result names the run:
+    "deploy run N..." as the closed loop writes it)."""
+    query = (
+        select(AuditEntry)
+        .where(AuditEntry.command.in_(commands), AuditEntry.result.like(f"deploy run {run_id}:%"))
+        .order_by(AuditEntry.id)
+    )
+    return list(session.scalars(query))
