@@ -88,7 +88,8 @@ class Turn:
         self.spectrum = np.conj(np.fft.rfft(turn_kernel(samples_deg, probs, n_phi, angle_step)))
 
     def __call__(self, value: np.ndarray) -> np.ndarray:
-        return np.fft.irfft(np.fft.rfft(value, axis=-1) * self.spectrum, n=self.n_phi, axis=-1)
+        turned = np.fft.irfft(np.fft.rfft(value, axis=-1) * self.spectrum, n=self.n_phi, axis=-1)
+        return np.maximum(turned, 0.0, out=turned)  # a probability: no rounding below 0 (1e-20)
 
 
 class Matrix:
