@@ -69,7 +69,8 @@ class Settings(BaseSettings):
     rig_truth: Path | None = Field(
         None,
         description="Simulated rig: a motion model (JSON) its robot moves by instead of the stage's thesis "
-        "noise, hidden from the controllers (docs/identification.md).",
+        "noise, hidden from the controllers (docs/identification.md), or a motion schedule: a robot that "
+        "changes with its fires (docs/adaptation.md).",
     )
     rig_x_port: str | None = Field(
         None, description="x-axis KDC101: a device path, a pyserial URL or its serial number (27...)."
