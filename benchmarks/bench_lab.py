@@ -20,7 +20,8 @@ frames the camera's stream dropped while the loop ran (docs/lab.md, "The figures
    lab's side, from the frame reaching us to the first move command the lab's cube logged for
    that fire (both on the system's monotonic clock); p50 / p99 (goal: p99 <= 20 ms).
 4. Frames: the lab's count for the rig's stream while the loop ran: sent, and skipped because
-   the stream fell behind the sensor's clock (goal: 0), and the frames the reader received.
+   the stream fell behind the sensor's clock (goal: 0), and the frames the reader received; and
+   the loop's shutter openings that hit no leg (the lab's log).
 
     python -m benchmarks.bench_lab                 # 200 paired episodes
     python -m benchmarks.bench_lab --smoke         # 3, for the test suite
@@ -181,7 +182,9 @@ def main() -> None:
             )
             stream = len(lab_call(base, "/state")["streams"]) - 1  # the rig's camera stream
             first_frame = rig.camera[0].received
-            lab_start = lab_call(base, "/state")["streams"][stream]
+            before_loop = lab_call(base, "/state")
+            lab_start = before_loop["streams"][stream]
+            openings_before = len(before_loop["fires"])  # the mirror's flashes
             pairs = {"both": 0, "lab only": 0, "simulator only": 0, "neither": 0}
             outcomes: dict[str, int] = {}
             software_ms: list[float] = []
@@ -244,6 +247,8 @@ def main() -> None:
         "frame_to_command_p99_over_frame_period": round(
             percentiles(software_ms)["p99"] / (FRAME_PERIOD_S * 1000), 3
         ),
+        "openings": len(state["fires"]) - openings_before,
+        "missed": sum(fire["leg"] is None for fire in state["fires"][openings_before:]),
         "frames": {
             "sent": lab_stream["sent"] - lab_start["sent"],
             "skipped": lab_stream["skipped"] - lab_start["skipped"],
@@ -258,7 +263,8 @@ def main() -> None:
         f"frame to command p50 {result['frame_to_command_ms']['p50']} ms, "
         f"p99 {result['frame_to_command_ms']['p99']} ms (goal <= 20); to the cube's move p99 "
         f"{result['frame_to_cube_move_ms']['p99']} ms; frames sent {result['frames']['sent']}, "
-        f"skipped {result['frames']['skipped']} (goal 0), received {result['frames']['received']}"
+        f"skipped {result['frames']['skipped']} (goal 0), received {result['frames']['received']}; "
+        f"{result['missed']} of the loop's {result['openings']} openings hit no leg"
     )
     print(json.dumps(result))
 
