@@ -68,7 +68,7 @@ def test_reader_reassembles_split_frames_and_rejects_garbage():
         MsgId.MOT_GET_DCSTATUSUPDATE, codec.DcStatus(-12345, 7, 0x80000400).pack(), to_device=False
     )
     stream = status.encode() + codec.short(MsgId.MOT_MOVE_HOMED, 1, to_device=False).encode()
-    reader = FrameReader()
+    reader = FrameReader(sender=codec.DEVICE)
     frames = [f for i in range(0, len(stream), 5) for f in reader.feed(stream[i : i + 5])]
     assert [f.msg_id for f in frames] == [MsgId.MOT_GET_DCSTATUSUPDATE, MsgId.MOT_MOVE_HOMED]
     decoded = codec.DcStatus.unpack(frames[0].data)
@@ -77,8 +77,39 @@ def test_reader_reassembles_split_frames_and_rejects_garbage():
     assert codec.HardwareInfo.unpack(info.pack()) == info and len(info.pack()) == 84
     rich = codec.RichResponse(0x0453, 0x2B, "motor channel is disabled")
     assert codec.RichResponse.unpack(rich.pack()) == rich
-    with pytest.raises(codec.CodecError, match="announces 65535 data bytes"):
-        FrameReader().feed(bytes.fromhex("53 04 ff ff d0 01"))
+    garbage = bytes.fromhex("53 04 ff ff d0 01")  # a header announcing 65535 data bytes
+    reader = FrameReader(sender=codec.DEVICE)
+    assert reader.feed(garbage + stream) == frames and reader.skipped == len(garbage)
+
+
+def test_reader_finds_its_step_again_after_any_flipped_bit():
+    """Line noise (APT has no checksum): whichever bit of a frame is flipped, a wrong length or
+    route included, the reader is back in step within two frames and reads the rest exactly;
+    nothing it reads is thrown away whole (docs/apt.md, "Line noise")."""
+    status = codec.DcStatus(-12345, 7, 0x80000400).pack()
+    sent = [
+        codec.long(MsgId.MOT_GET_DCSTATUSUPDATE, status, to_device=False),
+        codec.long(MsgId.MOT_MOVE_COMPLETED, status, to_device=False),
+        codec.short(MsgId.MOT_MOVE_HOMED, 1, to_device=False),
+        codec.long(MsgId.MOT_GET_DCSTATUSUPDATE, status, to_device=False),
+        codec.long(MsgId.MOT_MOVE_STOPPED, status, to_device=False),
+        codec.short(MsgId.MOT_MOVE_HOMED, 1, to_device=False),
+        codec.long(MsgId.MOT_GET_DCSTATUSUPDATE, status, to_device=False),
+        codec.long(MsgId.MOT_MOVE_COMPLETED, status, to_device=False),
+    ]
+    noisy = 1  # the frame a bit is flipped in
+    head = b"".join(f.encode() for f in sent[:noisy])
+    tail = b"".join(f.encode() for f in sent[noisy + 1 :])
+    for frame in (sent[noisy], sent[2]):
+        encoded = frame.encode()
+        for bit in range(8 * len(encoded)):
+            flipped = bytearray(encoded)
+            flipped[bit // 8] ^= 1 << (bit % 8)
+            reader = FrameReader(sender=codec.DEVICE)
+            stream = head + bytes(flipped) + tail
+            read = [f for i in range(0, len(stream), 7) for f in reader.feed(stream[i : i + 7])]
+            assert read[:noisy] == sent[:noisy]
+            assert read[-(len(sent) - noisy - 3) :] == sent[noisy + 3 :], f"bit {bit} of {frame.name}"
 
 
 def test_z812_units():
@@ -205,13 +236,20 @@ def test_silence_times_out_and_a_stalled_move_is_stopped(cube):
         driver.status()
 
 
+NOISY_WAIT_S = 1.0  # a move of 0.2 mm takes a tenth of that; a lost end-of-move fails by it
+
+
 @pytest.mark.slow
-def test_on_a_noisy_line_a_move_ends_where_the_cube_is_or_fails_saying_so(cube):
+@pytest.mark.parametrize("noise_seed", [4, 6])  # noise that left the reader out of step for good
+def test_on_a_noisy_line_a_move_ends_where_the_cube_is_or_fails_saying_so(noise_seed):
     """Line noise (the emulator's corrupt fault: a bit flipped in every third frame the cube
     sends; APT has no checksum): the driver never reports a position the cube is not at. A
     position beyond the travel is read again or refused; a lost reply fails the move by its
-    timeout; and once the noise stops, moves and status reads are right again."""
-    model, driver = cube
+    timeout; and once the noise stops, the reader is back in step: moves and status reads are
+    right again (these seeds once left an axis deaf until a restart)."""
+    model = Kdc101Model(Kdc101Config(serial=27253885, noise_seed=noise_seed))
+    url = register_emulator(f"test{next(_names)}", model)
+    driver = Kdc101(url, name="x", expected_serial=27253885, timeout_s=1.0).connect()
     driver.enable()
     model.corrupt = True
 
@@ -221,7 +259,7 @@ def test_on_a_noisy_line_a_move_ends_where_the_cube_is_or_fails_saying_so(cube):
     done = 0
     for i in range(10):
         try:
-            reached = driver.move_to(1.0 + 0.2 * i).wait(1.0)  # a lost end-of-move: this timeout
+            reached = driver.move_to(1.0 + 0.2 * i).wait(NOISY_WAIT_S)  # a lost end-of-move: this timeout
         except RigError:
             continue
         done += 1
@@ -230,6 +268,7 @@ def test_on_a_noisy_line_a_move_ends_where_the_cube_is_or_fails_saying_so(cube):
     model.corrupt = False
     assert driver.move_to(2.0).wait(HANG_S) == pytest.approx(2.0, abs=1e-3)
     assert driver.status().position_mm == pytest.approx(where_the_cube_is(), abs=1e-3)
+    driver.close()
 
 
 def test_a_disconnect_mid_move_fails_the_move(cube):

@@ -115,10 +115,6 @@ class StatusBits(enum.IntFlag):
     MOVING = MOVING_FWD | MOVING_REV | JOGGING_FWD | JOGGING_REV | HOMING
 
 
-class CodecError(ValueError):
-    """Bytes that are not an APT frame (a desynchronised stream, a garbled reply)."""
-
-
 @dataclass(frozen=True)
 class Frame:
     msg_id: int
@@ -156,24 +152,48 @@ def _route(to_device: bool) -> tuple[int, int]:
     return (DEVICE, HOST) if to_device else (HOST, DEVICE)
 
 
+STATUS_LENGTH = 14  # a DC status (position, velocity, status bits): every status-bearing frame's data
+DATA_LENGTHS = {  # the data lengths the reader checks a header against (docs/apt.md, "Line noise")
+    MsgId.MOT_GET_DCSTATUSUPDATE: STATUS_LENGTH,
+    MsgId.MOT_MOVE_COMPLETED: STATUS_LENGTH,
+    MsgId.MOT_MOVE_STOPPED: STATUS_LENGTH,
+    MsgId.HW_GET_INFO: 84,
+    MsgId.MOT_MOVE_ABSOLUTE: 6,
+    MsgId.MOT_MOVE_RELATIVE: 6,
+}
+
+
 class FrameReader:
-    """Splits a byte stream into frames; keeps an incomplete frame's bytes for the next feed."""
+    """Splits a byte stream into frames; keeps an incomplete frame's bytes for the next feed.
+
+    APT has no checksum and no start byte, so after a flipped bit the reader could read every
+    later frame at the wrong offset. It does not: six bytes are taken as a header only if they
+    can be one (a known message id, the route from ``sender`` to the other end, and for a long
+    frame a length of at most :data:`MAX_DATA` that is its message's, where :data:`DATA_LENGTHS`
+    knows it); otherwise the reader passes over one byte and looks again (``skipped`` counts
+    them), which finds the next true header within a frame or two (docs/apt.md, "Line noise").
+    ``sender`` None takes frames either way (the golden-frame tests)."""
 
     MAX_DATA = 255  # "currently no datapacket exceeds 255 bytes"
 
-    def __init__(self) -> None:
+    def __init__(self, sender: int | None = None) -> None:
         self._buffer = bytearray()
+        self._routes = {(HOST, DEVICE), (DEVICE, HOST)}  # (dest, source)
+        if sender is not None:
+            self._routes = {(HOST if sender == DEVICE else DEVICE, sender)}
+        self.skipped = 0  # bytes passed over because no header could start at them
 
     def feed(self, chunk: bytes) -> list[Frame]:
         self._buffer += chunk
         frames = []
         while len(self._buffer) >= 6:
             msg_id, length_or_params, dest, source = struct.unpack_from("<HHBB", self._buffer)
-            if dest & LONG_FLAG:
-                if length_or_params > self.MAX_DATA:
-                    bad = bytes(self._buffer[:6])
-                    self._buffer.clear()
-                    raise CodecError(f"frame header {bad.hex(' ')} announces {length_or_params} data bytes")
+            long = bool(dest & LONG_FLAG)
+            if not self._could_be_header(msg_id, length_or_params, dest & ~LONG_FLAG, source, long):
+                del self._buffer[0]
+                self.skipped += 1
+                continue
+            if long:
                 if len(self._buffer) < 6 + length_or_params:
                     break
                 data = bytes(self._buffer[6 : 6 + length_or_params])
@@ -183,6 +203,11 @@ class FrameReader:
                 frames.append(Frame(msg_id, self._buffer[2], self._buffer[3], None, dest, source))
                 del self._buffer[:6]
         return frames
+
+    def _could_be_header(self, msg_id: int, length: int, dest: int, source: int, long: bool) -> bool:
+        if msg_id not in NAMES or (dest, source) not in self._routes:
+            return False
+        return not long or (length <= self.MAX_DATA and DATA_LENGTHS.get(msg_id, length) == length)
 
 
 # -- data packets -------------------------------------------------------------------------------

@@ -49,6 +49,7 @@ class Kdc101Config:
     home_velocity_mm_s: float = 1.0
     forward_limit_bit: int = StatusBits.FWD_HW_LIMIT  # which bit fires at which end is rig-specific
     reverse_limit_bit: int = StatusBits.REV_HW_LIMIT
+    noise_seed: int | None = None  # which bits the corrupt fault flips; None: from the serial
 
 
 class Kdc101Model:
@@ -73,7 +74,9 @@ class Kdc101Model:
         self.corrupt = False  # line noise: one bit of every CORRUPT_EVERY-th frame sent is flipped
         self.corrupted = 0  # frames sent with a flipped bit
         self._sent = 0
-        self._noise = random.Random(self.config.serial)
+        self._noise = random.Random(
+            self.config.serial if self.config.noise_seed is None else self.config.noise_seed
+        )
         self.errors: dict[int, tuple[int, str]] = {}
         self.injected: list[Frame] = []
 

@@ -35,7 +35,7 @@ class EmulatedPort:
         self.timeout = timeout
         self.is_open = True
         self.rts = False
-        self._reader = FrameReader()
+        self._reader = FrameReader(sender=codec.HOST)
         self._out = bytearray()
         self._lock = threading.Lock()
 
@@ -95,7 +95,7 @@ class Kdc101TcpServer(TcpDevice):
 
     def talk(self, connection: socket.socket) -> None:
         connection.settimeout(0.002)
-        reader = FrameReader()
+        reader = FrameReader(sender=codec.HOST)
         while not self._stop.is_set():
             if self.model.disconnected:
                 return
@@ -106,7 +106,7 @@ class Kdc101TcpServer(TcpDevice):
                 replies = [r for frame in reader.feed(chunk) for r in self.model.handle(frame)]
             except TimeoutError:
                 replies = []
-            except (OSError, codec.CodecError):
+            except OSError:
                 return
             replies += self.model.advance()
             if replies:

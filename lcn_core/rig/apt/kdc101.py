@@ -141,6 +141,7 @@ class Kdc101:
         self.last_status: DcStatus | None = None
         self.disconnected: BaseException | None = None
         self.bad_frames = 0  # frames skipped because their data could not be read
+        self.skipped_bytes = 0  # bytes the reader passed over out of step (a noisy line)
         self._write_lock = threading.Lock()
         self._request_lock = threading.Lock()
         self._waiting: tuple[int, threading.Event, list] | None = None
@@ -278,7 +279,7 @@ class Kdc101:
             motion._finish(error=failure)
 
     def _read_loop(self) -> None:
-        reader = FrameReader()
+        reader = FrameReader(sender=codec.DEVICE)
         while not self._stopping.is_set():
             try:
                 chunk = self.port.read(1)  # returns at the first byte (a larger read waits out the timeout)
@@ -290,11 +291,15 @@ class Kdc101:
                 return
             if not chunk:
                 continue
-            try:
-                frames = reader.feed(chunk)
-            except codec.CodecError:
-                reader = FrameReader()  # resynchronise on the next frame
-                continue
+            skipped = reader.skipped
+            frames = reader.feed(chunk)
+            if reader.skipped > skipped:
+                self.skipped_bytes = reader.skipped
+                log.warning(
+                    "%s: out of step (a noisy line?): passed over %d bytes",
+                    self.name,
+                    reader.skipped - skipped,
+                )
             for frame in frames:
                 try:
                     self._route(frame)
