@@ -19,9 +19,12 @@ frames the camera's stream dropped while the loop ran (docs/lab.md, "The figures
    to the fire handed to the rig's command thread: tracking, observation, decision) and, from the
    lab's side, from the frame reaching us to the first move command the lab's cube logged for
    that fire (both on the system's monotonic clock); p50 / p99 (goal: p99 <= 20 ms).
-4. Frames: the lab's count for the rig's stream while the loop ran: sent, and skipped because
-   the stream fell behind the sensor's clock (goal: 0), and the frames the reader received; and
-   the loop's shutter openings that hit no leg (the lab's log).
+4. Frames: the lab's count for the rig's stream while the loop ran: sent, sent more than a
+   frame period after their exposure (the camera's buffer, lcn_core/lab/view.py, lets a stream
+   that was held up catch up), and skipped because the stream fell more than that buffer behind
+   the sensor's clock (goal: 0), each skip put down to what held it (writing to the viewer,
+   rendering, a late wake); the frames the reader received; and the loop's shutter openings
+   that hit no leg (the lab's log).
 
     python -m benchmarks.bench_lab                 # 200 paired episodes
     python -m benchmarks.bench_lab --smoke         # 3, for the test suite
@@ -252,6 +255,12 @@ def main() -> None:
         "frames": {
             "sent": lab_stream["sent"] - lab_start["sent"],
             "skipped": lab_stream["skipped"] - lab_start["skipped"],
+            "late": lab_stream["late"] - lab_start["late"],
+            "latest_ms": round(1000 * lab_stream["latest_s"], 1),
+            "skipped_by": {  # what held the stream back (lcn_core/lab/http.py, StreamCount)
+                cause: lab_stream[f"skipped_{cause}"] - lab_start[f"skipped_{cause}"]
+                for cause in ("writing", "rendering", "waking")
+            },
             "received": received,
         },
     }
@@ -263,7 +272,10 @@ def main() -> None:
         f"frame to command p50 {result['frame_to_command_ms']['p50']} ms, "
         f"p99 {result['frame_to_command_ms']['p99']} ms (goal <= 20); to the cube's move p99 "
         f"{result['frame_to_cube_move_ms']['p99']} ms; frames sent {result['frames']['sent']}, "
-        f"skipped {result['frames']['skipped']} (goal 0), received {result['frames']['received']}; "
+        f"skipped {result['frames']['skipped']} (goal 0; by {result['frames']['skipped_by']}), "
+        f"sent over a frame period late {result['frames']['late']} "
+        f"(the latest in the stream's life {result['frames']['latest_ms']} ms), "
+        f"received {result['frames']['received']}; "
         f"{result['missed']} of the loop's {result['openings']} openings hit no leg"
     )
     print(json.dumps(result))

@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import re
 import time
 import urllib.error
 import urllib.request
@@ -15,6 +16,7 @@ import pytest
 
 from lcn_core.lab.beam import BeamOnDish
 from lcn_core.lab.lab import Lab
+from lcn_core.lab.view import FRAME_BUFFER
 from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model
 from lcn_core.rig.shutter.sc10_model import Sc10Model
 from lcn_core.rig.steering import LinearSteering
@@ -139,8 +141,11 @@ def test_a_seeded_episode_starts_as_the_simulators_does_and_draws_the_same_fires
 
 
 def test_the_camera_stream_sends_the_sensors_frames_in_order_and_counts_any_it_skipped():
-    """Frames come on the camera's own 25 fps clock; a viewer's stream sends each in turn, and
-    counts the frames it fell behind (none here, read at once)."""
+    """Frames come on the camera's own 25 fps clock; a viewer's stream sends each in turn (its
+    X-Frame-Index header counts up by one), OpenCV reads it by URL, and the stream counts the
+    frames it fell behind (none here, read at once)."""
+    import socket
+
     import cv2
 
     with Lab(port_base=0) as lab:
@@ -153,6 +158,34 @@ def test_the_camera_stream_sends_the_sensors_frames_in_order_and_counts_any_it_s
         (stream,) = eventually(lambda: _state(lab.http.url)["streams"], what="the stream's count")
         assert stream["sent"] >= 10
         assert lab.camera.index >= stream["sent"] + stream["skipped"]
+
+        host, port = lab.http.address
+        with socket.create_connection((host, port), timeout=HANG_S) as viewer:
+            viewer.sendall(b"GET /camera.mjpg HTTP/1.1\r\nHost: lab\r\n\r\n")
+            received, indexes = b"", []
+            while len(indexes) < 12:
+                received += viewer.recv(1 << 20)
+                indexes = [int(v) for v in re.findall(rb"X-Frame-Index: (\d+)", received)]
+        assert indexes == list(range(indexes[0], indexes[0] + len(indexes)))
+
+
+def test_the_camera_keeps_a_buffer_so_a_late_stream_sends_late_frames_not_none():
+    """A stream held up for less than the camera's buffer gets every frame it owes, each
+    rendered once whoever asks; only frames older than the buffer are gone (on an injected
+    clock, so a busy machine changes nothing)."""
+    from lcn_core.lab.view import FRAME_PERIOD_S, LabCamera
+
+    clock, world, _, beam = _bench()
+    camera = LabCamera(world, beam, clock=clock)
+    owed = camera.frame_due()
+    clock.now += 3 * FRAME_PERIOD_S
+    assert camera.frame_due() == owed + 3
+    jpeg, index = camera.jpeg(owed)  # three periods late: still the frame owed
+    assert index == owed and camera.jpeg(owed) == (jpeg, owed)
+    assert camera.jpeg() != (jpeg, owed) and camera.jpeg()[1] == owed + 3
+    clock.now += FRAME_BUFFER * FRAME_PERIOD_S
+    with pytest.raises(LookupError, match=f"frame {owed} is gone from the camera's buffer"):
+        camera.jpeg(owed)
 
 
 # -- the hardware path against lcn lab in its own process ----------------------------------

@@ -22,23 +22,57 @@ from typing import Any
 
 from lcn_core.errors import ConfigError, require_int, require_range
 from lcn_core.lab.faults import LabFaults
-from lcn_core.lab.view import LabCamera
+from lcn_core.lab.view import FRAME_BUFFER, FRAME_PERIOD_S, LabCamera
 
 BOUNDARY = "lcnframe"
 
 
 @dataclass
 class StreamCount:
-    """One viewer's stream, as the camera counts it: frames sent, and frames of the sensor's
-    clock it skipped because the stream fell behind (a slow viewer, a busy machine)."""
+    """One viewer's stream, as the camera counts it: frames sent, how late the latest of them
+    went out, and frames of the sensor's clock skipped because the stream fell more than the
+    camera's buffer behind (view.py, FRAME_BUFFER), each skip put down to what held it: the
+    previous frame's write to the viewer (a slow reader: TCP pushed back), the previous frame's
+    rendering (the lab's own work), or a late wake (a machine too busy to run the stream)."""
 
     opened: float  # time.monotonic
     sent: int = 0
+    late: int = 0  # frames sent more than a frame period after their exposure
+    latest_s: float = 0.0  # the most any frame was sent after its exposure
     skipped: int = 0
+    skipped_writing: int = 0
+    skipped_rendering: int = 0
+    skipped_waking: int = 0
     closed: float | None = None
 
+    def count_sent(self, after_exposure_s: float) -> None:
+        self.sent += 1
+        self.late += after_exposure_s > FRAME_PERIOD_S
+        self.latest_s = max(self.latest_s, after_exposure_s)
+
+    def count_skip(self, frames: int, render_s: float, write_s: float, held: bool) -> None:
+        """``frames`` skipped; ``held``: the previous frame's rendering and writing took the
+        stream past the buffer (else it woke that late)."""
+        self.skipped += frames
+        if not held:
+            self.skipped_waking += frames
+        elif write_s >= render_s:
+            self.skipped_writing += frames
+        else:
+            self.skipped_rendering += frames
+
     def to_dict(self) -> dict:
-        return {"opened": self.opened, "sent": self.sent, "skipped": self.skipped, "closed": self.closed}
+        return {
+            "opened": self.opened,
+            "sent": self.sent,
+            "late": self.late,
+            "latest_s": round(self.latest_s, 4),
+            "skipped": self.skipped,
+            "skipped_writing": self.skipped_writing,
+            "skipped_rendering": self.skipped_rendering,
+            "skipped_waking": self.skipped_waking,
+            "closed": self.closed,
+        }
 
 
 class LabHttpServer:
@@ -157,22 +191,32 @@ class LabHttpServer:
                 self.end_headers()
                 camera, count = lab.camera, StreamCount(time.monotonic())
                 lab.streams.append(count)
-                last = camera.frame_due() - 1
+                last = camera.frame_due() - 1  # the last frame sent
+                render_s = write_s = 0.0  # the previous frame's
+                ended = camera.clock()
                 try:
                     while not lab._stop.is_set() and not camera.unplugged:
-                        lab._stop.wait(max(0.0, camera.frame_time(last + 1) - time.monotonic()))
+                        lab._stop.wait(max(0.0, camera.frame_time(last + 1) - camera.clock()))
                         if camera.frozen:  # a stalled camera: the connection stays, no frames come
                             last = camera.frame_due()
                             continue
-                        jpeg, index = camera.jpeg()
+                        began = camera.clock()
+                        owed = camera.frame_due(began) - last  # frames exposed and not yet sent
+                        if owed > FRAME_BUFFER:  # gone from the camera's buffer
+                            held = ended > camera.frame_time(last + 1 + FRAME_BUFFER)
+                            count.count_skip(owed - FRAME_BUFFER, render_s, write_s, held)
+                            last += owed - FRAME_BUFFER
+                        jpeg, index = camera.jpeg(last + 1)
+                        rendered = camera.clock()
                         head = (
-                            f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {len(jpeg)}\r\n\r\n"
+                            f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {len(jpeg)}\r\n"
+                            f"X-Frame-Index: {index}\r\n\r\n"
                         )
                         self.wfile.write(head.encode() + jpeg + b"\r\n")
                         self.wfile.flush()
-                        count.sent += 1
-                        count.skipped += index - last - 1  # the stream fell behind the sensor's clock
-                        last = index
+                        count.count_sent(rendered - camera.frame_time(index))
+                        last, ended = index, camera.clock()
+                        render_s, write_s = rendered - began, ended - rendered
                 except OSError:  # the viewer left
                     return
                 finally:

@@ -7,13 +7,16 @@ operator has put it in.
 
 Frames come on the camera's own clock, as a sensor's do: frame ``n`` is exposed at ``n`` frame
 periods after the camera started, rendered once, whoever asks, so every viewer gets the same
-frame, and a stream that falls behind skips frames (it counts them) instead of sending late ones.
+frame. Like a real camera's driver (the DCC1545M's image memory ring), the camera keeps its last
+:data:`FRAME_BUFFER` frames: a stream held up for a moment (a busy machine) sends the frames it
+owes late, in order; only a stream more than the buffer behind skips frames, and counts them.
 """
 
 from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 
 import cv2
 import numpy as np
@@ -24,10 +27,17 @@ from lcn_core.vision.synthetic import SyntheticCamera
 
 FRAME_PERIOD_S = 1 / 25  # the DCC1545M's 25 fps
 JPEG_QUALITY = 90
+FRAME_BUFFER = 8  # frames the camera keeps for a stream that is behind (0.32 s at 25 fps)
 
 
 class LabCamera:
-    def __init__(self, world: World, beam: BeamOnDish, camera: SyntheticCamera | None = None) -> None:
+    def __init__(
+        self,
+        world: World,
+        beam: BeamOnDish,
+        camera: SyntheticCamera | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.world, self.beam = world, beam
         self.camera = camera or SyntheticCamera(shape=world.shape, noise_sigma=4.0)
         self.grid_in = False  # the dot-grid plate lies over the dish
@@ -35,8 +45,9 @@ class LabCamera:
         self.robot_hidden = False  # a fault: the robot out of the camera's view
         self.unplugged = False  # a fault: the camera's cable out (streams end, none opens)
         self.index = 0  # the newest frame rendered
-        self.started = time.monotonic()  # the frame clock's zero
-        self._jpeg: bytes | None = None
+        self.clock = clock  # the frame clock's time (the lab's: time.monotonic)
+        self.started = clock()  # the frame clock's zero
+        self._frames: dict[int, bytes] = {}  # the last FRAME_BUFFER frames, JPEG, by index
         self._lock = threading.Lock()
 
     def grid_origin_mm(self) -> tuple[float, float]:
@@ -57,19 +68,27 @@ class LabCamera:
 
     def frame_due(self, now: float | None = None) -> int:
         """The index of the frame the sensor exposes at ``now`` (its clock: one a frame period)."""
-        return 1 + int(((time.monotonic() if now is None else now) - self.started) / FRAME_PERIOD_S)
+        return 1 + int(((self.clock() if now is None else now) - self.started) / FRAME_PERIOD_S)
 
     def frame_time(self, index: int) -> float:
-        """When frame ``index`` is exposed (``time.monotonic``)."""
+        """When frame ``index`` is exposed (on :attr:`clock`)."""
         return self.started + (index - 1) * FRAME_PERIOD_S
 
-    def jpeg(self) -> tuple[bytes, int]:
-        """The frame exposed now, as JPEG, and its index (rendered once, whoever asks)."""
+    def jpeg(self, index: int | None = None) -> tuple[bytes, int]:
+        """Frame ``index`` (None: the one exposed now) as JPEG, and its index, rendered once,
+        whoever asks. A frame asked for after its time, still in the buffer, is rendered then
+        (the world as it is then: late by the delay the asker reports, never skipped)."""
         with self._lock:
             due = self.frame_due()
-            if self._jpeg is None or due > self.index:
+            index = due if index is None else min(index, due)
+            if index <= max(self.index, due) - FRAME_BUFFER:
+                raise LookupError(f"frame {index} is gone from the camera's buffer (now at {due})")
+            if index not in self._frames:
                 ok, encoded = cv2.imencode(".jpg", self.render(), [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
                 if not ok:
                     raise RuntimeError("OpenCV could not encode the frame as JPEG")
-                self._jpeg, self.index = encoded.tobytes(), due
-            return self._jpeg, self.index
+                self._frames[index] = encoded.tobytes()
+                self.index = max(self.index, index)
+                for old in [i for i in self._frames if i <= self.index - FRAME_BUFFER]:
+                    del self._frames[old]
+            return self._frames[index], index
