@@ -18,6 +18,7 @@ import lcn_core
 from app.api import (
     analyses,
     curricula,
+    estimates,
     evaluations,
     health,
     identifications,
@@ -154,6 +155,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         curricula,
         evaluations,
         identifications,
+        estimates,
         policies,
         rig,
         analyses,

@@ -9,23 +9,30 @@ identified from the robot's first ``--warmup`` fires (the model in use; fit by
 
 1. **False alarms**: a robot that does not change, ``--static-fires`` fires over several seeds:
    alarms per 1,000 fires, for each CUSUM threshold h in the sweep (goal <= 1 per 1,000).
-2. **Delays**: the three changing truths of the issue, over 600 fires after the warm-up (each
+2. **Delays**: the changing truths, over 600 fires after the warm-up (each
    drawn ``--seeds`` times): fatigue (the middle leg's advance 20 -> 12 over 400 fires), a
    damaged leg (the left leg's turn -30 -> -10 at fire 200), warming (the middle leg's turn after
-   0 -> -25 over 300 fires): whether the right leg and part raised the first alarm, the delay from
-   the change's start to it, the estimated change point, and alarms on parts that did not change.
+   0 -> -25 over 300 fires), and one of ours, a torn leg (the left leg's turn -30 -> +10 at fire
+   200: it turns the wrong way, which no static plan works around): whether the right leg and
+   part raised the first alarm, the delay from the change's start to it, the estimated change
+   point, and alarms on parts that did not change.
 3. **Forgetting**: the left turn's estimate error for each half-life, against the estimate that
    never forgets: after the step (fires 250-600; how soon it follows) and on the robot that does
    not change (how much it wanders).
 
-4. **The oracle's solve** at each of ``--horizons``: the fast solver (turns by FFT, the
-   advance's quadrature as one sparse operator) and the dense reference, in the same run.
+4. **The oracle's solve** at each of ``--horizons``, in the same run: the dense reference
+   (double precision, both sweeps: the solve before), the fast solver with both sweeps, and the
+   adaptive loop's re-plan (the policy's sweep only) cold (an advance changed: its operator
+   built) and warm (a turn changed: the operator cached). Goals: a re-plan < 0.5 s at 20 steps,
+   < 5 s at 200.
 5. **The adaptive loop**: each changing truth deployed for ``--deploy-fires`` fires after the
    warm-up (consecutive stage-4 episodes to random targets, 20 steps), ``--deploy-seeds`` times,
    by the oracle on the first identification (static), the adaptive oracle (re-plans on the
    estimate at each alarm, swapped in before the next step), and the clairvoyant (the oracle on
    the true current robot, re-solved every 25 fires): success over the deployment and in windows
-   of 50 fires. The policy trained by DQN on the first identification is not among them (it
+   of 50 fires, and for a step change the fires until the adaptive loop's window is back within
+   5 pp of the clairvoyant's (goals: within 3 pp over the deployment, back within 50 fires). The
+   policy trained by DQN on the first identification is not among them (it
    takes a training run per truth).
 
     python -m benchmarks.bench_adapt            # full
@@ -78,7 +85,16 @@ def truths(warmup: int) -> dict[str, tuple[MotionSchedule, tuple[str, str], int]
             ("middle", "post_turn_deg"),
             start,
         ),
+        "torn leg": (  # not the issue's: a damage the static controllers cannot work around
+            MotionSchedule(BASE, (Change("left", "pre_turn_deg", "mean", "step", start + 200, 10.0),)),
+            ("left", "pre_turn_deg"),
+            start + 200,
+        ),
     }
+
+
+STEP_TRUTHS = ("damaged leg", "torn leg")  # a change at one fire: how soon the loop is back
+RECOVERED_PP = 5.0  # "back": a window's success within this of the clairvoyant's
 
 
 def fires_of(schedule: MotionSchedule, count: int, rng: np.random.Generator) -> list[Fire]:
@@ -179,7 +195,7 @@ def deployment(schedule: MotionSchedule, controller: str, seed: int, warmup: int
 
     def solve(model):
         started = time.perf_counter()
-        oracle = Oracle(spec, model=model)
+        oracle = Oracle(spec, model=model, ceiling=False)
         solves.append(time.perf_counter() - started)
         return oracle.policy()
 
@@ -237,22 +253,53 @@ def adaptive_loop(seeds: int, warmup: int, fires: int, horizon: int) -> dict[str
                 **({"swaps_at_fire": sorted(swaps)} if controller == "adaptive oracle" else {}),
             }
         out[name] = {"change_starts_at_fire": start - warmup, **row}
+        if name in STEP_TRUTHS:
+            out[name]["back_within_5pp_after_fires"] = recovered_after(row, start - warmup)
     return out
 
 
+def recovered_after(row: dict[str, dict], step_fire: int) -> int | None:
+    """Fires from the step to the start of the first window of 50 (the first wholly after the
+    step) whose adaptive success is within :data:`RECOVERED_PP` of the clairvoyant's; None:
+    never in the deployment."""
+    adaptive, clairvoyant = row["adaptive oracle"]["by_window"], row["clairvoyant"]["by_window"]
+    first = -(-step_fire // WINDOW_FIRES)
+    for w in range(first, len(adaptive)):
+        if 100 * (clairvoyant[w] - adaptive[w]) <= RECOVERED_PP:
+            return w * WINDOW_FIRES - step_fire
+    return None
+
+
 def solve_times(horizons: tuple[int, ...]) -> dict[str, dict[str, float]]:
-    """The oracle's solve on a robot whose parts are normals (9 quadrature advances), fast and the
-    dense reference, in the same run."""
-    from lcn_core.rl.oracle import Oracle, OracleSpec
+    """The oracle's solve on a robot whose parts are normals (9 quadrature advances), in the same
+    run: the dense reference (both sweeps, double precision, what a solve cost before); the fast
+    solve with both sweeps, cold (its advance operator built); and the re-plan the adaptive loop
+    runs (the policy's sweep only), cold (a changed advance: fatigue) and warm (a changed turn:
+    the advance's operator cached)."""
+    from dataclasses import replace
+
+    from lcn_core.rl.oracle import Oracle, OracleSpec, forget_advances
+    from lcn_core.sim.motion import Distribution
+
+    turned = replace(BASE, left=replace(BASE.left, pre_turn_deg=Distribution.normal(-10.0, 10.0)))
+
+    def timed(model, cold: bool, **options) -> float:
+        if cold:
+            forget_advances()
+        started = time.perf_counter()
+        Oracle(OracleSpec(stage=4, horizon=horizon), model=model, **options)
+        return round(time.perf_counter() - started, 3)
 
     out = {}
+    Oracle(OracleSpec(stage=4, horizon=2), model=BASE)  # the first solve's imports, not timed
     for horizon in horizons:
-        row = {}
-        for label, fast in (("fast", True), ("dense reference", False)):
-            started = time.perf_counter()
-            Oracle(OracleSpec(stage=4, horizon=horizon), model=BASE, fast=fast)
-            row[label] = round(time.perf_counter() - started, 3)
-        row["speed-up"] = round(row["dense reference"] / row["fast"], 2)
+        row = {
+            "dense reference": timed(BASE, cold=True, fast=False),
+            "fast": timed(BASE, cold=True),
+            "re-plan, advance changed": timed(BASE, cold=True, ceiling=False),
+            "re-plan, turn changed": timed(turned, cold=False, ceiling=False),
+        }
+        row["speed-up"] = round(row["dense reference"] / row["re-plan, advance changed"], 2)
         out[str(horizon)] = row
     return out
 
@@ -294,6 +341,11 @@ def main() -> None:
         for c in CONTROLLERS:
             print(f"    {c:>15} by 50 fires: {row[c]['by_window']}")
         print(f"    adaptive swaps at fire: {row['adaptive oracle']['swaps_at_fire']}")
+        if name in STEP_TRUTHS:
+            print(
+                f"    adaptive back within {RECOVERED_PP:g} pp of the clairvoyant (a window of "
+                f"{WINDOW_FIRES}) {row['back_within_5pp_after_fires']} fires after the step"
+            )
     result = {
         "oracle_solve_s": times,
         "deployment": loop,

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ import pytest
 from benchmarks.bench_adapt import BASE, fires_of
 from lcn_core.errors import ConfigError
 from lcn_core.identification.online import OnlineEstimator
+from lcn_core.sim.motion import Distribution
 from lcn_core.sim.schedule import Change, MotionSchedule, as_schedule, load_truth
 from tests.waiting import eventually
 
@@ -92,6 +94,21 @@ def test_an_unchanging_robot_raises_no_alarm_and_a_damaged_leg_is_named_soon_aft
     assert low < -10.0 + 6 and high > -10.0 - 6  # the estimate followed the leg
 
 
+def test_the_model_a_re_plan_gets_right_after_an_alarm_has_the_changed_part():
+    """A change caught within a few fires leaves the restarted estimate only those few: the
+    model a re-plan gets must still carry the changed part's new mean (else it plans for the
+    robot as it was, the next alarm comes, and the loop never adapts)."""
+    torn = MotionSchedule(BASE, (Change("left", "pre_turn_deg", "mean", "step", 0, 20.0),))
+    watcher = OnlineEstimator(BASE)
+    for fire in fires_of(torn, 300, np.random.default_rng(10)):
+        if watcher.observe(fire):
+            break
+    assert watcher.alarms and watcher.estimates["left", "pre_turn_deg"].weight < 5  # caught at once
+    left = watcher.current_model().left.pre_turn_deg
+    assert left.mean > 0 and left.sd == BASE.left.pre_turn_deg.sd  # the new mean, the old spread
+    assert watcher.current_model().right == BASE.right  # what did not change stays as it was
+
+
 def test_a_model_put_in_use_starts_the_detector_afresh():
     damaged = MotionSchedule(BASE, (Change("left", "pre_turn_deg", "mean", "step", 0, -10.0),))
     watcher = OnlineEstimator(BASE)
@@ -114,9 +131,27 @@ def test_the_fast_oracle_solves_what_the_dense_reference_solves():
     for model in (None, BASE):  # the thesis's stage 4 (uniform turns), and normal parts
         fast = Oracle(OracleSpec(stage=4, horizon=6), model=model)
         dense = Oracle(OracleSpec(stage=4, horizon=6), model=model, fast=False)
-        assert np.abs(fast.ceiling_table - dense.ceiling_table).max() < 1e-12
-        assert np.abs(fast.discounted_value - dense.discounted_value).max() < 1e-12
+        assert np.abs(fast.ceiling_table - dense.ceiling_table).max() < 1e-5  # single precision
+        assert np.abs(fast.discounted_value - dense.discounted_value).max() < 1e-5
         assert (fast.policy_tables == dense.policy_tables).mean() > 0.9
+        policy_only = Oracle(OracleSpec(stage=4, horizon=6), model=model, ceiling=False)
+        assert policy_only.ceiling_table is None
+        assert np.abs(policy_only.discounted_value - fast.discounted_value).max() < 1e-6
+        assert (policy_only.policy_tables == fast.policy_tables).mean() > 0.999
+
+
+def test_a_re_plan_for_a_changed_turn_reuses_the_advance_and_solves_the_changed_robot():
+    """Building the advance's operator is most of a short solve; a robot whose turn changed
+    keeps its advance, so the re-plan reuses the operator, and still plans for the new turn."""
+    from lcn_core.rl.oracle import Oracle, OracleSpec
+
+    spec = OracleSpec(stage=4, horizon=6)
+    damaged = replace(BASE, left=replace(BASE.left, pre_turn_deg=Distribution.normal(-10.0, 10.0)))
+    first, again = Oracle(spec, model=BASE), Oracle(spec, model=damaged)
+    assert again.legs[1][1] is first.legs[1][1]  # the middle leg's advance: the same operator
+    dense = Oracle(spec, model=damaged, fast=False)
+    assert np.abs(again.discounted_value - dense.discounted_value).max() < 1e-5
+    assert np.abs(again.discounted_value - first.discounted_value).max() > 0.01
 
 
 def test_the_adaptive_oracle_re_plans_on_the_estimate_and_swaps_between_steps():
@@ -166,6 +201,16 @@ def test_an_adaptive_closed_loop_notices_the_twins_damaged_leg_and_re_plans(tmp_
         audit = api.get("/api/rig/audit", params={"limit": 500}).json()
         page = api.get(f"/api/runs/{run_id}/report").text  # the report lists the alarms and re-plans
         assert "The robot's changes" in page and "left pre_turn_deg up" in page and "plan 1 in use" in page
+        assert "The robot's ageing" in page and 'aria-label="left leg: pre_turn_deg"' in page
+        kept = api.get(f"/api/runs/{run_id}/estimates").json()["estimates"]  # the registry's snapshots
+        history = api.get("/api/estimates", params={"leg": "left", "part": "pre_turn_deg"}).json()
+        refused = api.get("/api/estimates", params={"leg": "knee"})
+    left = [e for e in kept if (e["leg"], e["part"]) == ("left", "pre_turn_deg")]
+    assert history["estimates"] == left  # every run's history of a part: here the one run's
+    assert left[0]["in_use"]["mean"] == -30.0 and left[0]["plan"] == 0
+    assert left[-1]["plan"] >= 1 and left[-1]["in_use"]["mean"] > 0 and left[-1]["mean"] > 0  # re-planned
+    assert [e["fire"] for e in left] == sorted(e["fire"] for e in left)
+    assert refused.status_code == 422 and "leg" in refused.text and "left" in refused.text
     changed = [a for a in audit if a["command"] == "robot-changed"]
     replans = [a for a in audit if a["command"] == "re-plan"]
     fires = [a for a in audit if a["command"] == "fire" and "plan" in a["arguments"]]

@@ -221,3 +221,27 @@ class FireRecord(Base):
     x1: Mapped[float] = mapped_column(Float)
     y1: Mapped[float] = mapped_column(Float)
     a1: Mapped[float] = mapped_column(Float)
+
+
+class EstimateSnapshot(Base):
+    """One part of one leg as a deployed closed loop's online estimator had it at one fire,
+    beside the model in use then (docs/adaptation.md): the robot's ageing, kept per deploy run
+    so that "how has my robot aged over the last week" is a query."""
+
+    __tablename__ = "estimates"
+    __table_args__ = (Index("ix_estimates_leg_part_at", "leg", "part", "at"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"), index=True)
+    at: Mapped[datetime] = mapped_column(UtcDateTime(), default=utcnow)
+    fire: Mapped[int] = mapped_column(Integer)  # the fires the estimator had seen in this run
+    plan: Mapped[int] = mapped_column(Integer)  # the plan in use (0: the one the run started with)
+    leg: Mapped[str] = mapped_column(String(8))  # left | middle | right
+    part: Mapped[str] = mapped_column(String(16))  # pre_turn_deg | advance | post_turn_deg
+    mean: Mapped[float | None] = mapped_column(Float)  # null: no fire measured it yet
+    sd: Mapped[float | None] = mapped_column(Float)
+    ci_low: Mapped[float | None] = mapped_column(Float)  # the mean's 95 % interval
+    ci_high: Mapped[float | None] = mapped_column(Float)
+    weight: Mapped[float] = mapped_column(Float)  # the fires' weight after forgetting
+    in_use_mean: Mapped[float] = mapped_column(Float)  # the model the plan in use was made for
+    in_use_sd: Mapped[float] = mapped_column(Float)

@@ -36,6 +36,9 @@ if TYPE_CHECKING:
     from lcn_core.identification.fires import Fire
 
 
+SNAPSHOT_EVERY_FIRES = 25  # an adaptive loop's estimate kept every so many fires, and at each alarm
+
+
 def controller(spec: DeploySpec, stage: int) -> Policy | EdgeRule:
     """What chooses the legs: the film swimmer's edge rule, a baseline, or a policy file."""
     from lcn_core.rl.policies import resolve_policy
@@ -134,12 +137,17 @@ def run_closed_loop(
         on_fire=lambda fired: on_fire(fired),
     )
 
+    snapshots: list[tuple[int, dict]] = []  # the estimate's, not yet in the registry
+
     def on_fire(fired: FireResult) -> None:
         service.log_fire(fired, spec.fire_duration_s, f"deploy run {run_id}", run_id)
         if isinstance(chooser, AdaptiveOracle) and (fire := watched_fire(fired, rig.workspace)) is not None:
-            for alarm in chooser.observe(fire):  # the estimate it will re-plan on: the audit's re-plan
+            alarms = chooser.observe(fire)
+            for alarm in alarms:  # the estimate it will re-plan on: the audit's re-plan
                 service.audit(holder, "robot-changed", alarm.to_dict(), f"deploy run {run_id}: {alarm}")
                 rig.note(f"closed loop: {alarm}; re-planning on the estimate")
+            if alarms or chooser.estimator.fires % SNAPSHOT_EVERY_FIRES == 0:
+                snapshots.append((chooser.version, chooser.estimator.snapshot()))
 
     outcomes: list[LoopOutcome] = []
     recorded_swaps = 0  # an adaptive controller's plans already in the audit log
@@ -157,6 +165,7 @@ def run_closed_loop(
             swaps = chooser.swaps[recorded_swaps:] if isinstance(chooser, AdaptiveOracle) else []
             recorded_swaps += len(swaps)
             _record_episode(factory, run_id, rig, outcome, episode, spec, stage, holder, progress, swaps)
+            _record_estimates(factory, run_id, snapshots)
             if outcome.outcome == "fault":
                 raise RigError(outcome.detail)
             if outcome.outcome == "stopped":
@@ -182,6 +191,9 @@ def run_closed_loop(
     finally:
         if isinstance(chooser, AdaptiveOracle):
             chooser.close()  # a re-plan under way is dropped
+            snapshots.append((chooser.version, chooser.estimator.snapshot()))  # where the run ended
+            with contextlib.suppress(Exception):  # a registry that failed above: the run says why
+                _record_estimates(factory, run_id, snapshots)
         service.audit(holder, "deploy", {"run_id": run_id}, f"ended after {len(outcomes)} episodes")
         service.deploy_ended(run_id, len(outcomes))
 
@@ -249,6 +261,14 @@ def _record_episode(
             detail = f"deploy run {run_id}: plan {swap.version} in use from fire {swap.fire}"
             repository.append_audit(session, holder, "re-plan", swap.to_dict(), detail)
         repository.heartbeat(session, run_id)
+
+
+def _record_estimates(factory: sessionmaker[Session], run_id: int, snapshots: list[tuple[int, dict]]) -> None:
+    """The estimate's snapshots taken since the last call, to the registry (and off the list)."""
+    if snapshots:
+        with factory.begin() as session:
+            repository.add_estimates(session, run_id, snapshots)
+        snapshots.clear()
 
 
 @dataclass

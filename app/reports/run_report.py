@@ -235,6 +235,34 @@ def _changes(session: Session, run_id: int) -> str:
     return _table(["Fire", "", "What", "Evidence"], rows, numeric_from=9)
 
 
+def _ageing(session: Session, run_id: int) -> str:
+    """Each moving part of each leg against the fire count: the estimate's mean with its 95 %
+    band and the model in use, from the run's snapshots (docs/adaptation.md)."""
+    series: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for row in repository.estimates_of(session, run_id):
+        if row["in_use"]["mean"] != 0.0 or row["in_use"]["sd"] != 0.0:  # a part that moves
+            series.setdefault((row["leg"], row["part"]), []).append(row)
+    if not series:
+        return '<p class="muted">No estimate kept (the run fired too few times).</p>'
+    figures = []
+    for (leg, part), rows in series.items():
+        fires = [r["fire"] for r in rows]
+        figures.append(
+            line_chart(
+                [
+                    Series("estimate", fires, [r["mean"] for r in rows]),
+                    Series("95 % low", fires, [r["ci_low"] for r in rows], faint=True),
+                    Series("95 % high", fires, [r["ci_high"] for r in rows], faint=True),
+                    Series("model in use", fires, [r["in_use"]["mean"] for r in rows], dashed=True),
+                ],
+                "fire",
+                part,
+                f"{leg} leg: {part}",
+            )
+        )
+    return "".join(figures)
+
+
 def _trajectories(session: Session, run_id: int) -> str:
     count = len(repository.trajectories_of(session, run_id))
     if not count:
@@ -337,6 +365,7 @@ def run_report(session: Session, settings: Settings, run: Run) -> str:
     if run.kind == "analysis":
         sections.append("<h2>Bending analysis</h2>" + _analysis(settings, run))
     if run.kind == "deploy" and run.config.get("adaptive"):
+        sections.append("<h2>The robot's ageing</h2>" + _ageing(session, run.id))
         sections.append("<h2>The robot's changes</h2>" + _changes(session, run.id))
     if run.kind in ("train", "evaluate", "deploy"):
         sections.append("<h2>Evaluations</h2>" + _evaluations(session, run))

@@ -133,6 +133,7 @@ class OnlineEstimator:
     estimates: dict[tuple[str, str], PartEstimate] = field(default_factory=dict)
     sums: dict[tuple[str, str], Cusum] = field(default_factory=dict)
     alarms: list[Alarm] = field(default_factory=list)
+    changed: set[tuple[str, str]] = field(default_factory=set)  # alarmed since the model in use
 
     def __post_init__(self) -> None:
         for leg in LEGS:
@@ -147,6 +148,7 @@ class OnlineEstimator:
     def use(self, model: MotionModel) -> None:
         """Compare with ``model`` from now on (a re-plan put it in use): every CUSUM from 0."""
         self.model = model
+        self.changed.clear()
         for leg, part in self.sums:
             self.sums[leg, part] = Cusum.fresh(self.fires)
 
@@ -180,6 +182,7 @@ class OnlineEstimator:
                     self.h,
                 )
                 raised.append(alarm)
+                self.changed.add((leg, part))
                 self.sums[leg, part] = Cusum.fresh(self.fires)
         self.alarms += raised
         self.fires += 1
@@ -187,8 +190,10 @@ class OnlineEstimator:
 
     def current_model(self, min_weight: float = MIN_WEIGHT) -> MotionModel:
         """The robot as the estimate has it now (what a re-plan plans for): each part a normal of
-        its estimated mean and sd, where its fires weigh at least ``min_weight``; the model in
-        use's part where they do not yet."""
+        its estimated mean and sd, where its fires weigh at least ``min_weight``; a part alarmed
+        since the model in use, whose estimate restarted at the change with fewer fires than
+        that, the estimated mean with the model in use's sd (a quick alarm must not re-plan for
+        the robot as it was); the model in use's part elsewhere."""
         from dataclasses import replace
 
         from lcn_core.sim.motion import Distribution
@@ -199,20 +204,27 @@ class OnlineEstimator:
             for part in COMPONENTS:
                 estimate = self.estimates[leg, part]
                 in_use = self.model.leg(leg).component(part)
-                known = estimate.weight >= min_weight
-                parts[part] = Distribution.normal(estimate.mean, estimate.sd) if known else in_use
+                if estimate.weight >= min_weight:
+                    parts[part] = Distribution.normal(estimate.mean, estimate.sd)
+                elif (leg, part) in self.changed and estimate.weight > 0:
+                    parts[part] = Distribution.normal(estimate.mean, in_use.sd)
+                else:
+                    parts[part] = in_use
             legs[leg] = replace(self.model.leg(leg), **parts)
         return replace(self.model, **legs, name=f"estimate at fire {self.fires}")
 
     def snapshot(self) -> dict[str, Any]:
-        """The estimate now, per leg and part: mean, sd, its interval and the fires' weight."""
+        """The estimate now, per leg and part: mean, sd, its interval and the fires' weight,
+        beside the model in use's mean and sd (what the registry keeps, docs/adaptation.md)."""
         out: dict[str, Any] = {"fires": self.fires, "legs": {}}
         for (leg, part), estimate in self.estimates.items():
             interval = estimate.interval()
+            in_use = self.model.leg(leg).component(part)
             out["legs"].setdefault(leg, {})[part] = {
                 "mean": estimate.mean if estimate.weight else None,
                 "sd": estimate.sd if estimate.weight >= 2 else None,
                 "mean_ci95": None if interval is None else list(interval),
                 "weight": estimate.weight,
+                "in_use": {"mean": in_use.mean, "sd": in_use.sd},
             }
         return out

@@ -55,7 +55,7 @@ class AdaptiveOracle:
 
     def __post_init__(self) -> None:
         self.estimator = OnlineEstimator(self.model)
-        self.policy = Oracle(self.spec, model=self.model).policy()
+        self.policy = Oracle(self.spec, model=self.model, ceiling=False).policy()
         self.meta: dict[str, Any] = {"adaptive": True}
         self._lock = threading.Lock()
         self._pending: tuple[Future, int, tuple[Alarm, ...], MotionModel] | None = None
@@ -85,9 +85,9 @@ class AdaptiveOracle:
         self._waiting = []
         if self._pool is None:
             future: Future = Future()
-            future.set_result(Oracle(self.spec, model=model))
+            future.set_result(Oracle(self.spec, model=model, ceiling=False))
         else:
-            future = self._pool.submit(Oracle, self.spec, model=model)
+            future = self._pool.submit(Oracle, self.spec, model=model, ceiling=False)
         self._pending = (future, *asked)
 
     def _swap_if_ready(self) -> None:

@@ -28,6 +28,8 @@ learner that sees only the observation can come within a few hundredths of the c
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -81,15 +83,30 @@ def circulant(samples_deg: np.ndarray, probs: np.ndarray, n_phi: int, angle_step
 
 class Turn:
     """A random turn applied to a value table: ``E[V(d, phi + s)]``, the circulant's product
-    computed as a circular cross-correlation along ``phi`` by FFT (n log n a row, not n²)."""
+    computed as a circular cross-correlation along ``phi`` by FFT (n log n a row, not n²), in
+    the fast path's single precision. Turns compose by multiplying spectra, and one spectrum of
+    a table serves every turn applied to it (:meth:`of_spectrum`)."""
 
     def __init__(self, samples_deg: np.ndarray, probs: np.ndarray, n_phi: int, angle_step: float) -> None:
         self.n_phi = n_phi
-        self.spectrum = np.conj(np.fft.rfft(turn_kernel(samples_deg, probs, n_phi, angle_step)))
+        kernel = turn_kernel(samples_deg, probs, n_phi, angle_step).astype(FAST_DTYPE)
+        self.spectrum = np.conj(np.fft.rfft(kernel))
 
     def __call__(self, value: np.ndarray) -> np.ndarray:
-        turned = np.fft.irfft(np.fft.rfft(value, axis=-1) * self.spectrum, n=self.n_phi, axis=-1)
+        return self.of_spectrum(np.fft.rfft(value, axis=-1))
+
+    def of_spectrum(self, spectrum: np.ndarray) -> np.ndarray:
+        """The turn of the table whose ``rfft`` along ``phi`` is ``spectrum``."""
+        turned = np.fft.irfft(spectrum * self.spectrum, n=self.n_phi, axis=-1)
         return np.maximum(turned, 0.0, out=turned)  # a probability: no rounding below 0 (1e-20)
+
+    def then(self, other: Turn | None) -> Turn:
+        """This turn followed by ``other`` (either order: turns commute)."""
+        if other is None:
+            return self
+        both = object.__new__(Turn)
+        both.n_phi, both.spectrum = self.n_phi, self.spectrum * other.spectrum
+        return both
 
 
 class Matrix:
@@ -100,6 +117,18 @@ class Matrix:
 
     def __call__(self, value: np.ndarray) -> np.ndarray:
         return value @ self.matrix
+
+
+FAST_DTYPE = np.float32  # the fast path's tables: half the memory traffic of float64, ~1e-6 off it
+ADVANCE_CACHE_SIZE = 2  # advance operators kept (about 60 MB each at the default grid)
+_advance_cache: OrderedDict[tuple, tuple[np.ndarray, Any]] = OrderedDict()
+_advance_cache_lock = threading.Lock()
+
+
+def forget_advances() -> None:
+    """Empty the advance operators' cache (a benchmark's cold solve)."""
+    with _advance_cache_lock:
+        _advance_cache.clear()
 
 
 def _moves(distribution: Distribution) -> bool:
@@ -115,11 +144,15 @@ class Oracle:
         params: SwimmerParams = DEFAULT_PARAMS,
         model: MotionModel | None = None,
         fast: bool = True,
+        ceiling: bool = True,
     ) -> None:
         """``model``: the motion to plan for (default: the spec's thesis stage). ``fast``: turns
-        by FFT and the advance's quadrature as one sparse operator (re-planning while the robot
-        swims, docs/adaptation.md); False: the dense circulants and a gather per quadrature value,
-        the straightforward reference it is checked and timed against (``bench_adapt.py``)."""
+        by FFT in single precision, one spectrum of the table for every turn of it, and the
+        advance's quadrature as one cached sparse operator (re-planning while the robot swims,
+        docs/adaptation.md); False: the dense circulants and a gather per quadrature value in
+        double precision, the straightforward reference it is checked and timed against
+        (``bench_adapt.py``). ``ceiling`` False: the policy's sweep only (a re-plan needs no
+        ceiling; :attr:`ceiling_table` is then None), half the work."""
         self.spec = spec
         self.fast = fast
         self.params = params
@@ -129,13 +162,14 @@ class Oracle:
         self.n_phi = round(360.0 / spec.angle_step)
         self.phi = -180.0 + spec.angle_step * np.arange(self.n_phi)
         self._build_operators()
-        self.ceiling_table, self.discounted_value, self.policy_tables = self._sweeps()
+        self.ceiling_table, self.discounted_value, self.policy_tables = self._sweeps(ceiling)
 
     def _build_operators(self) -> None:
-        """Per leg (action 0 left, 1 middle, 2 right): its turns as circulants over ``phi`` and
-        its advances as moves read off the grid (one per quadrature value of the advance)."""
+        """Per leg (action 0 left, 1 middle, 2 right): its turns (before, after) and its advance.
+        Dense: circulants, and a move read off the grid per quadrature value. Fast: FFT turns
+        (a leg that does not advance only turns: its two turns as one), and the advance as one
+        sparse operator."""
         step = self.spec.angle_step
-        d, phi = np.meshgrid(self.d, np.radians(self.phi), indexing="ij")
         turn = Turn if self.fast else Matrix
         self.legs = []
         for leg in self.model.by_action():
@@ -143,32 +177,61 @@ class Oracle:
                 turn(*part.discretised(), self.n_phi, step) if _moves(part) else None
                 for part in (leg.pre_turn_deg, leg.post_turn_deg)
             )
-            moves = (
-                []
-                if not _moves(leg.advance)
-                else [
-                    (probability, self._move_operator(d, phi, advance))
-                    for advance, probability in zip(*leg.advance.quadrature(), strict=True)
-                ]
-            )
-            if self.fast and moves:
-                moves = self._sparse_moves(moves)
+            if not _moves(leg.advance):
+                if self.fast:
+                    pre, post = (pre.then(post) if pre is not None else post), None
+                self.legs.append((pre, None, post))
+                continue
+            advances = leg.advance.quadrature()
+            moves = self._sparse_moves(*advances) if self.fast else self._dense_moves(*advances)
             self.legs.append((pre, moves, post))
 
-    def _sparse_moves(self, moves: list[tuple[float, tuple]]) -> tuple[np.ndarray, Any]:
+    def _dense_moves(self, advances: np.ndarray, probabilities: np.ndarray) -> list[tuple[float, tuple]]:
+        d, phi = np.meshgrid(self.d, np.radians(self.phi), indexing="ij")
+        return [
+            (probability, self._move_operator(d, phi, advance))
+            for advance, probability in zip(advances, probabilities, strict=True)
+        ]
+
+    def _sparse_moves(self, advances: np.ndarray, probabilities: np.ndarray) -> tuple[np.ndarray, Any]:
         """The advance's quadrature values as one operator: the chance of arriving from each cell
         (a constant) and a sparse matrix that takes the value table after the move to the
         expected value of not arriving (its bilinear reads, weighted by each value's chance).
-        Every row has the same four reads per value, so the matrix is built in CSR directly."""
+        Every row has the same four reads per value, so the matrix is built in CSR directly.
+        The last :data:`ADVANCE_CACHE_SIZE` are kept: a re-plan for a change in a turn, the
+        usual change, reuses the advance's (building it is most of a short solve)."""
+        key = (
+            self.spec.d_step,
+            self.spec.angle_step,
+            len(self.d),
+            self.params.proximity,
+            tuple(np.round(advances, 12)),
+            tuple(np.round(probabilities, 12)),
+        )
+        with _advance_cache_lock:
+            if key in _advance_cache:
+                _advance_cache.move_to_end(key)
+                return _advance_cache[key]
+        operator = self._build_sparse_moves(advances, probabilities)
+        with _advance_cache_lock:
+            _advance_cache[key] = operator
+            while len(_advance_cache) > ADVANCE_CACHE_SIZE:
+                _advance_cache.popitem(last=False)
+        return operator
+
+    def _build_sparse_moves(self, advances: np.ndarray, probabilities: np.ndarray) -> tuple[np.ndarray, Any]:
         from scipy import sparse
 
+        grid = (self.d.astype(FAST_DTYPE), np.radians(self.phi).astype(FAST_DTYPE))
+        d, phi = np.meshgrid(*grid, indexing="ij")
         shape = (len(self.d), self.n_phi)
         cells = shape[0] * shape[1]
-        reads = 4 * len(moves)
-        columns = np.empty((cells, reads), np.int64)
-        weights = np.empty((cells, reads))
+        reads = 4 * len(advances)
+        columns = np.empty((cells, reads), np.int32)
+        weights = np.empty((cells, reads), FAST_DTYPE)
         arrived = np.zeros(cells)
-        for q, (probability, (success, i0, wd, j0, j1, wp)) in enumerate(moves):
+        for q, (advance, probability) in enumerate(zip(advances, probabilities, strict=True)):
+            success, i0, wd, j0, j1, wp = self._move_operator(d, phi, float(advance))
             arrived += probability * success.ravel()
             stay = probability * (~success).ravel()
             i0, wd, j0, j1, wp = (a.ravel() for a in (i0, wd, j0, j1, wp))
@@ -183,18 +246,21 @@ class Oracle:
             ):
                 columns[:, 4 * q + r] = column
                 weights[:, 4 * q + r] = stay * weight
+        if columns.min() < 0 or columns.max() >= cells:  # scipy reads out of bounds unchecked
+            raise RuntimeError(f"advance operator: a read outside the {shape} grid")
         matrix = sparse.csr_matrix(
-            (weights.ravel(), columns.ravel(), np.arange(0, cells * reads + 1, reads)), shape=(cells, cells)
+            (weights.ravel(), columns.ravel(), np.arange(0, cells * reads + 1, reads, dtype=np.int32)),
+            shape=(cells, cells),
         )
-        return arrived.reshape(shape), matrix
+        return arrived.reshape(shape).astype(FAST_DTYPE), matrix
 
     def _move_operator(self, d: np.ndarray, phi: np.ndarray, advance: float) -> tuple:
         """Where a move of ``advance`` along the heading takes every grid cell, and whether it arrives."""
         rx, ry = d * np.sin(phi), d * np.cos(phi) - advance
         moved_d = np.hypot(rx, ry)
         moved_phi = np.degrees(np.arctan2(rx, ry))
-        pos_d = np.clip(moved_d / self.spec.d_step, 0, len(self.d) - 1 - 1e-9)
-        i0 = np.floor(pos_d).astype(np.int64)
+        pos_d = np.clip(moved_d / self.spec.d_step, 0, len(self.d) - 1)
+        i0 = np.minimum(np.floor(pos_d).astype(np.int64), len(self.d) - 2)  # the last cell: wd 1
         pos_phi = (moved_phi + 180.0) / self.spec.angle_step
         j0 = np.floor(pos_phi)
         j0i = j0.astype(np.int64) % self.n_phi
@@ -209,15 +275,12 @@ class Oracle:
         )
 
     def _leg_value(self, value: np.ndarray, leg: tuple, discount: float) -> np.ndarray:
-        """The expected value of firing this leg: turn before, advance (arriving or not), turn after."""
+        """The expected value of firing this leg (dense reference): turn before, advance
+        (arriving or not), turn after."""
         pre, moves, post = leg
         after = post(value) if post is not None else value
         if not moves:
             reached = discount * after
-        elif isinstance(moves, tuple):  # the sparse operator (fast): both sweeps' tables at once
-            arrived, matrix = moves
-            flat = after.reshape(len(after), -1)
-            reached = arrived + discount * (matrix @ flat.T).T.reshape(after.shape)
         elif len(moves) == 1:
             success = moves[0][1][0]
             reached = success + (~success) * discount * self._moved(after, moves[0][1])
@@ -225,26 +288,44 @@ class Oracle:
             reached = sum(p * (m[0] + (~m[0]) * discount * self._moved(after, m)) for p, m in moves)
         return pre(reached) if pre is not None else reached
 
-    def _sweeps(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Both value iterations (the ceiling's, undiscounted, and the policy's, discounted) in
-        one pass of K steps; returns the ceiling's V_K, the policy's V_K and its policies."""
+    def _fast_leg_value(
+        self, value: np.ndarray, spectrum: np.ndarray, leg: tuple, discounts: np.ndarray
+    ) -> np.ndarray:
+        """The same, fast: ``value`` holds one table a sweep, ``spectrum`` is its ``rfft``."""
+        pre, moves, post = leg
+        if moves is None:  # a leg that only turns: its turns are one (``pre``)
+            return discounts * (pre.of_spectrum(spectrum) if pre is not None else value)
+        after = post.of_spectrum(spectrum) if post is not None else value
+        arrived, matrix = moves
+        flat = after.reshape(len(after), -1)
+        stayed = np.stack([matrix @ row for row in flat]).reshape(after.shape)  # matvecs: fastest
+        reached = arrived + discounts * stayed
+        return pre(reached) if pre is not None else reached
+
+    def _sweeps(self, with_ceiling: bool) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+        """The value iterations (the ceiling's, undiscounted, and the policy's, discounted) in
+        one pass of K steps; returns the ceiling's V_K (None without it), the policy's V_K and
+        its policies."""
         if not self.fast:
-            ceiling = self._sweep(discount=1.0)[0]
+            ceiling = self._sweep(discount=1.0)[0] if with_ceiling else None
             return (ceiling, *self._sweep(discount=self.spec.discount))
-        discounts = np.array([1.0, self.spec.discount])[:, None, None]
-        value = np.zeros((2, len(self.d), self.n_phi))
+        discounts = np.array([1.0, self.spec.discount][0 if with_ceiling else 1 :], FAST_DTYPE)
+        discounts = discounts[:, None, None]
+        value = np.zeros((len(discounts), len(self.d), self.n_phi), FAST_DTYPE)
         policies = np.empty((self.spec.horizon, *value.shape[1:]), np.int8)
         for k in range(self.spec.horizon):
-            q = [self._leg_value(value, leg, discounts) for leg in self.legs]
-            best = q[0][1].copy()  # the policy's: the first leg of the highest value, as argmax picks
+            spectrum = np.fft.rfft(value, axis=-1)
+            q = [self._fast_leg_value(value, spectrum, leg, discounts) for leg in self.legs]
+            best = q[0][-1].copy()  # the policy's: the first leg of the highest value, as argmax picks
             policy = np.zeros(best.shape, np.int8)
             for action in (1, 2):
-                better = q[action][1] > best
+                better = q[action][-1] > best
                 policy[better] = action
-                np.maximum(best, q[action][1], out=best)
+                np.maximum(best, q[action][-1], out=best)
             policies[k] = policy
             value = np.maximum(np.maximum(q[0], q[1]), q[2])
-        return value[0], value[1], policies
+            np.minimum(value, 1.0, out=value)  # a probability: single precision's rounding above 1
+        return (value[0] if with_ceiling else None), value[-1], policies
 
     def _sweep(self, discount: float) -> tuple[np.ndarray, np.ndarray]:
         """K steps of value iteration; returns V_K and the policies for 1..K steps left."""
@@ -258,8 +339,8 @@ class Oracle:
 
     def value_at(self, table: np.ndarray, d: np.ndarray, angle: np.ndarray) -> np.ndarray:
         """Bilinear interpolation of a value table at observed distances and angles."""
-        pos_d = np.clip(np.asarray(d, np.float64) / self.spec.d_step, 0, len(self.d) - 1 - 1e-9)
-        i0 = np.floor(pos_d).astype(np.int64)
+        pos_d = np.clip(np.asarray(d, np.float64) / self.spec.d_step, 0, len(self.d) - 1)
+        i0 = np.minimum(np.floor(pos_d).astype(np.int64), len(self.d) - 2)
         wd = pos_d - i0
         pos_phi = (np.asarray(angle, np.float64) + 180.0) / self.spec.angle_step
         j0f = np.floor(pos_phi)

@@ -18,6 +18,7 @@ from app.db.repository.episodes import (
     episodes,
     last_episode,
 )
+from app.db.repository.estimates import add_estimates, estimate_history, estimates_of
 from app.db.repository.evaluations import add_evaluation, evaluations_by_run, evaluations_of, run_figures
 from app.db.repository.fires import add_fires, fire_counts, fires_of
 from app.db.repository.provenance import REPO, git_commit, sha256_of
@@ -50,6 +51,7 @@ __all__ = [
     "REPO",
     "add_artifact",
     "add_episodes",
+    "add_estimates",
     "add_evaluation",
     "add_fires",
     "add_stage",
@@ -66,6 +68,8 @@ __all__ = [
     "episode_count",
     "episode_rows",
     "episodes",
+    "estimate_history",
+    "estimates_of",
     "evaluations_by_run",
     "evaluations_of",
     "finish_run",
