@@ -517,6 +517,33 @@ def test_the_whole_rehearsal_from_the_panel_each_step_a_click_from_the_last(page
     report.close()
 
 
+def test_an_adaptive_closed_loop_shows_the_robots_estimate_on_the_rig_page_and_its_run(page, rest):
+    """Issue #28, seen by the operator: a closed loop that re-plans when the robot changes draws
+    each leg's estimate over the fires against the model in use, live on the Rig page and on
+    the run's page, from the registry's snapshots."""
+    root = page.url.split("#")[0]
+    page.goto(root + "#/rig")
+    page.locator("#arm").click()
+    expect(page.locator("#rig-state")).to_contain_text("ARMED")
+    page.locator("#loop-source").select_option("baseline|oracle")
+    page.locator("#loop-adaptive").check()
+    page.locator("#loop-episodes").fill("2")
+    page.locator("#loop-steps").fill("15")
+    page.locator("#loop-start").click()
+    card = page.locator("#loop-runs #estimates")
+    expect(card).to_be_visible()
+    expect(card.locator(".estimate-part canvas").first).to_be_visible()  # drawn as the loop fires
+    expect(card.locator("[data-part='left pre_turn_deg']")).to_have_count(1)
+    run_id = int(page.locator("#loop-runs a").get_attribute("href").rsplit("/", 1)[1])
+    page.locator("#loop-runs a").click()
+    expect(page.locator("h1 .badge")).to_have_text("succeeded", timeout=HANG_MS)
+    kept = rest.call("GET", f"/api/runs/{run_id}/estimates")["estimates"]
+    fires = max(e["fire"] for e in kept)
+    expect(page.locator("#estimates")).to_have_attribute("data-fires", str(fires))
+    expect(page.locator("#estimates-note")).to_contain_text(f"{fires} fires seen")
+    assert page.locator("#estimates .estimate-part").count() >= 3  # each leg's turn at least
+
+
 def test_calibrate_the_camera_of_a_hardware_rig_from_the_rig_page(browser, tmp_path):
     """On the hardware path against the lab in a box: the rig opens with an uncalibrated camera;
     the operator lays the grid plate in and calibrates from the Rig page."""

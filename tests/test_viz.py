@@ -280,3 +280,34 @@ def test_what_a_user_typed_reaches_the_viser_panel_as_text(api):
     assert "<img" not in status and "&lt;img" in status
     assert "**bold**" not in status and "[link](" not in status  # markdown's own characters escaped too
     assert plain("a_b*c") == "a\\_b\\*c"
+
+
+def test_the_viser_panel_draws_an_adaptive_runs_estimate_against_the_model_in_use(api):
+    """Issue #28, in the scene's panel: an adaptive deploy run's snapshots of a leg's part, the
+    estimate with its band and the model in use, over the fires."""
+    from benchmarks.bench_adapt import BASE, fires_of
+    from lcn_core.identification.online import OnlineEstimator
+    from lcn_core.sim.schedule import Change, MotionSchedule
+
+    torn = MotionSchedule(BASE, (Change("left", "pre_turn_deg", "mean", "step", 40, 10.0),))
+    watcher, snapshots = OnlineEstimator(BASE), []
+    for fire in fires_of(torn, 200, np.random.default_rng(3)):
+        if watcher.observe(fire) or watcher.fires % 25 == 0:
+            snapshots.append((0, watcher.snapshot()))
+    factory = api.app.state.factory
+    with factory.begin() as session:
+        repository.create_run(session, "deploy", "not adaptive", {"baseline": "oracle"}, status="succeeded")
+        run_id = repository.create_run(
+            session, "deploy", "ageing", {"baseline": "oracle", "adaptive": True}, status="succeeded"
+        ).id
+        repository.add_estimates(session, run_id, snapshots)
+    view = api.app.state.viz.panel.estimates
+    view.refresh_runs()
+    assert view.run.options == ("(none)", f"{run_id} ageing")  # adaptive runs only
+    view.run.value = f"{run_id} ageing"
+    view.part.value = "left pre_turn_deg"
+    view.refresh()
+    fires, mean, low, high, in_use = view.plot.data
+    assert list(fires) == [s["fires"] for _, s in snapshots]
+    assert mean[-1] > 0 > mean[0] and np.all(in_use == -30.0)  # the leg changed; the plan did not
+    assert np.nanmax(high - low) > 0 and f"Run {run_id}, left pre_turn_deg" in view.summary.content

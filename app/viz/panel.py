@@ -1,5 +1,6 @@
 """The viser page's controls: the rig (legs, jog pad, arm, e-stop, click to aim), a curriculum
-launcher, training curves, and replay of recorded episodes.
+launcher, training curves, replay of recorded episodes, and an adaptive run's estimate of its
+robot (``estimates_view.py``).
 
 Callbacks run on viser's thread pool, several at a time: rig commands go through the
 :class:`~app.rig_service.RigService` (its lease, its audit log, its one command thread), registry
@@ -24,6 +25,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from app.db import repository
 from app.jobs.specs import TrainSpec
 from app.rig_service import DASHBOARD_HOLDER, RigService
+from app.viz.estimates_view import EstimateView
 from app.viz.geometry import ray_hits_floor
 from app.viz.markdown import plain
 from app.viz.scene import WorkspaceScene
@@ -83,6 +85,8 @@ class ControlPanel:
             self._train_controls(gui)
         with tabs.add_tab("Replay", viser.Icon.PLAYER_PLAY):
             self._replay_controls(gui)
+        with tabs.add_tab("Robot", viser.Icon.CHART_DOTS):  # a robot that changes: its estimate
+            self.estimates = EstimateView(gui, factory)
         server.scene.on_click()(self._on_scene_click)
 
     # -- the rig ------------------------------------------------------------------------------
@@ -381,5 +385,7 @@ class ControlPanel:
             self.refresh_lists()
             if self._run_id(self.curves_run.value) is not None:
                 self.refresh_curves()
+            self.estimates.refresh_runs()
+            self.estimates.refresh()
             return now
         return last_lists

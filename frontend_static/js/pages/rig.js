@@ -6,6 +6,7 @@ import { api, fieldExamples, get, post, query } from "../api.js";
 import { clear, el, fmtTime, notice } from "../dom.js";
 import { emergencyStop, renderBadge } from "../rig_badge.js";
 import { legName } from "../legs.js";
+import { estimatesCard } from "../estimates.js";
 import { cameraCard } from "./camera.js";
 import { steeringCard } from "./steering.js";
 
@@ -155,6 +156,7 @@ export async function render(root, _args, params = new URLSearchParams()) {
   const scene = el("iframe", { id: "viser-frame", src: "/viser/", title: "The rig in the viser scene" });
 
   const loopRuns = el("div", { id: "loop-runs" });
+  let estimates = null; // an adaptive run's estimate card, polled while the page is open
   const startLoop = async () => {
     try {
       await takeLease();
@@ -167,6 +169,9 @@ export async function render(root, _args, params = new URLSearchParams()) {
       const run = await api("POST", "/api/rig/runs", body, { "X-Rig-Lease": lease.lease_id });
       info.show(`Closed-loop run #${run.id} started.`, "ok");
       clear(loopRuns, el("a", { href: `#/run/${run.id}` }, `Follow run #${run.id}`));
+      if (estimates) estimates.stop();
+      estimates = loopAdaptive.checked ? estimatesCard(run.id) : null; // the robot's estimate, live
+      if (estimates) { loopRuns.append(estimates.card); estimates.start(); }
     } catch (error) { info.error(error); }
   };
   const aimed = (r) => `Laser at (${r.state.spot_mm.map((v) => v.toFixed(2)).join(", ")}) mm.`;
@@ -226,6 +231,7 @@ export async function render(root, _args, params = new URLSearchParams()) {
   const timers = [setInterval(poll, 700), setInterval(refreshAudit, 4000)];
   return () => {
     timers.forEach(clearInterval);
+    if (estimates) estimates.stop();
     document.removeEventListener("keydown", onKey, true);
     try { scene.contentWindow.removeEventListener("keydown", onKey, true); } catch { /* gone */ }
   };

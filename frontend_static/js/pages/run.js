@@ -4,6 +4,7 @@
 import { get, post, query } from "../api.js";
 import { clear, el, fmtNumber, fmtRate, fmtTime, notice, statusBadge } from "../dom.js";
 import { TrainingChart } from "../charts.js";
+import { estimatesCard } from "../estimates.js";
 
 const LIVE = new Set(["queued", "running"]);
 const RESUMABLE = new Set(["failed", "cancelled", "interrupted"]);
@@ -142,5 +143,15 @@ export async function render(root, args) {
     }, 250);
     source.flushTimer = flush;
   }
-  return () => { if (source) { source.close(); clearInterval(source.flushTimer); } chart.destroy(); };
+  // an adaptive closed loop: its estimate of the robot over the fires (polled while it is live)
+  const estimates = run.kind === "deploy" && run.config.adaptive ? estimatesCard(runId) : null;
+  if (estimates) {
+    details.before(estimates.card);
+    if (LIVE.has(run.status)) estimates.start(); else estimates.refresh().catch((e) => info.error(e));
+  }
+  return () => {
+    if (source) { source.close(); clearInterval(source.flushTimer); }
+    chart.destroy();
+    if (estimates) estimates.stop();
+  };
 }
