@@ -13,7 +13,7 @@ import pytest
 from benchmarks.bench_adapt import BASE, fires_of
 from lcn_core.errors import ConfigError
 from lcn_core.identification.online import OnlineEstimator
-from lcn_core.sim.motion import Distribution
+from lcn_core.sim.motion import Distribution, MotionModel
 from lcn_core.sim.schedule import Change, MotionSchedule, as_schedule, load_truth
 from tests.waiting import eventually
 
@@ -109,6 +109,24 @@ def test_the_model_a_re_plan_gets_right_after_an_alarm_has_the_changed_part():
     assert watcher.current_model().right == BASE.right  # what did not change stays as it was
 
 
+def test_a_kept_snapshot_is_a_model_to_start_from():
+    """The registry's snapshot as a motion model: the estimate where enough fires measured a
+    part, the model in use's part where too few did."""
+    from lcn_core.identification.online import model_from_snapshot
+
+    watcher = OnlineEstimator(BASE)
+    for fire in fires_of(MotionSchedule(BASE, ()), 120, np.random.default_rng(11)):
+        watcher.observe(fire)
+    snapshot = watcher.snapshot()
+    model = model_from_snapshot(snapshot, "kept")
+    left = snapshot["legs"]["left"]["pre_turn_deg"]
+    assert left["weight"] >= 5 and model.left.pre_turn_deg.mean == pytest.approx(left["mean"])
+    assert model.left.pre_turn_deg.mean == pytest.approx(-30.0, abs=5.0) and model.name == "kept"
+    snapshot["legs"]["right"]["pre_turn_deg"]["weight"] = 1.0  # as if too few fires measured it
+    assert model_from_snapshot(snapshot).right.pre_turn_deg == BASE.right.pre_turn_deg
+    assert model.left.advance == BASE.left.advance  # no motion stays no motion
+
+
 def test_a_model_put_in_use_starts_the_detector_afresh():
     damaged = MotionSchedule(BASE, (Change("left", "pre_turn_deg", "mean", "step", 0, -10.0),))
     watcher = OnlineEstimator(BASE)
@@ -188,6 +206,8 @@ def test_an_adaptive_closed_loop_notices_the_twins_damaged_leg_and_re_plans(tmp_
     with dashboard(tmp_path, "adaptive-token-0123456789", **settings) as api:
         api.headers["X-Rig-Lease"] = api.post("/api/rig/lease", json={"holder": "lab"}).json()["lease_id"]
         assert api.post("/api/rig/arm").status_code == 200
+        none_yet = api.get("/api/estimates/latest")
+        assert none_yet.status_code == 404 and "no estimate kept yet" in none_yet.text
         launch = {"episodes": 12, "max_steps": 20, "fire_duration_s": 0.01, "frame_period_s": 5.0}
         refused = api.post("/api/rig/runs", json={**launch, "baseline": "greedy", "adaptive": True})
         assert refused.status_code == 422 and "adaptive" in refused.text
@@ -205,6 +225,13 @@ def test_an_adaptive_closed_loop_notices_the_twins_damaged_leg_and_re_plans(tmp_
         kept = api.get(f"/api/runs/{run_id}/estimates").json()["estimates"]  # the registry's snapshots
         history = api.get("/api/estimates", params={"leg": "left", "part": "pre_turn_deg"}).json()
         refused = api.get("/api/estimates", params={"leg": "knee"})
+        latest = api.get("/api/estimates/latest").json()  # where the Identify page starts from
+        checked = api.post("/api/runs/validate", json={"preset": "thorough", "model": latest["model"]})
+    assert checked.status_code == 200, checked.text  # a model training takes as it is
+    assert latest["run_id"] == run_id and latest["fires"] == max(e["fire"] for e in kept)
+    assert MotionModel.from_dict(latest["model"]).left.pre_turn_deg.mean == pytest.approx(
+        latest["legs"]["left"]["pre_turn_deg"]["mean"]
+    )
     left = [e for e in kept if (e["leg"], e["part"]) == ("left", "pre_turn_deg")]
     assert history["estimates"] == left  # every run's history of a part: here the one run's
     assert left[0]["in_use"]["mean"] == -30.0 and left[0]["plan"] == 0

@@ -542,6 +542,14 @@ def test_an_adaptive_closed_loop_shows_the_robots_estimate_on_the_rig_page_and_i
     expect(page.locator("#estimates")).to_have_attribute("data-fires", str(fires))
     expect(page.locator("#estimates-note")).to_contain_text(f"{fires} fires seen")
     assert page.locator("#estimates .estimate-part").count() >= 3  # each leg's turn at least
+    # the Identify page starts from the latest estimate: train on it at once
+    page.goto(root + "#/identify")
+    expect(page.locator("#ident-latest")).to_contain_text(f"Deploy run #{run_id} kept it at fire {fires}")
+    page.locator("#ident-latest-episodes").fill("10")
+    page.locator("#ident-latest-train").click()
+    expect(page).to_have_url(re.compile(r"#/run/\d+"))
+    trained = rest.call("GET", f"/api/runs/{int(page.url.rsplit('/', 1)[1])}")
+    assert trained["config"]["model"]["name"] == f"estimate of deploy run {run_id} at fire {fires}"
 
 
 def test_calibrate_the_camera_of_a_hardware_rig_from_the_rig_page(browser, tmp_path):

@@ -9,7 +9,7 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, Query
 
 from app.api.deps import Registry, RunId, visible_run
-from app.api.errors import responses
+from app.api.errors import NotFound, responses
 from app.db import repository
 from lcn_core.sim.motion import COMPONENTS, LEGS
 
@@ -26,6 +26,20 @@ def run_estimates(run_id: RunId, session: Registry) -> dict[str, Any]:
     first (none for a run that did not adapt)."""
     visible_run(session, run_id)
     return {"run_id": run_id, "estimates": repository.estimates_of(session, run_id)}
+
+
+@router.get("/estimates/latest", response_model=dict[str, Any], responses=responses(404))
+def latest_estimate(session: Registry) -> dict[str, Any]:
+    """The newest snapshot any adaptive deploy run kept, and the robot it describes as a motion
+    model (each part the estimate's normal where enough fires measured it, else the model in use's):
+    what the Identify page starts from instead of from scratch, ready to train on."""
+    from lcn_core.identification.online import model_from_snapshot
+
+    latest = repository.latest_estimate(session)
+    if latest is None:
+        raise NotFound("no estimate kept yet: an adaptive closed loop keeps one every 25 fires")
+    name = f"estimate of deploy run {latest['run_id']} at fire {latest['fires']}"
+    return {**latest, "model": model_from_snapshot(latest, name).to_dict()}
 
 
 @router.get("/estimates", response_model=dict[str, Any])

@@ -228,3 +228,24 @@ class OnlineEstimator:
                 "in_use": {"mean": in_use.mean, "sd": in_use.sd},
             }
         return out
+
+
+def model_from_snapshot(snapshot: dict[str, Any], name: str = "estimate") -> MotionModel:
+    """The robot a kept snapshot describes (:meth:`OnlineEstimator.snapshot`'s shape, or the
+    registry's latest, docs/adaptation.md): each part a normal of its estimated mean and sd
+    where its fires weigh at least :data:`MIN_WEIGHT`, else the model in use's part as its mean
+    and sd keep it (a normal, or no motion where its sd is 0). What the Identify page starts
+    from instead of from scratch."""
+    from lcn_core.sim.motion import Distribution, LegMotion
+
+    legs = {}
+    for leg in LEGS:
+        parts = {}
+        for part in COMPONENTS:
+            kept = snapshot["legs"][leg][part]
+            if kept["weight"] >= MIN_WEIGHT and kept["mean"] is not None and kept["sd"] is not None:
+                parts[part] = Distribution.normal(kept["mean"], kept["sd"])
+            else:  # a normal of sd 0 is no motion (a point)
+                parts[part] = Distribution.normal(kept["in_use"]["mean"], kept["in_use"]["sd"])
+        legs[leg] = LegMotion(**parts)
+    return MotionModel(**legs, name=name)

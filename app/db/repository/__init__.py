@@ -18,7 +18,7 @@ from app.db.repository.episodes import (
     episodes,
     last_episode,
 )
-from app.db.repository.estimates import add_estimates, estimate_history, estimates_of
+from app.db.repository.estimates import add_estimates, estimate_history, estimates_of, latest_estimate
 from app.db.repository.evaluations import add_evaluation, evaluations_by_run, evaluations_of, run_figures
 from app.db.repository.fires import add_fires, fire_counts, fires_of
 from app.db.repository.provenance import REPO, git_commit, sha256_of
@@ -80,6 +80,7 @@ __all__ = [
     "git_commit",
     "heartbeat",
     "last_episode",
+    "latest_estimate",
     "list_runs",
     "mark_interrupted",
     "mark_running",

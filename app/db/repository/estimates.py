@@ -79,3 +79,25 @@ def estimate_history(
         query = query.where(EstimateSnapshot.at <= until)
     query = query.order_by(EstimateSnapshot.at, EstimateSnapshot.id).limit(limit)
     return [_row(e) for e in session.scalars(query)]
+
+
+def latest_estimate(session: Session) -> dict[str, Any] | None:
+    """The newest snapshot any deploy run kept, in :meth:`OnlineEstimator.snapshot`'s shape
+    (``legs`` -> part -> mean, sd, mean_ci95, weight, in_use) with its run, fire, plan and time;
+    None when no run kept one."""
+    newest = session.scalars(select(EstimateSnapshot).order_by(EstimateSnapshot.id.desc()).limit(1)).first()
+    if newest is None:
+        return None
+    query = select(EstimateSnapshot).where(
+        EstimateSnapshot.run_id == newest.run_id, EstimateSnapshot.fire == newest.fire
+    )
+    legs: dict[str, dict[str, Any]] = {}
+    for row in session.scalars(query.order_by(EstimateSnapshot.id)):  # the last taken at that fire wins
+        legs.setdefault(row.leg, {})[row.part] = {
+            "mean": row.mean,
+            "sd": row.sd,
+            "mean_ci95": None if row.ci_low is None else [row.ci_low, row.ci_high],
+            "weight": row.weight,
+            "in_use": {"mean": row.in_use_mean, "sd": row.in_use_sd},
+        }
+    return {"run_id": newest.run_id, "fires": newest.fire, "plan": newest.plan, "at": newest.at, "legs": legs}

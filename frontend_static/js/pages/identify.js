@@ -121,6 +121,33 @@ function widthsCard() {
   return { box, show };
 }
 
+// the robot as the newest adaptive closed loop saw it (docs/adaptation.md): a place to start from
+// instead of from scratch: train on it at once, or identify again from that run's fires
+async function latestCard(runsInput, info) {
+  let latest;
+  try { latest = await get("/api/estimates/latest"); } catch { return null; } // none kept yet: no card
+  const cell = (p) => el("td", { class: "num" }, p.mean === null ? "–"
+    : `${fmtNumber(p.mean, 2)}${p.mean_ci95 ? ` ±${fmtNumber((p.mean_ci95[1] - p.mean_ci95[0]) / 2, 2)}` : ""}`);
+  const episodes = el("input", { type: "number", id: "ident-latest-episodes", min: 10, step: 10, placeholder: "the preset's" });
+  const train = el("button", { type: "button", id: "ident-latest-train" }, "Train on this estimate");
+  train.addEventListener("click", async () => {
+    train.disabled = true;
+    const body = { preset: "thorough", model: latest.model, name: `thorough on ${latest.model.name}` };
+    if (episodes.value) Object.assign(body, { stage: 4, episodes: Number(episodes.value) });
+    try { location.hash = `#/run/${(await post("/api/runs", body)).id}`; }
+    catch (error) { info.show(error.message, "error"); train.disabled = false; }
+  });
+  const again = el("button", { type: "button", id: "ident-latest-fires", onclick: () => { runsInput.value = String(latest.run_id); } },
+    `Identify from run #${latest.run_id}'s fires`);
+  return el("div", { class: "card", id: "ident-latest" },
+    el("h2", {}, "Start from the robot's latest estimate"),
+    el("p", {}, `Deploy run #${latest.run_id} kept it at fire ${latest.fires} (plan ${latest.plan} in use), `
+      + `${new Date(latest.at).toLocaleString()}. Each part: the estimate's mean ±95 %; a part too few fires measured is the model in use's.`),
+    el("table", {}, el("thead", {}, el("tr", {}, ["Leg", ...Object.values(PARTS)].map((h) => el("th", {}, h)))),
+      el("tbody", {}, LEGS.map((leg) => el("tr", {}, el("td", {}, leg), ...Object.keys(PARTS).map((part) => cell(latest.legs[leg][part])))))),
+    el("p", { class: "toolbar" }, el("label", {}, "Episodes", episodes), train, again));
+}
+
 export async function render(root, args, params = new URLSearchParams()) {
   const runs = el("input", { name: "runs", id: "ident-runs", placeholder: "e.g. 12, 15" });
   const byHand = el("input", { type: "checkbox", name: "by_hand", id: "ident-by-hand" });
@@ -170,7 +197,8 @@ export async function render(root, args, params = new URLSearchParams()) {
     }
   };
   if (args.length === 0 && params.get("runs")) runs.value = params.get("runs");
-  clear(root, form, live.box, result);
+  const latest = args.length === 0 ? await latestCard(runs, info) : null;
+  clear(root, form, latest, live.box, result);
   poll();
   if (args[0]) { result.hidden = false; await follow(result, Number(args[0]), info); }
   return () => { stopped = true; };
