@@ -27,13 +27,14 @@ identified from the robot's first ``--warmup`` fires (the model in use; fit by
    < 5 s at 200.
 5. **The adaptive loop**: each changing truth deployed for ``--deploy-fires`` fires after the
    warm-up (consecutive stage-4 episodes to random targets, 20 steps), ``--deploy-seeds`` times,
-   by the oracle on the first identification (static), the adaptive oracle (re-plans on the
-   estimate at each alarm, swapped in before the next step), and the clairvoyant (the oracle on
-   the true current robot, re-solved every 25 fires): success over the deployment and in windows
-   of 50 fires, and for a step change the fires until the adaptive loop's window is back within
-   5 pp of the clairvoyant's (goals: within 3 pp over the deployment, back within 50 fires). The
-   policy trained by DQN on the first identification is not among them (it
-   takes a training run per truth).
+   by the static policy (``thorough`` trained by DQN on the first identification, as the
+   Identify page's *Train on this model* trains it, once per seed: the first identification is
+   the same for every truth), the oracle on the first identification (static), the adaptive
+   oracle (re-plans on the estimate at each alarm, swapped in before the next step), and the
+   clairvoyant (the oracle on the true current robot, re-solved every 25 fires): success over
+   the deployment and in windows of 50 fires, and for a step change the fires until the adaptive
+   loop's window is back within 5 pp of the clairvoyant's (goals: within 3 pp over the
+   deployment, back within 50 fires; the static controllers at least 10 pp below on a damage).
 
     python -m benchmarks.bench_adapt            # full
     python -m benchmarks.bench_adapt --smoke    # seconds
@@ -174,16 +175,48 @@ def forgetting(seeds: int, warmup: int) -> dict[str, dict[str, float]]:
     return out
 
 
-CONTROLLERS = ("static oracle", "adaptive oracle", "clairvoyant")
+CONTROLLERS = ("static policy", "static oracle", "adaptive oracle", "clairvoyant")
+_static_policies: dict[int, object] = {}  # per seed: the first identification is the same for every truth
+
+
+def static_policy(seed: int, first, episodes: int | None):
+    """The policy the Identify page's *Train on this model* trains on the first identification
+    (``thorough``, through the product's training path; ``episodes``: one stage-4 stage of that
+    many instead of the preset's budget), once per seed."""
+    import tempfile
+    from pathlib import Path
+
+    from app.jobs.specs import TrainSpec
+    from app.jobs.train import train
+    from benchmarks.bench_identify import ROBOT_PRESET
+    from lcn_core.rl.policies import load_policy
+
+    if seed not in _static_policies:
+        budget = {} if episodes is None else {"stage": 4, "episodes": episodes}
+        with tempfile.TemporaryDirectory() as folder:
+            train(TrainSpec(preset=ROBOT_PRESET, model=first.to_dict(), seed=seed, **budget), Path(folder))
+            _static_policies[seed] = load_policy(Path(folder) / "policy_best.pt")
+    return _static_policies[seed]
+
+
 WINDOW_FIRES = 50
 CLAIRVOYANT_EVERY = 25  # fires between the clairvoyant's re-solves on the true current robot
 
 
-def deployment(schedule: MotionSchedule, controller: str, seed: int, warmup: int, fires: int, horizon: int):
+def deployment(
+    schedule: MotionSchedule,
+    controller: str,
+    seed: int,
+    warmup: int,
+    fires: int,
+    horizon: int,
+    training_episodes: int | None = None,
+):
     """One deployment after the warm-up: consecutive episodes (stage 4's start, random targets,
     ``horizon`` steps) until ``fires`` more fires, the robot moving by ``schedule`` at each fire.
     Returns the episodes (the fire each began at, success), the swaps and the solve times."""
     from lcn_core.identification.fit import identify
+    from lcn_core.rl.acting import choose
     from lcn_core.rl.adaptive import AdaptiveOracle
     from lcn_core.rl.oracle import Oracle, OracleSpec
     from lcn_core.sim.env import SwimmerEnv
@@ -202,9 +235,10 @@ def deployment(schedule: MotionSchedule, controller: str, seed: int, warmup: int
     env = SwimmerEnv(stage=4, model=schedule)
     env.fires = warmup  # the explore run's fires aged the robot first
     adaptive = AdaptiveOracle(first, spec, background=False) if controller == "adaptive oracle" else None
-    policy = (
-        adaptive if adaptive else solve(first if controller == "static oracle" else schedule.model_at(warmup))
-    )
+    if controller == "static policy":
+        policy = static_policy(seed, first, training_episodes)
+    else:
+        policy = adaptive or solve(first if controller == "static oracle" else schedule.model_at(warmup))
     solved_at = warmup
     targets = RandomTargets().sample(np.random.default_rng(500 + seed), 10_000, env.config.params)
     episodes = []
@@ -216,7 +250,7 @@ def deployment(schedule: MotionSchedule, controller: str, seed: int, warmup: int
         for step in range(horizon):
             if controller == "clairvoyant" and env.fires - solved_at >= CLAIRVOYANT_EVERY:
                 policy, solved_at = solve(schedule.model_at(env.fires)), env.fires
-            action = int(policy.act_at(obs[None, :], step)[0])
+            action = int(choose(policy, obs[None, :], step)[0])
             x0, y0, a0 = env.pose
             obs, _, terminated, _, info = env.step(action)
             if adaptive is not None:
@@ -230,7 +264,9 @@ def deployment(schedule: MotionSchedule, controller: str, seed: int, warmup: int
     return episodes, (adaptive.swaps if adaptive else []), solves
 
 
-def adaptive_loop(seeds: int, warmup: int, fires: int, horizon: int) -> dict[str, dict]:
+def adaptive_loop(
+    seeds: int, warmup: int, fires: int, horizon: int, training_episodes: int | None = None
+) -> dict[str, dict]:
     """Success within ``horizon`` steps over the deployment and in windows of 50 fires, per
     changing truth and controller."""
     out: dict[str, dict] = {}
@@ -240,7 +276,9 @@ def adaptive_loop(seeds: int, warmup: int, fires: int, horizon: int) -> dict[str
             windows = np.zeros((fires // WINDOW_FIRES, 2))
             swaps = []
             for seed in range(seeds):
-                episodes, swapped, _ = deployment(schedule, controller, seed, warmup, fires, horizon)
+                episodes, swapped, _ = deployment(
+                    schedule, controller, seed, warmup, fires, horizon, training_episodes
+                )
                 for began, reached in episodes:
                     w = min(began // WINDOW_FIRES, len(windows) - 1)
                     windows[w] += (reached, 1)
@@ -315,6 +353,12 @@ def main() -> None:
     parser.add_argument("--deploy-fires", type=int, default=600)
     parser.add_argument("--horizons", type=int, nargs="+", default=[20, 200])
     parser.add_argument("--deploy-horizon", type=int, default=20, help="the episodes' step limit")
+    parser.add_argument(
+        "--training-episodes",
+        type=int,
+        default=None,
+        help="the static policy's training: one stage-4 stage of this many (default: the preset's)",
+    )
     args = parse_args(
         parser,
         static_fires=300,
@@ -324,6 +368,7 @@ def main() -> None:
         deploy_fires=60,
         horizons=[5],
         deploy_horizon=5,
+        training_episodes=20,
     )
     started = time.perf_counter()
     alarms = false_alarms(args.static_fires, max(args.seeds // 4, 1), args.warmup)
@@ -335,7 +380,9 @@ def main() -> None:
     print(f"left turn's estimate error (deg), by half-life in fires: {errors}")
     times = solve_times(tuple(args.horizons))
     print(f"the oracle's solve (s), a robot of normal parts, by horizon: {times}")
-    loop = adaptive_loop(args.deploy_seeds, args.warmup, args.deploy_fires, args.deploy_horizon)
+    loop = adaptive_loop(
+        args.deploy_seeds, args.warmup, args.deploy_fires, args.deploy_horizon, args.training_episodes
+    )
     for name, row in loop.items():
         print(f"{name}: " + "; ".join(f"{c} {row[c]['success']:.1%}" for c in CONTROLLERS))
         for c in CONTROLLERS:
