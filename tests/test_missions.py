@@ -93,3 +93,28 @@ def test_zones_that_close_the_only_way_are_refused_saying_between_which_waypoint
     with pytest.raises(ConfigError, match="for the robot's body"):
         Mission.from_dict(gate(10.0))  # narrower than the body
     assert len(Mission.from_dict(gate(60.0)).zones) == 2
+
+
+def test_lcn_mission_check_says_what_a_mission_asks_or_exits_2_naming_the_mistake(tmp_path, capsys):
+    from app.cli import main
+
+    good = Mission.from_dict(TOUR).save(tmp_path / "tour.json")
+    assert main(["mission", "check", str(good)]) == 0
+    assert "a tour and a gate: 3 waypoints, 2 keep-out zones" in capsys.readouterr().out
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"waypoints": [{"x": 250, "y": 310}], "zones": [{"circle": [250, 300, 30]}]}')
+    with pytest.raises(SystemExit) as exited:
+        main(["mission", "check", str(bad)])
+    assert exited.value.code == 2
+    assert "waypoints[0]: (250, 310) is inside keep-out zone 0" in capsys.readouterr().err
+
+
+def test_the_api_checks_a_mission_and_answers_422_naming_the_field(tmp_path):
+    from tests.serving import dashboard
+
+    with dashboard(tmp_path, "missions-token-0123456789", run_jobs=False, viser=False) as api:
+        read = api.post("/api/missions/validate", json=TOUR)
+        bad = api.post("/api/missions/validate", json={**TOUR, "waypoints": [{"x": 495, "y": 250}]})
+    assert read.status_code == 200 and read.json()["mission"]["waypoints"][2]["tolerance"] == 30.0
+    assert "3 waypoints" in read.json()["summary"]
+    assert bad.status_code == 422 and "waypoints[0]" in bad.text and "outside the dish" in bad.text

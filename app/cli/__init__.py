@@ -18,6 +18,7 @@ from app.cli import (
     export,
     identify,
     lab,
+    mission,
     registry,
     rig,
     serve,
@@ -42,6 +43,7 @@ COMMAND_GROUPS = (
     sweep,
     registry,
     export,
+    mission,
 )
 
 

@@ -82,6 +82,18 @@ class Mission:
             "start": None if self.start is None else list(self.start),
         }
 
+    def summary(self) -> str:
+        """One line: what the mission asks (``lcn mission check`` and the API say it)."""
+        budget = (
+            f"{self.steps_per_waypoint} steps a waypoint"
+            if self.steps_per_waypoint is not None
+            else f"{self.steps_total} steps in all"
+        )
+        return (
+            f"{self.name}: {len(self.waypoints)} waypoints, {len(self.zones)} keep-out zones, "
+            f"the wall's margin {self.wall_margin:g}, {budget}; a way is left between every two"
+        )
+
     def save(self, path: str | Path) -> Path:
         path = Path(path)
         path.write_text(json.dumps(self.to_dict(), indent=2))
