@@ -167,9 +167,15 @@ def test_a_malformed_frame_is_skipped_and_the_reader_lives_on():
     driver = Kdc101(register_kdc101(f"bad-frame-{next(_names)}", model), name="x").connect()
     try:
         driver.enable()
-        model.inject(codec.short(MsgId.MOT_GET_DCSTATUSUPDATE, 1, 0))  # a header, and no data
+        # from the cube, a status's header and no data: read as a frame, its data refused
+        model.inject(codec.short(MsgId.MOT_GET_DCSTATUSUPDATE, 1, 0, to_device=False))
         eventually(lambda: driver.bad_frames == 1, what="the bad frame being skipped")
-        assert driver.status().enabled  # the reader still reads
+        # the same with the host's route, which no cube sends: not a header, its bytes passed
+        # over (the last five once the next frame shows they start none)
+        model.inject(codec.short(MsgId.MOT_GET_DCSTATUSUPDATE, 1, 0))
+        eventually(
+            lambda: driver.status().enabled and driver.skipped_bytes == 6, what="six bytes passed over"
+        )
         assert driver.move_to(0.5).wait(HANG_S) == pytest.approx(0.5, abs=1e-4)
     finally:
         driver.close()

@@ -22,7 +22,7 @@ from lcn_core.errors import ConfigError
 router = APIRouter(prefix="/api/identifications", tags=["identifications"], responses=responses(401, 422))
 
 
-@router.post("", status_code=202, response_model=RunOut, responses=responses(422))
+@router.post("", status_code=202, response_model=RunOut, responses=responses(413, 422))
 async def launch_identification(body: IdentificationLaunch, runner: Runner) -> RunOut:
     """Queue an identification of the fires named (runs' fires, fires by hand, fires given)."""
     run_id = runner.submit(body.spec(), name=body.name, tags=body.tags)

@@ -11,7 +11,7 @@ from app.api.errors import responses
 router = APIRouter(prefix="/api/missions", tags=["missions"], responses=responses(401, 422))
 
 
-@router.post("/validate", response_model=dict[str, Any])
+@router.post("/validate", response_model=dict[str, Any], responses=responses(413))
 def validate_mission(
     mission: Annotated[dict[str, Any], Body(description="The mission (docs/missions.md).")],
 ) -> dict[str, Any]:
