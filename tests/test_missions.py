@@ -48,6 +48,7 @@ def test_a_mission_reads_from_json_and_writes_back_the_same(tmp_path):
         ),
         ({"waypoints": [{"x": 495, "y": 250}]}, "waypoints[0]", "outside the dish: 245.0 from its centre"),
         ({"waypoints": [{"x": 250, "y": "north"}]}, "waypoints[0].y", "finite number"),
+        ({"waypoints": [{"x": 0.0, "y": 1.34e154}]}, "waypoints[0]", "outside the dish"),  # no overflow
         (
             {"waypoints": [{"x": 1, "y": 2, "robot": "second"}]},
             "waypoints[0].robot",

@@ -10,6 +10,7 @@ robot today); a mission that names another is refused, saying so, until one beam
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -162,7 +163,7 @@ class Mission:
 
         c = self.params.circle
         reach = c.radius - self.wall_margin
-        distance = ((x - c.cx) ** 2 + (y - c.cy) ** 2) ** 0.5
+        distance = math.hypot(x - c.cx, y - c.cy)
         if distance >= reach:
             raise ConfigError(
                 where,
