@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from lcn_core.errors import ConfigError
-from lcn_core.missions.free_space import free, inside_zone
-from lcn_core.missions.mission import CircleZone, Mission, PolygonZone
+from lcn_core.missions.mission import Mission
+from lcn_core.missions.shapes import CircleZone, PolygonZone, inside_zone
 
 TOUR = {
     "name": "a tour and a gate",
@@ -29,7 +29,7 @@ def test_a_mission_reads_from_json_and_writes_back_the_same(tmp_path):
     ]
     assert mission.zones[0] == CircleZone(250, 300, 30) and isinstance(mission.zones[1], PolygonZone)
     assert Mission.load(mission.save(tmp_path / "tour.json")) == mission
-    assert free(mission, np.array([250.0, 250.0, 490.0]), np.array([300.0, 175.0, 250.0])).tolist() == [
+    assert mission.free(np.array([250.0, 250.0, 490.0]), np.array([300.0, 175.0, 250.0])).tolist() == [
         False,  # in the circle
         False,  # in the square
         False,  # beyond the wall less its margin

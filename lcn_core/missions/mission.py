@@ -15,7 +15,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from lcn_core.errors import ConfigError, require_finite, require_int, require_range
+from lcn_core.missions.free_space import check_reachable, free
+from lcn_core.missions.shapes import CircleZone, PolygonZone, Zone, inside_zone
 from lcn_core.sim.params import DEFAULT_PARAMS, SwimmerParams
 
 ONE_ROBOT = "robot"  # the name of the one robot a mission drives today
@@ -31,27 +35,6 @@ class Waypoint:
     y: float
     tolerance: float = DEFAULT_PARAMS.proximity  # reached: the robot's middle this close
     robot: str = ONE_ROBOT
-
-
-@dataclass(frozen=True)
-class CircleZone:
-    x: float
-    y: float
-    radius: float
-
-    def describe(self) -> str:
-        return f"the circle at ({self.x:g}, {self.y:g}) of radius {self.radius:g}"
-
-
-@dataclass(frozen=True)
-class PolygonZone:
-    points: tuple[tuple[float, float], ...]
-
-    def describe(self) -> str:
-        return f"the polygon of {len(self.points)} points from ({self.points[0][0]:g}, {self.points[0][1]:g})"
-
-
-Zone = CircleZone | PolygonZone
 
 
 @dataclass(frozen=True)
@@ -111,8 +94,6 @@ class Mission:
     @classmethod
     def from_dict(cls, data: Any, params: SwimmerParams = DEFAULT_PARAMS) -> Mission:
         """The mission ``data`` describes, or a :class:`ConfigError` naming the first mistake."""
-        from lcn_core.missions.free_space import check_reachable
-
         if not isinstance(data, dict):
             raise ConfigError("mission", f"must be a JSON object with waypoints; got {type(data).__name__}")
         known = {"name", "waypoints", "zones", "wall_margin", "steps_per_waypoint", "steps_total", "start"}
@@ -154,13 +135,22 @@ class Mission:
             mission.check_free(where, x, y)
         for i, w in enumerate(waypoints):
             mission.check_free(f"waypoints[{i}]", w.x, w.y)
-        check_reachable(mission)
+        check_reachable(mission.stops(), params.circle, margin, zones, params.body.half_height)
         return mission
+
+    def stops(self) -> list[tuple[float, float, float, str]]:
+        """Where the robot must be in turn: (x, y, within, name), the start first when given."""
+        stops = [(w.x, w.y, w.tolerance, f"waypoint {i}") for i, w in enumerate(self.waypoints)]
+        if self.start is not None:
+            stops.insert(0, (*self.start, 0.0, "the start"))
+        return stops
+
+    def free(self, x: np.ndarray | float, y: np.ndarray | float, clearance: float = 0.0) -> np.ndarray:
+        """Whether each point is free of the wall (less its margin) and the zones, by ``clearance``."""
+        return free(self.params.circle, self.wall_margin, self.zones, x, y, clearance)
 
     def check_free(self, where: str, x: float, y: float) -> None:
         """Refuse a point beyond the wall (less its margin) or inside a zone, naming which."""
-        from lcn_core.missions.free_space import inside_zone
-
         c = self.params.circle
         reach = c.radius - self.wall_margin
         distance = math.hypot(x - c.cx, y - c.cy)
