@@ -131,8 +131,8 @@ class Mission:
             name=str(data.get("name", "mission"))[:200],
             params=params,
         )
-        for where, (x, y) in [("start", start)] if start is not None else []:
-            mission.check_free(where, x, y)
+        if start is not None:
+            mission.check_free("start", *start)
         for i, w in enumerate(waypoints):
             mission.check_free(f"waypoints[{i}]", w.x, w.y)
         check_reachable(mission.stops(), params.circle, margin, zones, params.body.half_height)

@@ -28,6 +28,7 @@ learner that sees only the observation can come within a few hundredths of the c
 
 from __future__ import annotations
 
+import copy
 import threading
 from collections import OrderedDict
 from dataclasses import asdict, dataclass
@@ -104,8 +105,8 @@ class Turn:
         """This turn followed by ``other`` (either order: turns commute)."""
         if other is None:
             return self
-        both = object.__new__(Turn)
-        both.n_phi, both.spectrum = self.n_phi, self.spectrum * other.spectrum
+        both = copy.copy(self)
+        both.spectrum = self.spectrum * other.spectrum
         return both
 
 
