@@ -9,7 +9,7 @@ import torch
 from torch import nn
 
 from lcn_core.rl.config import DQNConfig
-from lcn_core.rl.networks import build_q_network
+from lcn_core.rl.networks import build_q_network, observation_bounds
 from lcn_core.rl.replay import ReplayBuffer
 
 
@@ -30,12 +30,16 @@ class DQNAgent:
         self._params = list(self.q.parameters())
         self._target_params = list(self.target.parameters())
         self.optimizer = torch.optim.Adam(self._params, lr=config.lr, fused=True)
-        self.replay = ReplayBuffer(config.buffer_size, seed=seed + 1)
+        self.replay = ReplayBuffer(config.buffer_size, seed=seed + 1, width=self.observation_width)
         self.rng = np.random.default_rng(seed + 2)
         self.epsilon = config.epsilon_start
         self.env_steps = 0
         self.gradient_steps = 0
         self.last_loss = float("nan")
+
+    @property
+    def observation_width(self) -> int:
+        return len(observation_bounds(self.config.network)[0])
 
     # -- acting ------------------------------------------------------------------------------
     @torch.no_grad()

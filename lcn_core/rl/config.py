@@ -103,7 +103,7 @@ class DQNConfig:
             raise ConfigError("network", f"must be a NetworkSpec; got {self.network!r}")
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        return {**asdict(self), "network": self.network.to_dict()}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> DQNConfig:
@@ -114,7 +114,7 @@ class DQNConfig:
             raise ConfigError(unknown[0], f"is not a DQN setting; known: {', '.join(sorted(known))}")
         network = data.pop("network", {})
         if isinstance(network, dict):
-            network = NetworkSpec(**{**network, "hidden": tuple(network.get("hidden", (64, 64)))})
+            network = NetworkSpec.from_dict(network)
         return cls(network=network, **data)
 
 

@@ -12,11 +12,14 @@ NETWORK_KINDS = ("thesis", "mlp")
 
 @dataclass(frozen=True)
 class NetworkSpec:
-    """Which Q-network, its hidden sizes (``"mlp"`` only) and whether inputs are scaled."""
+    """Which Q-network, its hidden sizes (``"mlp"`` only), whether inputs are scaled, and the
+    observation's bounds (``inputs``: (low, high) per component; None: the swimmer's seven; a
+    mission's observation is wider, ``lcn_core.missions.env.observation_bounds``)."""
 
     kind: str = "mlp"
     hidden: tuple[int, ...] = (64, 64)
     normalize_obs: bool = True
+    inputs: tuple[tuple[float, float], ...] | None = None
 
     def __post_init__(self) -> None:
         require_choice("network", self.kind, NETWORK_KINDS)
@@ -26,4 +29,20 @@ class NetworkSpec:
             require_int(f"hidden[{i}]", size, low=1, high=4096)
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """Its JSON; ``inputs`` only when set (the swimmer's specs read as they always have)."""
+        data = asdict(self)
+        if data["inputs"] is None:
+            del data["inputs"]
+        return data
+
+    @classmethod
+    def from_dict(cls, data: dict) -> NetworkSpec:
+        """A spec from its dict (a saved policy's, a configuration's JSON: lists for tuples)."""
+        inputs = data.get("inputs")
+        return cls(
+            **{
+                **data,
+                "hidden": tuple(data.get("hidden", (64, 64))),
+                "inputs": None if inputs is None else tuple((float(lo), float(hi)) for lo, hi in inputs),
+            }
+        )

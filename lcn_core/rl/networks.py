@@ -1,8 +1,9 @@
 """Q-networks: the thesis's Q(s, a) critic (Table 8) and a one-output-per-action MLP.
 
-Both map a batch of observations ``(B, 7)`` to action values ``(B, 3)``, so the agent, the
+Both map a batch of observations ``(B, 7)`` (the swimmer's; a spec's ``inputs`` name a wider
+one, a mission's) to action values ``(B, 3)``, so the agent, the
 policies and the evaluation treat them alike. An optional fixed input scaling built from the
-simulator's known observation bounds maps every component to about [-1, 1]; it is a buffer of
+observation's known bounds maps every component to about [-1, 1]; it is a buffer of
 the module, so a saved policy carries it.
 """
 
@@ -15,15 +16,22 @@ from lcn_core.rl.network_spec import NetworkSpec
 from lcn_core.sim.params import DEFAULT_PARAMS
 
 
-class ObservationScaling(nn.Module):
-    """``(obs - centre) / half_range`` from the simulator's observation bounds (or identity)."""
+def observation_bounds(spec: NetworkSpec) -> tuple[list[float], list[float]]:
+    """The spec's observation bounds: its ``inputs``, else the swimmer's seven."""
+    if spec.inputs is None:
+        return DEFAULT_PARAMS.observation_bounds()
+    return [lo for lo, _ in spec.inputs], [hi for _, hi in spec.inputs]
 
-    def __init__(self, enabled: bool) -> None:
+
+class ObservationScaling(nn.Module):
+    """``(obs - centre) / half_range`` from the observation's bounds (or identity)."""
+
+    def __init__(self, enabled: bool, bounds: tuple[list[float], list[float]]) -> None:
         super().__init__()
-        low, high = DEFAULT_PARAMS.observation_bounds()
-        low_t, high_t = torch.tensor(low), torch.tensor(high)
-        centre = (high_t + low_t) / 2 if enabled else torch.zeros(7)
-        half = (high_t - low_t) / 2 if enabled else torch.ones(7)
+        low_t, high_t = torch.tensor(bounds[0]), torch.tensor(bounds[1])
+        width = len(low_t)
+        centre = (high_t + low_t) / 2 if enabled else torch.zeros(width)
+        half = (high_t - low_t) / 2 if enabled else torch.ones(width)
         self.register_buffer("centre", centre)
         self.register_buffer("inv_half", 1.0 / half)
 
@@ -39,10 +47,13 @@ class ThesisCritic(nn.Module):
     and stacks them. Weights start Glorot-uniform with zero biases, MATLAB's defaults.
     """
 
-    def __init__(self, normalize_obs: bool = False) -> None:
+    def __init__(
+        self, normalize_obs: bool = False, bounds: tuple[list[float], list[float]] | None = None
+    ) -> None:
         super().__init__()
-        self.scaling = ObservationScaling(normalize_obs)
-        self.state_fc1 = nn.Linear(7, 12)
+        bounds = bounds or DEFAULT_PARAMS.observation_bounds()
+        self.scaling = ObservationScaling(normalize_obs, bounds)
+        self.state_fc1 = nn.Linear(len(bounds[0]), 12)
         self.state_fc2 = nn.Linear(12, 12)
         self.action_fc1 = nn.Linear(1, 12)
         self.output = nn.Linear(12, 1)
@@ -61,11 +72,17 @@ class ThesisCritic(nn.Module):
 class MLPQNetwork(nn.Module):
     """Observation -> hidden ReLU layers -> one value per action."""
 
-    def __init__(self, hidden: tuple[int, ...] = (64, 64), normalize_obs: bool = True) -> None:
+    def __init__(
+        self,
+        hidden: tuple[int, ...] = (64, 64),
+        normalize_obs: bool = True,
+        bounds: tuple[list[float], list[float]] | None = None,
+    ) -> None:
         super().__init__()
-        self.scaling = ObservationScaling(normalize_obs)
+        bounds = bounds or DEFAULT_PARAMS.observation_bounds()
+        self.scaling = ObservationScaling(normalize_obs, bounds)
         layers: list[nn.Module] = []
-        width = 7
+        width = len(bounds[0])
         for size in hidden:
             layers += [nn.Linear(width, size), nn.ReLU()]
             width = size
@@ -77,6 +94,7 @@ class MLPQNetwork(nn.Module):
 
 
 def build_q_network(spec: NetworkSpec) -> nn.Module:
+    bounds = observation_bounds(spec)
     if spec.kind == "thesis":
-        return ThesisCritic(spec.normalize_obs)
-    return MLPQNetwork(tuple(spec.hidden), spec.normalize_obs)
+        return ThesisCritic(spec.normalize_obs, bounds)
+    return MLPQNetwork(tuple(spec.hidden), spec.normalize_obs, bounds)

@@ -50,8 +50,7 @@ class QPolicy:
 
     @classmethod
     def from_file_payload(cls, payload: dict[str, Any], meta: dict[str, Any]) -> QPolicy:
-        spec_data = payload["network"]
-        spec = NetworkSpec(**{**spec_data, "hidden": tuple(spec_data["hidden"])})
+        spec = NetworkSpec.from_dict(payload["network"])
         network = build_q_network(spec)
         network.load_state_dict(payload["state_dict"])
         return cls(network, spec, meta)

@@ -18,10 +18,11 @@ class ReplayBuffer:
     of a checkpoint.
     """
 
-    def __init__(self, capacity: int, seed: int | None = None) -> None:
+    def __init__(self, capacity: int, seed: int | None = None, width: int = 7) -> None:
+        """``width``: the observation's components (the swimmer's 7; a mission's more)."""
         self.capacity = require_int("buffer_size", capacity, low=1)
-        self.obs = np.zeros((capacity, 7), np.float32)
-        self.next_obs = np.zeros((capacity, 7), np.float32)
+        self.obs = np.zeros((capacity, width), np.float32)
+        self.next_obs = np.zeros((capacity, width), np.float32)
         self.actions = np.zeros(capacity, np.int64)
         self.rewards = np.zeros(capacity, np.float32)
         self.terminated = np.zeros(capacity, np.float32)

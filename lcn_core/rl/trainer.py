@@ -31,7 +31,6 @@ from lcn_core.rl.networks import build_q_network
 from lcn_core.rl.policies import QPolicy, save_policy
 from lcn_core.rl.safe_load import load_trusted_structure
 from lcn_core.rl.stop_criteria import StopCriteria
-from lcn_core.sim import dynamics
 from lcn_core.sim.config import SwimmerConfig
 from lcn_core.sim.vector_env import SwimmerVectorEnv
 
@@ -97,7 +96,11 @@ class Trainer:
         max_episode_steps: int = 20,
         out_dir: str | Path | None = None,
         callbacks: list[Callback] | None = None,
+        env_type: type = SwimmerVectorEnv,
     ) -> None:
+        """``env_type``: the batch environment made for each configuration, by its
+        ``for_config`` (the swimmer's; a mission's, ``lcn_core.missions.env``)."""
+        self.env_type = env_type
         self.config = config
         self.seed = require_int("seed", seed, low=0, high=2**31 - 1)
         torch.set_num_threads(config.torch_threads)
@@ -121,7 +124,7 @@ class Trainer:
         n = self.config.num_envs
         self.env_config = env_config
         self.max_episode_steps = max_episode_steps
-        self.env = SwimmerVectorEnv(num_envs=n, max_episode_steps=max_episode_steps, config=env_config)
+        self.env = self.env_type.for_config(env_config, n, max_episode_steps)
         self.obs, _ = self.env.reset(seed=self.seed * 1000 + self.stage_index)
         self.episode_returns = np.zeros(n)
         self.episode_lengths = np.zeros(n, np.int64)
@@ -130,7 +133,7 @@ class Trainer:
         self.stage_episodes = 0
         if not keep_replay:
             self.agent.replay = type(self.agent.replay)(
-                self.config.buffer_size, seed=self.seed + self.stage_index
+                self.config.buffer_size, seed=self.seed + self.stage_index, width=self.agent.observation_width
             )
 
     # -- the loop ----------------------------------------------------------------------------
@@ -215,8 +218,8 @@ class Trainer:
             stage=self.env_config.stage,
             episode_return=episode_return,
             length=int(self.episode_lengths[i]),
-            success=code == dynamics.OUTCOME_TARGET,
-            termination=dynamics.OUTCOME_NAMES.get(code, "truncated"),
+            success=code == self.env.success_code,
+            termination=self.env.outcome_names.get(code, "truncated"),
             average_return=float(np.mean(self._recent)),
             q0=float(self.episode_q0[i]),
             epsilon=epsilon,

@@ -13,11 +13,13 @@ from lcn_core.sim.targets import SIX_TARGETS, FixedTarget, RandomTargets, Target
 from lcn_core.sim.vector_env import SwimmerVectorEnv
 
 ENV_ID = "LCNSwimmer-v0"
+MISSION_ENV_ID = "LCNMission-v0"  # lcn_core.missions.env: a mission's budget ends its episodes
 DEFAULT_MAX_EPISODE_STEPS = 20
 
 
 def register_envs() -> None:
-    """Register ``LCNSwimmer-v0`` (single and native vector entry points) once."""
+    """Register ``LCNSwimmer-v0`` and ``LCNMission-v0`` (single and native vector entry
+    points) once."""
     if ENV_ID in gym.registry:
         return
     gym.register(
@@ -25,6 +27,11 @@ def register_envs() -> None:
         entry_point="lcn_core.sim.env:SwimmerEnv",
         vector_entry_point="lcn_core.sim.vector_env:SwimmerVectorEnv",
         max_episode_steps=DEFAULT_MAX_EPISODE_STEPS,
+    )
+    gym.register(
+        id=MISSION_ENV_ID,
+        entry_point="lcn_core.missions.env:MissionEnv",
+        vector_entry_point="lcn_core.missions.env:MissionVectorEnv",
     )
 
 
@@ -34,6 +41,7 @@ __all__ = [
     "ENV_ID",
     "FORWARD_NOISE_ORDERS",
     "LEG_NAMES",
+    "MISSION_ENV_ID",
     "RESET_MODES",
     "REWARD_PRESETS",
     "SIX_TARGETS",

@@ -66,6 +66,13 @@ class SwimmerVectorEnv(gym.vector.VectorEnv):
         "render_fps": 5,
         "autoreset_mode": AutoresetMode.SAME_STEP,
     }
+    success_code = dynamics.OUTCOME_TARGET  # the trainer's records read an episode's end by these
+    outcome_names = dynamics.OUTCOME_NAMES
+
+    @classmethod
+    def for_config(cls, config: SwimmerConfig, num_envs: int, max_episode_steps: int) -> SwimmerVectorEnv:
+        """What the trainer makes for one configuration (``Trainer(env_type=...)``)."""
+        return cls(num_envs=num_envs, max_episode_steps=max_episode_steps, config=config)
 
     def __init__(
         self,
