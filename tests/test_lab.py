@@ -350,6 +350,36 @@ def test_a_closed_loop_on_the_hardware_path_logs_what_the_lab_shutter_did(lab_pr
 
 
 @pytest.mark.slow
+def test_a_mission_flies_on_the_hardware_path_through_the_gate_and_the_lab_saw_it_arrive(
+    lab_process, tmp_path
+):
+    """A mission run on LCN_RIG=hardware: the robot put down at the gate course's start (swimming
+    on past the marker, as a mission's robot must), the pose planner flies it from where the
+    camera sees it; the lab's own log holds every fire and its robot ends at the waypoint."""
+    from lcn_core.missions.courses import COURSES
+
+    operator = _operator(lab_process)
+    assert (
+        _post(f"{operator}/robot", {"x_mm": 45.0, "y_mm": 20.0, "angle_deg": -45.0, "swims_on": True})[0]
+        == 200
+    )
+    with _hardware_dashboard(lab_process, tmp_path) as api:
+        launch = {"episodes": 1, "fire_duration_s": 0.2, "frame_period_s": 5.0, "baseline": "oracle"}
+        started = api.post("/api/rig/runs", json={**launch, "mission": COURSES["gate"]})
+        assert started.status_code == 202, started.text
+        run_id = started.json()["id"]
+        eventually(lambda: api.get(f"/api/runs/{run_id}").json()["status"] != "running", what="the mission")
+        detail = api.get(f"/api/runs/{run_id}").json()
+        flown = api.get(f"/api/runs/{run_id}/trajectories/0").json()
+    assert detail["status"] == "succeeded", detail.get("error")
+    assert flown["outcome"] == "done", flown["outcome"]
+    lab = _state(operator)
+    assert len(lab["fires"]) == sum(p["action"] is not None for p in flown["poses"]) > 5
+    x, y = lab["robot"]["middle_mm"]  # the lab's robot, not the dashboard's view of it
+    assert math.hypot(x - 45.0, y - 50.0) < 3.0 + 0.5  # the waypoint's 30 units, and what the camera missed
+
+
+@pytest.mark.slow
 def test_a_camera_that_freezes_ends_the_closed_loop_with_the_laser_off_and_says_so(lab_process, tmp_path):
     operator = _operator(lab_process)
     with _hardware_dashboard(lab_process, tmp_path) as api:

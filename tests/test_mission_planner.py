@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import math
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -194,3 +196,39 @@ def test_a_drifting_robot_is_planned_for_on_its_own_model():
     ours = (flown(mission, drifting, dp(own)).status == DONE).mean()
     theirs = (flown(mission, drifting, dp(blind)).status == DONE).mean()
     assert ours > 0.95 and theirs < 0.5, (ours, theirs)  # 1.00 and 0.10 at 1,000 missions
+
+
+@pytest.mark.slow
+def test_a_mission_flies_on_the_twin_through_the_api_and_a_bad_one_is_refused_naming_its_mistake(tmp_path):
+    """The deploy run with a mission: the pose planner on the rig's stage flies the gate from
+    the mission's start, every flight recorded like a deploy episode; a mistake in the mission,
+    or a controller other than the planner, is a 422 that names it, and nothing fires."""
+    from tests.serving import dashboard
+    from tests.waiting import eventually
+
+    settings = {"rig_stage": 4, "rig_time_scale": 50.0, "viser": False, "run_jobs": False}
+    with dashboard(tmp_path, "mission-token-0123456789", **settings) as api:
+        api.headers["X-Rig-Lease"] = api.post("/api/rig/lease", json={"holder": "lab"}).json()["lease_id"]
+        assert api.post("/api/rig/arm").status_code == 200
+        launch = {"episodes": 3, "fire_duration_s": 0.01, "frame_period_s": 5.0, "baseline": "oracle"}
+        inside = {**COURSES["gate"], "waypoints": [[100, 250]]}  # in the gate's left wall
+        bad = api.post("/api/rig/runs", json={**launch, "mission": inside})
+        assert bad.status_code == 422, bad.text
+        assert "mission" in bad.text and "waypoints[0]" in bad.text and "keep-out zone 0" in bad.text
+        greedy = api.post("/api/rig/runs", json={**launch, "baseline": "greedy", "mission": COURSES["gate"]})
+        assert greedy.status_code == 422 and "baseline" in greedy.text and "pose planner" in greedy.text
+        assert api.get("/api/rig/audit", params={"limit": 50}).json()[0]["command"] != "fire"
+        started = api.post("/api/rig/runs", json={**launch, "mission": COURSES["gate"]})
+        assert started.status_code == 202, started.text
+        run_id = started.json()["id"]
+        assert "mission 'gate'" in started.json()["name"]
+        eventually(lambda: api.get(f"/api/runs/{run_id}").json()["status"] != "running", what="the mission")
+        run = api.get(f"/api/runs/{run_id}").json()
+        first = api.get(f"/api/runs/{run_id}/trajectories/0").json()
+    assert run["status"] == "succeeded", run
+    [evaluation] = run["evaluations"]
+    assert evaluation["episodes"] == 3 and evaluation["success_rate"] == 1.0  # 100 % of 1,000 in the bench
+    steps = first["poses"]
+    assert (steps[0]["x"], steps[0]["y"]) == pytest.approx((250.0, 100.0), abs=0.5)  # the mission's start
+    assert first["outcome"] == "done" and math.hypot(steps[-1]["x"] - 250, steps[-1]["y"] - 400) < 30
+    assert all(s["y"] < 240 or 210 < s["x"] < 290 or s["y"] > 260 for s in steps)  # through the gate

@@ -34,15 +34,24 @@ from lcn_core.workspace import WorkspaceTransform
 
 if TYPE_CHECKING:
     from lcn_core.identification.fires import Fire
+    from lcn_core.missions.planner import MissionPlan
 
 
 SNAPSHOT_EVERY_FIRES = 25  # an adaptive loop's estimate kept every so many fires, and at each alarm
 
 
-def controller(spec: DeploySpec, stage: int) -> Policy | EdgeRule:
-    """What chooses the legs: the film swimmer's edge rule, a baseline, or a policy file."""
+def controller(spec: DeploySpec, stage: int) -> Policy | EdgeRule | MissionPlan:
+    """What chooses the legs: the film swimmer's edge rule, a baseline, a policy file, or for a
+    mission the pose planner's plan (solved here, before the run starts: seconds)."""
     from lcn_core.rl.policies import resolve_policy
 
+    spec.check()
+    if spec.mission is not None:
+        from lcn_core.missions.mission import Mission
+        from lcn_core.missions.planner import plan_mission
+        from lcn_core.sim.motion import thesis_model
+
+        return plan_mission(Mission.from_dict(spec.mission), motion_model(spec.model) or thesis_model(stage))
     if spec.adaptive:
         if spec.baseline != "oracle":
             raise ConfigError(
@@ -86,6 +95,8 @@ def launch(
     try:
         chooser = controller(spec, service.stage)
         what = spec.baseline or f"policy {spec.policy_id}"
+        if spec.mission is not None:
+            what = f"mission {spec.mission['name']!r}"
         with factory.begin() as session:
             run = repository.create_run(
                 session,
@@ -128,7 +139,7 @@ def run_closed_loop(
     stage = service.stage
     loop = ClosedLoop(
         rig,
-        chooser,
+        None if spec.mission is not None else chooser,  # a mission's flight chooses its own legs
         transform=rig.workspace,
         config=make_config(stage=stage),
         fire_duration_s=spec.fire_duration_s,
@@ -158,7 +169,10 @@ def run_closed_loop(
         for episode in range(spec.episodes):
             if stop.is_set():
                 break
-            outcome = _episode(rig, loop, spec, episode, stage)
+            if spec.mission is not None:
+                outcome = _mission_episode(rig, loop, chooser)
+            else:
+                outcome = _episode(rig, loop, spec, episode, stage)
             if outcome is None:  # stopped while waiting for the robot
                 break
             outcomes.append(outcome)
@@ -229,6 +243,23 @@ def _episode(rig: Rig, loop: ClosedLoop, spec: DeploySpec, episode: int, stage: 
     if target is None:
         raise RigRefused("no target: give targets, or show a target marker to the camera")
     return loop.run_episode(target, spec.max_steps)
+
+
+def _mission_episode(rig: Rig, loop: ClosedLoop, plan: MissionPlan) -> LoopOutcome | None:
+    """One flight of the mission: on the twin from the mission's start (the simulator's when it
+    names none), on hardware from where the robot is once it is seen inside the workspace;
+    None if a stop came while waiting for it."""
+    from lcn_core.missions.flight import MissionFlight
+
+    flight = MissionFlight(plan)
+    start = plan.mission.params.start
+    x, y = plan.mission.start or (start.x, start.y)
+    first = rig.workspace.to_mm(*flight.target)
+    if not rig.begin_mission(rig.workspace.to_mm(x, y), start.a, first) and (
+        loop.wait_in_workspace(first, say=rig.note) is None
+    ):
+        return None
+    return loop.run_mission(flight)
 
 
 def _record_episode(
@@ -314,6 +345,6 @@ def loop_result(outcomes: list[LoopOutcome], max_steps: int):
         high,
         sum(steps) / len(steps) if steps else float("nan"),
         None,  # the rig computes no reward
-        sum(o.outcome == "boundary" for o in outcomes) / len(outcomes),
-        sum(o.outcome == "step limit" for o in outcomes) / len(outcomes),
+        sum(o.outcome in ("boundary", "collided") for o in outcomes) / len(outcomes),  # a mission's wall
+        sum(o.outcome in ("step limit", "out of steps") for o in outcomes) / len(outcomes),
     )

@@ -119,7 +119,13 @@ class LabHttpServer:
         elif path == "/robot":
             x, y = (require_range(f, body.get(f)) for f in ("x_mm", "y_mm"))
             angle = require_range("angle_deg", body.get("angle_deg", 0.0), -360.0, 360.0)
+            swims_on = body.get("swims_on", False)
+            if not isinstance(swims_on, bool):
+                raise ConfigError(
+                    "swims_on", f"must be true (a mission: past the marker) or false; got {swims_on!r}"
+                )
             world.place(x, y, angle)
+            world.keeps_swimming = swims_on
         elif path == "/target":
             x, y = (require_range(f, body.get(f)) for f in ("x_mm", "y_mm"))
             world.set_target((x, y))

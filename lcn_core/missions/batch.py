@@ -107,6 +107,12 @@ class MissionBatch:
                 self.x[idx], self.y[idx], self.a[idx] = model.move(
                     leg, self.x[idx], self.y[idx], self.a[idx], self.rng
                 )
+        return self.land(moving)
+
+    def land(self, moving: np.ndarray) -> np.ndarray:
+        """The rules for the robots ``moving``, which have just fired one leg each and are where
+        ``x``, ``y``, ``a`` say (moved by the model, or seen by a rig's camera); returns those
+        whose mission ended."""
         self.steps[moving] += 1
         self.steps_here[moving] += 1
         x, y = self.x[moving], self.y[moving]
@@ -151,13 +157,14 @@ class MissionBatch:
 
     def run(self, controller, max_steps: int | None = None) -> None:
         """Fly every robot to its end with ``controller(batch) -> actions`` (one per robot)."""
-        limit = max_steps or self._step_limit()
+        limit = max_steps or self.step_limit()
         for _ in range(limit):
             if not self.flying.any():
                 break
             self.step(controller(self))
 
-    def _step_limit(self) -> int:
+    def step_limit(self) -> int:
+        """The most steps a mission can take (its budgets' bound)."""
         m = self.mission
         limits = [m.steps_total or 10**9]
         if m.steps_per_waypoint is not None:

@@ -18,7 +18,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -31,6 +31,9 @@ from lcn_core.sim import dynamics
 from lcn_core.sim.config import SwimmerConfig, make_config
 from lcn_core.sim.params import thesis_k
 from lcn_core.workspace import RobotPose, WorkspaceTransform
+
+if TYPE_CHECKING:
+    from lcn_core.missions.flight import MissionFlight
 
 
 def observation(pose: RobotPose, target_mm: tuple[float, float], transform: WorkspaceTransform) -> np.ndarray:
@@ -55,11 +58,13 @@ class StepRecord:
     laser_y: float | None
     frame_to_command_ms: float | None
     plan: int | None = None  # an adaptive controller's plan that chose the step (its version)
+    waypoint: int | None = None  # a mission's: the waypoint it headed for from here
 
 
 @dataclass
 class LoopOutcome:
-    outcome: str  # target | boundary | step limit | stale frame | lost | fault | stopped
+    outcome: str  # target | boundary | step limit | stale frame | lost | fault | stopped; a mission's:
+    # done | collided | out of steps
     steps: int
     target_mm: tuple[float, float]
     records: list[StepRecord] = field(default_factory=list)
@@ -67,7 +72,7 @@ class LoopOutcome:
 
     @property
     def success(self) -> bool:
-        return self.outcome == "target"
+        return self.outcome in ("target", "done")
 
     def rows(self) -> list[dict[str, Any]]:
         """For the registry's trajectory table (``repository.add_trajectory``)."""
@@ -90,7 +95,7 @@ class ClosedLoop:
     def __init__(
         self,
         rig: Rig,
-        policy: Policy | EdgeRule,
+        policy: Policy | EdgeRule | None,
         observe: Callable[[], RobotPose | None] | None = None,
         transform: WorkspaceTransform | None = None,
         config: SwimmerConfig | None = None,
@@ -101,7 +106,9 @@ class ClosedLoop:
         should_stop: Callable[[], bool] = lambda: False,
         on_fire: Callable[[FireResult], None] | None = None,
     ) -> None:
-        """``on_fire``: told of every fire (the fire log keeps them as measurements)."""
+        """``policy``: what chooses an episode's legs (None for a loop that only flies missions:
+        a flight chooses its own). ``on_fire``: told of every fire (the fire log keeps them as
+        measurements)."""
         self.rig, self.policy = rig, policy
         self.on_fire = on_fire
         self.observe = observe or rig.observe
@@ -181,18 +188,7 @@ class ClosedLoop:
                 else:
                     action = int(choose(self.policy, obs[None, :], step)[0])
                     record.plan = getattr(self.policy, "version", None)
-                record.frame_to_command_ms = (self.clock() - pose.timestamp) * 1000
-                opened = self.rig.interlock.fires
-                try:
-                    fired = self.rig.fire(
-                        thesis_k(action), self.fire_duration_s, pose=pose, unless=self.should_stop
-                    ).wait(60)
-                finally:  # the step's action is a fire whose beam came on, even if a stop cut it short
-                    if self.rig.interlock.fires > opened:
-                        record.action = action
-                record.laser_x, record.laser_y = self.transform.to_sim(*fired.spot_mm)
-                if self.on_fire is not None:
-                    self.on_fire(fired)
+                self._fire(action, pose, record)
                 previous_d = d
         except RigCancelled as error:  # a stop, e-stop or disarm: the loop ends here
             result.outcome, result.detail = "stopped", str(error)
@@ -202,4 +198,57 @@ class ClosedLoop:
             return result
         finally:
             self.rig.stop()  # whatever happened, the laser is off
+        return result
+
+    def _fire(self, action: int, pose: RobotPose, record: StepRecord) -> None:
+        """Fire the step's leg at the pose it was chosen from, and record it."""
+        record.frame_to_command_ms = (self.clock() - pose.timestamp) * 1000
+        opened = self.rig.interlock.fires
+        try:
+            fired = self.rig.fire(
+                thesis_k(action), self.fire_duration_s, pose=pose, unless=self.should_stop
+            ).wait(60)
+        finally:  # the step's action is a fire whose beam came on, even if a stop cut it short
+            if self.rig.interlock.fires > opened:
+                record.action = action
+        record.laser_x, record.laser_y = self.transform.to_sim(*fired.spot_mm)
+        if self.on_fire is not None:
+            self.on_fire(fired)
+
+    def run_mission(self, flight: MissionFlight) -> LoopOutcome:
+        """Fly ``flight``'s mission from where the robot is: each landing judged by the mission's
+        rules (done, collided, out of steps; docs/missions.md), each leg chosen by its planner.
+        Ends, like an episode, on a stale frame, a lost robot, a fault or a stop, always with
+        the laser off. The outcome's target is the waypoint it headed for last."""
+        result = LoopOutcome("out of steps", 0, self.transform.to_mm(*flight.target))
+        previous_d = None
+        try:
+            for step in range(flight.batch.step_limit() + 1):
+                pose = self.observe()
+                problem = self._check(pose)
+                if problem:
+                    result.outcome, result.detail = problem, f"at step {step}"
+                    return result
+                x, y = self.transform.to_sim(*pose.middle)
+                a = pose.angle_deg
+                ended = flight.start(x, y, a) if step == 0 else flight.landed(x, y, a)
+                d = math.dist((x, y), flight.target)
+                reward = 0.0 if previous_d is None or ended else float(previous_d - d)
+                record = StepRecord(step, x, y, a, None, reward, None, None, None, waypoint=flight.waypoint)
+                result.records.append(record)
+                result.target_mm = self.transform.to_mm(*flight.target)
+                if ended or self.should_stop():
+                    result.outcome, result.steps = ended or "stopped", step
+                    return result
+                self.rig.aim_mission(result.target_mm)
+                self._fire(flight.choose(x, y, a), pose, record)
+                previous_d = d
+        except RigCancelled as error:
+            result.outcome, result.detail = "stopped", str(error)
+            return result
+        except (RigError, CameraFault) as error:
+            result.outcome, result.detail = "fault", str(error)
+            return result
+        finally:
+            self.rig.stop()
         return result

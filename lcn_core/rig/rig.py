@@ -362,6 +362,17 @@ class Rig:
         has all the thesis's randomness (the twin says its own)."""
         return REAL_ROBOT_STAGE
 
+    def begin_mission(
+        self, start_mm: tuple[float, float], angle_deg: float, target_mm: tuple[float, float]
+    ) -> bool:
+        """Start a mission's flight: True if the rig put the robot at the mission's start. A real
+        robot is where it is: False, and the flight starts from wherever the camera sees it."""
+        return False
+
+    def aim_mission(self, target_mm: tuple[float, float]) -> None:
+        """The waypoint a mission's robot heads for now: a simulated dish shows it as its target
+        (a real dish has nothing to show)."""
+
     def begin_episode(self, seed: int, target_mm: tuple[float, float] | None) -> bool:
         """Start a closed loop's episode: True if the rig put the robot at a start pose. A real
         robot is where it is (nobody can put it back), so here: False, and the loop starts from

@@ -99,6 +99,7 @@ class SimulatedRig(Rig):
         shape = camera.shape if camera is not None else RobotShape()  # where the legs are, in mm
         self.world = World(stage, seed, target, truth, self.workspace, shape, hit_radius_mm)
         self.env = self.world.env
+        self._mission_target: tuple[float, float] | None = None  # the waypoint the world shows
         self.camera, self.tracker, self.last_track = camera, None, None
         if camera is not None:
             from lcn_core.vision.tracking import synthetic_tracker
@@ -155,6 +156,19 @@ class SimulatedRig(Rig):
         if ended is None and self.world.outcome is not None:
             self._event(f"robot: {self.world.outcome}")
         return hit
+
+    def begin_mission(
+        self, start_mm: tuple[float, float], angle_deg: float, target_mm: tuple[float, float]
+    ) -> bool:
+        """The twin puts its robot down at the mission's start, swimming on past its targets."""
+        self.world.begin_mission(*start_mm, angle_deg, target_mm)
+        self._mission_target = target_mm
+        return True
+
+    def aim_mission(self, target_mm: tuple[float, float]) -> None:
+        if target_mm != self._mission_target:
+            self.world.set_target(target_mm)  # the robot stays where it is, swimming on
+            self._mission_target = target_mm
 
     def begin_episode(self, seed: int, target_mm: tuple[float, float] | None) -> bool:
         """The twin puts its robot back at the stage's start pose for each episode."""

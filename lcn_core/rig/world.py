@@ -50,6 +50,7 @@ class World:
         self.env = SwimmerEnv(stage=stage, target=target, model=truth)
         self.env.reset(seed=seed)
         self.outcome: str | None = None  # how the current episode ended (None: it goes on)
+        self.keeps_swimming = False  # a mission's robot: its target does not stop it (the loop judges)
         self.fires = 0  # legs fired since the start (a beam that hit)
         self._lock = threading.Lock()
 
@@ -103,7 +104,9 @@ class World:
             if self.outcome is None:
                 _, _, terminated, _, info = self.env.step(int(from_thesis_k(k)))
                 self.fires += 1
-                if terminated:
+                if terminated and self.keeps_swimming and info["termination"] == "target":
+                    self.env.place(*self.env.pose)  # a mission's waypoints are its closed loop's to judge
+                elif terminated:
                     self.outcome = info["termination"]
         return LEG_NAMES[from_thesis_k(k)]
 
@@ -113,7 +116,18 @@ class World:
         with self._lock:
             self.env.reset(seed=self.seed if seed is None else seed, options=options)
             self.outcome = None
+            self.keeps_swimming = False
         return self.pose()
+
+    def begin_mission(
+        self, x_mm: float, y_mm: float, angle_deg: float, target_mm: tuple[float, float]
+    ) -> RobotPose:
+        """Put the robot down at a mission's start: it swims on past its targets until the
+        mission's closed loop ends it (leaving the dish still ends it here)."""
+        self.set_target(target_mm)
+        pose = self.place(x_mm, y_mm, angle_deg)
+        self.keeps_swimming = True
+        return pose
 
     def place(self, x_mm: float, y_mm: float, angle_deg: float) -> RobotPose:
         """The operator puts the robot down at (x, y) mm, heading ``angle_deg``: a new episode

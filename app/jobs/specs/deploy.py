@@ -4,11 +4,13 @@ after episode, from the robot's tracked pose."""
 from __future__ import annotations
 
 import re
-from typing import Annotated, ClassVar, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import AfterValidator, Field, ValidationInfo, field_validator
 
 from app.jobs.specs.common import JobRecord, MotionSetting, Point, PolicyId, Seed, Strict
+from lcn_core.errors import ConfigError
+from lcn_core.missions.mission import Mission
 
 CONTROLLERS = ("greedy", "random", "oracle", "edge", "explore")  # what may run instead of a trained policy
 GREEDY_THRESHOLD = re.compile(r"greedy:(\d+(?:\.\d+)?)")  # greedy:DEGREES, as lcn eval takes it
@@ -64,6 +66,24 @@ class DeploySettings(Strict):
     model: MotionSetting = Field(
         None, description="The robot's motion model the oracle baseline plans for (default: the rig's stage)."
     )
+    mission: dict[str, Any] | None = Field(
+        None,
+        description="A mission to fly instead of targets (docs/missions.md): waypoints, keep-out zones, "
+        "the wall's margin and a budget, in simulator units; flown `episodes` times by the oracle "
+        "(the pose planner, on `model`).",
+    )
+
+    @field_validator("mission")
+    @classmethod
+    def _a_mission(cls, mission: dict[str, Any] | None) -> dict[str, Any] | None:
+        """The mission, read as `lcn mission check` reads it (its mistake named), with its
+        defaults filled in."""
+        if mission is None:
+            return None
+        try:
+            return Mission.from_dict(mission).to_dict()
+        except ConfigError as error:
+            raise ValueError(f"{error.field}: {error.message}") from None
 
 
 class DeploySpec(DeploySettings, JobRecord):
@@ -73,3 +93,14 @@ class DeploySpec(DeploySettings, JobRecord):
     policy: str = Field(min_length=1)
     policy_id: PolicyId | None = None
     baseline: Controller | None = None
+
+    def check(self) -> None:
+        """A mission is the pose planner's to fly (a trained mission policy is not a registry
+        policy yet), and it is not re-planned while it flies."""
+        if self.mission is not None and self.baseline != "oracle":
+            raise ConfigError(
+                "baseline",
+                f'a mission is flown by the oracle (the pose planner): give "oracle"; got {self.policy!r}',
+            )
+        if self.mission is not None and self.adaptive:
+            raise ConfigError("adaptive", "a mission is not re-planned while it flies; leave adaptive off")
