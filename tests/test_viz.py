@@ -22,7 +22,7 @@ from lcn_core.rig.twin import SimulatedRig
 from lcn_core.rl.trainer import EpisodeRecord
 from lcn_core.vision.synthetic import SyntheticCamera
 from tests.serving import dashboard
-from tests.waiting import eventually
+from tests.waiting import HANG_S, eventually
 
 TOKEN = "viz-token-0123456789abcdef"
 PROTOCOL = "viser-v1.1.1"
@@ -311,3 +311,46 @@ def test_the_viser_panel_draws_an_adaptive_runs_estimate_against_the_model_in_us
     assert list(fires) == [s["fires"] for _, s in snapshots]
     assert mean[-1] > 0 > mean[0] and np.all(in_use == -30.0)  # the leg changed; the plan did not
     assert np.nanmax(high - low) > 0 and f"Run {run_id}, left pre_turn_deg" in view.summary.content
+
+
+@pytest.mark.slow
+def test_the_mission_tab_draws_plans_and_flies_a_mission_on_the_twin(api):
+    """Click places a waypoint where the ray meets the floor, a drag moves it, Plan shows the
+    success map and the ceiling, a mistake is named and nothing flies, Fly launches a deploy run
+    with the mission and the pose planner that the registry keeps."""
+    panel = api.app.state.viz.panel
+    view = panel.missions
+    view.load("gate")
+    view.mission["waypoints"] = []
+    view.click_places.value = "a waypoint"
+    panel._on_scene_click(
+        SimpleNamespace(ray_origin=(0.0, 1.0, 5.0), ray_direction=(0.0, 0.0, -1.0), client=None)
+    )
+    # scene (0, 1) is 10 mm above the dish's centre (45, 35) mm: (250, 350) simulator units
+    assert view.mission["waypoints"] == [[250.0, 350.0]]
+    assert api.get("/api/rig").json()["spot_mm"] != pytest.approx((45.0, 45.0))  # the click did not aim
+    view._moved_waypoint(0, (0.0, 1.5, 0.0))  # dragged 5 mm further: (250, 400)
+    assert view.mission["waypoints"] == [[250.0, 400.0]]
+    view.start_planning().join(HANG_S)
+    scene = api.get("/api/viz/scene").json()["mission"]
+    assert scene["planned"] and scene["mission"]["waypoints"] == [[250.0, 400.0]]
+    assert 0.0 < scene["success_map_mean"] < 1.0  # the walls and beyond the dish are 0
+    assert "The best achievable from the start" in view.summary.content
+    view.click_places.value = "a waypoint"
+    panel._on_scene_click(
+        SimpleNamespace(ray_origin=(-1.5, 0.0, 5.0), ray_direction=(0.0, 0.0, -1.0), client=None)
+    )
+    assert view.start_planning() is None  # (100, 250): inside the gate's left wall
+    assert "Not planned" in view.summary.content and "waypoints\\[1\\]" in view.summary.content  # markdown-escaped
+    view.on_fly()
+    assert "Not flown" in view.summary.content and api.get("/api/rig").json()["fires"] == 0
+    view.remove_last()
+    assert panel.command(None, "arm", RigService.arm)
+    panel.on_time.value = 0.05
+    view.on_fly()
+    assert view.summary.content.startswith("Flying: deploy run"), view.summary.content
+    run_id = int(view.summary.content.split("deploy run ")[1].split()[0])
+    eventually(lambda: api.get(f"/api/runs/{run_id}").json()["status"] != "running", what="the mission")
+    run = api.get(f"/api/runs/{run_id}").json()
+    assert run["status"] == "succeeded" and run["config"]["mission"]["waypoints"][0]["y"] == 400.0, run
+    assert api.get(f"/api/runs/{run_id}/trajectories/0").json()["outcome"] in ("done", "out of steps")

@@ -23,16 +23,19 @@ from pydantic import ValidationError
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.db import repository
-from app.jobs.specs import TrainSpec
+from app.jobs import deploy
+from app.jobs.specs import DeploySpec, TrainSpec
 from app.rig_service import DASHBOARD_HOLDER, RigService
 from app.viz.estimates_view import EstimateView
 from app.viz.geometry import ray_hits_floor
 from app.viz.markdown import plain
+from app.viz.mission_view import MissionView
 from app.viz.scene import WorkspaceScene
 from lcn_core.errors import ConfigError
 from lcn_core.rig.errors import RigError, RigRefused
 from lcn_core.rl.config import PRESETS
 from lcn_core.rl.curriculum import CURRICULA, resolve_curriculum
+from lcn_core.sim.motion import MotionModel, thesis_model
 from lcn_core.sim.params import LEG_NAMES, LEGS_BY_K, Action
 
 log = logging.getLogger("lcn.viz")
@@ -87,6 +90,8 @@ class ControlPanel:
             self._replay_controls(gui)
         with tabs.add_tab("Robot", viser.Icon.CHART_DOTS):  # a robot that changes: its estimate
             self.estimates = EstimateView(gui, factory)
+        with tabs.add_tab("Mission", viser.Icon.ROUTE):  # draw, plan and fly a mission
+            self.missions = MissionView(gui, server, scene.frame, self._rig_model, self.fly_mission)
         server.scene.on_click()(self._on_scene_click)
 
     # -- the rig ------------------------------------------------------------------------------
@@ -170,12 +175,46 @@ class ControlPanel:
             self.scene.clear_trail()
 
     def _on_scene_click(self, event: Any) -> None:
+        hit = ray_hits_floor(event.ray_origin, event.ray_direction)
+        if hit is not None and self.missions.wants_clicks:  # the Mission tab's drawing comes first
+            self.missions.click(*hit)
+            return
         if not self.click_aims.value:
             return
-        hit = ray_hits_floor(event.ray_origin, event.ray_direction)
         if hit is not None:
             x_mm, y_mm = self.scene.frame.to_mm(*hit)
             self.command(event, "goto", RigService.goto, x_mm=round(x_mm, 3), y_mm=round(y_mm, 3))
+
+    def _rig_model(self) -> MotionModel:
+        """The robot a mission is planned for: the rig's stage's (the twin's truth stays hidden)."""
+        service = self.rig()
+        return thesis_model(service.stage if service is not None else 4)
+
+    def fly_mission(self, mission: dict[str, Any]) -> str:
+        """The Mission tab's mission, flown once on the rig as a deploy run (the pose planner
+        its controller), sharing the dashboard's lease; says what happened."""
+        service = self.rig()
+        if service is None:
+            return "Not flown: no rig is connected"
+        on_time = float(self.on_time.value)
+        try:
+            spec = DeploySpec.model_validate(
+                {
+                    "mission": mission,
+                    "baseline": "oracle",
+                    "policy": "oracle",
+                    "episodes": 1,
+                    "fire_duration_s": on_time,
+                }
+            )
+            self.lease_id = service.acquire(DASHBOARD_HOLDER, self.lease_id, join=True).lease_id
+            run_id = deploy.launch(service, self.factory, spec, self.lease_id, tags=["viser", "mission"])
+        except ValidationError as error:
+            return f"Not flown: {validation_text(error)}"
+        except (RigRefused, RigError, ConfigError) as error:
+            return f"Not flown: {error}"
+        self.last_message = f"mission flying: deploy run {run_id}"
+        return f"Flying: deploy run {run_id} (the Replay tab shows it once it ends)"
 
     # -- training -----------------------------------------------------------------------------
     def _train_controls(self, gui: Any) -> None:

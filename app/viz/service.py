@@ -100,4 +100,5 @@ class DashboardViz:
             "status": self.panel.status.content,
             "last_message": self.panel.last_message,
             **self.scene.snapshot(),
+            "mission": self.panel.missions.state(),
         }
