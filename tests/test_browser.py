@@ -296,6 +296,28 @@ def test_replay_an_evaluation_trajectory_step_by_step(page, rest):
     expect(page.locator("#replay-play")).to_have_text("Play")
 
 
+def test_replay_a_mission_flight_draws_its_course(page, rest):
+    from lcn_core.missions.courses import COURSES
+
+    rest.take_lease("mission replay")
+    try:
+        rest.call("POST", "/api/rig/arm")
+        launch = {"episodes": 1, "fire_duration_s": 0.01, "frame_period_s": 5.0, "baseline": "oracle"}
+        run_id = rest.call("POST", "/api/rig/runs", {**launch, "mission": COURSES["gate"]})["id"]
+        assert rest.wait_run(run_id)["status"] == "succeeded"
+        rest.call("POST", "/api/rig/disarm")
+    finally:
+        rest.call("DELETE", "/api/rig/lease")
+        rest.lease = None
+    page.goto(page.url.split("#")[0] + f"#/replay?run={run_id}&index=0")
+    expect(page.get_by_text('mission "gate", 1 waypoints')).to_be_visible()
+    # the gate's left wall, (100, 250) in simulator units, is filled red on the canvas
+    red, green, _ = page.locator("#replay-canvas").evaluate(
+        "c => Array.from(c.getContext('2d').getImageData(110, 260, 1, 1).data.slice(0, 3))"
+    )
+    assert red > green + 20, (red, green)
+
+
 def test_compare_two_runs(page, rest):
     ids = [
         rest.call("POST", "/api/runs", {**SHORT, "episodes": 30, "seed": seed, "name": f"compare {seed}"})[

@@ -225,7 +225,9 @@ def test_a_mission_flies_on_the_twin_through_the_api_and_a_bad_one_is_refused_na
         eventually(lambda: api.get(f"/api/runs/{run_id}").json()["status"] != "running", what="the mission")
         run = api.get(f"/api/runs/{run_id}").json()
         first = api.get(f"/api/runs/{run_id}/trajectories/0").json()
+        report = api.get(f"/api/runs/{run_id}/report").text
     assert run["status"] == "succeeded", run
+    assert report.count('class="zone"') == 2 * 3 and "<text x=" in report and 'class="waypoint">1<' in report
     [evaluation] = run["evaluations"]
     assert evaluation["episodes"] == 3 and evaluation["success_rate"] == 1.0  # 100 % of 1,000 in the bench
     steps = first["poses"]

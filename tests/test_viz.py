@@ -341,7 +341,9 @@ def test_the_mission_tab_draws_plans_and_flies_a_mission_on_the_twin(api):
         SimpleNamespace(ray_origin=(-1.5, 0.0, 5.0), ray_direction=(0.0, 0.0, -1.0), client=None)
     )
     assert view.start_planning() is None  # (100, 250): inside the gate's left wall
-    assert "Not planned" in view.summary.content and "waypoints\\[1\\]" in view.summary.content  # markdown-escaped
+    assert (
+        "Not planned" in view.summary.content and "waypoints\\[1\\]" in view.summary.content
+    )  # markdown-escaped
     view.on_fly()
     assert "Not flown" in view.summary.content and api.get("/api/rig").json()["fires"] == 0
     view.remove_last()

@@ -268,6 +268,7 @@ def _trajectories(session: Session, run_id: int) -> str:
     if not count:
         return '<p class="muted">No recorded episodes.</p>'
     circle = DEFAULT_PARAMS.circle
+    mission = repository.get_run(session, run_id).config.get("mission")  # a mission's flights: its course
     figures = []
     for index in range(min(count, TRAJECTORIES_SHOWN)):
         replay = repository.trajectory_replay(session, run_id, index)
@@ -280,6 +281,7 @@ def _trajectories(session: Session, run_id: int) -> str:
                 (circle.cx, circle.cy, circle.radius),
                 title,
                 DEFAULT_PARAMS.proximity,
+                mission,
             )
         )
     more = (

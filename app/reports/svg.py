@@ -119,9 +119,11 @@ def trajectory_figure(
     circle: tuple[float, float, float],
     title: str,
     proximity: float | None = None,
+    mission: dict | None = None,
 ) -> str:
     """An episode as the thesis's Figures 28-34 draw it: the workspace circle, the target, the
-    robot's path with its heading at every step, the start and the end marked."""
+    robot's path with its heading at every step, the start and the end marked; a mission's
+    flight also its keep-out zones and its waypoints in order, each with its tolerance."""
     cx, cy, radius = circle
     size = 320
     scale = (size - 20) / (2 * radius)
@@ -134,8 +136,10 @@ def trajectory_figure(
         f'aria-label="{escape(title)}" class="figure trajectory">',
         f'<circle cx="{size / 2}" cy="{size / 2}" r="{radius * scale:.1f}" class="frame"/>',
     ]
+    if mission is not None:
+        parts.extend(_mission_marks(mission, px, scale))
     tx, ty = px(*target)
-    if proximity:
+    if proximity and mission is None:
         parts.append(f'<circle cx="{tx:.1f}" cy="{ty:.1f}" r="{proximity * scale:.1f}" class="reach"/>')
     parts.append(f'<rect x="{tx - 4:.1f}" y="{ty - 4:.1f}" width="8" height="8" class="target"/>')
     points = [px(x, y) for x, y, _ in poses]
@@ -157,6 +161,26 @@ def trajectory_figure(
     return "".join(parts)
 
 
+def _mission_marks(mission: dict, px, scale: float) -> list[str]:
+    """A mission's zones and numbered waypoints (its JSON as a run's config keeps it)."""
+    marks = []
+    for zone in mission.get("zones", []):
+        if "circle" in zone:
+            x, y, r = zone["circle"]
+            cx, cy = px(x, y)
+            marks.append(f'<circle cx="{cx:.1f}" cy="{cy:.1f}" r="{r * scale:.1f}" class="zone"/>')
+        else:
+            corners = " ".join(f"{a:.1f},{b:.1f}" for a, b in (px(x, y) for x, y in zone["polygon"]))
+            marks.append(f'<polygon points="{corners}" class="zone"/>')
+    for i, w in enumerate(mission.get("waypoints", [])):
+        wx, wy = px(w["x"], w["y"])
+        marks.append(f'<circle cx="{wx:.1f}" cy="{wy:.1f}" r="{w["tolerance"] * scale:.1f}" class="reach"/>')
+        marks.append(
+            f'<text x="{wx:.1f}" y="{wy + 4:.1f}" text-anchor="middle" class="waypoint">{i + 1}</text>'
+        )
+    return marks
+
+
 STYLE = """
 svg.figure { max-width: 100%; height: auto; font: 11px sans-serif; }
 svg.figure .title { font-size: 13px; font-weight: 600; }
@@ -167,5 +191,7 @@ svg.figure .reach { fill: #d0402018; stroke: #d04020; stroke-dasharray: 3 3; }
 svg.figure .heading { stroke: #1c8a45; stroke-width: 1.5; }
 svg.figure .start { fill: #fff; stroke: #1f6fd1; stroke-width: 2; }
 svg.figure .end { fill: #1f6fd1; }
+svg.figure .zone { fill: #c0303030; stroke: #c03030; }
+svg.figure .waypoint { font-weight: 700; fill: #d04020; }
 svg.trajectory { width: 320px; }
 """

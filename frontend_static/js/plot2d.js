@@ -1,5 +1,6 @@
 // A recorded episode drawn from above in simulator units (the thesis's Figure 25 view): the
-// boundary circle, the target and its arrival radius, the path, and the robot at one step.
+// boundary circle, the target and its arrival radius, the path, and the robot at one step; a
+// mission's flight also its keep-out zones and its numbered waypoints (docs/missions.md).
 
 import { actionLegName } from "./legs.js";
 
@@ -7,7 +8,7 @@ const CIRCLE = { cx: 250, cy: 250, r: 250 };
 const ARRIVAL = 30;
 const LEG_COLOURS = ["#2866e6", "#1c8a45", "#dc3232"];
 
-export function drawTrajectory(canvas, trajectory, step = null) {
+export function drawTrajectory(canvas, trajectory, step = null, mission = null) {
   const ctx = canvas.getContext("2d");
   const size = Math.min(canvas.width, canvas.height);
   const margin = 10;
@@ -16,10 +17,13 @@ export function drawTrajectory(canvas, trajectory, step = null) {
   ctx.clearRect(0, 0, canvas.width, canvas.height);
   ctx.lineWidth = 2; ctx.strokeStyle = "#1e5ac8";
   ctx.beginPath(); ctx.arc(...px(CIRCLE.cx, CIRCLE.cy), CIRCLE.r * scale, 0, 2 * Math.PI); ctx.stroke();
-  const [tx, ty] = px(...trajectory.target);
-  ctx.fillStyle = "rgba(20,170,60,.15)"; ctx.strokeStyle = "#14aa3c";
-  ctx.beginPath(); ctx.arc(tx, ty, ARRIVAL * scale, 0, 2 * Math.PI); ctx.fill(); ctx.stroke();
-  ctx.beginPath(); ctx.arc(tx, ty, 3, 0, 2 * Math.PI); ctx.fillStyle = "#14aa3c"; ctx.fill();
+  if (mission) drawMission(ctx, px, scale, mission);
+  else {
+    const [tx, ty] = px(...trajectory.target);
+    ctx.fillStyle = "rgba(20,170,60,.15)"; ctx.strokeStyle = "#14aa3c";
+    ctx.beginPath(); ctx.arc(tx, ty, ARRIVAL * scale, 0, 2 * Math.PI); ctx.fill(); ctx.stroke();
+    ctx.beginPath(); ctx.arc(tx, ty, 3, 0, 2 * Math.PI); ctx.fillStyle = "#14aa3c"; ctx.fill();
+  }
   const poses = trajectory.poses;
   if (!poses.length) return;
   const last = step === null ? poses.length - 1 : Math.max(0, Math.min(step, poses.length - 1));
@@ -33,6 +37,23 @@ export function drawTrajectory(canvas, trajectory, step = null) {
     ctx.beginPath(); ctx.arc(...px(p.x, p.y), 2.5, 0, 2 * Math.PI); ctx.fill();
   }
   drawRobot(ctx, px, poses[last], scale);
+}
+
+function drawMission(ctx, px, scale, mission) {
+  ctx.fillStyle = "rgba(200,40,40,.2)"; ctx.strokeStyle = "#c82828"; ctx.lineWidth = 1.5;
+  for (const zone of mission.zones || []) {
+    ctx.beginPath();
+    if (zone.circle) { const [x, y, r] = zone.circle; ctx.arc(...px(x, y), r * scale, 0, 2 * Math.PI); }
+    else zone.polygon.forEach(([x, y], i) => (i ? ctx.lineTo(...px(x, y)) : ctx.moveTo(...px(x, y))));
+    ctx.closePath(); ctx.fill(); ctx.stroke();
+  }
+  ctx.font = "bold 12px sans-serif"; ctx.textAlign = "center";
+  (mission.waypoints || []).forEach((w, i) => {
+    const [x, y] = px(w.x, w.y);
+    ctx.fillStyle = "rgba(20,170,60,.15)"; ctx.strokeStyle = "#14aa3c";
+    ctx.beginPath(); ctx.arc(x, y, w.tolerance * scale, 0, 2 * Math.PI); ctx.fill(); ctx.stroke();
+    ctx.fillStyle = "#0c6a26"; ctx.fillText(String(i + 1), x, y + 4);
+  });
 }
 
 function drawRobot(ctx, px, pose, scale) {

@@ -19,11 +19,12 @@ export async function render(root, _args, params) {
   const info = notice();
   const stepInfo = el("p", { id: "replay-step-info", class: "state-line" });
   let trajectory = null;
+  let mission = null; // a mission run's course, from its config
   let timer = null;
   const show = () => {
     if (!trajectory) return;
     const step = Number(slider.value);
-    drawTrajectory(canvas, trajectory, step);
+    drawTrajectory(canvas, trajectory, step, mission);
     stepLabel.textContent = `step ${step} of ${trajectory.poses.length - 1}`;
     stepInfo.textContent = describeStep(trajectory.poses[step]);
   };
@@ -45,16 +46,18 @@ export async function render(root, _args, params) {
     try {
       trajectory = await get(`/api/runs/${runId}/trajectories/${index}`);
       slider.max = Math.max(0, trajectory.poses.length - 1); slider.value = 0;
-      info.show(`Run #${runId}, episode ${index}: ${trajectory.outcome} after ${trajectory.steps} steps (stage ${trajectory.stage}, target ${trajectory.target.map((v) => v.toFixed(0)).join(", ")}).`);
+      const aim = mission ? `mission "${mission.name}", ${mission.waypoints.length} waypoints` : `target ${trajectory.target.map((v) => v.toFixed(0)).join(", ")}`;
+      info.show(`Run #${runId}, episode ${index}: ${trajectory.outcome} after ${trajectory.steps} steps (stage ${trajectory.stage}, ${aim}).`);
       show();
     } catch (error) { info.error(error); }
   };
   const loadRun = async () => {
-    stop(); trajectory = null; clear(episodeSelect);
+    stop(); trajectory = null; mission = null; clear(episodeSelect);
     const runId = Number(runSelect.value);
     if (!runId) return;
     try {
       const detail = await get(`/api/runs/${runId}`);
+      mission = detail.config?.mission ?? null;
       if (!detail.trajectories.length) { info.show(`Run #${runId} recorded no episodes to replay.`, "error"); return; }
       const wantedIndex = params.get("index") || "0";
       clear(episodeSelect, detail.trajectories.map((t) => el("option", { value: t.index, selected: String(t.index) === wantedIndex },
@@ -78,7 +81,8 @@ export async function render(root, _args, params) {
           el("button", { id: "replay-next", type: "button", onclick: () => move(1) }, "Step ▶")),
         el("label", {}, "Step", slider, stepLabel), stepInfo,
         el("p", { class: "hint" }, "Grey: the whole path; magenta: travelled so far; dots: the leg fired at each step "
-          + "(blue left, green middle, red right); green disc: the target's arrival radius."))));
+          + "(blue left, green middle, red right); green disc: the target's arrival radius (a mission's: each "
+          + "waypoint's tolerance, numbered in order; red: its keep-out zones)."))));
   if (runSelect.value) await loadRun();
   return stop;
 }
