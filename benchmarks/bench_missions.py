@@ -144,7 +144,13 @@ def main() -> None:
     parser.add_argument(
         "--train-steps", type=int, default=200_000, help="the trained policy's env steps (0: none)"
     )
-    args = parse_args(parser, episodes=40, timing_steps=20, courses=["gate"], train_steps=2000)
+    parser.add_argument(
+        "--tight",
+        type=float,
+        default=0.7,
+        help="each course again at this share of its budget (0: not): DP and ceiling",
+    )
+    args = parse_args(parser, episodes=40, timing_steps=20, courses=["gate"], train_steps=2000, tight=0.7)
     out: dict = {"solve": solve_timing(thesis_model(4), args.timing_steps), "courses": {}}
     s = out["solve"]
     print(
@@ -184,6 +190,29 @@ def main() -> None:
                     f"  collisions {100 * r['collisions']:4.1f} %"
                     f"  steps {r['steps']}  cross-track {r['cross_track_bl']['mean']:.2f} body lengths"
                     f" (p95 {r['cross_track_bl']['p95']:.2f})"
+                )
+    if args.tight:
+        print(f"\nbudgets that bind ({args.tight:g} of each course's): the ceiling against what the DP flies")
+        out["tight"] = {}
+        for robot, (truth, planned_for) in robots(args.seed).items():
+            for name in args.courses:
+                budget = max(1, round(COURSES[name]["steps_per_waypoint"] * args.tight))
+                mission = Mission.from_dict({**COURSES[name], "steps_per_waypoint": budget})
+                plan = plan_mission(mission, planned_for)
+                start = mission.params.start
+                ceiling = plan.ceiling(*(mission.start or (start.x, start.y)), start.a)
+                flew = flown(mission, truth, dp_controller(plan), args.episodes, args.seed + 1)
+                own = flown(mission, planned_for, dp_controller(plan), args.episodes, args.seed + 1)
+                out["tight"][f"{name} / {robot}"] = {
+                    "steps": budget,
+                    "ceiling": round(ceiling, 4),
+                    "DP": flew,
+                    "DP on the model": own,
+                }
+                print(
+                    f"  {name} / {robot}, {budget} steps a waypoint: ceiling {100 * ceiling:.1f} %, DP "
+                    f"{100 * flew['success']:.1f} % on the robot, {100 * own['success']:.1f} % on the model "
+                    "planned for"
                 )
     print(json.dumps(out))
 

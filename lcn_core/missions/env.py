@@ -12,7 +12,8 @@ position and the waypoint say where on the course it is.
 
 **Reward** (the ``potential`` preset's terms, :mod:`lcn_core.sim.rewards`): ``at_target`` on
 reaching each waypoint, ``outside`` on a collision, and potential-based shaping on the distance
-still to fly (to the current waypoint, then waypoint to waypoint to the end), which leaves the
+still to fly, round the zones (the shortest swim over the free water to the current waypoint,
+then waypoint to waypoint to the end: :mod:`lcn_core.missions.geodesic`), which leaves the
 optimal policy that of the bare objective.
 
 **End**: terminated when the mission is done, the robot collides, or its budget is spent (the
@@ -22,7 +23,6 @@ budget is in the observation, so its end is the task's, not a time limit's).
 
 from __future__ import annotations
 
-import itertools
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -31,6 +31,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
 from lcn_core.missions.batch import COLLIDED, DONE, FLYING, OUTCOMES, MissionBatch
+from lcn_core.missions.geodesic import FreeWater
 from lcn_core.missions.mission import Mission
 from lcn_core.sim.motion import MotionModel, thesis_model
 from lcn_core.sim.rewards import REWARD_PRESETS, RewardSpec
@@ -78,8 +79,12 @@ class MissionVectorEnv(gym.vector.VectorEnv):
         self._raster = _obstacle_raster(mission)
         self._angles = np.radians(np.arange(RAYS) * 360.0 / RAYS)
         self._reach = np.arange(RAY_STEP, RAY_REACH + RAY_STEP / 2, RAY_STEP)
-        w = mission.waypoints
-        legs = [np.hypot(b.x - a.x, b.y - a.y) for a, b in itertools.pairwise(w)]
+        water = FreeWater(self._raster, RASTER)
+        self._to_waypoint = [water.distances_to(w.x, w.y) for w in mission.waypoints]  # round the zones
+        legs = [
+            self._swim(field, a.x, a.y)
+            for a, field in zip(mission.waypoints, self._to_waypoint[1:], strict=False)
+        ]
         self._still_to_fly = np.append(np.cumsum(legs[::-1])[::-1], 0.0)  # from waypoint i to the end
         self._budget = mission.steps_per_waypoint or mission.steps_total
 
@@ -129,9 +134,21 @@ class MissionVectorEnv(gym.vector.VectorEnv):
         return obs, rewards, ended, np.zeros(self.num_envs, bool), info
 
     def _distance_to_fly(self) -> np.ndarray:
-        d, _ = self.batch.to_waypoint()
-        w = np.minimum(self.batch.waypoint, len(self._still_to_fly) - 1)
-        return d + self._still_to_fly[w]
+        """Each robot's swim still to do, round the zones: to its waypoint, then on to the end."""
+        b = self.batch
+        w = np.minimum(b.waypoint, len(self._still_to_fly) - 1)
+        n = self._raster.shape[0]
+        i, j = (np.clip(np.rint(v / RASTER), 0, n - 1).astype(np.int64) for v in (b.x, b.y))
+        here = np.empty(b.n)
+        for k in np.unique(w):
+            rows = w == k
+            here[rows] = self._to_waypoint[k][i[rows], j[rows]]
+        return here + self._still_to_fly[w]
+
+    def _swim(self, field: np.ndarray, x, y) -> float:
+        n = field.shape[0]
+        i, j = (int(np.clip(round(v / RASTER), 0, n - 1)) for v in (x, y))
+        return float(field[i, j])
 
     def observe(self) -> np.ndarray:
         """Every robot's observation now (a controller flying the batch reads it too)."""
