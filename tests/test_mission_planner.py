@@ -234,3 +234,15 @@ def test_a_mission_flies_on_the_twin_through_the_api_and_a_bad_one_is_refused_na
     assert (steps[0]["x"], steps[0]["y"]) == pytest.approx((250.0, 100.0), abs=0.5)  # the mission's start
     assert first["outcome"] == "done" and math.hypot(steps[-1]["x"] - 250, steps[-1]["y"] - 400) < 30
     assert all(s["y"] < 240 or 210 < s["x"] < 290 or s["y"] > 260 for s in steps)  # through the gate
+
+
+def test_a_flight_that_starts_in_a_keep_out_zone_has_collided_before_any_fire():
+    from lcn_core.missions.flight import MissionFlight
+
+    mission = course("gate")
+    flight = MissionFlight(plan_mission(mission, STRAIGHT))
+    assert flight.start(100.0, 250.0, 0.0) == "collided"  # inside the left wall
+    assert flight.start(250.0, 100.0, 0.0) is None and flight.target == (250.0, 400.0)
+    assert flight.choose(250.0, 100.0, 0.0) == 1  # nose to +y, the gate straight ahead: forward
+    assert flight.landed(250.0, 120.0, 0.0) is None and flight.steps == 1
+    assert flight.landed(250.0, 380.0, 0.0) == "done" and flight.waypoint == 1

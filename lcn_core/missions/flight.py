@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lcn_core.missions.batch import FLYING, OUTCOMES, MissionBatch
+from lcn_core.missions.batch import COLLIDED, FLYING, OUTCOMES, MissionBatch
 from lcn_core.missions.planner import MissionPlan
 
 
@@ -20,9 +20,13 @@ class MissionFlight:
         self.mission = plan.mission
         self.batch = MissionBatch(plan.mission, plan.model, 1)
 
-    def start(self, x: float, y: float, a: float) -> None:
-        """A new flight from this pose (simulator units)."""
+    def start(self, x: float, y: float, a: float) -> str | None:
+        """A new flight from this pose (simulator units); a robot already in a keep-out zone or
+        at the wall has collided before its first fire (none is fired)."""
         self.batch.restart(np.array([0]), x, y, a)
+        if not bool(self.mission.free(x, y, self.batch.clearance)):
+            self.batch.status[0] = COLLIDED
+        return self.outcome
 
     @property
     def waypoint(self) -> int:

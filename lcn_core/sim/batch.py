@@ -266,6 +266,7 @@ def advance_envs(x, y, a, hx, hy, index, u, plan) -> None:
 
 @njit(**JIT)
 def measure_envs(x, y, hx, hy, xt, yt, d, cos_angle, angle) -> None:
-    """:func:`dynamics.measure` element-wise, libm's acos included (for the tests)."""
+    """:func:`dynamics.measure` element-wise, libm's acos included: how a mission's robots see
+    their waypoints (``lcn_core.missions.batch``); the tests hold it to the scalar's."""
     for e in range(x.shape[0]):
         d[e], angle[e], cos_angle[e] = _measure(x[e], y[e], hx[e], hy[e], xt[e], yt[e])
