@@ -26,7 +26,9 @@ identified from the robot's first ``--warmup`` fires (the model in use; fit by
    built) and warm (a turn changed: the operator cached). Goals: a re-plan < 0.5 s at 20 steps,
    < 5 s at 200.
 5. **The adaptive loop**: each changing truth deployed for ``--deploy-fires`` fires after the
-   warm-up (consecutive stage-4 episodes to random targets, 20 steps), ``--deploy-seeds`` times,
+   warm-up (consecutive stage-4 episodes to random targets, 20 steps, each from where the last
+   ended, as a deployed robot swims on: ``--from-the-start`` puts it back at stage 4's start
+   every episode instead), ``--deploy-seeds`` times,
    by the static policy (``thorough`` trained by DQN on the first identification, as the
    Identify page's *Train on this model* trains it, once per seed: the first identification is
    the same for every truth), the oracle on the first identification (static), the adaptive
@@ -42,6 +44,7 @@ identified from the robot's first ``--warmup`` fires (the model in use; fit by
 
 import argparse
 import json
+import math
 import time
 
 import numpy as np
@@ -50,6 +53,7 @@ from benchmarks.smoke import parse_args
 from lcn_core.identification.fires import Fire
 from lcn_core.identification.fit import identify
 from lcn_core.identification.online import CUSUM_H, OnlineEstimator
+from lcn_core.sim import dynamics
 from lcn_core.sim.motion import LEGS, normal_model
 from lcn_core.sim.schedule import Change, MotionSchedule
 
@@ -211,10 +215,14 @@ def deployment(
     fires: int,
     horizon: int,
     training_episodes: int | None = None,
+    consecutive: bool = True,
 ):
-    """One deployment after the warm-up: consecutive episodes (stage 4's start, random targets,
-    ``horizon`` steps) until ``fires`` more fires, the robot moving by ``schedule`` at each fire.
-    Returns the episodes (the fire each began at, success), the swaps and the solve times."""
+    """One deployment after the warm-up: episodes to random targets (``horizon`` steps) until
+    ``fires`` more fires, the robot moving by ``schedule`` at each fire. ``consecutive``: each
+    episode starts where the last ended, as a deployed robot does (nobody puts it back), unless
+    that is beyond the wall or already at the new target (then stage 4's start); False: every
+    episode from stage 4's start. Returns the episodes (the fire each began at, success), the
+    swaps and the solve times."""
     from lcn_core.identification.fit import identify
     from lcn_core.rl.acting import choose
     from lcn_core.rl.adaptive import AdaptiveOracle
@@ -242,10 +250,16 @@ def deployment(
     solved_at = warmup
     targets = RandomTargets().sample(np.random.default_rng(500 + seed), 10_000, env.config.params)
     episodes = []
+    ended_at = None  # where the last episode left the robot
     for episode in range(len(targets)):
         if env.fires >= warmup + fires:
             break
         obs, _ = env.reset(seed=seed * 100_000 + episode, options={"target": tuple(targets[episode])})
+        if consecutive and ended_at is not None:
+            x, y, a = ended_at
+            d = math.dist((x, y), targets[episode])
+            if dynamics.outcome(x, y, d, env.config) == dynamics.OUTCOME_NONE:
+                obs = env.place(x, y, a)
         began, reached = env.fires, False
         for step in range(horizon):
             if controller == "clairvoyant" and env.fires - solved_at >= CLAIRVOYANT_EVERY:
@@ -259,13 +273,19 @@ def deployment(
                 reached = info["termination"] == "target"
                 break
         episodes.append((began - warmup, reached))
+        ended_at = env.pose
     if adaptive is not None:
         solves.append(float("nan"))  # the adaptive loop's own solves are timed below
     return episodes, (adaptive.swaps if adaptive else []), solves
 
 
 def adaptive_loop(
-    seeds: int, warmup: int, fires: int, horizon: int, training_episodes: int | None = None
+    seeds: int,
+    warmup: int,
+    fires: int,
+    horizon: int,
+    training_episodes: int | None = None,
+    consecutive: bool = True,
 ) -> dict[str, dict]:
     """Success within ``horizon`` steps over the deployment and in windows of 50 fires, per
     changing truth and controller."""
@@ -277,7 +297,7 @@ def adaptive_loop(
             swaps = []
             for seed in range(seeds):
                 episodes, swapped, _ = deployment(
-                    schedule, controller, seed, warmup, fires, horizon, training_episodes
+                    schedule, controller, seed, warmup, fires, horizon, training_episodes, consecutive
                 )
                 for began, reached in episodes:
                     w = min(began // WINDOW_FIRES, len(windows) - 1)
@@ -349,10 +369,15 @@ def main() -> None:
     parser.add_argument("--static-fires", type=int, default=10_000)
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--warmup", type=int, default=300)
-    parser.add_argument("--deploy-seeds", type=int, default=3)
+    parser.add_argument("--deploy-seeds", type=int, default=6)
     parser.add_argument("--deploy-fires", type=int, default=600)
     parser.add_argument("--horizons", type=int, nargs="+", default=[20, 200])
     parser.add_argument("--deploy-horizon", type=int, default=20, help="the episodes' step limit")
+    parser.add_argument(
+        "--from-the-start",
+        action="store_true",
+        help="every deployment episode from stage 4's start (the robot put back), not where the last ended",
+    )
     parser.add_argument(
         "--training-episodes",
         type=int,
@@ -381,7 +406,12 @@ def main() -> None:
     times = solve_times(tuple(args.horizons))
     print(f"the oracle's solve (s), a robot of normal parts, by horizon: {times}")
     loop = adaptive_loop(
-        args.deploy_seeds, args.warmup, args.deploy_fires, args.deploy_horizon, args.training_episodes
+        args.deploy_seeds,
+        args.warmup,
+        args.deploy_fires,
+        args.deploy_horizon,
+        args.training_episodes,
+        not args.from_the_start,
     )
     for name, row in loop.items():
         print(f"{name}: " + "; ".join(f"{c} {row[c]['success']:.1%}" for c in CONTROLLERS))
