@@ -30,11 +30,18 @@ class FreeWater:
         self.graph = sparse.csr_matrix(
             (np.concatenate(lengths), (np.concatenate(rows), np.concatenate(cols))), shape=(n * m, n * m)
         )
+        from scipy import ndimage
+
+        # a blocked cell's nearest free cell: a robot whose middle rounds onto a blocked cell
+        # without touching anything reads its way from there, not a jump to "no way"
+        gap, self._nearest_free = ndimage.distance_transform_edt(blocked, return_indices=True)
+        self._gap = gap * cell
 
     def distances_to(self, x: float, y: float) -> np.ndarray:
         """(n, m): the shortest swim from each cell to the free cell nearest (x, y); where no
         way leads, the longest way that does plus the raster's width (a pocket the robot
-        cannot leave is no nearer for being close)."""
+        cannot leave is no nearer for being close); a blocked cell, its nearest free cell's
+        and the gap to it."""
         from scipy.sparse.csgraph import dijkstra
 
         n, m = self.blocked.shape
@@ -44,5 +51,6 @@ class FreeWater:
             i, j = free[np.argmin(np.hypot(free[:, 0] - i, free[:, 1] - j))]
         far = dijkstra(self.graph, directed=False, indices=int(i * m + j)).reshape(n, m)
         reachable = np.isfinite(far)
-        far[~reachable] = far[reachable].max() + n * self.cell
-        return far
+        far[~reachable & ~self.blocked] = far[reachable].max() + n * self.cell
+        ni, nj = self._nearest_free
+        return np.where(self.blocked, far[ni, nj] + self._gap, far)

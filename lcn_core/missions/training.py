@@ -30,7 +30,10 @@ def open_water(mission: Mission) -> Mission:
     return replace(mission, zones=())
 
 
-def mission_config(mission: Mission, preset: str = "fast") -> DQNConfig:
+DEFAULT_PRESET = "thorough"  # four gradient steps a vector step: "fast" failed one seed in three on a tour
+
+
+def mission_config(mission: Mission, preset: str = DEFAULT_PRESET) -> DQNConfig:
     """The preset's DQN with its network's inputs the mission's observation."""
     config = resolve_preset(preset)
     low, high = observation_bounds(mission)
@@ -38,7 +41,12 @@ def mission_config(mission: Mission, preset: str = "fast") -> DQNConfig:
 
 
 def train_mission(
-    mission: Mission, model: MotionModel, env_steps: int, preset: str = "fast", seed: int = 0, out_dir=None
+    mission: Mission,
+    model: MotionModel,
+    env_steps: int,
+    preset: str = DEFAULT_PRESET,
+    seed: int = 0,
+    out_dir=None,
 ):
     """Train on open water for :data:`OPEN_WATER_SHARE` of ``env_steps``, then on the course;
     returns the trainer (its :meth:`~lcn_core.rl.trainer.Trainer.policy` flies the mission)."""
