@@ -146,14 +146,9 @@ class MissionView:
             self._nodes = []
             scene = self.server.scene
             for i, (x, y, *_) in enumerate(_points(self.mission["waypoints"])):
-                handle = scene.add_transform_controls(
-                    f"/mission/waypoint_{i}",
-                    scale=0.25,
-                    active_axes=(True, True, False),
-                    disable_rotations=True,
-                    position=self.frame.sim_to_scene(x, y),
+                handle = self._handle(
+                    f"/mission/waypoint_{i}", x, y, lambda at, i=i: self._moved_waypoint(i, at)
                 )
-                handle.on_update(lambda h, i=i: self._moved_waypoint(i, h.target.position))
                 scene.add_icosphere(f"/mission/waypoint_{i}/dot", radius=0.05, color=WAYPOINT_COLOUR)
                 scene.add_label(f"/mission/waypoint_{i}/label", str(i + 1), position=(0.0, 0.1, 0.0))
                 self._nodes.append(handle)
@@ -170,20 +165,26 @@ class MissionView:
                 )
         self.json.content = f"```json\n{json.dumps(self.mission)}\n```"
 
+    def _handle(self, name: str, x: float, y: float, moved: Callable[[tuple[float, ...]], None]) -> Any:
+        """A handle the operator drags across the floor (no rotation, no height); ``moved`` is
+        told where it ends up, in scene units."""
+        handle = self.server.scene.add_transform_controls(
+            name,
+            scale=0.25,
+            active_axes=(True, True, False),
+            disable_rotations=True,
+            position=self.frame.sim_to_scene(x, y),
+        )
+        handle.on_update(lambda h: moved(h.target.position))
+        return handle
+
     def _zone_nodes(self, i: int, zone: dict[str, Any]) -> list[Any]:
         scene = self.server.scene
         if "circle" in zone:
             x, y, radius = zone["circle"]
             r = radius * self.frame.transform.mm_per_unit * SCENE_PER_MM
             angles = np.linspace(0, 2 * np.pi, CIRCLE_SEGMENTS, endpoint=False)
-            handle = scene.add_transform_controls(
-                f"/mission/zone_{i}",
-                scale=0.2,
-                active_axes=(True, True, False),
-                disable_rotations=True,
-                position=self.frame.sim_to_scene(x, y),
-            )
-            handle.on_update(lambda h, i=i: self._moved_zone(i, h.target.position))
+            handle = self._handle(f"/mission/zone_{i}", x, y, lambda at, i=i: self._moved_zone(i, at))
             scene.add_line_segments(
                 f"/mission/zone_{i}/outline",
                 closed_polyline(list(zip(r * np.cos(angles), r * np.sin(angles), strict=True))),

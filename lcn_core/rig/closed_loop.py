@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -163,7 +164,7 @@ class ClosedLoop:
     def run_episode(self, target_mm: tuple[float, float], max_steps: int = 20) -> LoopOutcome:
         result = LoopOutcome("step limit", 0, target_mm)
         previous_d = None
-        try:
+        with self._ends_safely(result):
             for step in range(max_steps + 1):
                 pose = self.observe()
                 problem = self._check(pose)
@@ -190,15 +191,20 @@ class ClosedLoop:
                     record.plan = getattr(self.policy, "version", None)
                 self._fire(action, pose, record)
                 previous_d = d
-        except RigCancelled as error:  # a stop, e-stop or disarm: the loop ends here
+        return result
+
+    @contextmanager
+    def _ends_safely(self, result: LoopOutcome) -> Iterator[None]:
+        """Whatever ends an episode or a flight, the laser is off after it: a stop, e-stop or
+        disarm ends it "stopped", a rig or camera fault "fault" (said in ``result``)."""
+        try:
+            yield
+        except RigCancelled as error:
             result.outcome, result.detail = "stopped", str(error)
-            return result
         except (RigError, CameraFault) as error:
             result.outcome, result.detail = "fault", str(error)
-            return result
         finally:
-            self.rig.stop()  # whatever happened, the laser is off
-        return result
+            self.rig.stop()
 
     def _fire(self, action: int, pose: RobotPose, record: StepRecord) -> None:
         """Fire the step's leg at the pose it was chosen from, and record it."""
@@ -222,7 +228,7 @@ class ClosedLoop:
         the laser off. The outcome's target is the waypoint it headed for last."""
         result = LoopOutcome("out of steps", 0, self.transform.to_mm(*flight.target))
         previous_d = None
-        try:
+        with self._ends_safely(result):
             for step in range(flight.batch.step_limit() + 1):
                 pose = self.observe()
                 problem = self._check(pose)
@@ -243,12 +249,4 @@ class ClosedLoop:
                 self.rig.aim_mission(result.target_mm)
                 self._fire(flight.choose(x, y, a), pose, record)
                 previous_d = d
-        except RigCancelled as error:
-            result.outcome, result.detail = "stopped", str(error)
-            return result
-        except (RigError, CameraFault) as error:
-            result.outcome, result.detail = "fault", str(error)
-            return result
-        finally:
-            self.rig.stop()
         return result
