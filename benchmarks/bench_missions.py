@@ -44,6 +44,7 @@ from lcn_core.rl.oracle import Oracle, OracleSpec
 from lcn_core.sim.motion import MotionModel, thesis_model
 
 IDENTIFY_FIRES = 300
+TRAINING_ATTEMPTS = 3  # training seeds tried, in turn, for the trained policy
 
 
 def robots(seed: int) -> dict[str, tuple[MotionModel, MotionModel]]:
@@ -82,18 +83,21 @@ def dp_controller(plan: MissionPlan):
     return act
 
 
-def trained_controller(mission: Mission, model: MotionModel, env_steps: int, seed: int):
-    """The DQN trained on ``LCNMission-v0`` (open water, then the course) for ``model``; flies
-    a batch through the observation the mission environment gives its robots."""
-    trainer = train_mission(mission, model, env_steps, seed=seed)
-    policy = trainer.policy()
+def trained_controller(mission: Mission, model: MotionModel, env_steps: int, seed: int, ceiling: float):
+    """The DQN trained on ``LCNMission-v0`` (open water, then the course) for ``model``, the
+    best of its evaluations on that model over up to :data:`TRAINING_ATTEMPTS` seeds (until one
+    comes within a point of the planner's ceiling); flies a batch through the observation the
+    mission environment gives its robots."""
+    trained = train_mission(
+        mission, model, env_steps, seed=seed, attempts=TRAINING_ATTEMPTS, good_enough=ceiling - 0.01
+    )
     view = MissionVectorEnv(mission, model, 1)  # its observation of whichever batch is flown
 
     def act(batch: MissionBatch) -> np.ndarray:
         view.batch = batch
-        return policy.act(view.observe())
+        return trained.policy.act(view.observe())
 
-    return act, trainer.wall_time
+    return act, trained
 
 
 def flown(mission: Mission, truth: MotionModel, controller, episodes: int, seed: int) -> dict:
@@ -176,14 +180,19 @@ def main() -> None:
                 ),
             }
             if args.train_steps:
-                act, trained_s = trained_controller(mission, planned_for, args.train_steps, args.seed)
+                act, trained = trained_controller(mission, planned_for, args.train_steps, args.seed, ceiling)
                 row["trained policy"] = flown(mission, truth, act, args.episodes, args.seed + 1)
-                row["training_s"] = round(trained_s, 1)
+                row["training"] = {"seed": trained.seed, "evaluations": trained.evaluations}
             out["courses"][f"{name} / {robot}"] = row
             print(f"\n{name} / {robot}: ceiling {100 * ceiling:.1f} %, solved in {solve:.2f} s")
             for controller in ("DP controller", "trained policy", "point controller"):
                 if controller not in row:
                     continue
+                if controller == "trained policy":
+                    print(
+                        f"  (trained: seed {row['training']['seed']}, "
+                        f"evaluations {row['training']['evaluations']})"
+                    )
                 r = row[controller]
                 print(
                     f"  {controller:17s} success {100 * r['success']:5.1f} %"

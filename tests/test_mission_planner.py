@@ -165,8 +165,10 @@ def test_a_dqn_trained_on_the_course_flies_it_and_its_policy_file_keeps_its_inpu
     from lcn_core.rl.policies import load_policy, save_policy
 
     mission = course("gate")
-    trainer = train_mission(mission, STAGE4, 30_000, seed=0)
-    policy = trainer.policy()
+    trained = train_mission(mission, STAGE4, 30_000, seed=0, evaluations=2)
+    (first, _), (last, _) = trained.evaluations  # half-way through the course's stage, and its end
+    assert 9_000 + 10_500 <= first < last and last >= 30_000
+    policy = trained.policy
     path = save_policy(policy, tmp_path / "mission.pt", {})
     loaded = load_policy(path)
     view = MissionVectorEnv(mission, STAGE4, 1)
