@@ -223,20 +223,48 @@ def _leg_operators(model: MotionModel, spec: PlannerSpec, n_h: int) -> list[_Leg
     return legs
 
 
-def _arrivals(moves: np.ndarray, n: int, cell: float, x: float, y: float, tolerance: float):
-    """The advance's exact arrivals at a waypoint, as a sparse operator ``S``: ``S @ D`` is, at
-    each cell and heading, the expected bilinear read of ``D`` at the landings that fall within
-    ``tolerance`` of (x, y). The sweep adds ``S @ (arrived - on)``: a landing inside the waypoint
-    counts as arrived wherever it falls, not only as far as its grid corners do (reading a
-    table that holds the arrival only at the cells inside it loses a landing near the edge to
-    its corners outside: 4 to 7 pp of ceiling on a budget that binds, docs/missions.md)."""
+@dataclass(frozen=True)
+class _Arrivals:
+    """One leg's exact arrivals at one waypoint, on the square of cells round it that can reach
+    it in one advance (``window``): ``matrix @ D`` over that square, see :func:`_arrivals`."""
+
+    window: tuple[slice, slice]
+    matrix: object  # scipy.sparse CSR, (h * wx * wy) square
+
+    def add(self, moved: np.ndarray, handover: np.ndarray, turn) -> None:
+        """``moved += S @ turn(handover)`` inside the window (both tables)."""
+        turned = turn(handover)
+        flat = turned.reshape(2, -1)
+        moved[(slice(None), slice(None), *self.window)] += np.stack(
+            [self.matrix @ row for row in flat]
+        ).reshape(turned.shape)
+
+
+def _window(moves: list[np.ndarray], n: int, cell: float, x: float, y: float, tolerance: float):
+    """The cells from which one advance (any leg's) can land within ``tolerance`` of (x, y)."""
+    reach = (tolerance + max(float(np.abs(m[..., :2]).max()) for m in moves) * cell) / cell + 2
+    lo_i, hi_i = max(int(x / cell - reach), 0), min(int(x / cell + reach) + 1, n)
+    lo_j, hi_j = max(int(y / cell - reach), 0), min(int(y / cell + reach) + 1, n)
+    return slice(lo_i, hi_i), slice(lo_j, hi_j)
+
+
+def _arrivals(
+    moves: np.ndarray, window: tuple[slice, slice], cell: float, x: float, y: float, tolerance: float
+):
+    """The advance's exact arrivals at a waypoint, as a sparse operator ``S`` on ``window``:
+    ``S @ D`` is, at each of its cells and headings, the expected bilinear read of ``D`` at the
+    landings that fall within ``tolerance`` of (x, y). The sweep adds ``S @ (arrived - on)``: a
+    landing inside the waypoint counts as arrived wherever it falls, not only as far as its
+    grid corners do (reading a table that holds the arrival only at the cells inside it loses a
+    landing near the edge to its corners outside: 4 to 7 pp of ceiling on a budget that binds,
+    docs/missions.md). Only the window is read and written: the handover's turn costs a few
+    hundred cells a heading, not the whole dish."""
     from scipy import sparse
 
     n_h = len(moves)
-    reach = (tolerance + np.abs(moves[..., :2]).max() * cell) / cell + 2
-    lo_i, hi_i = max(int(x / cell - reach), 0), min(int(x / cell + reach) + 1, n)
-    lo_j, hi_j = max(int(y / cell - reach), 0), min(int(y / cell + reach) + 1, n)
-    ii, jj = np.meshgrid(np.arange(lo_i, hi_i), np.arange(lo_j, hi_j), indexing="ij")
+    si, sj = window
+    wi, wj = si.stop - si.start, sj.stop - sj.start
+    ii, jj = np.meshgrid(np.arange(si.start, si.stop), np.arange(sj.start, sj.stop), indexing="ij")
     rows, cols, vals = [], [], []
     for h in range(n_h):
         for ux, uy, p in moves[h]:
@@ -246,20 +274,21 @@ def _arrivals(moves: np.ndarray, n: int, cell: float, x: float, y: float, tolera
                 continue
             i0, j0 = np.floor(px[inside]).astype(np.int64), np.floor(py[inside]).astype(np.int64)
             fx, fy = px[inside] - i0, py[inside] - j0
-            row = h * n * n + ii[inside] * n + jj[inside]
+            row = h * wi * wj + (ii[inside] - si.start) * wj + (jj[inside] - sj.start)
             for dx, wx in ((0, 1 - fx), (1, fx)):
                 for dy, wy in ((0, 1 - fy), (1, fy)):
-                    ci, cj = i0 + dx, j0 + dy
-                    ok = (ci >= 0) & (ci < n) & (cj >= 0) & (cj < n) & (wx * wy > 0)
+                    ci, cj = i0 + dx - si.start, j0 + dy - sj.start
+                    ok = (ci >= 0) & (ci < wi) & (cj >= 0) & (cj < wj) & (wx * wy > 0)
                     rows.append(row[ok])
-                    cols.append(h * n * n + ci[ok] * n + cj[ok])
+                    cols.append(h * wi * wj + ci[ok] * wj + cj[ok])
                     vals.append((p * wx * wy)[ok])
-    size = n_h * n * n
+    size = n_h * wi * wj
     if not rows:
-        return sparse.csr_matrix((size, size), dtype=DTYPE)
-    return sparse.csr_matrix(
+        return _Arrivals(window, sparse.csr_matrix((size, size), dtype=DTYPE))
+    matrix = sparse.csr_matrix(
         (np.concatenate(vals).astype(DTYPE), (np.concatenate(rows), np.concatenate(cols))), shape=(size, size)
     )
+    return _Arrivals(window, matrix)
 
 
 def _still(part) -> bool:
@@ -279,12 +308,16 @@ def plan_mission(mission: Mission, model: MotionModel, spec: PlannerSpec | None 
     blocked = ~mission.free(gx, gy, clearance=params.body.half_height)
     goals = [np.hypot(gx - w.x, gy - w.y) < w.tolerance for w in mission.waypoints]
     legs = _leg_operators(model, spec, n_h)
+    moving = [leg.moves for leg in legs if leg.moves is not None]
+    windows = [
+        _window(moving, n, spec.cell, w.x, w.y, w.tolerance) if moving else None for w in mission.waypoints
+    ]
     arrivals = [
         [
-            None if leg.moves is None else _arrivals(leg.moves, n, spec.cell, w.x, w.y, w.tolerance)
+            None if leg.moves is None else _arrivals(leg.moves, window, spec.cell, w.x, w.y, w.tolerance)
             for leg in legs
         ]
-        for w in mission.waypoints
+        for w, window in zip(mission.waypoints, windows, strict=True)
     ]
     pad = 1 + max(
         (max(abs(dx), abs(dy)) for leg in legs if leg.shifts for row in leg.shifts for dx, dy, _ in row),
@@ -292,7 +325,7 @@ def plan_mission(mission: Mission, model: MotionModel, spec: PlannerSpec | None 
     )
     discounts = np.array([1.0, spec.discount], DTYPE)[:, None, None, None]
     times.build = time.perf_counter() - started
-    sweep = _Sweeper(legs, n, n_h, pad, discounts, times)
+    sweep = _Sweeper(legs, n, n_h, pad, discounts * ~blocked, times)
 
     count = len(mission.waypoints)
     zeros = np.zeros((2, n_h, n, n), DTYPE)
@@ -305,25 +338,31 @@ def plan_mission(mission: Mission, model: MotionModel, spec: PlannerSpec | None 
         after = done
         for w in reversed(range(count)):
             value = zeros
-            for _ in range(mission.steps_per_waypoint):
-                value, landing[w] = sweep(value, after, goals[w], blocked, arrivals[w])
-                if len(by_step[w]) < STEPS_KEPT:
-                    by_step[w].append(_quantised(sweep.undiscounted))
+            for step in range(mission.steps_per_waypoint):
+                keep = step < STEPS_KEPT or step == mission.steps_per_waypoint - 1
+                value, kept = sweep(value, after, goals[w], arrivals[w], keep)
+                if kept is not None:
+                    landing[w] = kept[1]
+                    if len(by_step[w]) < STEPS_KEPT:
+                        by_step[w].append(_quantised(kept[0]))
             success[w] = value[0]
             after = value
     else:
         # one budget for the whole mission: waypoint w with t steps left lands on w's goal into
         # waypoint w + 1 with t - 1 left, so every waypoint advances a step together
         values = [zeros] * count
-        for _ in range(mission.steps_total):
+        for step in range(mission.steps_total):
+            keep = step < STEPS_KEPT or step == mission.steps_total - 1
             new = []
             for w in range(count):
-                value, landing[w] = sweep(
-                    values[w], values[w + 1] if w + 1 < count else done, goals[w], blocked, arrivals[w]
+                value, kept = sweep(
+                    values[w], values[w + 1] if w + 1 < count else done, goals[w], arrivals[w], keep
                 )
                 new.append(value)
-                if len(by_step[w]) < STEPS_KEPT:
-                    by_step[w].append(_quantised(sweep.undiscounted))
+                if kept is not None:
+                    landing[w] = kept[1]
+                    if len(by_step[w]) < STEPS_KEPT:
+                        by_step[w].append(_quantised(kept[0]))
             values = new
         success = [v[0] for v in values]
     headings = -180.0 + spec.angle_step * np.arange(n_h)
@@ -352,10 +391,10 @@ class _Sweeper:
     """One step of value iteration for one waypoint, on both tables at once."""
 
     def __init__(
-        self, legs: list[_Leg], n: int, n_h: int, pad: int, discounts: np.ndarray, times: SolveTimes
+        self, legs: list[_Leg], n: int, n_h: int, pad: int, free_discounts: np.ndarray, times: SolveTimes
     ):
         self.legs, self.n, self.n_h, self.pad = legs, n, n_h, pad
-        self.discounts, self.times = discounts, times
+        self.free_discounts, self.times = free_discounts.astype(DTYPE), times
         self.padded = np.zeros((2, n_h, n + 2 * pad, n + 2 * pad), DTYPE)
 
     def _turn(self, matrix: np.ndarray | None, table: np.ndarray) -> np.ndarray:
@@ -364,18 +403,20 @@ class _Sweeper:
         flat = table.reshape(2, self.n_h, -1)
         return np.matmul(matrix, flat).reshape(table.shape)
 
-    def __call__(self, value, after, goal, blocked, arrivals) -> tuple[np.ndarray, np.ndarray]:
+    def __call__(self, value, after, goal, arrivals, keep: bool) -> tuple[np.ndarray, np.ndarray | None]:
         """V with a step more from V, ``after`` the value on arriving at this waypoint
-        (``arrivals``: each leg's exact arrivals, :func:`_arrivals`); also returns the
-        discounted table's landing values (the controller reads them)."""
+        (``arrivals``: each leg's exact arrivals, :func:`_arrivals`); with ``keep``, also the
+        landing values of both tables (the controller reads them; a sweep between the kept ones
+        skips them)."""
         t0 = time.perf_counter()
-        # where a step lands: blocked fails, the goal hands over to the rest of the mission
-        on = value * self.discounts
-        on[:, :, blocked] = 0.0
-        handover = after - on
-        handover[:, :, blocked] = 0.0
-        landing = on.copy()
-        np.copyto(landing, after, where=goal)
+        # where a step lands: blocked fails (``free_discounts`` is 0 there), the goal hands over
+        # to the rest of the mission
+        on = value * self.free_discounts
+        landing = None
+        if keep:
+            landing = on.copy()
+            np.copyto(landing, after, where=goal)
+        handover = None
         t1 = time.perf_counter()
         q = []
         turns = advances = 0.0
@@ -385,8 +426,10 @@ class _Sweeper:
             b = time.perf_counter()
             if leg.shifts is not None:
                 moved = self._advance(moved, leg.shifts)
-                flat = self._turn(leg.post, handover).reshape(2, -1)
-                moved.reshape(2, -1)[:] += np.stack([arrived @ row for row in flat])
+                window = (slice(None), slice(None), *arrived.window)
+                if handover is None:  # blocked landings hand nothing over
+                    handover = (after[window] - on[window]) * self.free_discounts[:1][window]
+                arrived.add(moved, handover, lambda table, post=leg.post: self._turn(post, table))
             c = time.perf_counter()
             q.append(self._turn(leg.pre, moved))
             turns += (b - a) + (time.perf_counter() - c)
@@ -400,8 +443,7 @@ class _Sweeper:
         self.times.turns += turns
         self.times.advances += advances
         self.times.sweeps += 1
-        self.undiscounted = landing[0]
-        return new, landing[1]
+        return new, landing
 
     def _advance(self, table: np.ndarray, shifts: list[list[tuple[int, int, float]]]) -> np.ndarray:
         """``E[table(h, x + move, y + move)]`` for each heading's bilinear shifts; off the grid is 0."""
