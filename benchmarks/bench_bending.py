@@ -12,6 +12,10 @@
    the time one fit (with its profile intervals) takes.
 4. Measuring speed in frames per second, against decoding the same video alone (the baseline:
    the ratio is what finding the strip and its tip adds).
+5. With ``--fig PATH``: a recorded curve saved as a MATLAB figure (the thesis author's own is
+   ``angle_mearurment_tool/2.fig`` in github.com/amankhan47/Aman_SPM_TUNI; it is not copied
+   here, the repository carries no licence): fitted with one relaxation time and as the fit
+   chooses, the RMS error over the whole curve and by phase, against the frames' own scatter.
 
 Final JSON line with the figures.
 """
@@ -87,10 +91,62 @@ def thesis_figures() -> dict[str, float]:
     }
 
 
+def figure_line(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The first plotted line's x and y in a MATLAB ``.fig`` (a MAT-file of handle graphics)."""
+    from scipy import io
+
+    figure = io.loadmat(path, squeeze_me=True, struct_as_record=False)["hgS_070000"]
+    for axes in np.atleast_1d(figure.children):
+        for child in np.atleast_1d(getattr(axes, "children", [])):
+            if getattr(child, "type", "") in ("graph2d.lineseries", "line"):
+                return np.asarray(child.properties.XData, float), np.asarray(child.properties.YData, float)
+    raise SystemExit(f"{path}: no plotted line in this figure")
+
+
+def recorded_curve(path: Path) -> dict:
+    """The recorded curve fitted both ways; RMS by phase (before the light, lit and held at the
+    substrate, relaxing after it leaves the substrate)."""
+    t, angle = figure_line(path)
+    figures = analyse(AngleSeries(t, angle, np.ones(len(t), bool)))
+    out: dict = {"frames": len(t), "light_on_s": figures.light_on_s, "plateau_end_s": figures.light_off_s}
+    for label, scales in (("one relaxation time", 1), ("chosen by the curve", None)):
+        started = time.perf_counter()
+        fit = fit_model(
+            t, angle, figures.light_on_s, contact=True, plateau_end_s=figures.light_off_s, time_scales=scales
+        )
+        seconds = time.perf_counter() - started
+        residual = fit.model.angle(t, fit.schedule) - angle
+        phases = {
+            "before the light": t < figures.light_on_s,
+            "lit and held": (t >= figures.light_on_s) & (t < figures.light_off_s),
+            "relaxing": t >= figures.light_off_s,
+        }
+        out[label] = {
+            "time_scales": fit.relaxation["time_scales"],
+            "evidence": fit.relaxation["evidence"],
+            "rms_deg": round(fit.rms_deg, 2),
+            "rms_over_frame_noise": round(fit.rms_deg / fit.noise_deg, 1),
+            "rms_by_phase_deg": {
+                k: round(float(np.sqrt(np.mean(residual[m] ** 2))), 2) for k, m in phases.items()
+            },
+            "parameters": {k: p.value for k, p in fit.parameters.items()},
+            "warnings": fit.warnings,
+            "fit_s": round(seconds, 2),
+        }
+        r = out[label]
+        print(
+            f"recorded curve, {label}: {r['time_scales']} time scale(s), RMS {r['rms_deg']} deg "
+            f"({r['rms_over_frame_noise']}x the frames' scatter {fit.noise_deg:.2f}); by phase "
+            + ", ".join(f"{k} {v}" for k, v in r["rms_by_phase_deg"].items())
+            + f"; evidence for a second time {r['evidence']} (threshold {fit.relaxation['threshold']})"
+        )
+    return out
+
+
 def fit_recovery(seeds: int) -> dict[str, dict]:
     out = {}
     for name, truth in synthetic_strips().items():
-        held = total = straight_named = straight = 0
+        held = total = straight_named = straight = two_scales = 0
         worst_rms, seconds = 0.0, []
         truths = true_values(truth)
         for seed in range(seeds):
@@ -100,6 +156,7 @@ def fit_recovery(seeds: int) -> dict[str, dict]:
                 t, angles, LIGHT[0], contact=truth.contact_deg is not None, plateau_end_s=LIGHT[1] + 2
             )
             seconds.append(time.perf_counter() - started)
+            two_scales += fit.relaxation["time_scales"] == 2
             worst_rms = max(worst_rms, fit.rms_deg / float(np.ptp(truth.angle(t, [LIGHT]))))
             for key, p in fit.parameters.items():
                 if truths[key] is None:
@@ -115,12 +172,14 @@ def fit_recovery(seeds: int) -> dict[str, dict]:
             "straight_parts_not_determined": f"{straight_named}/{straight}",
             "worst_rms_fraction_of_range": round(worst_rms, 4),
             "fit_s_median": round(float(np.median(seconds)), 2),
+            "two_relaxation_times": f"{two_scales}/{seeds}",
         }
         r = out[name]
         print(
             f"fit on {name:<27} {seeds} seeds: {r['coverage']:6.1%} of {total} intervals hold the truth, "
             f"straight parts not determined {r['straight_parts_not_determined']}, worst RMS "
-            f"{100 * worst_rms:.2f} % of the range, {r['fit_s_median']} s a fit",
+            f"{100 * worst_rms:.2f} % of the range, two relaxation times chosen "
+            f"{r['two_relaxation_times']}, {r['fit_s_median']} s a fit",
             flush=True,
         )
     return out
@@ -130,6 +189,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--seeds", type=int, default=20, help="synthetic curves per hidden strip")
+    parser.add_argument("--fig", type=Path, help="a recorded curve as a MATLAB .fig, fitted too")
     args = parse_args(parser, frames=20, seeds=1)
     report: dict = {"sweeps": {}}
     with tempfile.TemporaryDirectory() as folder:
@@ -157,6 +217,8 @@ def main() -> None:
         f"fit RMS {thesis['fit_rms_deg']} deg ({100 * thesis['fit_rms_fraction_of_bend']:.2f} % of the bend)"
     )
     report["fit_recovery"] = fit_recovery(args.seeds)
+    if args.fig:
+        report["recorded"] = recorded_curve(args.fig)
     print(json.dumps(report))
 
 

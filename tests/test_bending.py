@@ -155,6 +155,8 @@ def test_the_fit_recovers_synthetic_strips_within_its_intervals(name):
     fit = fit_model(t, angles, 2.0, contact=truth.contact_deg is not None, plateau_end_s=8.0)
     assert fit.rms_deg < 0.03 * np.ptp(truth.angle(t, [(2.0, 6.0)]))
     assert fit.rms_deg == pytest.approx(1.5, rel=0.1)  # down to the frame noise
+    # a second relaxation time only where the strip has one
+    assert fit.relaxation["time_scales"] == (2 if truth.slow_share else 1), fit.relaxation
     truths = true_values(truth)
     for key, p in fit.parameters.items():
         true = truths[key]
@@ -176,6 +178,8 @@ def test_a_straight_rise_to_the_substrate_leaves_the_saturation_not_determined()
     assert "saturation_deg: not determined" in fit.warnings[0]
     assert fit.parameters["light_off_s"].determined  # the plateau's end still fixes the light-off
     assert abs(fit.light_off_s - 6.0) < 0.15
+    # the model reported is the straight rise it cannot tell from, not a raw optimum of 1e20
+    assert fit.model.saturation_deg is None and fit.to_dict()["parameters"]["saturation_deg"] is None
 
 
 @pytest.mark.slow

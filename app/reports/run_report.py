@@ -42,6 +42,17 @@ pre { background: #f6f8fa; padding: 8px; overflow-x: auto; font-size: 12px; }
 """
 
 
+def _relaxation(relaxation: dict | None) -> str:
+    """The bending fit's choice of one relaxation time or two, with its evidence (docs/bending.md)."""
+    if not relaxation:
+        return ""
+    times = "two times, a fast fall and a slow tail" if relaxation["time_scales"] == 2 else "one time"
+    return (
+        f" Relaxation: {times} (evidence for a second {relaxation['evidence']:.1f}, "
+        f"needs {relaxation['threshold']:.1f})."
+    )
+
+
 def _table(head: list[str], rows: list[list[Any]], numeric_from: int = 1) -> str:
     header = "".join(f"<th>{escape(h)}</th>" for h in head)
     body = "".join(
@@ -323,7 +334,7 @@ def _analysis(settings: Settings, run: Run) -> str:
             "<h3>Fitted model</h3>"
             + _table(["Parameter", "Value", "95 % interval (profile likelihood)"], rows)
             + f"<p>RMS error {model['rms_deg']:.2f} degrees (frame noise {model.get('noise_deg', 0):.2f}); "
-            f"light off {model.get('light_off_s', 0):.2f} s.</p>"
+            f"light off {model.get('light_off_s', 0):.2f} s.{_relaxation(model.get('relaxation'))}</p>"
             + "".join(f'<p class="muted">{escape(w)}</p>' for w in model.get("warnings", []))
         )
     return "".join(parts)

@@ -6,7 +6,9 @@ saturation angle: ``db/dt = rise_rate (1 - b / saturation_deg)`` (first-order he
 at full heat is the saturation angle, the heating time constant ``saturation / rise_rate``). In
 the dark it relaxes, ``db/dt = -(relax_rate_deg_s + b / tau_cool_s)`` until it is straight
 again: a steady part (the thesis reports its strip relaxing at a nearly constant 8 deg/s) and a
-first-order cooling part, either of which the curve may show. Touching the substrate holds the strip at
+first-order cooling part, either of which the curve may show, and where the curve asks for it
+(:func:`_time_scales`) a slow share of the bend at the light-off that relaxes on a time of its
+own (a fast fall and a slow tail, docs/bending.md). Touching the substrate holds the strip at
 ``contact_deg``: the angle is ``baseline + direction * min(b, contact)``, so the strip stays on
 the substrate while it heats and, after the light goes off, until it has cooled enough to leave
 it; the time it leaves is what fixes the light-off.
@@ -29,7 +31,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -38,6 +40,7 @@ from lcn_core.errors import ConfigError
 
 MIN_FRAMES = 12
 PRE_LIGHT_FRAMES = 3  # the baseline's median needs at least these
+SLOW_SHARE_MAX = 0.95  # the slow part's share of the bend, at most (the fast part stays a part)
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,8 @@ class StripModel:
     tau_cool_s: float | None = 8.0  # None: no first-order part (a straight relaxation)
     contact_deg: float | None = None  # the bend where the strip meets the substrate (None: free)
     direction: float = 1.0  # +1: the angle grows as the strip bends; -1: it falls
+    slow_share: float = 0.0  # the share of the bend at the light-off that relaxes on the slow time
+    tau_slow_s: float | None = None  # the slow time (None with a share: a set that never relaxes)
 
     @property
     def tau_heat_s(self) -> float | None:
@@ -61,17 +66,24 @@ class StripModel:
         out = np.zeros_like(time_s)
         inverse = 0.0 if self.saturation_deg is None else 1.0 / self.saturation_deg
         cooling = 0.0 if self.tau_cool_s is None else 1.0 / self.tau_cool_s
+        slow_cooling = 0.0 if self.tau_slow_s is None else 1.0 / self.tau_slow_s
         relax = (self.relax_rate_deg_s, cooling)
-        bend, since = 0.0, -math.inf
+
+        def dark(fast: float, slow: float, dt: np.ndarray) -> np.ndarray:
+            bend = _dark(fast, dt, *relax)
+            return bend if slow == 0.0 else bend + slow * np.exp(-slow_cooling * dt)
+
+        fast, slow, since = 0.0, 0.0, -math.inf  # the bend's two shares in the dark
         for on, off in sorted(schedule):
-            dark = (time_s >= since) & (time_s < on)
-            out[dark] = _dark(bend, time_s[dark] - since, *relax)
-            bend = float(_dark(bend, np.array([on - since]), *relax)[0])
+            span = (time_s >= since) & (time_s < on)
+            out[span] = dark(fast, slow, time_s[span] - since)
+            bend = float(dark(fast, slow, np.array([on - since]))[0])
             lit = (time_s >= on) & (time_s < off)
             out[lit] = _lit(bend, time_s[lit] - on, self.rise_rate_deg_s, inverse)
-            bend, since = float(_lit(bend, np.array([off - on]), self.rise_rate_deg_s, inverse)[0]), off
+            bend = float(_lit(bend, np.array([off - on]), self.rise_rate_deg_s, inverse)[0])
+            fast, slow, since = (1.0 - self.slow_share) * bend, self.slow_share * bend, off
         after = time_s >= since
-        out[after] = _dark(bend, time_s[after] - since, *relax)
+        out[after] = dark(fast, slow, time_s[after] - since)
         return out
 
     def angle(self, time_s: np.ndarray, schedule: Sequence[tuple[float, float]]) -> np.ndarray:
@@ -116,6 +128,7 @@ class ModelFit:
     noise_deg: float  # the frames' scatter before the light (what the residuals should come down to)
     schedule: tuple[tuple[float, float], ...]
     warnings: list[str] = field(default_factory=list)
+    relaxation: dict = field(default_factory=dict)  # the time scales chosen, and the evidence
 
     @property
     def light_off_s(self) -> float:
@@ -130,6 +143,7 @@ class ModelFit:
             "schedule": [list(p) for p in self.schedule],
             "light_off_s": self.light_off_s,
             "warnings": self.warnings,
+            "relaxation": self.relaxation,
         }
 
 
@@ -157,6 +171,8 @@ class _Problem:
             tau_cool_s=_inverted(values["inverse_tau_cool"]),
             contact_deg=values.get("contact_deg"),
             direction=self.direction,
+            slow_share=values.get("slow_share", 0.0),
+            tau_slow_s=_inverted(values.get("inverse_tau_slow", 0.0)),
         )
         off = values.get("light_off_s", self.light_off_s)
         return model, ((self.light_on_s, off),)
@@ -164,6 +180,25 @@ class _Problem:
     def residuals(self, v: np.ndarray) -> np.ndarray:
         model, schedule = self.model(v)
         return model.angle(self.t, schedule) - self.angle
+
+    def with_slow_part(self) -> _Problem:
+        """The same curve with a second, slower relaxation: a share of the bend at the light-off
+        and its own time."""
+        return replace(
+            self,
+            names=(*self.names, "slow_share", "inverse_tau_slow"),
+            lower=np.append(self.lower, [0.0, 0.0]),
+            upper=np.append(self.upper, [SLOW_SHARE_MAX, self.upper[self.names.index("inverse_tau_cool")]]),
+        )
+
+    def best_of(self, starts: Sequence[np.ndarray]) -> tuple[np.ndarray, float]:
+        best, rss = None, math.inf
+        for start in starts:
+            v, r = _solve(self, start)
+            if r < rss:
+                best, rss = v, r
+        assert best is not None
+        return best, rss
 
 
 def _solve(problem: _Problem, start: np.ndarray, fixed: dict[int, float] | None = None):
@@ -273,10 +308,12 @@ def fit_model(
     light_off_s: float | None = None,
     contact: bool = False,
     plateau_end_s: float | None = None,
+    time_scales: int | None = None,
 ) -> ModelFit:
     """The model fitted to one actuation: the light came on at ``light_on_s``; ``light_off_s``
     given, or fitted (``plateau_end_s``, where the curve leaves its peak, bounds it). ``contact``:
-    the strip touches the substrate (a plateau)."""
+    the strip touches the substrate (a plateau). ``time_scales``: the relaxation's, 1 or 2, or
+    None to let the curve choose (:func:`_time_scales`)."""
     t, a = np.asarray(time_s, float), np.asarray(angle_deg, float)
     if len(t) < MIN_FRAMES:
         raise ConfigError("series", f"needs at least {MIN_FRAMES} frames with the strip found; has {len(t)}")
@@ -316,12 +353,9 @@ def fit_model(
         np.array(lower),
         np.array(upper),
     )
-    best, rss = None, math.inf
-    for start in _guesses(problem, baseline, plateau, off_guess, max(rate_guess, 1e-3)):
-        v, r = _solve(problem, start)
-        if r < rss:
-            best, rss = v, r
-    assert best is not None
+    best, rss = problem.best_of(_guesses(problem, baseline, plateau, off_guess, max(rate_guess, 1e-3)))
+    problem, best, rss, relaxation = _time_scales(problem, best, rss, time_scales)
+    names = list(problem.names)
     model, schedule = problem.model(best)
     intervals: dict[str, ParameterInterval] = {}
     warnings = []
@@ -358,11 +392,24 @@ def fit_model(
                     "curve shows no first-order cooling"
                     + ("" if ends[0] is None else f" (at least {ends[0]:.0f} s)")
                 )
+        elif name == "inverse_tau_slow":  # reported as the slow relaxation's time
+            ends, determined = _from_inverse(low, high)
+            intervals["tau_slow_s"] = ParameterInterval(
+                model.tau_slow_s if determined else None, ends, determined
+            )
+            if not determined:
+                warnings.append(
+                    "tau_slow_s: not determined: the slow share of the relaxation has not visibly "
+                    "relaxed by the end of the recording (film the strip longer)"
+                    + ("" if ends[0] is None else f" (at least {ends[0]:.0f} s)")
+                )
         elif name == "relax_rate_deg_s":  # 0 is a value it may take, not an edge
             intervals[name] = ParameterInterval(model.relax_rate_deg_s, (low or 0.0, high), high is not None)
         else:
             determined = low is not None and high is not None
-            intervals[name] = ParameterInterval(float(best[index]), (low, high), determined)
+            intervals[name] = ParameterInterval(
+                float(best[index]) if determined else None, (low, high), determined
+            )
             if not determined:
                 warnings.append(
                     f"{name}: not determined by this curve (its interval reaches what is possible)"
@@ -378,5 +425,45 @@ def fit_model(
             f"baseline_deg: the fit puts the baseline {pre_light:.1f} degrees from the frames before the "
             "light: the model does not explain the whole curve"
         )
+    # a time or a saturation its interval leaves open is reported as the limit it reaches (the
+    # straight rise, the straight relaxation, a set that does not relax), refitted there: the
+    # model then holds no raw optimum of a parameter the curve does not give
+    limits = {
+        names.index(inverse): 0.0
+        for inverse, reported in (
+            ("inverse_saturation", "saturation_deg"),
+            ("inverse_tau_cool", "tau_cool_s"),
+            ("inverse_tau_slow", "tau_slow_s"),
+        )
+        if inverse in names and not intervals[reported].determined
+    }
+    if limits:
+        best, rss = _solve(problem, best, limits)
+        model, schedule = problem.model(best)
     rms = math.sqrt(rss / len(t))
-    return ModelFit(model, intervals, rms, noise, schedule, warnings)
+    return ModelFit(model, intervals, rms, noise, schedule, warnings, relaxation)
+
+
+def _time_scales(problem: _Problem, best: np.ndarray, rss: float, forced: int | None = None):
+    """One relaxation time or two: the fit with a second, slower part is taken only when the
+    curve asks for it, by the Bayesian information criterion (its two more parameters must buy
+    ``n ln(RSS_1 / RSS_2) > 2 ln n``; a strip that relaxes on one time passes that about once in
+    n fits, as chi-square(2) exceeds 2 ln n), so such a strip keeps the model, and the
+    intervals, it had. ``forced``: 1 or 2 whatever the evidence."""
+    if forced not in (None, 1, 2):
+        raise ConfigError("time_scales", f"must be 1, 2 or None (chosen by the curve); got {forced}")
+    n = len(problem.t)
+    threshold = 2.0 * math.log(n)
+    slower = problem.with_slow_part()
+    cooling = best[problem.names.index("inverse_tau_cool")]
+    starts = [
+        np.append(best, [share, ratio * cooling if cooling > 0 else 1.0 / slow_s])
+        for share in (0.2, 0.5)
+        for ratio, slow_s in ((0.3, 30.0), (0.1, 100.0))
+    ]
+    best_slow, rss_slow = slower.best_of(starts)
+    evidence = n * math.log(max(rss, 1e-300) / max(rss_slow, 1e-300))
+    relaxation = {"time_scales": 1, "evidence": round(evidence, 2), "threshold": round(threshold, 2)}
+    if forced == 1 or (forced is None and evidence <= threshold):
+        return problem, best, rss, relaxation
+    return slower, best_slow, rss_slow, {**relaxation, "time_scales": 2}

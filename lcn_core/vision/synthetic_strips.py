@@ -112,6 +112,10 @@ def synthetic_strips() -> dict:
         # a straight rise: where it would saturate is not in the curve
         "contact, straight rise": StripModel(51.0, 141.0, None, 30.0, None, contact_deg=240.0),
         "free strip": StripModel(10.0, 150.0, 260.0, 0.0, 6.0),
+        # a fast fall and a slow tail, as the thesis author's recorded strip relaxes
+        "contact, two relaxation times": StripModel(
+            51.0, 180.0, 400.0, 0.0, 4.0, contact_deg=240.0, slow_share=0.4, tau_slow_s=15.0
+        ),
     }
 
 
@@ -126,4 +130,6 @@ def true_values(truth) -> dict:
         "tau_cool_s": truth.tau_cool_s,
         "contact_deg": truth.contact_deg,
         "light_off_s": LIGHT[1],
+        "slow_share": truth.slow_share,
+        "tau_slow_s": truth.tau_slow_s,
     }
