@@ -29,6 +29,7 @@ from app.api import (
     runs,
     session,
     sweeps,
+    viz_relay,
 )
 from app.api.cache import RunAnswerCache
 from app.api.errors import install_error_handlers
@@ -40,7 +41,6 @@ from app.jobs.runner import JobRunner
 from app.rig_factory import open_rig
 from app.rig_service import RigService
 from app.upload_inspector import UploadInspector
-from app.viz import proxy
 from lcn_core.errors import ConfigError
 from lcn_core.rig.errors import RigError
 
@@ -161,7 +161,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         policies,
         rig,
         analyses,
-        proxy,
+        viz_relay,
     ):
         app.include_router(module.router)
     app.mount("/static", StaticFiles(directory=FRONTEND_DIR), name="static")

@@ -23,20 +23,14 @@ from app.api.errors import Conflict, Unavailable, responses
 from app.api.schemas.rig import (
     AuditOut,
     CameraCalibrationOut,
-    CameraCalibrationRequest,
     DeployLaunch,
     FireOut,
-    FireRequest,
-    GotoRequest,
     JogHoldOut,
-    JogHoldRequest,
-    JogRequest,
     LeaseOut,
     LeaseRequest,
     RigCommandOut,
     RigStateOut,
     SteeringCalibrationOut,
-    SteeringCalibrationRequest,
     SteeringOut,
     SteeringPointOut,
 )
@@ -44,6 +38,14 @@ from app.api.schemas.runs import RunOut
 from app.api.views import run_out
 from app.db import repository
 from app.jobs import deploy
+from app.rig_commands import (
+    CameraCalibrationRequest,
+    FireRequest,
+    GotoRequest,
+    JogHoldRequest,
+    JogRequest,
+    SteeringCalibrationRequest,
+)
 from app.rig_service import HOLD_LAPSE_S, RigService
 from lcn_core.rig.errors import RigError, RigRefused
 from lcn_core.rig.steering import FittedSteering

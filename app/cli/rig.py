@@ -8,8 +8,8 @@ import argparse
 import contextlib
 import os
 
-from app.api.schemas.rig import SteeringCalibrationRequest
 from app.cli.client import TOKEN_HELP
+from app.rig_commands import SteeringCalibrationRequest
 from lcn_core.errors import ConfigError
 
 

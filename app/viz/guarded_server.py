@@ -5,7 +5,7 @@ web page that finds the port, could press its buttons (fire a leg). viser cannot
 socket, so its handshake is guarded instead: a per-start secret (32 random bytes, kept in this
 process's memory only, never logged or written) must arrive in the ``X-Lcn-Relay`` header of
 every request to viser's port, page or websocket; anything else is answered 403 before a
-websocket opens. Only :mod:`app.viz.proxy`, behind the API's token or session check, sends it.
+websocket opens. Only :mod:`app.api.viz_relay`, behind the API's token or session check, sends it.
 
 The guard wraps the ``process_request`` hook that viser passes to ``websockets`` (viser has no
 setting for one), for the few milliseconds of ``ViserServer()`` in which viser binds its socket;

@@ -1,7 +1,7 @@
 """The viser server of the dashboard: started and stopped by the FastAPI lifespan, bound to
 127.0.0.1 only and refusing everything without the relay's per-start secret
 (:mod:`app.viz.guarded_server`; browsers reach it through the authenticated proxy in
-:mod:`app.viz.proxy`), and one clock thread that keeps it current.
+:mod:`app.api.viz_relay`), and one clock thread that keeps it current.
 """
 
 from __future__ import annotations
