@@ -14,7 +14,8 @@ from lcn_core.rig.apt import codec
 from lcn_core.rig.apt.codec import FrameReader, MsgId
 from lcn_core.rig.apt.emulator import Kdc101Config, Kdc101Model
 from lcn_core.rig.apt.emulator_transports import Kdc101TcpServer, register_emulator
-from lcn_core.rig.apt.kdc101 import DeviceError, Kdc101
+from lcn_core.rig.apt.kdc101 import Kdc101
+from lcn_core.rig.apt.motion import DeviceError
 from lcn_core.rig.apt.motion_profile import profile_duration
 from lcn_core.rig.apt.units import AxisScale
 from lcn_core.rig.errors import Disconnected, RigError, RigRefused, RigTimeout
@@ -515,7 +516,7 @@ def test_a_limit_switch_ends_a_move_early(tmp_path):
 def test_ports_are_found_by_serial_number(monkeypatch):
     from serial.tools import list_ports, list_ports_common
 
-    from lcn_core.rig.apt import kdc101
+    from lcn_core.rig.apt import usb_ports
 
     def port(device: str, serial_number: str, pid: int = 0xFAF0):
         info = list_ports_common.ListPortInfo(device, skip_link_detection=True)
@@ -528,9 +529,9 @@ def test_ports_are_found_by_serial_number(monkeypatch):
         port("/dev/ttyUSB2", "27253885", 0x6001),
     ]
     monkeypatch.setattr(list_ports, "comports", lambda: found)
-    assert kdc101.find_port("27253885") == "/dev/ttyUSB1"
+    assert usb_ports.find_port("27253885") == "/dev/ttyUSB1"
     with pytest.raises(RigError, match=r"no KDC101 with serial number 27999999 .*27000001 at /dev/ttyUSB0"):
-        kdc101.find_port("27999999")
+        usb_ports.find_port("27999999")
 
 
 def test_a_fire_while_disarmed_moves_nothing(twin):
