@@ -41,6 +41,18 @@ from lcn_core.errors import ConfigError
 MIN_FRAMES = 12
 PRE_LIGHT_FRAMES = 3  # the baseline's median needs at least these
 SLOW_SHARE_MAX = 0.95  # the slow part's share of the bend, at most (the fast part stays a part)
+# the relaxation's times, fitted as their inverses: what each is reported as, and why it may not be
+RELAXATION_TIMES = {
+    "inverse_tau_cool": (
+        "tau_cool_s",
+        "the relaxation is straight (a steady rate), so the curve shows no first-order cooling",
+    ),
+    "inverse_tau_slow": (
+        "tau_slow_s",
+        "the slow share of the relaxation has not visibly relaxed by the end of the recording "
+        "(film the strip longer)",
+    ),
+}
 
 
 @dataclass(frozen=True)
@@ -381,28 +393,15 @@ def fit_model(
                     + ("" if at_least is None else f" (at least {at_least:.0f} degrees)")
                     + "; nor, then, tau_heat_s"
                 )
-        elif name == "inverse_tau_cool":  # reported as the cooling time
+        elif name in RELAXATION_TIMES:  # fitted as 1 / time, reported as the time
+            reported, why = RELAXATION_TIMES[name]
             ends, determined = _from_inverse(low, high)
-            intervals["tau_cool_s"] = ParameterInterval(
-                model.tau_cool_s if determined else None, ends, determined
+            intervals[reported] = ParameterInterval(
+                getattr(model, reported) if determined else None, ends, determined
             )
             if not determined:
-                warnings.append(
-                    "tau_cool_s: not determined: the relaxation is straight (a steady rate), so the "
-                    "curve shows no first-order cooling"
-                    + ("" if ends[0] is None else f" (at least {ends[0]:.0f} s)")
-                )
-        elif name == "inverse_tau_slow":  # reported as the slow relaxation's time
-            ends, determined = _from_inverse(low, high)
-            intervals["tau_slow_s"] = ParameterInterval(
-                model.tau_slow_s if determined else None, ends, determined
-            )
-            if not determined:
-                warnings.append(
-                    "tau_slow_s: not determined: the slow share of the relaxation has not visibly "
-                    "relaxed by the end of the recording (film the strip longer)"
-                    + ("" if ends[0] is None else f" (at least {ends[0]:.0f} s)")
-                )
+                at_least = "" if ends[0] is None else f" (at least {ends[0]:.0f} s)"
+                warnings.append(f"{reported}: not determined: {why}{at_least}")
         elif name == "relax_rate_deg_s":  # 0 is a value it may take, not an edge
             intervals[name] = ParameterInterval(model.relax_rate_deg_s, (low or 0.0, high), high is not None)
         else:
@@ -432,8 +431,7 @@ def fit_model(
         names.index(inverse): 0.0
         for inverse, reported in (
             ("inverse_saturation", "saturation_deg"),
-            ("inverse_tau_cool", "tau_cool_s"),
-            ("inverse_tau_slow", "tau_slow_s"),
+            *((inverse, reported) for inverse, (reported, _) in RELAXATION_TIMES.items()),
         )
         if inverse in names and not intervals[reported].determined
     }
