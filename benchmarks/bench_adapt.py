@@ -40,12 +40,18 @@ identified from the robot's first ``--warmup`` fires (the model in use; fit by
 
     python -m benchmarks.bench_adapt            # full
     python -m benchmarks.bench_adapt --smoke    # seconds
+    # more deployment seeds on several cores: each run its own seeds, then their counts as one
+    python -m benchmarks.bench_adapt --deployment-only --deploy-seeds 9 --counts-out a.json &
+    python -m benchmarks.bench_adapt --deployment-only --deploy-seeds 9 --first-deploy-seed 9 \
+        --counts-out b.json
+    python -m benchmarks.bench_adapt --combine a.json b.json
 """
 
 import argparse
 import json
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -286,16 +292,18 @@ def adaptive_loop(
     horizon: int,
     training_episodes: int | None = None,
     consecutive: bool = True,
+    first_seed: int = 0,
 ) -> dict[str, dict]:
-    """Success within ``horizon`` steps over the deployment and in windows of 50 fires, per
-    changing truth and controller."""
+    """Per changing truth and controller, the deployment's counts in windows of 50 fires
+    (episodes that reached their target, episodes) and the adaptive loop's swaps, for seeds
+    ``first_seed`` on: :func:`summarised` makes the figures; counts of other seeds add to them."""
     out: dict[str, dict] = {}
     for name, (schedule, _, start) in truths(warmup).items():
-        row: dict[str, dict] = {}
+        row: dict = {"change_starts_at_fire": start - warmup, "seeds": seeds}
         for controller in CONTROLLERS:
             windows = np.zeros((fires // WINDOW_FIRES, 2))
             swaps = []
-            for seed in range(seeds):
+            for seed in range(first_seed, first_seed + seeds):
                 episodes, swapped, _ = deployment(
                     schedule, controller, seed, warmup, fires, horizon, training_episodes, consecutive
                 )
@@ -303,16 +311,45 @@ def adaptive_loop(
                     w = min(began // WINDOW_FIRES, len(windows) - 1)
                     windows[w] += (reached, 1)
                 swaps += [s.fire for s in swapped]  # the estimator counts the deployment's fires
+            row[controller] = {"windows": windows.astype(int).tolist(), "swaps_at_fire": sorted(swaps)}
+        out[name] = row
+    return out
+
+
+def combined(*counts: dict[str, dict]) -> dict[str, dict]:
+    """Counts of several runs (other seeds) as one."""
+    out = json.loads(json.dumps(counts[0]))
+    for more in counts[1:]:
+        for name, row in more.items():
+            out[name]["seeds"] += row["seeds"]
+            for controller in CONTROLLERS:
+                mine = out[name][controller]
+                mine["windows"] = (np.array(mine["windows"]) + np.array(row[controller]["windows"])).tolist()
+                mine["swaps_at_fire"] = sorted(mine["swaps_at_fire"] + row[controller]["swaps_at_fire"])
+    return out
+
+
+def summarised(counts: dict[str, dict]) -> dict[str, dict]:
+    """Success over the deployment and by window, per truth and controller, from the counts."""
+    out: dict[str, dict] = {}
+    for name, counted in counts.items():
+        row: dict = {"change_starts_at_fire": counted["change_starts_at_fire"], "seeds": counted["seeds"]}
+        for controller in CONTROLLERS:
+            windows = np.array(counted[controller]["windows"], float)
             rates = windows[:, 0] / np.maximum(windows[:, 1], 1)
             row[controller] = {
                 "success": round(float(windows[:, 0].sum() / windows[:, 1].sum()), 4),
                 "by_window": [round(float(r), 3) for r in rates],
                 "episodes": int(windows[:, 1].sum()),
-                **({"swaps_at_fire": sorted(swaps)} if controller == "adaptive oracle" else {}),
+                **(
+                    {"swaps_at_fire": counted[controller]["swaps_at_fire"]}
+                    if controller == "adaptive oracle"
+                    else {}
+                ),
             }
-        out[name] = {"change_starts_at_fire": start - warmup, **row}
         if name in STEP_TRUTHS:
-            out[name]["back_within_5pp_after_fires"] = recovered_after(row, start - warmup)
+            row["back_within_5pp_after_fires"] = recovered_after(row, counted["change_starts_at_fire"])
+        out[name] = row
     return out
 
 
@@ -378,6 +415,17 @@ def main() -> None:
         action="store_true",
         help="every deployment episode from stage 4's start (the robot put back), not where the last ended",
     )
+    parser.add_argument("--first-deploy-seed", type=int, default=0, help="the deployment's seeds start here")
+    parser.add_argument(
+        "--deployment-only", action="store_true", help="the deployment alone (no detection, no solve times)"
+    )
+    parser.add_argument("--counts-out", type=Path, help="write the deployment's counts here (for --combine)")
+    parser.add_argument(
+        "--combine",
+        nargs="+",
+        metavar="COUNTS",
+        help="the deployment's figures from the counts of several runs",
+    )
     parser.add_argument(
         "--training-episodes",
         type=int,
@@ -396,6 +444,43 @@ def main() -> None:
         training_episodes=20,
     )
     started = time.perf_counter()
+    result: dict = {}
+    if args.combine:
+        counts = combined(*(json.loads(Path(f).read_text()) for f in args.combine))
+    else:
+        if not args.deployment_only:
+            result.update(detection_and_solves(args))
+        counts = adaptive_loop(
+            args.deploy_seeds,
+            args.warmup,
+            args.deploy_fires,
+            args.deploy_horizon,
+            args.training_episodes,
+            not args.from_the_start,
+            args.first_deploy_seed,
+        )
+        if args.counts_out:
+            args.counts_out.write_text(json.dumps(counts))
+    loop = summarised(counts)
+    for name, row in loop.items():
+        print(
+            f"{name} ({row['seeds']} seeds): "
+            + "; ".join(f"{c} {row[c]['success']:.1%}" for c in CONTROLLERS)
+        )
+        for c in CONTROLLERS:
+            print(f"    {c:>15} by 50 fires: {row[c]['by_window']}")
+        print(f"    adaptive swaps at fire: {row['adaptive oracle']['swaps_at_fire']}")
+        if name in STEP_TRUTHS:
+            print(
+                f"    adaptive back within {RECOVERED_PP:g} pp of the clairvoyant (a window of "
+                f"{WINDOW_FIRES}) {row['back_within_5pp_after_fires']} fires after the step"
+            )
+    result.update({"deployment": loop, "seconds": round(time.perf_counter() - started, 1)})
+    print(json.dumps(result))
+
+
+def detection_and_solves(args: argparse.Namespace) -> dict:
+    """The detector's false alarms and delays, the forgetting's error, the oracle's solve times."""
     alarms = false_alarms(args.static_fires, max(args.seeds // 4, 1), args.warmup)
     print(f"false alarms per 1,000 fires on a robot that does not change, by CUSUM threshold h: {alarms}")
     found = delays(args.seeds, args.warmup, CUSUM_H)
@@ -405,34 +490,13 @@ def main() -> None:
     print(f"left turn's estimate error (deg), by half-life in fires: {errors}")
     times = solve_times(tuple(args.horizons))
     print(f"the oracle's solve (s), a robot of normal parts, by horizon: {times}")
-    loop = adaptive_loop(
-        args.deploy_seeds,
-        args.warmup,
-        args.deploy_fires,
-        args.deploy_horizon,
-        args.training_episodes,
-        not args.from_the_start,
-    )
-    for name, row in loop.items():
-        print(f"{name}: " + "; ".join(f"{c} {row[c]['success']:.1%}" for c in CONTROLLERS))
-        for c in CONTROLLERS:
-            print(f"    {c:>15} by 50 fires: {row[c]['by_window']}")
-        print(f"    adaptive swaps at fire: {row['adaptive oracle']['swaps_at_fire']}")
-        if name in STEP_TRUTHS:
-            print(
-                f"    adaptive back within {RECOVERED_PP:g} pp of the clairvoyant (a window of "
-                f"{WINDOW_FIRES}) {row['back_within_5pp_after_fires']} fires after the step"
-            )
-    result = {
+    return {
         "oracle_solve_s": times,
-        "deployment": loop,
         "false_alarms_per_1000": alarms,
         "h": CUSUM_H,
         "delays": found,
         "estimate_error_by_half_life": errors,
-        "seconds": round(time.perf_counter() - started, 1),
     }
-    print(json.dumps(result))
 
 
 if __name__ == "__main__":

@@ -221,6 +221,8 @@ class Oracle:
         return operator
 
     def _build_sparse_moves(self, advances: np.ndarray, probabilities: np.ndarray) -> tuple[np.ndarray, Any]:
+        """Every quadrature value's move at once, each row's reads laid out contiguously (value
+        by value, four corners each) so that the CSR arrays are written in one pass."""
         from scipy import sparse
 
         grid = (self.d.astype(FAST_DTYPE), np.radians(self.phi).astype(FAST_DTYPE))
@@ -228,34 +230,30 @@ class Oracle:
         shape = (len(self.d), self.n_phi)
         cells = shape[0] * shape[1]
         reads = 4 * len(advances)
-        columns = np.empty((cells, reads), np.int32)
-        weights = np.empty((cells, reads), FAST_DTYPE)
+        along = advances.astype(FAST_DTYPE)[None, :]
+        success, i0, wd, j0, j1, wp = self._move_operator(d.reshape(-1, 1), phi.reshape(-1, 1), along)
         arrived = np.zeros(cells)
-        for q, (advance, probability) in enumerate(zip(advances, probabilities, strict=True)):
-            success, i0, wd, j0, j1, wp = self._move_operator(d, phi, float(advance))
-            arrived += probability * success.ravel()
-            stay = probability * (~success).ravel()
-            i0, wd, j0, j1, wp = (a.ravel() for a in (i0, wd, j0, j1, wp))
-            base = i0 * self.n_phi
-            for r, (column, weight) in enumerate(
-                (
-                    (base + j0, (1 - wd) * (1 - wp)),
-                    (base + j1, (1 - wd) * wp),
-                    (base + self.n_phi + j0, wd * (1 - wp)),
-                    (base + self.n_phi + j1, wd * wp),
-                )
-            ):
-                columns[:, 4 * q + r] = column
-                weights[:, 4 * q + r] = stay * weight
+        for q, probability in enumerate(probabilities):  # summed in order, as the reference is
+            arrived += probability * success[:, q]
+        stay = np.where(success, 0.0, probabilities[None, :])  # double, as each weight's product
+        base = (i0 * self.n_phi).astype(np.int32)
+        j0, j1 = j0.astype(np.int32), j1.astype(np.int32)
+        columns = np.stack((base + j0, base + j1, base + self.n_phi + j0, base + self.n_phi + j1), axis=-1)
+        corners = np.stack(((1 - wd) * (1 - wp), (1 - wd) * wp, wd * (1 - wp), wd * wp), axis=-1)
+        weights = (corners * stay[..., None]).astype(FAST_DTYPE)
         if columns.min() < 0 or columns.max() >= cells:  # scipy reads out of bounds unchecked
             raise RuntimeError(f"advance operator: a read outside the {shape} grid")
         matrix = sparse.csr_matrix(
-            (weights.ravel(), columns.ravel(), np.arange(0, cells * reads + 1, reads, dtype=np.int32)),
+            (
+                weights.reshape(-1),
+                columns.reshape(-1),
+                np.arange(0, cells * reads + 1, reads, dtype=np.int32),
+            ),
             shape=(cells, cells),
         )
         return arrived.reshape(shape).astype(FAST_DTYPE), matrix
 
-    def _move_operator(self, d: np.ndarray, phi: np.ndarray, advance: float) -> tuple:
+    def _move_operator(self, d: np.ndarray, phi: np.ndarray, advance: float | np.ndarray) -> tuple:
         """Where a move of ``advance`` along the heading takes every grid cell, and whether it arrives."""
         rx, ry = d * np.sin(phi), d * np.cos(phi) - advance
         moved_d = np.hypot(rx, ry)
