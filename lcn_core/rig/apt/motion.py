@@ -5,15 +5,25 @@ from __future__ import annotations
 
 import threading
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from lcn_core.rig import status as rig_status
 from lcn_core.rig.apt import codec
 from lcn_core.rig.apt.codec import DcStatus
+from lcn_core.rig.apt.units import AxisScale
 from lcn_core.rig.errors import RigError, RigTimeout
 
-if TYPE_CHECKING:
-    from lcn_core.rig.apt.kdc101 import Kdc101
+
+class Driver(Protocol):
+    """What a motion asks of the driver that started it (``kdc101.Kdc101``)."""
+
+    name: str
+    scale: AxisScale
+    move_timeout_s: float
+
+    def stop(self, immediate: bool = True, timeout: float | None = None) -> None: ...
+
+    def status(self) -> AxisStatus: ...
 
 
 class DeviceError(RigError):
@@ -41,7 +51,7 @@ class Motion(rig_status.Status):
     """A move, jog or home in progress: ``wait(timeout)`` returns the final position in mm
     (``x & y`` waits for two axes at once)."""
 
-    def __init__(self, driver: Kdc101, kind: str, target_mm: float | None) -> None:
+    def __init__(self, driver: Driver, kind: str, target_mm: float | None) -> None:
         self.driver, self.kind, self.target_mm = driver, kind, target_mm
         self._done = threading.Event()
         self.error: BaseException | None = None
