@@ -143,9 +143,11 @@ def recorded_curve(path: Path) -> dict:
     return out
 
 
-def fit_recovery(seeds: int) -> dict[str, dict]:
+def fit_recovery(seeds: int, strips: list[str] | None = None) -> dict[str, dict]:
     out = {}
     for name, truth in synthetic_strips().items():
+        if strips is not None and name not in strips:
+            continue
         held = total = straight_named = straight = two_scales = 0
         worst_rms, seconds = 0.0, []
         truths = true_values(truth)
@@ -190,7 +192,9 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--seeds", type=int, default=20, help="synthetic curves per hidden strip")
     parser.add_argument("--fig", type=Path, help="a recorded curve as a MATLAB .fig, fitted too")
-    args = parse_args(parser, frames=20, seeds=1)
+    parser.add_argument("--strips", nargs="+", choices=list(synthetic_strips()), help="default: every one")
+    # the smoke fits one strip of each relaxation: every branch of the fit, in seconds
+    args = parse_args(parser, frames=20, seeds=1, strips=["free strip", "contact, two relaxation times"])
     report: dict = {"sweeps": {}}
     with tempfile.TemporaryDirectory() as folder:
         for sigma in (0.0, 6.0, 18.0):
@@ -216,7 +220,7 @@ def main() -> None:
         f"relaxing {thesis['relax_rate_deg_s']} deg/s ({thesis['relax_rate_ratio_to_8']} of 8), "
         f"fit RMS {thesis['fit_rms_deg']} deg ({100 * thesis['fit_rms_fraction_of_bend']:.2f} % of the bend)"
     )
-    report["fit_recovery"] = fit_recovery(args.seeds)
+    report["fit_recovery"] = fit_recovery(args.seeds, args.strips)
     if args.fig:
         report["recorded"] = recorded_curve(args.fig)
     print(json.dumps(report))
