@@ -33,8 +33,6 @@ from lcn_core.rig.steering import Steering
 from lcn_core.sim.params import LEGS_BY_K
 from lcn_core.workspace import GRID_PITCH_MM, RobotPose, WorkspaceTransform
 
-FLASH_RETRY_S = 0.02  # between looks for a flash's spot: about half a 25 fps camera's frame
-
 LEGS = LEGS_BY_K  # the thesis's k (1, 2, 3) -> the leg it fires
 HOLD_MAX_SPEED_MM_S = 2.0  # a held jog's fastest, on the workspace (the Z812 runs 2.6 mm/s at most)
 HOLD_ACCELERATION_MM_S2 = 4.0
@@ -316,7 +314,8 @@ class Rig:
             for aim in aims:
                 self._aim(self.steering.to_motor(*aim))
                 motors.append(tuple(axis.status().position_mm for axis in self.axes))
-                spots.append(self._flash(flash_s, find_spot))
+                dark, lit, calibration = self._flash(flash_s)
+                spots.append(find_spot(dark, lit, calibration))
             self._event(
                 f"mirror calibrated: the spot seen at {sum(s is not None for s in spots)} of {len(aims)} aims"
             )
@@ -440,31 +439,22 @@ class Rig:
         self._event(f"fire leg {leg} ({LEGS[leg]}): {'hit ' + hit if hit else 'missed'}")
         return FireResult(leg, hit, spot, settle_ms, before, after, settled_at)
 
-    def _flash(self, duration_s: float, find: Callable) -> tuple[float, float] | None:
-        """Where the spot lands at the current aim: a camera frame without the beam, then the
-        laser on for ``duration_s`` through the interlock and, from halfway through the pulse,
-        each new frame until one shows the spot (``find(dark, lit, calibration)``) or the pulse
-        is over (None: not seen). A frame taken halfway may still be one exposed before the
-        shutter opened when the camera's frames arrive late (a busy host, a slow link), so one
-        frame is not the whole pulse's chance to see it."""
+    def _flash(self, duration_s: float) -> tuple[np.ndarray, np.ndarray, Calibration]:
+        """A camera frame without the beam and one with it, at the current aim (the laser on for
+        ``duration_s`` through the interlock; the frame is taken halfway through the pulse)."""
         view = self.camera_view()
         if view is None:
             raise RigRefused("no camera: the spot cannot be seen")
         dark, calibration = view
         self.commands.gated(lambda: self.interlock.begin_fire(duration_s))
-        ends = time.monotonic() + duration_s
         try:
             self.commands.pause(duration_s / 2)
-            while True:
-                lit = self.camera_view()
-                if lit is None:
-                    raise RigRefused("the camera stopped giving frames")
-                spot = find(dark, lit[0], calibration)
-                if spot is not None or time.monotonic() >= ends:
-                    return spot
-                self.commands.pause(FLASH_RETRY_S)  # a camera that renders on demand (the twin's)
+            lit = self.camera_view()
         finally:
             self.interlock.end_fire()
+        if lit is None:
+            raise RigRefused("the camera stopped giving frames")
+        return dark, lit[0], calibration
 
     def _landing_spot(self) -> tuple[float, float]:
         return self.steering.to_workspace(*(axis.status().position_mm for axis in self.axes))
