@@ -547,7 +547,11 @@ def test_the_whole_workflow_on_the_hardware_path_from_a_new_rig_to_a_fitted_cont
         )
         assert mirror.status_code == 200, mirror.text
         fitted = mirror.json()
-        assert fitted["seen"] == 16 and fitted["applied"] and fitted["steering"]["max_residual_mm"] < 0.05
+        # each flash's spot is looked for in one frame halfway through its 0.2 s: on a host busy
+        # with the whole suite the lab's frame can arrive late and miss it (seen 15 and 14 of 16
+        # there); the calibration fits the aims it saw and says which it did not
+        assert 12 <= fitted["seen"] <= 16 and fitted["applied"]
+        assert fitted["steering"]["max_residual_mm"] < 0.05
         openings_before = len(_state(operator)["fires"])  # the flashes: openings, no fires of a leg
 
         # 3. explore (the fires the identification needs), identify, train on the identified robot
