@@ -293,12 +293,16 @@ def adaptive_loop(
     training_episodes: int | None = None,
     consecutive: bool = True,
     first_seed: int = 0,
+    only: tuple[str, ...] = (),
 ) -> dict[str, dict]:
-    """Per changing truth and controller, the deployment's counts in windows of 50 fires
-    (episodes that reached their target, episodes) and the adaptive loop's swaps, for seeds
-    ``first_seed`` on: :func:`summarised` makes the figures; counts of other seeds add to them."""
+    """Per changing truth (``only`` these, when named) and controller, the deployment's counts in
+    windows of 50 fires (episodes that reached their target, episodes) and the adaptive loop's
+    swaps, for seeds ``first_seed`` on: :func:`summarised` makes the figures; counts of other
+    seeds add to them."""
     out: dict[str, dict] = {}
     for name, (schedule, _, start) in truths(warmup).items():
+        if only and name not in only:
+            continue
         row: dict = {"change_starts_at_fire": start - warmup, "seeds": seeds}
         for controller in CONTROLLERS:
             windows = np.zeros((fires // WINDOW_FIRES, 2))
@@ -334,11 +338,14 @@ def summarised(counts: dict[str, dict]) -> dict[str, dict]:
     out: dict[str, dict] = {}
     for name, counted in counts.items():
         row: dict = {"change_starts_at_fire": counted["change_starts_at_fire"], "seeds": counted["seeds"]}
+        changed = -(-counted["change_starts_at_fire"] // WINDOW_FIRES)  # the first window wholly after
         for controller in CONTROLLERS:
             windows = np.array(counted[controller]["windows"], float)
             rates = windows[:, 0] / np.maximum(windows[:, 1], 1)
+            after = windows[changed:].sum(axis=0)
             row[controller] = {
                 "success": round(float(windows[:, 0].sum() / windows[:, 1].sum()), 4),
+                "success_after_change": round(float(after[0] / after[1]), 4) if after[1] else None,
                 "by_window": [round(float(r), 3) for r in rates],
                 "episodes": int(windows[:, 1].sum()),
                 **(
@@ -419,6 +426,9 @@ def main() -> None:
     parser.add_argument(
         "--deployment-only", action="store_true", help="the deployment alone (no detection, no solve times)"
     )
+    parser.add_argument(
+        "--truths", nargs="+", choices=list(truths(0)), help="deploy only these truths (default: all)"
+    )
     parser.add_argument("--counts-out", type=Path, help="write the deployment's counts here (for --combine)")
     parser.add_argument(
         "--combine",
@@ -458,6 +468,7 @@ def main() -> None:
             args.training_episodes,
             not args.from_the_start,
             args.first_deploy_seed,
+            tuple(args.truths or ()),
         )
         if args.counts_out:
             args.counts_out.write_text(json.dumps(counts))
@@ -467,6 +478,11 @@ def main() -> None:
             f"{name} ({row['seeds']} seeds): "
             + "; ".join(f"{c} {row[c]['success']:.1%}" for c in CONTROLLERS)
         )
+        if row[CONTROLLERS[0]]["success_after_change"] is not None:
+            print(
+                f"    from fire {row['change_starts_at_fire']} on (the windows after the change starts): "
+                + "; ".join(f"{c} {row[c]['success_after_change']:.1%}" for c in CONTROLLERS)
+            )
         for c in CONTROLLERS:
             print(f"    {c:>15} by 50 fires: {row[c]['by_window']}")
         print(f"    adaptive swaps at fire: {row['adaptive oracle']['swaps_at_fire']}")

@@ -25,6 +25,10 @@ class ConfigError(ValueError):
         self.field = field
         self.message = message
 
+    def within(self, prefix: str) -> ConfigError:
+        """The same error for this setting inside ``prefix`` (``lr`` inside ``dqn``: ``dqn.lr``)."""
+        return ConfigError(f"{prefix}.{self.field}", self.message)
+
     def __reduce__(self) -> tuple[Any, ...]:  # crosses process boundaries (a pool, a Ray task) intact
         return type(self), (self.field, self.message)
 

@@ -34,7 +34,7 @@ from lcn_core.rl import (
     save_policy,
 )
 from lcn_core.rl.callbacks import PeriodicEvaluation
-from lcn_core.rl.config import PRESET_REWARDS
+from lcn_core.rl.config import PRESET_REWARDS, DQNConfig
 from lcn_core.rl.curriculum import CURRICULA, make_trainer
 from lcn_core.rl.evaluation import wilson_interval
 from lcn_core.rl.networks import ThesisCritic
@@ -164,8 +164,17 @@ def test_bad_criteria_and_configs_name_the_field():
         StopCriteria()
     with pytest.raises(ConfigError, match="gamma: must be in"):
         replace(PRESETS["fast"], gamma=1.5)
-    with pytest.raises(ConfigError, match="loss: must be one of 'mse', 'huber'"):
+    with pytest.raises(ConfigError, match="loss: must be one of 'mse' or 'huber'; got 'l1'"):
         replace(PRESETS["fast"], loss="l1")
+    with pytest.raises(ConfigError, match=r"^num_envs: must be a whole number; got True$"):
+        replace(PRESETS["fast"], num_envs=True)  # never read as 1
+    with pytest.raises(ConfigError, match=r"^lr_end: must be in \[0, 0.001\] \(at most lr\); got 0.5$"):
+        replace(PRESETS["fast"], lr_end=0.5)
+    with pytest.raises(ConfigError, match=r"^network.hidden.0: must be in \[1, 4096\]; got 0$"):
+        DQNConfig.from_dict({"network": {"hidden": [0]}})
+    with pytest.raises(ConfigError, match=r"^warp: is not a DQN setting; known: network, lr, "):
+        DQNConfig.from_dict({"warp": 9})
+    assert DQNConfig.from_dict(PRESETS["thesis"].to_dict()) == PRESETS["thesis"]  # a checkpoint's JSON
 
 
 # -- networks ------------------------------------------------------------------------------------

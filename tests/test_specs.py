@@ -88,7 +88,7 @@ def test_a_cli_option_reaches_the_spec_and_a_bad_one_names_the_field():
         ["--stage", "2", "--steps", "500", "--dqn", '{"lr": 0.01}', "--checkpoint-every", "7"]
     )
     spec = spec_from_args(TrainSpec, args)
-    assert (spec.stage, spec.steps, spec.dqn, spec.checkpoint_every) == (2, 500, {"lr": 0.01}, 7)
+    assert (spec.stage, spec.steps, spec.dqn.model_dump(), spec.checkpoint_every) == (2, 500, {"lr": 0.01}, 7)
     with pytest.raises(ConfigError, match=r"^checkpoint_every: must be >= 1; got 0$"):
         spec_from_args(TrainSpec, parser.parse_args(["--checkpoint-every", "0"]))
 

@@ -19,7 +19,8 @@ from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
-from app.jobs.specs.common import Strict, parse
+from app.jobs.specs.common import GivenOnly, Strict, parse
+from lcn_core.settings import Limits
 
 
 def _plain(annotation: Any) -> Any:
@@ -65,8 +66,29 @@ def _argument(annotation: Any) -> dict[str, Any]:
     return {"type": _json, "metavar": "JSON"}
 
 
+def _limits(field: FieldInfo) -> str:
+    """What a setting accepts, as its help says it: a range or the choices."""
+    rules, kinds = list(field.metadata), [field.annotation]
+    while kinds:  # the limits may sit inside an Optional's Annotated
+        kind = kinds.pop()
+        if get_origin(kind) is Annotated:
+            rules += get_args(kind)[1:]
+            kinds.append(get_args(kind)[0])
+        elif get_origin(kind) in (Union, types.UnionType):
+            kinds += get_args(kind)
+    for rule in rules:
+        if isinstance(rule, Limits):
+            return f" in {rule.text()}"
+    kind = _plain(field.annotation)
+    return f" one of {'/'.join(map(str, get_args(kind)))}" if get_origin(kind) is Literal else ""
+
+
 def _help(field: FieldInfo) -> str:
     text = field.description or ""
+    inner = _plain(field.annotation)
+    if isinstance(inner, type) and issubclass(inner, GivenOnly):  # a JSON object of some settings
+        keys = ", ".join(f"{name}{_limits(sub)}" for name, sub in inner.model_fields.items())
+        text = f"{text} Keys: {keys}."
     default = field.get_default(call_default_factory=True)
     if default is not PydanticUndefined and default is not None and default != []:
         shown = " ".join(map(str, default)) if isinstance(default, list | tuple) else default

@@ -29,6 +29,7 @@ export function allowedText(s) {
   if (s.minimum !== undefined) parts.push(`≥ ${s.minimum}`);
   if (s.exclusiveMinimum !== undefined) parts.push(`> ${s.exclusiveMinimum}`);
   if (s.maximum !== undefined) parts.push(`≤ ${s.maximum}`);
+  if (s.exclusiveMaximum !== undefined) parts.push(`< ${s.exclusiveMaximum}`);
   if (s.minLength > 1) parts.push(`at least ${s.minLength} characters`);
   if (s.maxLength) parts.push(`at most ${s.maxLength} characters`);
   return parts.join(", ");
@@ -47,6 +48,7 @@ function checkScalar(s, text) {
     if (s.minimum !== undefined && value < s.minimum) return [null, `must be ${range}`];
     if (s.exclusiveMinimum !== undefined && value <= s.exclusiveMinimum) return [null, `must be ${range}`];
     if (s.maximum !== undefined && value > s.maximum) return [null, `must be ${range}`];
+    if (s.exclusiveMaximum !== undefined && value >= s.exclusiveMaximum) return [null, `must be ${range}`];
     return [value, null];
   }
   if (s.minLength && text.length < s.minLength) return [null, `must have ${allowedText(s)}`];
@@ -55,9 +57,32 @@ function checkScalar(s, text) {
   return [text, null];
 }
 
+// Some of a settings record's fields (the DQN's, its network's): each its own input with the
+// record's limits and help; only those filled in are sent.
+function groupField(name, s, root) {
+  const fields = Object.entries(s.properties).map(([key, sub]) => field(key, sub, root));
+  const node = el("fieldset", { dataset: { field: name }, class: "settings-group" },
+    el("legend", {}, name.replace(/_/g, " ")), el("div", { class: "hint" }, s.description || ""),
+    el("div", { class: "form-grid" }, fields.map((f) => f.node)));
+  return {
+    name, node, fields,
+    read() {
+      const out = {}; const errors = [];
+      for (const f of fields) {
+        const r = f.read();
+        if (r.error) errors.push(`${name}.${r.error}`); else if (!r.omitted) out[f.name] = r.value;
+      }
+      if (errors.length) return { error: errors.join("; ") };
+      return Object.keys(out).length ? { value: out } : { omitted: true };
+    },
+    set(value) { for (const f of fields) if (value && f.name in value) f.set(value[f.name]); },
+  };
+}
+
 // One field: {node, read() -> {value, error, omitted}}
 function field(name, raw, root) {
   const s = unwrap(raw, root);
+  if (s.type === "object" && s.properties) return groupField(name, s, root);
   const id = `f-${name}-${Math.random().toString(36).slice(2, 7)}`;
   const error = el("span", { class: "field-error", id: `${id}-error` });
   const hint = el("span", { class: "hint" }, [s.description, allowedText(s) && !s.enum ? `(${allowedText(s)})` : ""].filter(Boolean).join(" "));

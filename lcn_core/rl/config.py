@@ -20,21 +20,28 @@ Why each preset is what it is, with the measurements that chose it: docs/trainin
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields, replace
-from typing import Any
+from dataclasses import asdict, field, replace
+from typing import Annotated, Any, ClassVar, Literal
 
-from lcn_core.errors import ConfigError, require_choice, require_int, require_range
+from pydantic import Field
+
+from lcn_core.errors import ConfigError, require_choice
 from lcn_core.rl.network_spec import NetworkSpec
+from lcn_core.settings import Limits, Whole, settings
 
 EPSILON_SCHEDULES = ("multiplicative", "linear")
 TARGET_UPDATES = ("periodic", "soft")
 LOSSES = ("mse", "huber")
 GRAD_CLIP_MODES = ("per-parameter", "global")
 
+Probability = Annotated[float, Limits(0.0, 1.0)]
+Count = Annotated[Whole, Limits(1)]  # unbounded above, as a buffer too big for memory fails in the worker
 
-@dataclass(frozen=True)
+
+@settings
 class DQNConfig:
-    """Everything the DQN agent and its experience collection need.
+    """Everything the DQN agent and its experience collection need; each field's limits and help
+    are the schema's, the panel's and the CLI's (lcn_core/settings.py).
 
     Step counts are environment steps (a vector step of ``num_envs`` envs counts ``num_envs``),
     except ``target_every`` which counts gradient steps (with one gradient step per env step, as
@@ -49,73 +56,68 @@ class DQNConfig:
     ``GradientThresholdMethod="l2norm"``); ``"global"`` clips the norm over all of them.
     """
 
-    network: NetworkSpec = field(default_factory=NetworkSpec)
-    lr: float = 1e-3
-    lr_end: float | None = None
-    lr_decay_steps: int = 100_000
-    gamma: float = 0.99
-    buffer_size: int = 100_000
-    batch_size: int = 256
-    learning_starts: int = 1_000
-    num_envs: int = 32
-    train_every: int = 1
-    gradient_steps: int = 1
-    target_update: str = "soft"
-    target_every: int = 1
-    tau: float = 0.01
-    epsilon_schedule: str = "linear"
-    epsilon_start: float = 1.0
-    epsilon_min: float = 0.02
-    epsilon_decay: float = 0.005
-    epsilon_steps: int = 50_000
-    loss: str = "huber"
-    grad_clip: float | None = 10.0
-    grad_clip_mode: str = "global"
-    double_dqn: bool = True
-    torch_threads: int = 1
+    setting_kind: ClassVar[str] = "a DQN setting"
+    network: Annotated[NetworkSpec, Field(description="The Q-network.")] = field(default_factory=NetworkSpec)
+    lr: Annotated[float, Limits(0.0, 1.0, low_open=True), Field(description="Learning rate.")] = 1e-3
+    lr_end: Annotated[
+        float | None,
+        Limits(0.0, 1.0),
+        Field(description="Falls linearly to this learning rate (at most lr); none: constant."),
+    ] = None
+    lr_decay_steps: Annotated[Count, Field(description="Env steps over which lr falls to lr_end.")] = 100_000
+    gamma: Annotated[Probability, Field(description="Discount factor.")] = 0.99
+    buffer_size: Annotated[Count, Field(description="Replay buffer capacity (transitions).")] = 100_000
+    batch_size: Annotated[Count, Field(description="Transitions per gradient step.")] = 256
+    learning_starts: Annotated[
+        Whole, Limits(0), Field(description="Env steps of experience before learning.")
+    ] = 1_000
+    num_envs: Annotated[Whole, Limits(1, 1_000_000), Field(description="Environments stepped together.")] = 32
+    train_every: Annotated[Count, Field(description="Vector steps between learning updates.")] = 1
+    gradient_steps: Annotated[Count, Field(description="Gradient steps per learning update.")] = 1
+    target_update: Annotated[
+        Literal[TARGET_UPDATES],  # type: ignore[valid-type]
+        Field(description="The target network: copied every target_every, or averaged by tau."),
+    ] = "soft"
+    target_every: Annotated[Count, Field(description="Gradient steps between target copies.")] = 1
+    tau: Annotated[
+        float, Limits(0.0, 1.0, low_open=True), Field(description="Soft target update's weight.")
+    ] = 0.01
+    epsilon_schedule: Annotated[
+        Literal[EPSILON_SCHEDULES],  # type: ignore[valid-type]
+        Field(description="Exploration: the thesis's multiplicative decay, or linear."),
+    ] = "linear"
+    epsilon_start: Annotated[Probability, Field(description="Exploration's first epsilon.")] = 1.0
+    epsilon_min: Annotated[Probability, Field(description="Exploration's last epsilon.")] = 0.02
+    epsilon_decay: Annotated[
+        float,
+        Limits(0.0, 1.0, high_open=True),
+        Field(description="Multiplicative schedule: epsilon *= 1 - this, each env step."),
+    ] = 0.005
+    epsilon_steps: Annotated[Count, Field(description="Linear schedule: env steps to epsilon_min.")] = 50_000
+    loss: Annotated[Literal[LOSSES], Field(description="TD loss.")] = "huber"  # type: ignore[valid-type]
+    grad_clip: Annotated[
+        float | None,
+        Limits(0.0, None, low_open=True),
+        Field(description="Gradient norm threshold; none: no clipping."),
+    ] = 10.0
+    grad_clip_mode: Annotated[
+        Literal[GRAD_CLIP_MODES],  # type: ignore[valid-type]
+        Field(description="Clip each parameter's gradient norm, or the global norm."),
+    ] = "global"
+    double_dqn: Annotated[bool, Field(description="Double DQN's target (the online net picks).")] = True
+    torch_threads: Annotated[Whole, Limits(1, 256), Field(description="Torch's CPU threads.")] = 1
 
     def __post_init__(self) -> None:
-        require_range("lr", self.lr, 0.0, 1.0, low_open=True)
-        if self.lr_end is not None:
-            require_range("lr_end", self.lr_end, 0.0, self.lr)
-        require_int("lr_decay_steps", self.lr_decay_steps, low=1)
-        require_range("gamma", self.gamma, 0.0, 1.0)
-        require_int("buffer_size", self.buffer_size, low=1)
-        require_int("batch_size", self.batch_size, low=1)
-        require_int("learning_starts", self.learning_starts, low=0)
-        require_int("num_envs", self.num_envs, low=1, high=1_000_000)
-        require_int("train_every", self.train_every, low=1)
-        require_int("gradient_steps", self.gradient_steps, low=1)
-        require_choice("target_update", self.target_update, TARGET_UPDATES)
-        require_int("target_every", self.target_every, low=1)
-        require_range("tau", self.tau, 0.0, 1.0, low_open=True)
-        require_choice("epsilon_schedule", self.epsilon_schedule, EPSILON_SCHEDULES)
-        require_range("epsilon_start", self.epsilon_start, 0.0, 1.0)
-        require_range("epsilon_min", self.epsilon_min, 0.0, 1.0)
-        require_range("epsilon_decay", self.epsilon_decay, 0.0, 1.0, high_open=True)
-        require_int("epsilon_steps", self.epsilon_steps, low=1)
-        require_choice("loss", self.loss, LOSSES)
-        if self.grad_clip is not None:
-            require_range("grad_clip", self.grad_clip, 0.0, None, low_open=True)
-        require_choice("grad_clip_mode", self.grad_clip_mode, GRAD_CLIP_MODES)
-        require_int("torch_threads", self.torch_threads, low=1, high=256)
-        if not isinstance(self.network, NetworkSpec):
-            raise ConfigError("network", f"must be a NetworkSpec; got {self.network!r}")
+        if self.lr_end is not None and self.lr_end > self.lr:
+            raise ConfigError("lr_end", f"must be in [0, {self.lr:g}] (at most lr); got {self.lr_end!r}")
 
     def to_dict(self) -> dict[str, Any]:
         return {**asdict(self), "network": self.network.to_dict()}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> DQNConfig:
-        data = dict(data)
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ConfigError(unknown[0], f"is not a DQN setting; known: {', '.join(sorted(known))}")
-        network = data.pop("network", {})
-        if isinstance(network, dict):
-            network = NetworkSpec.from_dict(network)
-        return cls(network=network, **data)
+        """A config from its JSON (a checkpoint's, a registry row's)."""
+        return cls(**data)
 
 
 PRESETS: dict[str, DQNConfig] = {

@@ -1,16 +1,28 @@
-"""What every job spec shares: strict models, the value types, labels, and one way to turn a
-pydantic error into the project's :class:`~lcn_core.errors.ConfigError` (field and rule named)."""
+"""What every job spec shares: strict models, the value types, labels, a model of some of a core
+settings record's fields (an override), and reading a spec from plain data (a pydantic error
+becomes the project's :class:`~lcn_core.errors.ConfigError`, by lcn_core/settings.py's rule)."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from typing import Annotated, Any, ClassVar, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, StringConstraints, ValidationError, ValidationInfo
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    SerializerFunctionWrapHandler,
+    StringConstraints,
+    ValidationError,
+    ValidationInfo,
+    create_model,
+    model_serializer,
+)
 
 from lcn_core.errors import ConfigError
 from lcn_core.rl.config import PRESETS
 from lcn_core.rl.curriculum import CURRICULA
+from lcn_core.settings import config_error, known_fields
 from lcn_core.sim.motion import MotionModel
 from lcn_core.sim.noise import FORWARD_NOISE_ORDERS, STAGES
 from lcn_core.sim.rewards import REWARD_PRESETS
@@ -35,6 +47,33 @@ class Strict(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
     setting_kind: ClassVar[str] = "a setting"  # how an unknown key's message names this model
+
+
+class GivenOnly(Strict):
+    """Settings that change some of another's: each field optional, and only those given are
+    dumped, an explicit null among them (``"grad_clip": null``: no clipping), so an override
+    changes those and leaves the rest alone, and the registry keeps what was asked."""
+
+    @model_serializer(mode="wrap")
+    def _given_only(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        return {key: value for key, value in handler(self).items() if key in self.model_fields_set}
+
+
+def overrides_of(record: type, name: str) -> type[GivenOnly]:
+    """A model of some of a core settings record's fields (lcn_core/settings.py), with the
+    record's own limits and help: a nested record's fields are optional too. The override's
+    values are checked here; what depends on the values it meets (``lr_end <= lr``) is checked
+    when the record is made from both."""
+    fields: dict[str, Any] = {}
+    for key, info in known_fields(record).items():
+        if known_fields(info.annotation):
+            kind: Any = overrides_of(info.annotation, f"{name}{info.annotation.__name__}")
+        else:
+            kind = Annotated[(info.annotation, *info.metadata)] if info.metadata else info.annotation
+        fields[key] = (kind | None, Field(None, description=info.description))
+    model = create_model(name, __base__=GivenOnly, **fields)  # no docstring: the field describes it
+    model.setting_kind = getattr(record, "setting_kind", "a setting")
+    return model
 
 
 class JobRecord:
@@ -96,40 +135,6 @@ class Labels(Strict):
 
     name: str | None = Field(None, min_length=1, max_length=200)
     tags: list[Tag] = Field(default_factory=list, max_length=20)
-
-
-def _rule(error: Mapping[str, Any], model: type[BaseModel]) -> str:
-    context = error.get("ctx") or {}
-    kind = error.get("type", "")
-    for key, symbol in (("ge", ">="), ("gt", ">"), ("le", "<="), ("lt", "<")):
-        if key in context:
-            return f"must be {symbol} {context[key]}"
-    if kind == "too_short":
-        least = context.get("min_length", 1)
-        return "must be a non-empty list" if least == 1 else f"must have at least {least} items"
-    if kind == "list_type":
-        return "must be a list of values"
-    if kind == "too_long":
-        return f"must have at most {context.get('max_length')} items"
-    if kind == "literal_error":
-        return f"must be one of {context.get('expected')}"
-    if kind == "extra_forbidden":
-        known = ", ".join(model.model_fields)
-        kind = model.setting_kind if issubclass(model, Strict) else "a setting"
-        return f"is not {kind}; known: {known}"
-    if kind == "missing":
-        return "is required"
-    return str(error.get("msg", "is invalid")).replace("Value error, ", "")
-
-
-def config_error(error: ValidationError, model: type[BaseModel], prefix: str = "") -> ConfigError:
-    """The first problem of ``error`` as a ConfigError: ``field.path: rule; got value``."""
-    first = error.errors()[0]
-    field = prefix + ".".join(str(part) for part in first.get("loc", ())) or "body"
-    message = _rule(first, model)
-    if first.get("type") not in ("missing", "extra_forbidden", "value_error") and "input" in first:
-        message += f"; got {first['input']!r}"
-    return ConfigError(field, message)
 
 
 Spec = TypeVar("Spec", bound=BaseModel)

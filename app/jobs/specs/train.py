@@ -7,15 +7,16 @@ CLI's ``lcn train`` options are made from it); ``TrainSpec`` is the job the work
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import Field, SerializerFunctionWrapHandler, StringConstraints, model_serializer
+from pydantic import Field, StringConstraints
 from pydantic_core import to_jsonable_python
 
 from app.jobs.specs.common import (
     CurriculumName,
     ForwardNoise,
+    GivenOnly,
     JobRecord,
     MotionSetting,
     Point,
@@ -26,6 +27,7 @@ from app.jobs.specs.common import (
     StageNumber,
     Strict,
     motion_model,
+    overrides_of,
 )
 from lcn_core.budgets import CHECKPOINT_EVERY, EVAL_EPISODES
 from lcn_core.errors import ConfigError
@@ -44,7 +46,7 @@ SINGLE_STAGE_STEPS = 200_000  # a single stage given no budget trains this many 
 PERIODIC_EVAL_EPISODES = 10_000  # the episodes of each evaluation that picks the best policy
 
 
-class StageSpec(Strict):
+class StageSpec(GivenOnly):
     """One curriculum stage, given in full (or, in ``stage_overrides``, just the settings to change)."""
 
     setting_kind: ClassVar[str] = "a stage setting"
@@ -63,11 +65,6 @@ class StageSpec(Strict):
     save_return_threshold: float | None = Field(None, ge=-1e9, le=1e9)
     keep_replay: bool | None = None
 
-    @model_serializer(mode="wrap")
-    def _given_only(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
-        """Only the settings given: an override changes those and leaves the rest alone."""
-        return {key: value for key, value in handler(self).items() if value is not None}
-
     def settings(self) -> dict[str, Any]:
         return self.model_dump()
 
@@ -77,6 +74,8 @@ class InlineCurriculum(Strict):
     name: str = Field("custom", min_length=1, max_length=100)
     stages: list[StageSpec] = Field(min_length=1, max_length=20)
 
+
+DQNOverrides = overrides_of(DQNConfig, "DQNOverrides")
 
 StageIndex = Annotated[str, StringConstraints(pattern=r"^[0-9]{1,2}$")]
 
@@ -98,7 +97,7 @@ class TrainSettings(Strict):
 
     setting_kind: ClassVar[str] = "a training job setting"
     preset: PresetName = Field("fast", description="DQN hyper-parameter preset (and default curriculum).")
-    dqn: dict[str, Any] | None = Field(
+    dqn: DQNOverrides | None = Field(  # type: ignore[valid-type]
         None, description='Hyper-parameters that replace the preset\'s, e.g. {"lr": 0.001}.'
     )
     curriculum: CurriculumName | None = Field(None, description="A named curriculum (default: the preset's).")
@@ -151,7 +150,7 @@ class TrainSettings(Strict):
                 _stage(s.settings(), f"curriculum_spec.stages[{i}]")
                 for i, s in enumerate(self.curriculum_spec.stages)
             )
-            curriculum = _curriculum(self.curriculum_spec.name, stages, "curriculum_spec.")
+            curriculum = _curriculum(self.curriculum_spec.name, stages, "curriculum_spec")
         elif self.stage is not None:
             steps = self.steps if budget else SINGLE_STAGE_STEPS
             curriculum = single_stage(self.stage, self.episodes, steps, reward=preset_reward(self.preset))
@@ -200,20 +199,19 @@ class TrainSpec(TrainSettings, JobRecord):
         return {**self.model_dump(mode="json"), "resolved": self.plan().resolved()}
 
 
-def _with_dqn_overrides(dqn: DQNConfig, overrides: dict[str, Any] | None) -> DQNConfig:
-    """The preset with some hyper-parameters replaced (``network`` merges field by field)."""
+def _with_dqn_overrides(dqn: DQNConfig, overrides: GivenOnly | None) -> DQNConfig:
+    """The preset with some hyper-parameters replaced (``network`` merges field by field); each
+    value was checked by the override's model, what depends on the preset (``lr_end <= lr``) is
+    checked here."""
     if overrides is None:
         return dqn
-    base = dqn.to_dict()
-    merged = {**base, **overrides}
-    if isinstance(overrides.get("network"), dict):
-        merged["network"] = {**base["network"], **overrides["network"]}
+    given = overrides.model_dump()
+    if given.get("network") is not None:
+        given["network"] = replace(dqn.network, **given["network"])
     try:
-        return DQNConfig.from_dict(merged)
+        return replace(dqn, **given)
     except ConfigError as error:
-        raise ConfigError(f"dqn.{error.field}", error.message) from None
-    except (TypeError, ValueError) as error:  # a value of the wrong shape deeper down
-        raise ConfigError("dqn", f"{type(error).__name__}: {error}") from None
+        raise error.within("dqn") from None
 
 
 def _stage(values: dict[str, Any], where: str) -> CurriculumStage:
@@ -225,11 +223,11 @@ def _stage(values: dict[str, Any], where: str) -> CurriculumStage:
     try:
         return CurriculumStage(**values)
     except ConfigError as error:
-        raise ConfigError(f"{where}.{error.field}", error.message) from None
+        raise error.within(where) from None
 
 
 def _curriculum(name: str, stages: tuple[CurriculumStage, ...], where: str) -> CurriculumSpec:
     try:
         return CurriculumSpec(name, stages)
     except ConfigError as error:
-        raise ConfigError(f"{where}{error.field}", error.message) from None
+        raise error.within(where) from None
