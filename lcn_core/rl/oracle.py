@@ -31,35 +31,41 @@ from __future__ import annotations
 import copy
 import threading
 from collections import OrderedDict
-from dataclasses import asdict, dataclass
-from typing import Any
+from dataclasses import asdict
+from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
+from pydantic import Field
 
-from lcn_core.errors import require_choice, require_int, require_range
+from lcn_core.errors import ConfigError
+from lcn_core.settings import Limits, Whole, settings
 from lcn_core.sim.motion import Distribution, MotionModel, thesis_model
 from lcn_core.sim.noise import FORWARD_NOISE_ORDERS, STAGES
 from lcn_core.sim.params import DEFAULT_PARAMS, SwimmerParams
 
 
-@dataclass(frozen=True)
+@settings
 class OracleSpec:
-    stage: int = 4
-    forward_noise: str = "after"
-    horizon: int = 20
-    d_step: float = 1.0
-    angle_step: float = 1.0
-    discount: float = 0.99
+    """What the oracle solves: the stage's noise, the horizon, the grid and the policy's discount."""
+
+    setting_kind: ClassVar[str] = "an oracle setting"
+    stage: Annotated[Literal[STAGES], Field(description="Randomness stage.")] = 4  # type: ignore[valid-type]
+    forward_noise: Annotated[
+        Literal[FORWARD_NOISE_ORDERS],  # type: ignore[valid-type]
+        Field(description="Stage 4's extra rotation: before or after the move."),
+    ] = "after"
+    horizon: Annotated[Whole, Limits(1, 1000), Field(description="Steps the plan looks ahead.")] = 20
+    d_step: Annotated[float, Limits(0.05, 20.0), Field(description="Grid cell's distance (units).")] = 1.0
+    angle_step: Annotated[
+        float, Limits(0.1, 30.0), Field(description="Grid cell's angle (degrees; divides 360).")
+    ] = 1.0
+    discount: Annotated[
+        float, Limits(0.0, 1.0, low_open=True), Field(description="The policy's discount per step.")
+    ] = 0.99
 
     def __post_init__(self) -> None:
-        require_choice("stage", self.stage, STAGES)
-        require_choice("forward_noise", self.forward_noise, FORWARD_NOISE_ORDERS)
-        require_int("horizon", self.horizon, low=1, high=1000)
-        require_range("d_step", self.d_step, 0.05, 20.0)
-        require_range("angle_step", self.angle_step, 0.1, 30.0)
         if not float(360.0 / self.angle_step).is_integer():
-            require_choice("angle_step", self.angle_step, [1.0, 0.5, 2.0, 3.0, 5.0])
-        require_range("discount", self.discount, 0.0, 1.0, low_open=True)
+            raise ConfigError("angle_step", f"must divide 360 (1, 0.5, 2, 5, ...); got {self.angle_step!r}")
 
 
 def turn_kernel(samples_deg: np.ndarray, probs: np.ndarray, n_phi: int, angle_step: float) -> np.ndarray:
