@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from collections.abc import Mapping
 from typing import Annotated, Any, TypeVar
 
@@ -23,6 +24,11 @@ from pydantic_core import PydanticCustomError, core_schema
 from lcn_core.errors import ConfigError
 
 Record = TypeVar("Record")
+
+
+def _number(value: float) -> str:
+    """A bound as a person writes it: 10000000, not 1e+07; 0.001."""
+    return str(int(value)) if float(value).is_integer() and abs(value) < 1e15 else f"{value:g}"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,8 +44,8 @@ class Limits:
 
     def text(self) -> str:
         """The range as it reads in an error: ``[1, inf)``, ``(0, 1]``."""
-        left = "-inf" if self.low is None else f"{self.low:g}"
-        right = "inf" if self.high is None else f"{self.high:g}"
+        left = "-inf" if self.low is None else _number(self.low)
+        right = "inf" if self.high is None else _number(self.high)
         opening = "(" if self.low_open or self.low is None else "["
         closing = ")" if self.high_open or self.high is None else "]"
         return f"{opening}{left}, {right}{closing}"
@@ -110,7 +116,7 @@ def _rule(error: Mapping[str, Any], model: Any) -> str:
     if kind == "too_short":
         least = context.get("min_length", 1)
         return "must be a non-empty list" if least == 1 else f"must have at least {least} items"
-    if kind == "list_type":
+    if kind in ("list_type", "tuple_type"):
         return "must be a list of values"
     if kind == "too_long":
         return f"must have at most {context.get('max_length')} items"
@@ -129,33 +135,53 @@ def _rule(error: Mapping[str, Any], model: Any) -> str:
     return str(error.get("msg", "is invalid")).replace("Value error, ", "")
 
 
+def _path(error: Mapping[str, Any]) -> tuple[str, ...]:
+    """Where an error is, without pydantic's names of a union's members (``literal[...]``)."""
+    return tuple(str(part) for part in error.get("loc", ()) if _PART.match(str(part)))
+
+
+_PART = re.compile(r"^(?:[A-Za-z_][A-Za-z0-9_]*|[0-9]+)$")
+
+
 def config_error(error: ValidationError, model: Any, prefix: str = "") -> ConfigError:
     """The first problem of ``error`` as a ConfigError: ``field.path: rule; got value`` (a
-    ConfigError a record's own cross-field check raised keeps its field, under the path)."""
-    first = error.errors()[0]
-    location = [str(part) for part in first.get("loc", ())]
+    ConfigError a record's own cross-field check raised keeps its field, under the path; a
+    value that fits none of a union's kinds gets each kind's rule)."""
+    problems = error.errors()
+    first = problems[0]
+    location = list(_path(first))
     raised = (first.get("ctx") or {}).get("error")
     if isinstance(raised, ConfigError):
         return ConfigError(prefix + ".".join([*location, raised.field]), raised.message)
-    message = _rule(first, model)
+    rules = [_rule(p, model) for p in problems if list(_path(p)) == location]
+    message = "; or ".join(dict.fromkeys(rules))
     quiet = ("missing", "extra_forbidden", "unexpected_keyword_argument", "value_error")
     if first.get("type") not in quiet and "input" in first:
         message += f"; got {first['input']!r}"
     return ConfigError(prefix + ".".join(location) or "body", message)
 
 
-def settings(cls: type[Record]) -> type[Record]:
+def settings(cls: type[Record] | None = None, *, arbitrary_types: bool = False) -> Any:
     """``cls`` as a frozen, validated settings record: unknown keys are errors, every field is
-    checked on construction (``dataclasses.replace`` too), and a bad value is a ConfigError."""
-    record = pydantic_dataclass(frozen=True, config=ConfigDict(extra="forbid"))(cls)
-    validated_init = record.__init__
+    checked on construction (``dataclasses.replace`` too), and a bad value is a ConfigError.
+    ``arbitrary_types``: a field may be a plain class (checked by ``isinstance``; a curriculum
+    stage's motion model); such a field has no JSON schema, so an override leaves it out."""
 
-    def __init__(self: Any, *args: Any, **kwargs: Any) -> None:
-        try:
-            validated_init(self, *args, **kwargs)
-        except ValidationError as error:
-            raise config_error(error, record) from None
+    def record_of(cls: type[Record]) -> type[Record]:
+        config = ConfigDict(extra="forbid", arbitrary_types_allowed=arbitrary_types)
+        record = pydantic_dataclass(frozen=True, config=config)(cls)
+        validated_init = record.__init__
+        names = [f.name for f in dataclasses.fields(record)]
 
-    __init__.__doc__ = validated_init.__doc__
-    record.__init__ = __init__  # type: ignore[method-assign]
-    return record
+        def __init__(self: Any, *args: Any, **kwargs: Any) -> None:
+            named = dict(zip(names, args, strict=False))  # an error names the field, not "1"
+            try:
+                validated_init(self, **named, **kwargs)
+            except ValidationError as error:
+                raise config_error(error, record) from None
+
+        __init__.__doc__ = validated_init.__doc__
+        record.__init__ = __init__  # type: ignore[method-assign]
+        return record
+
+    return record_of if cls is None else record_of(cls)

@@ -158,7 +158,7 @@ def test_criteria_fire(tmp_path):
 
 
 def test_bad_criteria_and_configs_name_the_field():
-    with pytest.raises(ConfigError, match="max_env_steps: must be a whole number in"):
+    with pytest.raises(ConfigError, match=r"^max_env_steps: must be in \[1, inf\); got -5$"):
         StopCriteria(max_env_steps=-5)
     with pytest.raises(ConfigError, match="budget: give at least one"):
         StopCriteria()

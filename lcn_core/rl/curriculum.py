@@ -21,34 +21,62 @@ preset      stages
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal
 
-from lcn_core.errors import ConfigError, require_choice, require_int
+from pydantic import Field
+
+from lcn_core.errors import ConfigError, require_choice
 from lcn_core.rl.stop_criteria import StopCriteria
+from lcn_core.settings import Limits, Whole, settings
 from lcn_core.sim.config import SwimmerConfig, make_config
 from lcn_core.sim.motion import MotionEnsemble, MotionModel
+from lcn_core.sim.noise import FORWARD_NOISE_ORDERS, STAGES
+from lcn_core.sim.rewards import REWARD_PRESETS
 
 if TYPE_CHECKING:  # the trainer (torch) only where a curriculum is trained
     from lcn_core.rl.trainer import Trainer, TrainResult
 
 
-@dataclass(frozen=True)
+ReturnBound = Annotated[float, Limits(-1e9, 1e9)]
+
+
+@settings(arbitrary_types=True)
 class CurriculumStage:
-    name: str
-    stage: int
-    target: Any = None
-    reward: str = "thesis-code"
-    forward_noise: str = "after"
-    max_episode_steps: int = 20
-    episodes: int | None = None
-    env_steps: int | None = None
-    stop_average_return: float | None = None
-    average_window: int = 5
-    save_return_threshold: float | None = 100.0
-    keep_replay: bool = True
-    motion: MotionModel | MotionEnsemble | None = (
-        None  # None: the stage's thesis noise; else the robot(s) it trains for
+    """One stage: its environment, its budget and stop criteria, and whether the replay buffer
+    carries over. Each field's limits and help are the training spec's (``StageSpec`` is some of
+    these, app/jobs/specs/train.py)."""
+
+    setting_kind: ClassVar[str] = "a stage setting"
+    name: Annotated[str, Field(min_length=1, max_length=100, description="The stage's name.")]
+    stage: Annotated[Literal[STAGES], Field(description="Randomness stage.")]  # type: ignore[valid-type]
+    target: Annotated[
+        Any, Field(description="None (the stage's thesis schedule), a schedule name or an (x, y) target.")
+    ] = None
+    reward: Annotated[Literal[tuple(REWARD_PRESETS)], Field(description="Reward variant.")] = (  # type: ignore[valid-type]
+        "thesis-code"
     )
+    forward_noise: Annotated[
+        Literal[FORWARD_NOISE_ORDERS],  # type: ignore[valid-type]
+        Field(description="Stage 4's extra rotation: before or after the move."),
+    ] = "after"
+    max_episode_steps: Annotated[Whole, Limits(1, 10_000), Field(description="An episode's step limit.")] = 20
+    episodes: Annotated[
+        Whole | None, Limits(1, 10_000_000), Field(description="Episodes to train (budget).")
+    ] = None
+    env_steps: Annotated[
+        Whole | None, Limits(1, 1_000_000_000), Field(description="Env steps to train (budget).")
+    ] = None
+    stop_average_return: Annotated[
+        ReturnBound | None, Field(description="Stop when the rolling average return reaches this.")
+    ] = None
+    average_window: Annotated[
+        Whole, Limits(1, 100_000), Field(description="Episodes in that rolling average.")
+    ] = 5
+    save_return_threshold: Annotated[
+        ReturnBound | None, Field(description="Save a policy whenever an episode's return reaches this.")
+    ] = 100.0
+    keep_replay: Annotated[bool, Field(description="Keep the replay buffer from the stage before.")] = True
+    motion: MotionModel | MotionEnsemble | None = None  # None: the stage's thesis noise; else its robot(s)
 
     def env_config(self) -> SwimmerConfig:
         return make_config(
@@ -69,9 +97,9 @@ class CurriculumStage:
         )
 
     def validate(self) -> None:
+        """What the fields alone do not say: a target the stage's schedule accepts, a budget."""
         self.env_config()
         self.criteria()
-        require_int(f"{self.name}.max_episode_steps", self.max_episode_steps, low=1)
 
 
 @dataclass(frozen=True)

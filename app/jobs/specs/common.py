@@ -59,15 +59,23 @@ class GivenOnly(Strict):
         return {key: value for key, value in handler(self).items() if key in self.model_fields_set}
 
 
-def overrides_of(record: type, name: str) -> type[GivenOnly]:
+def overrides_of(
+    record: type, name: str, skip: tuple[str, ...] = (), kinds: dict[str, Any] | None = None
+) -> type[GivenOnly]:
     """A model of some of a core settings record's fields (lcn_core/settings.py), with the
-    record's own limits and help: a nested record's fields are optional too. The override's
-    values are checked here; what depends on the values it meets (``lr_end <= lr``) is checked
-    when the record is made from both."""
+    record's own limits and help: a nested record's fields are optional too. ``skip``: fields a
+    person does not give (a stage's motion model: the spec's ``model`` sets it); ``kinds``: a
+    field's type as a person gives it, where the core's is wider (a stage's target: a name or a
+    point, where the core takes a schedule object too). The override's values are checked here;
+    what depends on the values it meets (``lr_end <= lr``) is checked when the record is made."""
     fields: dict[str, Any] = {}
     for key, info in known_fields(record).items():
-        if known_fields(info.annotation):
-            kind: Any = overrides_of(info.annotation, f"{name}{info.annotation.__name__}")
+        if key in skip:
+            continue
+        if kinds and key in kinds:
+            kind: Any = kinds[key]
+        elif known_fields(info.annotation):
+            kind = overrides_of(info.annotation, f"{name}{info.annotation.__name__}")
         else:
             kind = Annotated[(info.annotation, *info.metadata)] if info.metadata else info.annotation
         fields[key] = (kind | None, Field(None, description=info.description))

@@ -7,7 +7,7 @@ CLI's ``lcn train`` options are made from it); ``TrainSpec`` is the job the work
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, replace
 from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import Field, StringConstraints
@@ -15,7 +15,6 @@ from pydantic_core import to_jsonable_python
 
 from app.jobs.specs.common import (
     CurriculumName,
-    ForwardNoise,
     GivenOnly,
     JobRecord,
     MotionSetting,
@@ -46,33 +45,17 @@ SINGLE_STAGE_STEPS = 200_000  # a single stage given no budget trains this many 
 PERIODIC_EVAL_EPISODES = 10_000  # the episodes of each evaluation that picks the best policy
 
 
-class StageSpec(GivenOnly):
-    """One curriculum stage, given in full (or, in ``stage_overrides``, just the settings to change)."""
-
-    setting_kind: ClassVar[str] = "a stage setting"
-    stage: StageNumber | None = Field(None, description="Randomness stage (required in a full spec).")
-    name: str | None = Field(None, max_length=100)
-    target: ScheduleName | Point | None = Field(
-        None, description="None (the stage's thesis schedule), a schedule name or an (x, y) target."
-    )
-    reward: RewardName | None = None
-    forward_noise: ForwardNoise | None = None
-    max_episode_steps: int | None = Field(None, ge=1, le=10_000)
-    episodes: int | None = Field(None, ge=1, le=10_000_000)
-    env_steps: int | None = Field(None, ge=1, le=1_000_000_000)
-    stop_average_return: float | None = Field(None, ge=-1e9, le=1e9)
-    average_window: int | None = Field(None, ge=1, le=100_000)
-    save_return_threshold: float | None = Field(None, ge=-1e9, le=1e9)
-    keep_replay: bool | None = None
-
-    def settings(self) -> dict[str, Any]:
-        return self.model_dump()
+StageSpec = overrides_of(
+    CurriculumStage, "StageSpec", skip=("motion",), kinds={"target": ScheduleName | Point}
+)
+"""One curriculum stage, given in full (``stage`` required) or, in ``stage_overrides``, just the
+settings to change: the core's stage with its limits (lcn_core/rl/curriculum.py)."""
 
 
 class InlineCurriculum(Strict):
     setting_kind: ClassVar[str] = "a curriculum setting"
     name: str = Field("custom", min_length=1, max_length=100)
-    stages: list[StageSpec] = Field(min_length=1, max_length=20)
+    stages: list[StageSpec] = Field(min_length=1, max_length=20)  # type: ignore[valid-type]
 
 
 DQNOverrides = overrides_of(DQNConfig, "DQNOverrides")
@@ -107,7 +90,7 @@ class TrainSettings(Strict):
     steps: int | None = Field(
         None, ge=1, le=1_000_000_000, description=f"With stage: env steps (default {SINGLE_STAGE_STEPS:,})."
     )
-    stage_overrides: dict[StageIndex, StageSpec] | None = Field(
+    stage_overrides: dict[StageIndex, StageSpec] | None = Field(  # type: ignore[valid-type]
         None, description='Settings to change per stage index, e.g. {"0": {"episodes": 100}}.'
     )
     seed: Seed = 0
@@ -147,7 +130,7 @@ class TrainSettings(Strict):
             raise ConfigError("budget", "episodes/steps go with stage; a curriculum sets its own budgets")
         if self.curriculum_spec is not None:
             stages = tuple(
-                _stage(s.settings(), f"curriculum_spec.stages[{i}]")
+                _stage(s.model_dump(), f"curriculum_spec.stages[{i}]")
                 for i, s in enumerate(self.curriculum_spec.stages)
             )
             curriculum = _curriculum(self.curriculum_spec.name, stages, "curriculum_spec")
@@ -180,8 +163,10 @@ class TrainSettings(Strict):
             index = int(key)
             if index >= len(stages):
                 raise ConfigError("stage_overrides", f"must name stages 0 to {len(stages) - 1}; got {key!r}")
-            merged = {**asdict(stages[index]), **changes.settings()}
-            stages[index] = _stage(merged, f"stage_overrides.{key}")
+            try:
+                stages[index] = replace(stages[index], **_given(changes.model_dump()))
+            except ConfigError as error:
+                raise error.within(f"stage_overrides.{key}") from None
         return CurriculumSpec(curriculum.name, tuple(stages))
 
 
@@ -214,12 +199,17 @@ def _with_dqn_overrides(dqn: DQNConfig, overrides: GivenOnly | None) -> DQNConfi
         raise error.within("dqn") from None
 
 
+def _given(values: dict[str, Any]) -> dict[str, Any]:
+    """A stage's settings as JSON gave them, for the core's stage (a point's list as a tuple)."""
+    if isinstance(values.get("target"), list):
+        values = {**values, "target": tuple(values["target"])}
+    return values
+
+
 def _stage(values: dict[str, Any], where: str) -> CurriculumStage:
     if values.get("stage") is None:
         raise ConfigError(f"{where}.stage", "is required (1, 2, 3 or 4)")
-    values = {**values, "name": values.get("name") or f"stage {values['stage']}"}
-    if isinstance(values.get("target"), list):
-        values["target"] = tuple(values["target"])
+    values = {**_given(values), "name": values.get("name") or f"stage {values['stage']}"}
     try:
         return CurriculumStage(**values)
     except ConfigError as error:
