@@ -168,7 +168,7 @@ def test_potential_shaping_telescopes_with_gamma_one():
 
 
 def test_bad_potential_gamma_names_the_field():
-    with pytest.raises(ConfigError, match=r"reward.potential_gamma: must be in \[0, 1\]; got 1.5"):
+    with pytest.raises(ConfigError, match=r"^potential_gamma: must be in \[0, 1\]; got 1.5$"):
         RewardSpec(potential=0.05, potential_gamma=1.5)
 
 

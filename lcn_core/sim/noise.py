@@ -19,15 +19,16 @@ policy, and the scalar and batch implementations consume their generators identi
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import Annotated, ClassVar, Literal
 
-from lcn_core.errors import ConfigError, require_choice, require_finite
+from lcn_core.errors import require_choice
+from lcn_core.settings import Limits, settings
 
 FORWARD_NOISE_ORDERS = ("after", "before")
 DEFAULT_FORWARD_NOISE_ORDER = "after"
 
 
-@dataclass(frozen=True)
+@settings
 class NoiseSpec:
     """How much each action's effect varies.
 
@@ -45,17 +46,11 @@ class NoiseSpec:
       variant (lower success ceiling) kept for comparison.
     """
 
+    setting_kind: ClassVar[str] = "a noise setting"
     random_rotation: bool = False
-    random_rotation_max_deg: float = 90.0
-    forward_rotation_max_deg: float = 0.0
-    forward_noise_order: str = DEFAULT_FORWARD_NOISE_ORDER
-
-    def __post_init__(self) -> None:
-        for name in ("random_rotation_max_deg", "forward_rotation_max_deg"):
-            value = require_finite(f"noise.{name}", getattr(self, name))
-            if not 0.0 <= value <= 180.0:
-                raise ConfigError(f"noise.{name}", f"must be in [0, 180]; got {value!r}")
-        require_choice("forward_noise", self.forward_noise_order, FORWARD_NOISE_ORDERS)
+    random_rotation_max_deg: Annotated[float, Limits(0.0, 180.0)] = 90.0
+    forward_rotation_max_deg: Annotated[float, Limits(0.0, 180.0)] = 0.0
+    forward_noise_order: Literal[FORWARD_NOISE_ORDERS] = DEFAULT_FORWARD_NOISE_ORDER  # type: ignore[valid-type]
 
     @property
     def forward_noise(self) -> bool:

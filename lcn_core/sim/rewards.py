@@ -29,37 +29,30 @@ that succeed in only 93 to 94 % of episodes.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import Annotated, ClassVar
 
-from lcn_core.errors import ConfigError, require_choice, require_finite
+from lcn_core.errors import require_choice
+from lcn_core.settings import Limits, settings
+
+Term = Annotated[float, Limits()]  # any finite reward
 
 
-@dataclass(frozen=True)
+@settings
 class RewardSpec:
     """Terms of the thesis reward; ``angle_threshold_deg`` is the "low angle" limit."""
 
-    closer: float = 5.0
-    farther: float = -2.0
-    unchanged: float = 0.0
-    angle_good: float = 1.0
-    angle_bad: float = -5.0
-    angle_threshold_deg: float = 25.0
-    per_step: float = -1.0
-    at_target: float = 100.0
-    outside: float = -100.0
-    potential: float = 0.0
-    potential_gamma: float = 1.0
-
-    def __post_init__(self) -> None:
-        for name in self.__dataclass_fields__:
-            require_finite(f"reward.{name}", getattr(self, name))
-        if not 0.0 < self.angle_threshold_deg < 180.0:
-            raise ConfigError(
-                "reward.angle_threshold_deg",
-                f"must be in (0, 180); got {self.angle_threshold_deg!r}",
-            )
-        if not 0.0 <= self.potential_gamma <= 1.0:
-            raise ConfigError("reward.potential_gamma", f"must be in [0, 1]; got {self.potential_gamma!r}")
+    setting_kind: ClassVar[str] = "a reward term"
+    closer: Term = 5.0
+    farther: Term = -2.0
+    unchanged: Term = 0.0
+    angle_good: Term = 1.0
+    angle_bad: Term = -5.0
+    angle_threshold_deg: Annotated[float, Limits(0.0, 180.0, low_open=True, high_open=True)] = 25.0
+    per_step: Term = -1.0
+    at_target: Term = 100.0
+    outside: Term = -100.0
+    potential: Term = 0.0
+    potential_gamma: Annotated[float, Limits(0.0, 1.0)] = 1.0
 
     @property
     def cos_threshold(self) -> float:
