@@ -45,35 +45,38 @@ RunFilter = Annotated[int | None, Query(ge=1, le=2**31 - 1, description="Only th
 DOWNLOAD = {200: {"content": {"application/octet-stream": {}}, "description": "the file"}, **responses(404)}
 
 
-@router.get("/api/policies", response_model=list[ArtifactOut])
-async def list_policies(session: Registry, run_id: RunFilter = None) -> list[ArtifactOut]:
-    """Policy files (final, best, saved) of every run, newest first."""
-    return _list(session, "policy", run_id)
+def _routes(kind: str, listed: str) -> None:
+    """The three routes of one kind of file: its list (``listed``: what the list's docs say),
+    one file's metadata, and its download (operation ids as they were: list_policies, ...)."""
+    plural = PLURAL[kind]
+
+    async def listing(session: Registry, run_id: RunFilter = None) -> list[ArtifactOut]:
+        return _list(session, kind, run_id)
+
+    async def one(artifact_id: ArtifactId, session: Registry) -> ArtifactOut:
+        return artifact_out(_artifact(session, kind, artifact_id))
+
+    async def download(artifact_id: ArtifactId, session: Registry, settings: AppSettings) -> FileResponse:
+        return _download(session, settings, kind, artifact_id)
+
+    router.add_api_route(
+        f"/api/{plural}", listing, response_model=list[ArtifactOut], name=f"list_{plural}", description=listed
+    )
+    router.add_api_route(
+        f"/api/{plural}/{{artifact_id}}",
+        one,
+        response_model=ArtifactOut,
+        responses=responses(404),
+        name=f"get_{kind}",
+    )
+    router.add_api_route(
+        f"/api/{plural}/{{artifact_id}}/download",
+        download,
+        response_class=FileResponse,
+        responses=DOWNLOAD,
+        name=f"download_{kind}",
+    )
 
 
-@router.get("/api/policies/{artifact_id}", response_model=ArtifactOut, responses=responses(404))
-async def get_policy(artifact_id: ArtifactId, session: Registry) -> ArtifactOut:
-    return artifact_out(_artifact(session, "policy", artifact_id))
-
-
-@router.get("/api/policies/{artifact_id}/download", response_class=FileResponse, responses=DOWNLOAD)
-async def download_policy(artifact_id: ArtifactId, session: Registry, settings: AppSettings) -> FileResponse:
-    return _download(session, settings, "policy", artifact_id)
-
-
-@router.get("/api/checkpoints", response_model=list[ArtifactOut])
-async def list_checkpoints(session: Registry, run_id: RunFilter = None) -> list[ArtifactOut]:
-    """Training checkpoints (what ``resume`` continues from), newest first."""
-    return _list(session, "checkpoint", run_id)
-
-
-@router.get("/api/checkpoints/{artifact_id}", response_model=ArtifactOut, responses=responses(404))
-async def get_checkpoint(artifact_id: ArtifactId, session: Registry) -> ArtifactOut:
-    return artifact_out(_artifact(session, "checkpoint", artifact_id))
-
-
-@router.get("/api/checkpoints/{artifact_id}/download", response_class=FileResponse, responses=DOWNLOAD)
-async def download_checkpoint(
-    artifact_id: ArtifactId, session: Registry, settings: AppSettings
-) -> FileResponse:
-    return _download(session, settings, "checkpoint", artifact_id)
+_routes("policy", "Policy files (final, best, saved) of every run, newest first.")
+_routes("checkpoint", "Training checkpoints (what ``resume`` continues from), newest first.")

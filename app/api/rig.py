@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 from collections.abc import Callable
 from dataclasses import asdict
+from functools import partial
 from typing import Annotated, Any, TypeVar
 
 from fastapi import APIRouter, Header, Query, Response
@@ -141,17 +142,66 @@ async def release_lease(service: RigControl, lease_id: LeaseHeader = None) -> Re
     return Response(status_code=204)
 
 
-@router.post("/arm", response_model=RigCommandOut)
-async def arm(service: RigControl, actor: Actor, lease_id: LeaseHeader = None) -> RigCommandOut:
-    await controlling(service.arm, lease_id, actor)
-    return reply(service, "arm")
+Command = Callable[[RigService, str], Any]
 
 
-@router.post("/disarm", response_model=RigCommandOut)
-async def disarm(service: RigControl, actor: Actor) -> RigCommandOut:
-    """Laser output off and disarmed (no lease needed)."""
-    await making_safe(service, service.disarm, actor)
-    return reply(service, "disarm")
+def _command(path: str, method: Command, *, leased: bool, description: str | None = None) -> None:
+    """A command with no body, the service's ``method``: a ``leased`` one needs the caller's
+    lease; the others only make the rig safer, so they need none."""
+    if leased:
+
+        async def command(service: RigControl, actor: Actor, lease_id: LeaseHeader = None) -> RigCommandOut:
+            await controlling(partial(method, service), lease_id, actor)
+            return reply(service, method.__name__)
+
+    else:
+
+        async def command(service: RigControl, actor: Actor) -> RigCommandOut:  # type: ignore[misc]
+            await making_safe(service, partial(method, service), actor)
+            return reply(service, method.__name__)
+
+    router.add_api_route(
+        path,
+        command,
+        methods=["POST"],
+        response_model=RigCommandOut,
+        name=method.__name__,
+        description=description,
+    )
+
+
+_command("/arm", RigService.arm, leased=True)
+_command("/home", RigService.home, leased=True)
+_command(
+    "/reset",
+    RigService.reset,
+    leased=True,
+    description="Clear a latched e-stop or fault; the rig comes back disarmed.",
+)
+_command(
+    "/robot/reset",
+    RigService.reset_robot,
+    leased=True,
+    description="Simulated rig only: put the robot back at its start pose.",
+)
+_command(
+    "/disarm",
+    RigService.disarm,
+    leased=False,
+    description="Laser output off and disarmed (no lease needed).",
+)
+_command(
+    "/stop",
+    RigService.stop,
+    leased=False,
+    description="Stop both axes and turn the laser off (the rig stays armed; no lease needed).",
+)
+_command(
+    "/estop",
+    RigService.estop,
+    leased=False,
+    description="Emergency stop: laser off, axes stopped, disarmed; latched until reset (no lease needed).",
+)
 
 
 @router.post("/jog", response_model=RigCommandOut)
@@ -303,40 +353,6 @@ async def calibrate_camera(
         px_per_mm=calibration.px_per_mm(),
         warnings=list(calibration.warnings),
     )
-
-
-@router.post("/home", response_model=RigCommandOut)
-async def home(service: RigControl, actor: Actor, lease_id: LeaseHeader = None) -> RigCommandOut:
-    await controlling(service.home, lease_id, actor)
-    return reply(service, "home")
-
-
-@router.post("/stop", response_model=RigCommandOut)
-async def stop(service: RigControl, actor: Actor) -> RigCommandOut:
-    """Stop both axes and turn the laser off (the rig stays armed; no lease needed)."""
-    await making_safe(service, service.stop, actor)
-    return reply(service, "stop")
-
-
-@router.post("/estop", response_model=RigCommandOut)
-async def estop(service: RigControl, actor: Actor) -> RigCommandOut:
-    """Emergency stop: laser off, axes stopped, disarmed; latched until reset (no lease needed)."""
-    await making_safe(service, service.estop, actor)
-    return reply(service, "estop")
-
-
-@router.post("/reset", response_model=RigCommandOut)
-async def reset(service: RigControl, actor: Actor, lease_id: LeaseHeader = None) -> RigCommandOut:
-    """Clear a latched e-stop or fault; the rig comes back disarmed."""
-    await controlling(service.reset, lease_id, actor)
-    return reply(service, "reset")
-
-
-@router.post("/robot/reset", response_model=RigCommandOut)
-async def reset_robot(service: RigControl, actor: Actor, lease_id: LeaseHeader = None) -> RigCommandOut:
-    """Simulated rig only: put the robot back at its start pose."""
-    await controlling(service.reset_robot, lease_id, actor)
-    return reply(service, "reset_robot")
 
 
 @router.post("/runs", status_code=202, response_model=RunOut, responses=responses(404))
