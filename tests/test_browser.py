@@ -18,7 +18,8 @@ from app.viz.chromium import launch, missing_reason
 from tests.serving import lcn_serve
 from tests.waiting import HANG_S, eventually
 
-pytestmark = pytest.mark.slow
+# one worker runs them all: one dashboard and one Chromium (the module fixtures), not one a worker
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("browser")]
 TOKEN = "browser-token-0123456789abcdef"
 SHORT = {
     "preset": "fast",

@@ -574,7 +574,10 @@ def test_the_whole_workflow_on_the_hardware_path_from_a_new_rig_to_a_fitted_cont
         finished(train.json()["id"])
         policy = next(p for p in api.get("/api/policies", params={"run_id": train.json()["id"]}).json())
 
-        # 4. the trained policy in the closed loop, from where the robot is; 5. its report
+        # 4. the trained policy in the closed loop, from where the robot is; 5. its report. The
+        # lease lapses after 30 s unused, and identifying and training on a busy host may take
+        # longer: take it again (a live one is renewed), as an operator's client does
+        api.headers["X-Rig-Lease"] = api.post("/api/rig/lease", json={"holder": "lab"}).json()["lease_id"]
         deploy = api.post(
             "/api/rig/runs", json={**loop, "policy_id": policy["id"], "episodes": 1, "max_steps": 3}
         )

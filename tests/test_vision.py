@@ -296,13 +296,13 @@ def test_a_fire_a_stop_cut_short_is_the_step_of_the_closed_loop_it_opened_in():
 
 @pytest.mark.slow
 def test_closed_loop_with_camera_and_tracker_matches_pure_simulation():
-    from lcn_core.rl import PRESETS, StopCriteria, Trainer
+    from lcn_core.rl.oracle import Oracle, OracleSpec
     from lcn_core.sim.config import make_config
     from lcn_core.sim.env import SwimmerEnv
 
-    trainer = Trainer(PRESETS["fast"], make_config(stage=4, target="random", reward="potential"), seed=0)
-    trainer.train(StopCriteria(max_env_steps=80_000, save_return_threshold=None))
-    policy = trainer.policy()
+    # a controller that succeeds often and decides from the observation alone: the oracle's
+    # stationary policy (a table; a trained network would cost the suite a minute to learn one)
+    policy = Oracle(OracleSpec(stage=4, horizon=20), ceiling=False).policy()
     camera = SyntheticCamera(noise_sigma=4.0, k1=-0.05, seed=2)
     rig = SimulatedRig(stage=4, target="random", camera=camera, time_scale=50.0)
     episodes = 200
