@@ -17,15 +17,6 @@ from app.db.engine import make_engine
 os.environ.setdefault("LCN_WORKER_NICE", "0")
 
 
-@pytest.hookimpl(tryfirst=True)
-def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """The slow tests first, each module's together: pytest-xdist hands tests to its workers in
-    this order, and a long one handed out last runs on while the other workers sit idle (the
-    suite's wall time is its busiest worker's). A stable sort: the order within each kind stays
-    the modules' own (run first, so pytest's grouping by module fixtures still applies)."""
-    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
-
-
 POSTGRES_URL = os.environ.get("LCN_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test")
 
 

@@ -3,6 +3,7 @@ Playwright against a real ``lcn serve`` (simulated rig, SQLite registry, job wor
 
 from __future__ import annotations
 
+import contextlib
 import io
 import math
 import os
@@ -13,13 +14,13 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from app.console import RigClient
+from app.console import RigClient, ServerRefused
+from app.rig_service import DASHBOARD_HOLDER
 from app.viz.chromium import launch, missing_reason
 from tests.serving import lcn_serve
 from tests.waiting import HANG_S, eventually
 
-# one worker runs them all: one dashboard and one Chromium (the module fixtures), not one a worker
-pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("browser")]
+pytestmark = pytest.mark.slow
 TOKEN = "browser-token-0123456789abcdef"
 SHORT = {
     "preset": "fast",
@@ -81,6 +82,12 @@ def page(browser, server):
     expect(tab.get_by_role("heading", name="Runs")).to_be_visible()
     yield tab
     context.close()
+    # the panel's lease outlives its tab by up to 30 s (it lapses when unused): free the rig, so
+    # the next test on this worker's dashboard starts with it free, whichever test that is
+    panel = RigClient(server, TOKEN)
+    with contextlib.suppress(ServerRefused):  # another holder's (a test's own REST lease): not the panel's
+        panel.take_lease(DASHBOARD_HOLDER, join=True)
+        panel.call("DELETE", "/api/rig/lease")
     assert not errors, f"the page raised: {errors}"
 
 
