@@ -14,7 +14,7 @@ from tests.serving import lcn_serve
 from tests.waiting import HANG_S
 
 TOKEN = "safety-token-0123456789abcdef"
-pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("rig-safety")]  # one server (the module fixture)
+pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")

@@ -192,7 +192,6 @@ def ray_runner(ray_instance, tmp_path, database_url):
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("ray")  # one Ray instance (the module fixture), on one worker
 def test_a_sweep_of_four_runs_completes_on_ray(ray_runner, tmp_path):
     sweep_id = ray_runner.submit_sweep({"name": "on ray", "base": TINY, "grid": {"seed": [0, 1, 2, 3]}})
     assert _wait_settled(ray_runner, sweep_id) == "succeeded"
@@ -209,7 +208,6 @@ def test_a_sweep_of_four_runs_completes_on_ray(ray_runner, tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("ray")  # one Ray instance (the module fixture), on one worker
 def test_ray_children_cancel_and_fail_alone(ray_runner):
     long = {"stage_overrides.0.episodes": 100_000, "checkpoint_every": 200}
     sweep_id = ray_runner.submit_sweep(
@@ -271,7 +269,6 @@ def test_sweeps_through_the_api(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("ray")  # one Ray instance (the module fixture), on one worker
 def test_the_dashboard_runs_a_sweep_on_ray_when_configured(ray_instance, tmp_path):
     from tests.test_api import TOKEN, client_for
 
@@ -347,7 +344,6 @@ def _ray_task_pids() -> list[int]:
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("ray")  # one Ray instance (the module fixture), on one worker
 def test_a_killed_ray_worker_fails_its_child_and_keeps_its_episodes(ray_runner):
     sweep_id = ray_runner.submit_sweep(
         {"base": TINY, "points": [{"stage_overrides.0.episodes": 100_000}, {"seed": 9}]}
@@ -372,7 +368,6 @@ def test_a_killed_ray_worker_fails_its_child_and_keeps_its_episodes(ray_runner):
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("ray")  # one Ray instance (the module fixture), on one worker
 def test_cancelling_a_ray_sweep_stops_its_running_children_and_drops_the_queued(ray_runner):
     long = {"stage_overrides.0.episodes": 100_000}
     sweep_id = ray_runner.submit_sweep({"base": TINY, "points": [long, long, {"seed": 3}]})
