@@ -3,9 +3,11 @@
 # --quick: the same lint, format check and layer contracts, then only the tests not marked slow
 # (a couple of minutes, for working; CI runs the whole suite). Other arguments go to pytest.
 # The tests run in parallel (pytest-xdist), one worker more than the machine has cores: most of
-# them wait on a server, a worker process or a browser as often as they compute. A module whose
-# fixture is costly to set up stays on one worker (its xdist_group). LCN_TEST_WORKERS=0 runs
-# them in this process, one after another.
+# them wait on a server, a worker process or a browser as often as they compute. A module's
+# costly fixtures (a dashboard, Chromium, Ray) are set up once on each worker that runs one of its
+# tests: keeping a module on one worker (an xdist_group) was tried and measured slower (its tests
+# then ran in a row, after the rest). LCN_TEST_WORKERS=0 runs them in this process, one after
+# another.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 quick=()
