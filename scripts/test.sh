@@ -5,9 +5,9 @@
 # The tests run in parallel (pytest-xdist), one worker more than the machine has cores: most of
 # them wait on a server, a worker process or a browser as often as they compute. A module's
 # costly fixtures (a dashboard, Chromium, Ray) are set up once on each worker that runs one of its
-# tests: keeping a module on one worker (an xdist_group) was tried and measured slower (its tests
-# then ran in a row, after the rest). LCN_TEST_WORKERS=0 runs them in this process, one after
-# another.
+# tests. Keeping the browser tests on one worker (an xdist_group) with the slow tests handed out
+# first was tried: the suite took 996 s against 886 s (the heaviest tests all ran at once, and
+# the browser tests in a row). LCN_TEST_WORKERS=0 runs them in this process, one after another.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 quick=()
