@@ -35,12 +35,15 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Annotated, ClassVar
 
 import numpy as np
+from pydantic import Field
 
-from lcn_core.errors import require_range
+from lcn_core.errors import ConfigError
 from lcn_core.missions.mission import Mission
 from lcn_core.rl.oracle import circulant
+from lcn_core.settings import Limits, Whole, settings
 from lcn_core.sim.motion import MotionModel
 
 DTYPE = np.float32
@@ -50,19 +53,27 @@ TIE_BREAK = 1e-2  # the discounted value's weight in the controller's score: it 
 LOOKAHEAD_POINTS = 5  # quadrature values per part in the controller's look one fire ahead
 
 
-@dataclass(frozen=True)
+@settings
 class PlannerSpec:
-    cell: float = 5.0  # units between grid points
-    angle_step: float = 5.0  # degrees between headings
-    discount: float = 0.99  # the controller's table: success a step later is worth this much less
-    advance_points: int = 5  # quadrature values of a random advance
+    """The pose planner's grid and the controller's discount."""
+
+    setting_kind: ClassVar[str] = "a planner setting"
+    cell: Annotated[float, Limits(1.0, 50.0), Field(description="Units between grid points.")] = 5.0
+    angle_step: Annotated[
+        float, Limits(1.0, 30.0), Field(description="Degrees between headings (divides 360).")
+    ] = 5.0
+    discount: Annotated[
+        float,
+        Limits(0.0, 1.0, low_open=True),
+        Field(description="The controller's table: success a step later is worth this much less."),
+    ] = 0.99
+    advance_points: Annotated[
+        Whole, Limits(1, 21), Field(description="Quadrature values of a random advance.")
+    ] = 5
 
     def __post_init__(self) -> None:
-        require_range("cell", self.cell, 1.0, 50.0)
-        require_range("angle_step", self.angle_step, 1.0, 30.0)
         if not float(360.0 / self.angle_step).is_integer():
-            raise ValueError(f"angle_step must divide 360; got {self.angle_step}")
-        require_range("discount", self.discount, 0.0, 1.0, low_open=True)
+            raise ConfigError("angle_step", f"must divide 360 (1, 2, 5, 10, ...); got {self.angle_step!r}")
 
 
 @dataclass
