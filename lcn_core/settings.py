@@ -174,6 +174,8 @@ def settings(cls: type[Record] | None = None, *, arbitrary_types: bool = False) 
         names = [f.name for f in dataclasses.fields(record)]
 
         def __init__(self: Any, *args: Any, **kwargs: Any) -> None:
+            if len(args) > len(names):
+                raise TypeError(f"{record.__name__} takes {len(names)} settings; got {len(args)} positional")
             named = dict(zip(names, args, strict=False))  # an error names the field, not "1"
             try:
                 validated_init(self, **named, **kwargs)
