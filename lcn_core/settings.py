@@ -135,12 +135,13 @@ def _rule(error: Mapping[str, Any], model: Any) -> str:
     return str(error.get("msg", "is invalid")).replace("Value error, ", "")
 
 
-def _path(error: Mapping[str, Any]) -> tuple[str, ...]:
-    """Where an error is, without pydantic's names of a union's members (``literal[...]``)."""
-    return tuple(str(part) for part in error.get("loc", ()) if _PART.match(str(part)))
+def error_path(error: Mapping[str, Any]) -> tuple[str, ...]:
+    """Where a pydantic error is, without the names of a union's members (``literal[...]``, a
+    motion model's ``kind=normal`` tag): the keys a person wrote."""
+    return tuple(str(part) for part in error.get("loc", ()) if not _MEMBER.search(str(part)))
 
 
-_PART = re.compile(r"^(?:[A-Za-z_][A-Za-z0-9_]*|[0-9]+)$")
+_MEMBER = re.compile(r"\[|^kind=")  # pydantic's ``literal['a']``, ``function-after[...]``; our tags
 
 
 def config_error(error: ValidationError, model: Any, prefix: str = "") -> ConfigError:
@@ -149,16 +150,28 @@ def config_error(error: ValidationError, model: Any, prefix: str = "") -> Config
     value that fits none of a union's kinds gets each kind's rule)."""
     problems = error.errors()
     first = problems[0]
-    location = list(_path(first))
+    location = list(error_path(first))
     raised = (first.get("ctx") or {}).get("error")
     if isinstance(raised, ConfigError):
         return ConfigError(prefix + ".".join([*location, raised.field]), raised.message)
-    rules = [_rule(p, model) for p in problems if list(_path(p)) == location]
+    rules = [_rule(p, model) for p in problems if list(error_path(p)) == location]
     message = "; or ".join(dict.fromkeys(rules))
     quiet = ("missing", "extra_forbidden", "unexpected_keyword_argument", "value_error")
     if first.get("type") not in quiet and "input" in first:
         message += f"; got {first['input']!r}"
     return ConfigError(prefix + ".".join(location) or "body", message)
+
+
+def parse(model: type[Record], data: Any, prefix: str = "", whole: str = "spec") -> Record:
+    """``model`` (a pydantic model) from plain data (a file's JSON, a CLI's arguments, a registry
+    row), or a ConfigError naming the bad field under ``prefix`` (``whole``: what data that is
+    not an object is called, when there is no prefix)."""
+    if not isinstance(data, Mapping):
+        raise ConfigError(prefix.rstrip(".") or whole, f"must be an object of settings; got {data!r}")
+    try:
+        return model.model_validate(dict(data))  # type: ignore[attr-defined]
+    except ValidationError as error:
+        raise config_error(error, model, prefix) from None
 
 
 def settings(cls: type[Record] | None = None, *, arbitrary_types: bool = False) -> Any:

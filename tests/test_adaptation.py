@@ -46,9 +46,9 @@ def test_a_schedule_is_a_motion_file_with_its_changes_and_a_bad_change_is_named(
     data = json.loads(path.read_text())
     data["changes"][0]["kind"] = "melt"
     (tmp_path / "bad.json").write_text(json.dumps(data))
-    with pytest.raises(ConfigError, match=r"changes\[left.pre_turn_deg.mean\].kind: must be one of"):
+    with pytest.raises(ConfigError, match=r"model\.changes\.0\.kind: must be one of"):
         load_truth(tmp_path / "bad.json")
-    with pytest.raises(ConfigError, match=r"\.end: a linear change needs an end after its start 5"):
+    with pytest.raises(ConfigError, match=r"^end: a linear change needs an end after its start 5"):
         Change("middle", "advance", "mean", "linear", 5, 1.0)
 
 

@@ -23,6 +23,7 @@ from app.db import migrate, repository
 from app.db.engine import make_engine
 from app.main import create_app
 from lcn_core.rl import load_policy
+from lcn_core.sim.motion import thesis_model
 from tests.budgets import QUICK
 from tests.serving import free_port
 from tests.waiting import HANG_S
@@ -275,6 +276,16 @@ def test_validate_and_describe_curricula(queue_only):
 
 
 # -- errors -------------------------------------------------------------------------------------------
+ADVANCE = "model.legs.middle.advance"
+
+
+def model_with_advance(**advance: object) -> dict:
+    """The thesis's stage-4 model as JSON, its middle leg's advance replaced."""
+    model = thesis_model(4).to_dict()
+    model["legs"]["middle"]["advance"] = advance
+    return model
+
+
 @pytest.mark.parametrize(
     ("path", "body", "field", "allowed"),
     [
@@ -287,6 +298,14 @@ def test_validate_and_describe_curricula(queue_only):
         ("/api/runs", {"dqn": {"warp": 9}}, "dqn.warp", None),
         ("/api/runs", {"stage": 1, "curriculum": "thesis"}, "curriculum", None),
         ("/api/runs", {"stage_overrides": {"3": {"episodes": 5}}}, "stage_overrides", None),
+        (
+            "/api/runs",
+            {"model": model_with_advance(kind="normal", mean=12, sd=-1)},
+            ADVANCE + ".sd",
+            "[0, inf)",
+        ),
+        ("/api/runs", {"model": model_with_advance(kind="gauss")}, ADVANCE, "point, uniform, triangular"),
+        ("/api/evaluations", {"baseline": "greedy", "model": {"legs": {}}}, "model.legs.left", "required"),
         ("/api/evaluations", {"baseline": "greedy", "episodes": 0}, "episodes", ">= 1"),
         ("/api/evaluations", {"baseline": "greedy", "max_steps": []}, "max_steps", "at least 1 long"),
         ("/api/evaluations", {}, "policy_id", None),

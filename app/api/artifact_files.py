@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
 
 from sqlalchemy.orm import Session
 
@@ -17,6 +16,8 @@ from app.config import Settings
 from app.db import repository
 from app.db.models import Artifact
 from app.jobs.identify import MODEL
+from lcn_core.settings import parse
+from lcn_core.sim.motion_file import MotionModelFile
 
 
 def policy_file(session, settings: Settings, policy_id: int) -> str:
@@ -39,13 +40,13 @@ def artifact_path(settings: Settings, artifact: Artifact):
     return path
 
 
-def identified_model(session: Session, settings: Settings, run_id: int) -> dict[str, Any]:
+def identified_model(session: Session, settings: Settings, run_id: int) -> MotionModelFile:
     """The motion model an identification run fitted (its model.json), for a launch's ``model``."""
     run = repository.get_run(session, run_id)
     if run is None or run.kind != "identify" or run.deleted_at is not None:
         raise NotFound(f"no identification {run_id} (see GET /api/identifications)")
     path = settings.run_dir(run_id) / MODEL
     try:
-        return json.loads(path.read_text())
+        return parse(MotionModelFile, json.loads(path.read_text()), "model.", whole="model")
     except (OSError, ValueError):
         raise NotFound(f"identification {run_id} has no fitted model (it is {run.status})") from None

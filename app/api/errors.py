@@ -19,6 +19,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from app.db.engine import RegistryUnavailable
 from app.jobs.errors import RunConflict
 from lcn_core.errors import ConfigError
+from lcn_core.settings import error_path
 
 CODES = {
     400: "bad_request",
@@ -126,7 +127,7 @@ def _safe(value: Any) -> Any:
 def validation_fields(errors: list[dict[str, Any]]) -> list[FieldError]:
     fields = []
     for error in errors:
-        location = [str(part) for part in error.get("loc", ())]
+        location = list(error_path(error))
         if location and location[0] in ("body", "query", "path", "header", "cookie"):
             location = location[1:] or location
         fields.append(

@@ -19,8 +19,8 @@ from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
-from app.jobs.specs.common import GivenOnly, Strict, parse
-from lcn_core.settings import Limits
+from app.jobs.specs.common import GivenOnly, Strict
+from lcn_core.settings import Limits, parse
 
 
 def _plain(annotation: Any) -> Any:

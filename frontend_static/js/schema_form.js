@@ -82,7 +82,8 @@ function groupField(name, s, root) {
 // One field: {node, read() -> {value, error, omitted}}
 function field(name, raw, root) {
   const s = unwrap(raw, root);
-  if (s.type === "object" && s.properties) return groupField(name, s, root);
+  const asJson = raw["x-input"] === "json" || s["x-input"] === "json"; // a whole file's content (a motion model)
+  if (s.type === "object" && s.properties && !asJson) return groupField(name, s, root);
   const id = `f-${name}-${Math.random().toString(36).slice(2, 7)}`;
   const error = el("span", { class: "field-error", id: `${id}-error` });
   const hint = el("span", { class: "hint" }, [s.description, allowedText(s) && !s.enum ? `(${allowedText(s)})` : ""].filter(Boolean).join(" "));
@@ -106,10 +107,10 @@ function field(name, raw, root) {
       if (s.maxItems && items.length > s.maxItems) return [null, `at most ${s.maxItems} items`];
       return [items, null];
     };
-  } else if (s.type === "object" || s.options) {
+  } else if (s.type === "object" || s.options || asJson) {
     input = el("textarea", { id, name, rows: 2, placeholder: s.options ? "a value or JSON" : "JSON object" });
     parse = (text) => {
-      if (s.options) {
+      if (s.options && !asJson) {
         const choice = s.options.find((o) => o.enum && o.enum.includes(text));
         if (choice) return [text, null];
       }

@@ -23,15 +23,21 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, ClassVar, Literal
 
-from lcn_core.errors import ConfigError, require_choice, require_finite, require_int
+from lcn_core.errors import ConfigError
+from lcn_core.settings import Limits, Whole, parse, settings
 from lcn_core.sim.motion import COMPONENTS, LEGS, Distribution, MotionModel, read_model_file
+from lcn_core.sim.motion_file import MotionModelFile
 
 CHANGE_KINDS = ("linear", "fatigue", "step", "recovery")
 STATS = ("mean", "sd")
+Leg = Literal[LEGS]  # type: ignore[valid-type]
+Part = Literal[COMPONENTS]  # type: ignore[valid-type]
+Stat = Literal[STATS]  # type: ignore[valid-type]
+ChangeKind = Literal[CHANGE_KINDS]  # type: ignore[valid-type]
 
 
 def with_moments(distribution: Distribution, mean: float, sd: float) -> Distribution:
@@ -49,34 +55,31 @@ def with_moments(distribution: Distribution, mean: float, sd: float) -> Distribu
     return Distribution.normal(mean, sd)
 
 
-@dataclass(frozen=True)
+@settings
 class Change:
-    leg: str
-    part: str
-    stat: str  # "mean" or "sd"
-    kind: str
-    start: int
-    to: float | None = None  # linear, fatigue, step: the value it goes to (recovery: the base's)
-    end: int | None = None  # linear, recovery: the fire at which it gets there
-    rate: float | None = None  # fatigue: fires per e-fold
+    """One part's mean or sd changing from fire ``start`` (the kinds: the module's table)."""
+
+    setting_kind: ClassVar[str] = "a key of a change"
+    leg: Leg
+    part: Part
+    stat: Stat
+    kind: ChangeKind
+    start: Annotated[Whole, Limits(0)]
+    to: Annotated[float | None, Limits()] = (
+        None  # linear, fatigue, step: where it goes (recovery: the base's)
+    )
+    end: Annotated[Whole | None, Limits(0)] = None  # linear, recovery: the fire at which it gets there
+    rate: Annotated[float | None, Limits(0.0, low_open=True)] = None  # fatigue: fires per e-fold
 
     def __post_init__(self) -> None:
-        where = f"changes[{self.leg}.{self.part}.{self.stat}]"
-        require_choice(f"{where}.leg", self.leg, LEGS)
-        require_choice(f"{where}.part", self.part, COMPONENTS)
-        require_choice(f"{where}.stat", self.stat, STATS)
-        require_choice(f"{where}.kind", self.kind, CHANGE_KINDS)
-        require_int(f"{where}.start", self.start, 0)
-        if self.kind != "recovery":
-            require_finite(f"{where}.to", self.to)
+        if self.kind != "recovery" and self.to is None:
+            raise ConfigError("to", f"a {self.kind} change needs the value it goes to")
         if self.kind in ("linear", "recovery") and (self.end is None or self.end <= self.start):
-            raise ConfigError(
-                f"{where}.end", f"a {self.kind} change needs an end after its start {self.start}"
-            )
-        if self.kind == "fatigue" and not (self.rate is not None and self.rate > 0):
-            raise ConfigError(f"{where}.rate", "a fatigue needs a rate > 0 (fires per e-fold)")
+            raise ConfigError("end", f"a {self.kind} change needs an end after its start {self.start}")
+        if self.kind == "fatigue" and self.rate is None:
+            raise ConfigError("rate", "a fatigue needs a rate > 0 (fires per e-fold)")
         if self.stat == "sd" and self.to is not None and self.to < 0:
-            raise ConfigError(f"{where}.to", f"an sd must be >= 0; got {self.to}")
+            raise ConfigError("to", f"an sd must be >= 0; got {self.to}")
 
     def value(self, current: float, base: float, fire: int) -> float:
         """The part's value at ``fire``, given its value before this change (``current``) and
@@ -92,17 +95,13 @@ class Change:
         return current + (goal - current) * done
 
     def to_dict(self) -> dict[str, Any]:
-        return {key: value for key, value in vars(self).items() if value is not None}
+        return {key: value for key, value in asdict(self).items() if value is not None}
 
-    @classmethod
-    def from_dict(cls, data: Any, index: int) -> Change:
-        if not isinstance(data, dict):
-            raise ConfigError(f"changes[{index}]", f"must be an object; got {data!r}")
-        known = {"leg", "part", "stat", "kind", "start", "to", "end", "rate"}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ConfigError(f"changes[{index}]", f"unknown keys {unknown}; allowed: {sorted(known)}")
-        return cls(**data)
+
+class MotionScheduleFile(MotionModelFile):
+    """A schedule's JSON: a motion model's with its changes beside the legs."""
+
+    changes: list[Change]
 
 
 @dataclass(frozen=True)
@@ -140,10 +139,8 @@ class MotionSchedule:
 
     @classmethod
     def from_dict(cls, data: Any) -> MotionSchedule:
-        changes = data.get("changes") if isinstance(data, dict) else None
-        if not isinstance(changes, list):
-            raise ConfigError("changes", "a motion schedule has a list of changes beside its legs")
-        return cls(MotionModel.from_dict(data), tuple(Change.from_dict(c, i) for i, c in enumerate(changes)))
+        record = parse(MotionScheduleFile, data, "model.", whole="model")
+        return cls(MotionModel.from_record(record), tuple(record.changes))
 
     def save(self, path: str | Path) -> Path:
         out = Path(path)

@@ -13,13 +13,14 @@ from collections.abc import Mapping
 from typing import Any
 
 from app.jobs.specs.analysis import AnalysisSettings, AnalysisSpec
-from app.jobs.specs.common import Labels, parse
+from app.jobs.specs.common import Labels
 from app.jobs.specs.deploy import DeploySettings, DeploySpec
 from app.jobs.specs.evaluate import EvaluateSettings, EvaluateSpec
 from app.jobs.specs.identify import IdentifySettings, IdentifySpec
 from app.jobs.specs.sweep import SweepSettings, SweepSpec
 from app.jobs.specs.train import TrainSettings, TrainSpec
 from lcn_core.errors import require_choice
+from lcn_core.settings import parse
 
 WorkerSpec = TrainSpec | EvaluateSpec | AnalysisSpec | IdentifySpec  # the kinds a worker process runs
 JobSpec = WorkerSpec | DeploySpec | SweepSpec

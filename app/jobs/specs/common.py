@@ -4,8 +4,7 @@ becomes the project's :class:`~lcn_core.errors.ConfigError`, by lcn_core/setting
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Annotated, Any, ClassVar, Literal, TypeVar
+from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import (
     BaseModel,
@@ -13,17 +12,16 @@ from pydantic import (
     Field,
     SerializerFunctionWrapHandler,
     StringConstraints,
-    ValidationError,
     ValidationInfo,
     create_model,
     model_serializer,
 )
 
-from lcn_core.errors import ConfigError
 from lcn_core.rl.config import PRESETS
 from lcn_core.rl.curriculum import CURRICULA
-from lcn_core.settings import config_error, known_fields
+from lcn_core.settings import known_fields
 from lcn_core.sim.motion import MotionModel
+from lcn_core.sim.motion_file import MotionModelFile
 from lcn_core.sim.noise import FORWARD_NOISE_ORDERS, STAGES
 from lcn_core.sim.rewards import REWARD_PRESETS
 from lcn_core.sim.targets import SCHEDULE_NAMES
@@ -108,10 +106,11 @@ def one_of_policy_or_baseline(cls: type, policy_id: int | None, info: Validation
 
 
 MotionSetting = Annotated[
-    dict[str, Any] | None,
+    MotionModelFile | None,
     Field(
         description="The robot's motion model (lcn identify writes one; the CLI takes its file): "
-        "it replaces the stage's thesis noise."
+        "it replaces the stage's thesis noise.",
+        json_schema_extra={"x-input": "json"},  # the panel's forms take it as one JSON text
     ),
 ]
 
@@ -133,9 +132,9 @@ def one_model(cls: type, model_run: int | None, info: ValidationInfo) -> int | N
     return model_run
 
 
-def motion_model(data: dict[str, Any] | None) -> MotionModel | None:
-    """The motion model a spec names, checked (a ConfigError names the bad part)."""
-    return None if data is None else MotionModel.from_dict(data)
+def motion_model(record: MotionModelFile | None) -> MotionModel | None:
+    """The simulator's motion model for the one a spec names (checked when the spec was read)."""
+    return None if record is None else MotionModel.from_record(record)
 
 
 class Labels(Strict):
@@ -143,16 +142,3 @@ class Labels(Strict):
 
     name: str | None = Field(None, min_length=1, max_length=200)
     tags: list[Tag] = Field(default_factory=list, max_length=20)
-
-
-Spec = TypeVar("Spec", bound=BaseModel)
-
-
-def parse(model: type[Spec], data: Any, prefix: str = "") -> Spec:
-    """``model`` from plain data (a file, a CLI's arguments, a registry row), or a ConfigError."""
-    if not isinstance(data, Mapping):
-        raise ConfigError(prefix.rstrip(".") or "spec", f"must be an object of settings; got {data!r}")
-    try:
-        return model.model_validate(dict(data))
-    except ValidationError as error:
-        raise config_error(error, model, prefix) from None

@@ -148,7 +148,7 @@ class TrainSettings(Strict):
                 raise ConfigError(
                     "model_samples", "needs a model from an identification (model or model_run)"
                 )
-            motion = plausible_models(self.model, self.model_samples, seed=self.seed)
+            motion = plausible_models(self.model.model_dump(), self.model_samples, seed=self.seed)
         if motion is not None:  # every stage trains for this robot (or these)
             curriculum = with_motion(curriculum, motion)
         for stage in curriculum.stages:
