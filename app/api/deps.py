@@ -8,7 +8,7 @@ from collections.abc import AsyncIterator
 from dataclasses import dataclass
 from typing import Annotated
 
-from fastapi import Depends, Path, Request
+from fastapi import Depends, Path, Query, Request
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.api.cache import RunAnswerCache
@@ -101,6 +101,8 @@ Inspector = Annotated[UploadInspector, Depends(upload_inspector)]
 RunId = Annotated[int, Path(ge=1, le=2**31 - 1, description="A run's id.")]
 ArtifactId = Annotated[int, Path(ge=1, le=2**31 - 1, description="An artifact's id.")]
 Index = Annotated[int, Path(ge=0, le=10_000, description="Position in recording order, from 0.")]
+PageLimit = Annotated[int, Query(ge=1, le=500, description="At most this many rows.")]
+PageOffset = Annotated[int, Query(ge=0, le=2**31 - 1, description="Skip this many rows first.")]
 
 
 def visible_run(session: Session, run_id: int, kind: str | None = None) -> Run:

@@ -3,12 +3,10 @@ its recorded trajectories."""
 
 from __future__ import annotations
 
-from typing import Annotated
-
-from fastapi import APIRouter, Query
+from fastapi import APIRouter
 
 from app.api.artifact_files import identified_model, policy_file
-from app.api.deps import AppSettings, Index, Registry, RunId, Runner, visible_run
+from app.api.deps import AppSettings, Index, PageLimit, PageOffset, Registry, RunId, Runner, visible_run
 from app.api.errors import responses
 from app.api.schemas.evaluations import EvaluationLaunch, EvaluationOut
 from app.api.schemas.runs import EvaluationResultOut, RunOut, RunPage, TrajectoryOut
@@ -35,8 +33,8 @@ async def launch_evaluation(body: EvaluationLaunch, runner: Runner, settings: Ap
 @router.get("", response_model=RunPage)
 async def list_evaluations(
     session: Registry,
-    limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    offset: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
+    limit: PageLimit = 50,
+    offset: PageOffset = 0,
 ) -> RunPage:
     return run_page(session, limit, offset, kind="evaluate")
 

@@ -8,7 +8,7 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Query
 
-from app.api.deps import AppSettings, Registry, RunId, Runner, visible_run
+from app.api.deps import AppSettings, PageLimit, PageOffset, Registry, RunId, Runner, visible_run
 from app.api.errors import responses
 from app.api.schemas.identifications import FiresCsv, FiresRead, IdentificationLaunch, IdentificationOut
 from app.api.schemas.runs import RunOut, RunPage
@@ -65,8 +65,8 @@ def identification_widths(
 @router.get("", response_model=RunPage)
 async def list_identifications(
     session: Registry,
-    limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    offset: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
+    limit: PageLimit = 50,
+    offset: PageOffset = 0,
 ) -> RunPage:
     return run_page(session, limit, offset, kind="identify")
 

@@ -19,7 +19,7 @@ from fastapi import APIRouter, Header, Query, Response
 from starlette.concurrency import run_in_threadpool
 
 from app.api.artifact_files import identified_model, policy_file
-from app.api.deps import Actor, AppSettings, Factory, Registry, RigAfterBody, RigControl
+from app.api.deps import Actor, AppSettings, Factory, PageLimit, Registry, RigAfterBody, RigControl
 from app.api.errors import Conflict, Unavailable, responses
 from app.api.schemas.rig import (
     AuditOut,
@@ -118,7 +118,7 @@ async def rig_state(service: RigControl) -> RigStateOut:
 @router.get("/audit", response_model=list[AuditOut])
 async def audit_log(
     session: Registry,
-    limit: Annotated[int, Query(ge=1, le=500)] = 50,
+    limit: PageLimit = 50,
     before_id: Annotated[int | None, Query(ge=1, le=2**62)] = None,
 ) -> list[AuditOut]:
     """Every rig command, refused ones included, newest first (``before_id`` pages back)."""

@@ -14,7 +14,18 @@ from sqlalchemy.orm import Session
 
 from app.api import events
 from app.api.artifact_files import identified_model
-from app.api.deps import AppSettings, Cache, Factory, Index, Registry, RunId, Runner, visible_run
+from app.api.deps import (
+    AppSettings,
+    Cache,
+    Factory,
+    Index,
+    PageLimit,
+    PageOffset,
+    Registry,
+    RunId,
+    Runner,
+    visible_run,
+)
 from app.api.errors import responses
 from app.api.schemas.runs import (
     CancelOut,
@@ -78,8 +89,8 @@ async def list_runs(
     kind: RunKind | None = None,
     tag: Tag | None = None,
     q: Annotated[str | None, Query(max_length=200, description="Part of the name, any case.")] = None,
-    limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    offset: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
+    limit: PageLimit = 50,
+    offset: PageOffset = 0,
 ) -> RunPage:
     """Newest first."""
     return run_page(session, limit, offset, status=status, kind=kind, tag=tag, text=q)

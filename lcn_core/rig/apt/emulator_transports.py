@@ -12,6 +12,7 @@ import time
 from lcn_core.rig.apt import codec
 from lcn_core.rig.apt.codec import FrameReader
 from lcn_core.rig.apt.emulator import Kdc101Model
+from lcn_core.rig.emulated_serial import register
 from lcn_core.rig.tcp_device import TcpDevice
 
 EMULATORS: dict[str, Kdc101Model] = {}  # what kdc101emu://NAME opens
@@ -19,12 +20,7 @@ EMULATORS: dict[str, Kdc101Model] = {}  # what kdc101emu://NAME opens
 
 def register_emulator(name: str, model: Kdc101Model) -> str:
     """Make ``model`` reachable as ``kdc101emu://NAME`` through pyserial; returns the URL."""
-    import serial
-
-    if "lcn_core.rig.apt" not in serial.protocol_handler_packages:
-        serial.protocol_handler_packages.append("lcn_core.rig.apt")
-    EMULATORS[name] = model
-    return f"kdc101emu://{name}"
+    return register("lcn_core.rig.apt", "kdc101emu", EMULATORS, name, model)
 
 
 class EmulatedPort:

@@ -6,24 +6,17 @@ pyserial finds this module as ``protocol_kdc101emu`` in a package listed in
 
 from __future__ import annotations
 
-from urllib.parse import urlsplit
-
-from serial.serialutil import SerialBase, SerialException
+from serial.serialutil import SerialException
 
 from lcn_core.rig.apt import emulator_transports as emulator
+from lcn_core.rig.emulated_serial import EmulatedSerial
 
 
-class Serial(SerialBase):
+class Serial(EmulatedSerial):
     def open(self) -> None:
         if self._port is None:
             raise SerialException("kdc101emu: no port given")
-        name = urlsplit(self.portstr).netloc
-        model = emulator.EMULATORS.get(name)
-        if model is None:
-            known = ", ".join(sorted(emulator.EMULATORS)) or "none"
-            raise SerialException(
-                f"kdc101emu://{name}: no emulator registered under that name (registered: {known})"
-            )
+        model = self.registered("kdc101emu", emulator.EMULATORS)
         self._emulated = emulator.EmulatedPort(model, timeout=self._timeout)
         self.is_open = True
 
@@ -52,12 +45,3 @@ class Serial(SerialBase):
 
     def reset_input_buffer(self) -> None:
         self._emulated.reset_input_buffer()
-
-    def reset_output_buffer(self) -> None:
-        return None
-
-    def _update_rts_state(self) -> None:
-        return None
-
-    def _update_dtr_state(self) -> None:
-        return None

@@ -9,31 +9,17 @@ from __future__ import annotations
 import socket
 import threading
 import time
-from typing import Protocol
 
+from lcn_core.rig.emulated_serial import register
+from lcn_core.rig.shutter.line_device import LineModel
 from lcn_core.rig.tcp_device import TcpDevice
 
 EMULATORS: dict[str, LineModel] = {}  # what shutteremu://NAME opens
 
 
-class LineModel(Protocol):
-    terminator: str
-    silent: bool
-    disconnected: bool
-
-    def handle(self, command: str) -> str: ...
-
-    def advance(self, now: float | None = None) -> None: ...
-
-
 def register_emulator(name: str, model: LineModel) -> str:
     """Make ``model`` reachable as ``shutteremu://NAME`` through pyserial; returns the URL."""
-    import serial
-
-    if "lcn_core.rig.shutter" not in serial.protocol_handler_packages:
-        serial.protocol_handler_packages.append("lcn_core.rig.shutter")
-    EMULATORS[name] = model
-    return f"shutteremu://{name}"
+    return register("lcn_core.rig.shutter", "shutteremu", EMULATORS, name, model)
 
 
 class LineSession:

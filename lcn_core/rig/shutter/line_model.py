@@ -14,39 +14,26 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from lcn_core.rig.shutter.timing import BeamLog
+from lcn_core.rig.shutter.line_device import LineModel
 
 MAX_TIMED_MS = 60_000
 
 
-class LineLaserModel:
+class LineLaserModel(LineModel):
     terminator = "\n"
 
     def __init__(self, clock: Callable[[], float] = time.monotonic, max_power_w: float = 2.5) -> None:
-        self.clock = clock
+        super().__init__(clock)
         self.max_power_w = max_power_w
         self.armed = False
         self.power_w = 1.0
-        self.beam = BeamLog(clock)
-        self.received: list[str] = []
-        self.silent = False
-        self.disconnected = False
-        self.reply_delay_s = 0.0  # a fault on demand: replies come this late (transports honour it)
 
     @property
     def on(self) -> bool:
         return self.beam.open
 
-    def advance(self, now: float | None = None) -> None:
-        self.beam.advance(self.clock() if now is None else now)
-
-    def handle(self, command: str) -> str:
-        now = self.clock()
-        self.advance(now)
-        self.received.append(command)
-        if self.silent:
-            return ""
-        return self._execute(command.strip(), now) + "\n"
+    def _frame(self, command: str, value: str) -> str:
+        return value + "\n"
 
     def _execute(self, command: str, now: float) -> str:
         verb, _, argument = command.partition(" ")

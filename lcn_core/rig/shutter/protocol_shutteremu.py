@@ -4,20 +4,16 @@
 from __future__ import annotations
 
 import time
-from urllib.parse import urlsplit
 
-from serial.serialutil import SerialBase, SerialException
+from serial.serialutil import SerialException
 
+from lcn_core.rig.emulated_serial import EmulatedSerial
 from lcn_core.rig.shutter import emulator
 
 
-class Serial(SerialBase):
+class Serial(EmulatedSerial):
     def open(self) -> None:
-        name = urlsplit(self.portstr or "").netloc
-        model = emulator.EMULATORS.get(name)
-        if model is None:
-            known = ", ".join(sorted(emulator.EMULATORS)) or "none"
-            raise SerialException(f"shutteremu://{name}: no emulator registered under that name ({known})")
+        model = self.registered("shutteremu", emulator.EMULATORS)
         self._session = emulator.LineSession(model)
         self._ready_at = 0.0
         self.is_open = True
@@ -56,12 +52,3 @@ class Serial(SerialBase):
     def reset_input_buffer(self) -> None:
         with self._session.lock:
             self._session.out.clear()
-
-    def reset_output_buffer(self) -> None:
-        return None
-
-    def _update_rts_state(self) -> None:
-        return None
-
-    def _update_dtr_state(self) -> None:
-        return None

@@ -16,7 +16,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from lcn_core.rig.shutter.timing import BeamLog
+from lcn_core.rig.shutter.line_device import LineModel
 
 PROMPT = "> "
 MODES = {1: "manual", 2: "auto", 3: "single", 4: "repeat", 5: "external gate"}
@@ -25,34 +25,22 @@ LIMITS["mode"] = (1, 5)
 LIMITS["baud"] = (0, 1)
 
 
-class Sc10Model:
-    terminator = "\r"  # what ends a command on the wire
+class Sc10Model(LineModel):
+    terminator = "\r"
 
     def __init__(self, clock: Callable[[], float] = time.monotonic, firmware: str = "SC10 v1.0.6") -> None:
-        self.reply_delay_s = 0.0  # a fault on demand: replies come this late (transports honour it)
-        self.clock = clock
+        super().__init__(clock)
         self.firmware = firmware
         self.values = {"mode": 1, "open": 100, "shut": 100, "rep": 1, "trig": 0, "xto": 0, "baud": 0}
         self.enabled = False
         self.interlock_tripped = False
-        self.beam = BeamLog(clock)
-        self.received: list[str] = []
-        self.silent = False  # a fault on demand: nothing answers (the cable is out)
-        self.disconnected = False
         self._cycles_left = 0
         self._reopen_at: float | None = None  # auto and repeat modes: the next opening's start
 
     # -- the wire ---------------------------------------------------------------------------
-    def handle(self, command: str) -> str:
-        """One command line (without its CR) -> the whole reply: echo, value, prompt."""
-        now = self.clock()
-        self.advance(now)
-        self.received.append(command)
-        if self.silent:
-            return ""
-        value = self._execute(command.strip(), now)
-        body = command + "\r" + (f"{value}\r" if value is not None else "")
-        return body + PROMPT
+    def _frame(self, command: str, value: str | None) -> str:
+        """The whole reply: the echo, a query's value, the prompt."""
+        return command + "\r" + (f"{value}\r" if value is not None else "") + PROMPT
 
     def _execute(self, command: str, now: float) -> str | None:
         if command == "id?":
