@@ -482,9 +482,11 @@ def test_the_whole_rehearsal_from_the_panel_each_step_a_click_from_the_last(page
     root = page.url.split("#")[0]
 
     def closed_loop(episodes: int, steps: int) -> int:
-        """Start the Rig page's closed loop as it is set; follow it to its end; its run id."""
+        """Start the Rig page's closed loop as it is set, with short fires; follow it to its
+        end; its run id."""
         page.locator("#loop-episodes").fill(str(episodes))
         page.locator("#loop-steps").fill(str(steps))
+        page.locator("#loop-on-time").fill("0.05")
         page.locator("#loop-start").click()
         page.locator("#loop-runs a").click()
         page.wait_for_url(re.compile(r"#/run/\d+$"))
@@ -568,6 +570,8 @@ def test_an_adaptive_closed_loop_shows_the_robots_estimate_on_the_rig_page_and_i
     page.locator("#loop-adaptive").check()
     page.locator("#loop-episodes").fill("2")
     page.locator("#loop-steps").fill("15")
+    expect(page.locator("#loop-on-time")).to_have_value("0.5")  # the server's default
+    page.locator("#loop-on-time").fill("0.05")
     page.locator("#loop-start").click()
     card = page.locator("#loop-runs #estimates")
     expect(card).to_be_visible()
@@ -576,6 +580,7 @@ def test_an_adaptive_closed_loop_shows_the_robots_estimate_on_the_rig_page_and_i
     run_id = int(page.locator("#loop-runs a").get_attribute("href").rsplit("/", 1)[1])
     page.locator("#loop-runs a").click()
     expect(page.locator("h1 .badge")).to_have_text("succeeded", timeout=HANG_MS)
+    assert rest.call("GET", f"/api/runs/{run_id}")["config"]["fire_duration_s"] == 0.05  # the page's on-time
     kept = rest.call("GET", f"/api/runs/{run_id}/estimates")["estimates"]
     fires = max(e["fire"] for e in kept)
     expect(page.locator("#estimates")).to_have_attribute("data-fires", str(fires))

@@ -99,7 +99,8 @@ def _model_table(model: MotionModel) -> str:
 
 
 def _training_model(run: Run) -> MotionModel | None:
-    return motion_model(run.config.get("model")) if run.kind in ("train", "evaluate", "deploy") else None
+    data = run.config.get("model") if run.kind in ("train", "evaluate", "deploy") else None
+    return None if data is None else MotionModel.from_dict(data)
 
 
 def _curves(session: Session, run_id: int) -> str:

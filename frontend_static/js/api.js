@@ -99,7 +99,11 @@ export async function queryChoices(path, name) {
   return enumOf(parameter.schema);
 }
 
+export async function fieldSchema(model, field) {
+  return (await described()).components.schemas[model].properties[field];
+}
+
 export async function fieldExamples(model, field) {
-  const schema = (await described()).components.schemas[model].properties[field];
+  const schema = await fieldSchema(model, field);
   return [schema, ...(schema.anyOf || [])].flatMap((s) => s.examples || []);
 }

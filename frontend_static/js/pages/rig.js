@@ -2,7 +2,7 @@
 // the state, the audit log and closed-loop runs. Keys 1 / 2 / 3 fire a leg, the arrows jog the
 // laser and Space is the e-stop, unless a text field has the focus.
 
-import { api, fieldExamples, get, post, query } from "../api.js";
+import { api, fieldExamples, fieldSchema, get, post, query } from "../api.js";
 import { clear, el, fmtTime, notice } from "../dom.js";
 import { emergencyStop, renderBadge } from "../rig_badge.js";
 import { legName } from "../legs.js";
@@ -133,8 +133,8 @@ export async function render(root, _args, params = new URLSearchParams()) {
   const gotoX = el("input", { type: "number", id: "goto-x", min: 0, max: 100, step: 0.1, value: 45 });
   const gotoY = el("input", { type: "number", id: "goto-y", min: 0, max: 100, step: 0.1, value: 35 });
   // what may choose the legs: the controllers the deploy schema names, and every trained policy
-  const [controllers, policies, models] = await Promise.all([
-    fieldExamples("DeployLaunch", "baseline"), get("/api/policies"),
+  const [controllers, onTimeSetting, policies, models] = await Promise.all([
+    fieldExamples("DeployLaunch", "baseline"), fieldSchema("DeployLaunch", "fire_duration_s"), get("/api/policies"),
     get(`/api/runs${query({ kind: "identify", status: "succeeded" })}`)]);
   const loopSource = el("select", { id: "loop-source" },
     el("optgroup", { label: "Controllers" }, controllers.map((c) => el("option", { value: `baseline|${c}` }, c))),
@@ -149,6 +149,9 @@ export async function render(root, _args, params = new URLSearchParams()) {
   if (params.get("model")) loopModel.value = params.get("model");
   const loopEpisodes = el("input", { id: "loop-episodes", type: "number", value: 3, min: 1, max: 500 });
   const loopSteps = el("input", { id: "loop-steps", type: "number", value: 20, min: 1, max: 500 });
+  // the laser's on-time for each fire of the loop, with the server's default and range
+  const loopOnTime = el("input", { id: "loop-on-time", type: "number", value: onTimeSetting.default,
+    min: 0.01, max: onTimeSetting.maximum, step: 0.01, title: onTimeSetting.description });
   // as training draws them: a twin's result then compares with the simulator's (else the marker)
   const loopRandom = el("input", { id: "loop-random-targets", type: "checkbox" });
   // the oracle only: estimate the robot from every fire, re-plan when it changes (docs/adaptation.md)
@@ -162,6 +165,7 @@ export async function render(root, _args, params = new URLSearchParams()) {
       await takeLease();
       const [kind, value] = loopSource.value.split("|");
       const body = { episodes: Number(loopEpisodes.value), max_steps: Number(loopSteps.value),
+        fire_duration_s: Number(loopOnTime.value),
         ...(kind === "policy" ? { policy_id: Number(value) } : { baseline: value }),
         ...(loopModel.value ? { model_run: Number(loopModel.value) } : {}),
         ...(loopRandom.checked ? { random_targets: true } : {}),
@@ -200,6 +204,7 @@ export async function render(root, _args, params = new URLSearchParams()) {
         el("div", { class: "toolbar" }, el("label", {}, "Controller", loopSource), el("label", {}, "Robot model", loopModel),
           el("label", {}, "Episodes", loopEpisodes),
           el("label", {}, "Step limit", loopSteps),
+          el("label", {}, "On-time (s)", loopOnTime),
           el("label", { class: "inline", title: "a target drawn for each episode as stage-4 training draws them" },
             loopRandom, "random targets"),
           el("label", { class: "inline", title: "the oracle: re-plan on the estimate when the robot changes" },
