@@ -233,14 +233,14 @@ def test_the_scalar_and_batch_paths_agree_on_an_identified_model():
 
 @pytest.mark.slow
 def test_training_and_evaluation_take_the_model_from_the_cli_and_the_spec(tmp_path):
-    from app.jobs.specs import EvaluateSpec, TrainSpec, registry_config
+    from app.jobs.specs import EvaluateSpec, TrainSpec, parse, registry_config
 
     model = json.loads(_drift_file(tmp_path).read_text())
     resolved = registry_config(TrainSpec(stage=4, steps=1000, model=model))["resolved"]
     drift = resolved["curriculum"]["stages"][0]["motion"]["middle"]["post_turn_deg"]
     assert drift == {"kind": "normal", "a": -25.0, "b": 5.0}  # the run records the robot it trained for
-    with pytest.raises(ConfigError, match=r"^model\.legs\.left"):
-        registry_config(TrainSpec(stage=4, steps=1000, model={"legs": {}}))
+    with pytest.raises(ConfigError, match=r"^model\.legs\.left: is required"):  # refused as it is read
+        parse(TrainSpec, {"stage": 4, "steps": 1000, "model": {"legs": {}}})
     registry_config(EvaluateSpec(policy="greedy:30", model=model, episodes=100))
     drift_file = str(tmp_path / "drift.json")
     done = run_lcn(
