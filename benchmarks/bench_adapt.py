@@ -452,6 +452,7 @@ def main() -> None:
         horizons=[5],
         deploy_horizon=5,
         training_episodes=20,
+        truths=["damaged leg"],
     )
     started = time.perf_counter()
     result: dict = {}

@@ -20,7 +20,7 @@ its ceiling, the trained policy within 5 pp. And the planner's solve times, wher
 500 x 500 workspace at 5 units and 5 degrees for 200 steps (goal < 10 s).
 
     python -m benchmarks.bench_missions            # full
-    python -m benchmarks.bench_missions --smoke    # seconds
+    python -m benchmarks.bench_missions --smoke    # seconds (a 10-unit, 10-degree grid)
 """
 
 from __future__ import annotations
@@ -38,13 +38,13 @@ from lcn_core.missions.batch import COLLIDED, DONE, MissionBatch, body_length
 from lcn_core.missions.courses import COURSES, course
 from lcn_core.missions.env import MissionVectorEnv
 from lcn_core.missions.mission import Mission
-from lcn_core.missions.planner import MissionPlan, plan_mission
+from lcn_core.missions.planner import MissionPlan, PlannerSpec, plan_mission
 from lcn_core.missions.training import train_mission
 from lcn_core.rl.oracle import Oracle, OracleSpec
 from lcn_core.sim.motion import MotionModel, thesis_model
 
 IDENTIFY_FIRES = 300
-TRAINING_ATTEMPTS = 3  # training seeds tried, in turn, for the trained policy
+TRAINING_ATTEMPTS = 3  # training seeds tried, in turn, for the trained policy (--smoke: one)
 
 
 def robots(seed: int) -> dict[str, tuple[MotionModel, MotionModel]]:
@@ -83,13 +83,15 @@ def dp_controller(plan: MissionPlan):
     return act
 
 
-def trained_controller(mission: Mission, model: MotionModel, env_steps: int, seed: int, ceiling: float):
+def trained_controller(
+    mission: Mission, model: MotionModel, env_steps: int, seed: int, ceiling: float, attempts: int
+):
     """The DQN trained on ``LCNMission-v0`` (open water, then the course) for ``model``, the
     best of its evaluations on that model over up to :data:`TRAINING_ATTEMPTS` seeds (until one
     comes within a point of the planner's ceiling); flies a batch through the observation the
     mission environment gives its robots."""
     trained = train_mission(
-        mission, model, env_steps, seed=seed, attempts=TRAINING_ATTEMPTS, good_enough=ceiling - 0.01
+        mission, model, env_steps, seed=seed, attempts=attempts, good_enough=ceiling - 0.01
     )
     view = MissionVectorEnv(mission, model, 1)  # its observation of whichever batch is flown
 
@@ -116,11 +118,11 @@ def flown(mission: Mission, truth: MotionModel, controller, episodes: int, seed:
     }
 
 
-def solve_timing(model: MotionModel, steps: int) -> dict:
-    """The issue's figure: one waypoint in the open dish, ``steps`` steps, the default grid."""
+def solve_timing(model: MotionModel, steps: int, grid: PlannerSpec) -> dict:
+    """The issue's figure: one waypoint in the open dish, ``steps`` steps (on the default grid)."""
     mission = Mission.from_dict({"waypoints": [[250, 400]], "steps_per_waypoint": steps, "steps_total": None})
     started = time.perf_counter()
-    plan = plan_mission(mission, model)
+    plan = plan_mission(mission, model, grid)
     wall = time.perf_counter() - started
     return {"steps": steps, "seconds": round(wall, 2), **where_time_went(plan)}
 
@@ -149,13 +151,29 @@ def main() -> None:
         "--train-steps", type=int, default=200_000, help="the trained policy's env steps (0: none)"
     )
     parser.add_argument(
+        "--training-attempts", type=int, default=TRAINING_ATTEMPTS, help="seeds tried at most"
+    )
+    parser.add_argument("--cell", type=float, default=5.0, help="the planner's grid, units between points")
+    parser.add_argument("--angle-step", type=float, default=5.0, help="the planner's angles, degrees apart")
+    parser.add_argument(
         "--tight",
         type=float,
         default=0.7,
         help="each course again at this share of its budget (0: not): DP and ceiling",
     )
-    args = parse_args(parser, episodes=40, timing_steps=20, courses=["gate"], train_steps=2000, tight=0.7)
-    out: dict = {"solve": solve_timing(thesis_model(4), args.timing_steps), "courses": {}}
+    args = parse_args(
+        parser,
+        episodes=40,
+        timing_steps=20,
+        courses=["gate"],
+        train_steps=1000,
+        training_attempts=1,
+        tight=0.7,
+        cell=10.0,
+        angle_step=10.0,
+    )
+    grid = PlannerSpec(cell=args.cell, angle_step=args.angle_step)
+    out: dict = {"solve": solve_timing(thesis_model(4), args.timing_steps, grid), "courses": {}}
     s = out["solve"]
     print(
         f"planner: one waypoint, {s['steps']} steps, 500 x 500 at 5 units and 5 degrees: "
@@ -166,7 +184,7 @@ def main() -> None:
         for name in args.courses:
             mission = course(name)
             started = time.perf_counter()
-            plan = plan_mission(mission, planned_for)
+            plan = plan_mission(mission, planned_for, grid)
             solve = time.perf_counter() - started
             start = mission.params.start
             ceiling = plan.ceiling(*(mission.start or (start.x, start.y)), start.a)
@@ -180,7 +198,9 @@ def main() -> None:
                 ),
             }
             if args.train_steps:
-                act, trained = trained_controller(mission, planned_for, args.train_steps, args.seed, ceiling)
+                act, trained = trained_controller(
+                    mission, planned_for, args.train_steps, args.seed, ceiling, args.training_attempts
+                )
                 row["trained policy"] = flown(mission, truth, act, args.episodes, args.seed + 1)
                 row["training"] = {"seed": trained.seed, "evaluations": trained.evaluations}
             out["courses"][f"{name} / {robot}"] = row
@@ -207,7 +227,7 @@ def main() -> None:
             for name in args.courses:
                 budget = max(1, round(COURSES[name]["steps_per_waypoint"] * args.tight))
                 mission = Mission.from_dict({**COURSES[name], "steps_per_waypoint": budget})
-                plan = plan_mission(mission, planned_for)
+                plan = plan_mission(mission, planned_for, grid)
                 start = mission.params.start
                 ceiling = plan.ceiling(*(mission.start or (start.x, start.y)), start.a)
                 flew = flown(mission, truth, dp_controller(plan), args.episodes, args.seed + 1)
