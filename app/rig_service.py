@@ -55,9 +55,18 @@ class HeldJog:
     hold_id: str
     renewed_at: float
     released: bool = False
+    ended_by: str | None = None  # why it ended, once it has: what a late renewal is told
 
     def pressed(self) -> bool:
         return not self.released and time.monotonic() - self.renewed_at < HOLD_LAPSE_S
+
+    def why_ended(self, failed: bool) -> str:
+        """Why the jog's move finished: let go, not renewed in time, stopped, or at the edge."""
+        if self.released:
+            return "released"
+        if not self.pressed():
+            return f"lapsed: not renewed within {HOLD_LAPSE_S:g} s"
+        return "stopped" if failed else "at the edge of the mirror's allowed area"
 
 
 class RigService:
@@ -179,21 +188,25 @@ class RigService:
             self._holds[hold.hold_id] = hold
         self.audit(who, "jog-hold", arguments, "started")
 
-        def ended(_: Any) -> None:
+        def ended(future: Any) -> None:
+            hold.ended_by = hold.why_ended(future.cancelled() or future.exception() is not None)
             hold.released = True
-            self.audit(who, "jog-hold", {"hold_id": hold.hold_id}, "ended")
+            self.audit(who, "jog-hold", {"hold_id": hold.hold_id}, f"ended: {hold.ended_by}"[:200])
 
         status.future.add_done_callback(ended)
         return hold.hold_id
 
-    def renew_jog(self, hold_id: str) -> bool:
-        """Keep a held jog going; False if it has ended (released, lapsed, at the edge, stopped)."""
+    def renew_jog(self, hold_id: str) -> str | None:
+        """Keep a held jog going: None, or why it has ended (released, lapsed, stopped, at the
+        area's edge), for the operator to be told."""
         with self._lock:
             hold = self._holds.get(hold_id)
-        if hold is None or not hold.pressed():
-            return False
+        if hold is None:
+            return "no such held jog (it ended long ago, or never was)"
+        if not hold.pressed():
+            return hold.ended_by or hold.why_ended(failed=False)
         hold.renewed_at = time.monotonic()
-        return True
+        return None
 
     def release_jog(self, hold_id: str) -> None:
         with self._lock:

@@ -92,6 +92,34 @@ def test_queue_order_and_parallel_limit(jobs):
         assert (jobs.settings.data_dir / "runs" / f"run-{run_id}" / "policy_final.pt").is_file()
 
 
+def _parent_of(pid: int) -> int:
+    return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+
+
+@pytest.mark.slow
+def test_a_worker_forked_from_the_launcher_reads_as_its_own_process(tmp_path):
+    """The local executor forks each worker from the launcher (app/jobs/launcher.py): its
+    parent is the launcher, not the server; a kill reads as a Popen's would; and where the
+    launcher is not used (no fork) the worker is a fresh process of the server's own."""
+    settings = Settings(data_dir=tmp_path)
+    _, factory = open_registry(settings)
+    runner = JobRunner(settings, factory, poll_interval=0.05)
+    long = {"preset": "fast", "stage": 4, "steps": 5_000_000, "eval_every": 10**7}
+    forked = runner.submit_training(long)
+    wait_until(lambda: status_of(runner, forked)[1] > 0, runner)
+    pid = runner.executor.processes[forked].pid
+    assert status_of(runner, forked)[2].executor_handle == f"local:pid:{pid}"
+    assert _parent_of(pid) == runner.executor.launcher.start_process().pid != os.getpid()
+    runner.executor.kill(forked)
+    wait_until(lambda: status_of(runner, forked)[0] == "failed", runner)
+    assert status_of(runner, forked)[2].exit_code == -signal.SIGKILL
+    runner.executor.launcher = None  # as on a platform without fork
+    fresh = runner.submit_training(QUICK)
+    runner.tick()
+    assert _parent_of(runner.executor.processes[fresh].pid) == os.getpid()
+    runner.wait_for(fresh, ("succeeded",), timeout=HANG_S)
+
+
 @pytest.mark.slow
 def test_cancel_a_running_job(jobs):
     run_id = jobs.submit_training({"preset": "fast", "stage": 4, "steps": 5_000_000, "eval_every": 10**7})

@@ -12,7 +12,7 @@ from app.config import Settings
 from app.main import create_app
 from app.rig_service import HOLD_LAPSE_S
 from lcn_core.rig.steering import THESIS_AREA
-from tests.waiting import eventually
+from tests.waiting import HANG_S, eventually
 
 TOKEN = "hold-token-0123456789abcdef"
 
@@ -49,7 +49,8 @@ def test_a_held_jog_moves_while_renewed_and_stops_on_release(api):
     assert 40.5 < stopped[0] < THESIS_AREA.x_max and stopped[1] == pytest.approx(35.0, abs=0.05)
     time.sleep(0.5)
     assert spot(api) == pytest.approx(stopped, abs=1e-6)  # nothing moves after the release
-    assert api.post(f"/api/rig/jog/hold/{hold_id}").status_code == 409  # it has ended
+    renewed = api.post(f"/api/rig/jog/hold/{hold_id}")
+    assert renewed.status_code == 409 and renewed.json()["message"].endswith("has ended: released")
 
 
 def test_a_held_jog_whose_renewals_stop_stops_by_itself(api):
@@ -57,21 +58,43 @@ def test_a_held_jog_whose_renewals_stop_stops_by_itself(api):
     api.post("/api/rig/goto", json={"x_mm": 40.0, "y_mm": 35.0})
     hold_id = api.post("/api/rig/jog/hold", json={"dx": 0, "dy": 1, "speed_mm_s": 2.0}).json()["hold_id"]
     eventually(lambda: idle(api), what="the lapsed hold ending")
-    assert api.post(f"/api/rig/jog/hold/{hold_id}").status_code == 409
+    renewed = api.post(f"/api/rig/jog/hold/{hold_id}")
+    assert (
+        renewed.status_code == 409
+        and f"lapsed: not renewed within {HOLD_LAPSE_S:g} s" in renewed.json()["message"]
+    )
     assert spot(api)[1] < 35.0 + 2.0 * HOLD_LAPSE_S + 1.0  # about half a second's travel, no more
 
 
 def test_a_held_jog_never_leaves_the_allowed_area(api):
+    """Held towards the corner, the spot stops at the area's edge, and the hold says so. Before:
+    the test took any end of the hold for the edge, and on a busy machine a renewal that came
+    late ended it short of the edge (the dead man's handle at work; CI saw it 0.09 mm short).
+    A hold now says why it ended; one that lapsed is pressed again from where it stopped."""
     api.post("/api/rig/goto", json={"x_mm": THESIS_AREA.x_max - 1.0, "y_mm": THESIS_AREA.y_max - 1.0})
-    hold_id = api.post("/api/rig/jog/hold", json={"dx": 1, "dy": 1, "speed_mm_s": 2.0}).json()["hold_id"]
+    # what CI hit, made certain: no renewal in time; the spot stops short, and the hold says why
+    lapsed = api.post("/api/rig/jog/hold", json={"dx": 1, "dy": 1, "speed_mm_s": 2.0}).json()["hold_id"]
+    eventually(lambda: idle(api), what="the unrenewed hold ending")
+    short = spot(api)
+    assert short[0] < THESIS_AREA.x_max - 0.05 and short[1] < THESIS_AREA.y_max - 0.05
+    assert "lapsed" in api.post(f"/api/rig/jog/hold/{lapsed}").json()["message"]
+    ended, deadline = "", time.monotonic() + HANG_S
+    while not ended.endswith("at the edge of the mirror's allowed area"):
+        assert time.monotonic() < deadline, f"no hold reached the edge; the last {ended}"
+        hold_id = api.post("/api/rig/jog/hold", json={"dx": 1, "dy": 1, "speed_mm_s": 2.0}).json()["hold_id"]
 
-    def ended_at_the_edge() -> bool:
-        here = spot(api)
-        assert THESIS_AREA.x_min - 1e-3 <= here[0] <= THESIS_AREA.x_max + 1e-3
-        assert THESIS_AREA.y_min - 1e-3 <= here[1] <= THESIS_AREA.y_max + 1e-3
-        return api.post(f"/api/rig/jog/hold/{hold_id}").status_code == 409
+        def has_ended(hold_id: str = hold_id) -> bool:
+            nonlocal ended
+            here = spot(api)
+            assert THESIS_AREA.x_min - 1e-3 <= here[0] <= THESIS_AREA.x_max + 1e-3
+            assert THESIS_AREA.y_min - 1e-3 <= here[1] <= THESIS_AREA.y_max + 1e-3
+            renewed = api.post(f"/api/rig/jog/hold/{hold_id}")
+            ended = renewed.json()["message"] if renewed.status_code == 409 else ""
+            return renewed.status_code == 409
 
-    eventually(ended_at_the_edge, what="the hold reaching the area's edge")
+        eventually(has_ended, what="the hold ending")
+        assert "lapsed" in ended or ended.endswith("allowed area"), ended
+        eventually(lambda: idle(api), what="the hold's move ending")
     x, y = spot(api)
     assert math.isclose(x, THESIS_AREA.x_max, abs_tol=0.05) or math.isclose(
         y, THESIS_AREA.y_max, abs_tol=0.05

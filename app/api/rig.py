@@ -228,8 +228,9 @@ async def jog_hold(
 @router.post("/jog/hold/{hold_id}", responses=responses(409, 503))
 async def renew_jog_hold(hold_id: str, service: RigControl) -> dict[str, bool]:
     """Still pressed: keep the held jog going (409 once it has ended)."""
-    if not service.renew_jog(hold_id):
-        raise Conflict(f"held jog {hold_id} has ended (released, stopped, lapsed or at the area's edge)")
+    ended = service.renew_jog(hold_id)
+    if ended is not None:
+        raise Conflict(f"held jog {hold_id} has ended: {ended}")
     return {"held": True}
 
 

@@ -4,16 +4,17 @@ code (:func:`app.jobs.worker.run_job`), so progress, heartbeats and failures rea
 
 from __future__ import annotations
 
+import logging
 import os
 import signal
 import subprocess
 import sys
-from pathlib import Path
 from typing import Protocol
 
 from app.config import Settings
+from app.jobs.launch_client import REPO, LaunchedWorker, Launcher
 
-REPO = Path(__file__).resolve().parents[2]
+log = logging.getLogger("lcn.jobs")
 
 
 class Executor(Protocol):
@@ -43,12 +44,14 @@ def describe_exit(code: int) -> str:
 
 
 class LocalExecutor:
-    """One ``python -m app.jobs.worker RUN_ID`` subprocess per job, its output in ``worker.log``
-    beside the run's files."""
+    """One worker process per job, its output in ``worker.log`` beside the run's files: forked
+    from the launcher (app/jobs/launcher.py, a process that has imported the worker once), or,
+    where the launcher cannot run (no ``fork``), ``python -m app.jobs.worker RUN_ID``."""
 
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
-        self.processes: dict[int, subprocess.Popen] = {}
+        self.processes: dict[int, subprocess.Popen | LaunchedWorker] = {}
+        self.launcher = Launcher.shared() if hasattr(os, "fork") else None
 
     def submit(self, run_id: int) -> str:
         folder = self.settings.run_dir(run_id)
@@ -59,15 +62,23 @@ class LocalExecutor:
             "LCN_DATABASE_URL": self.settings.resolved_database_url(),
             "LCN_WORKER_NICE": str(self.settings.worker_nice),
         }
-        with (folder / "worker.log").open("ab") as log:
-            process = subprocess.Popen(
-                [sys.executable, "-m", "app.jobs.worker", str(run_id)],
-                cwd=REPO,
-                env=env,
-                stdout=log,
-                stderr=subprocess.STDOUT,
-                stdin=subprocess.DEVNULL,
-            )
+        worker_log = folder / "worker.log"
+        process: subprocess.Popen | LaunchedWorker | None = None
+        if self.launcher is not None:
+            try:
+                process = self.launcher.start(run_id, worker_log, env, REPO)
+            except (OSError, RuntimeError) as error:
+                log.warning("the job launcher failed (%s): run %d starts as its own process", error, run_id)
+        if process is None:
+            with worker_log.open("ab") as out:
+                process = subprocess.Popen(
+                    [sys.executable, "-m", "app.jobs.worker", str(run_id)],
+                    cwd=REPO,
+                    env=env,
+                    stdout=out,
+                    stderr=subprocess.STDOUT,
+                    stdin=subprocess.DEVNULL,
+                )
         self.processes[run_id] = process
         return f"local:pid:{process.pid}"
 
@@ -103,4 +114,5 @@ class LocalExecutor:
         return f"the worker {describe_exit(code)}"
 
     def close(self) -> None:
-        """Workers outlive the server on purpose: they see it gone, checkpoint and stop."""
+        """Workers outlive the server on purpose: they see it gone, checkpoint and stop (the
+        launcher, shared by the process's executors, exits with the process: its pipe closes)."""

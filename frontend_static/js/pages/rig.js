@@ -96,12 +96,12 @@ export async function render(root, _args, params = new URLSearchParams()) {
   const HOLD_AFTER_MS = 300;
   const holdSpeed = el("input", { id: "hold-speed", type: "number", value: 1, min: 0.1, max: 2, step: 0.1 });
   const held = { id: null, timer: null, renew: null, started: false };
-  const endHold = async () => {
+  const endHold = async (why = "") => { // why: the server's word for a hold that ended by itself
     clearTimeout(held.timer); clearInterval(held.renew);
     const id = held.id; held.id = null; held.timer = held.renew = null;
     if (!id) return;
     try { await api("DELETE", `/api/rig/jog/hold/${id}`); } catch { /* it ended by itself */ }
-    try { const state = await get("/api/rig"); showState(state); info.show(`Laser at (${state.spot_mm.map((v) => v.toFixed(2)).join(", ")}) mm.`, "ok"); } catch { /* the poll shows it */ }
+    try { const state = await get("/api/rig"); showState(state); info.show(`${why}Laser at (${state.spot_mm.map((v) => v.toFixed(2)).join(", ")}) mm.`, "ok"); } catch { /* the poll shows it */ }
   };
   const startHold = (dx, dy) => {
     held.started = false;
@@ -113,7 +113,7 @@ export async function render(root, _args, params = new URLSearchParams()) {
         held.id = reply.hold_id;
         info.show("Moving the spot while pressed…");
         held.renew = setInterval(() => {
-          if (held.id) api("POST", `/api/rig/jog/hold/${held.id}`, {}).catch(() => endHold());
+          if (held.id) api("POST", `/api/rig/jog/hold/${held.id}`, {}).catch((error) => endHold(`${error.message}. `));
         }, (reply.renew_within_s * 1000) / 3);
       } catch (error) { info.error(error); }
     }, HOLD_AFTER_MS);
@@ -121,10 +121,10 @@ export async function render(root, _args, params = new URLSearchParams()) {
   const padButton = (id, title, dx, dy, label) => el("button", {
     id, title,
     onpointerdown: () => startHold(dx, dy),
-    onpointerup: endHold, onpointerleave: endHold, onpointercancel: endHold,
+    onpointerup: () => endHold(), onpointerleave: () => endHold(), onpointercancel: () => endHold(),
     onclick: () => { if (held.started) { held.started = false; return; } clearTimeout(held.timer); jog(dx, dy); },
   }, label);
-  window.addEventListener("blur", endHold);
+  window.addEventListener("blur", () => endHold());
   const pad = el("div", { class: "jog-pad" },
     el("span"), padButton("jog-up", "Arrow up (hold to keep moving)", 0, 1, "↑"), el("span"),
     padButton("jog-left", "Arrow left (hold to keep moving)", -1, 0, "←"),
