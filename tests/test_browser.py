@@ -63,18 +63,28 @@ def browser():
         chromium.close()
 
 
-def new_context(browser):
+SCENE_LEFT_OUT = "<!doctype html><title>the viser scene, left out of this test</title>"
+
+
+def new_context(browser, scene: bool = False):
     """A browser context whose every action waits as long as an expectation does (Playwright's
-    default is 30 s, a race against a busy machine)."""
+    default is 30 s, a race against a busy machine). Without ``scene`` the viser scene's frame
+    is an empty page: three.js on Chromium's software WebGL redraws it continuously, a core's
+    worth of CPU the tests that do not look at the scene would take from the rest of the suite
+    (the scene's own test asks for it: ``@pytest.mark.viser_scene``)."""
     context = browser.new_context(viewport={"width": 1280, "height": 800})
     context.set_default_timeout(HANG_MS)
+    if not scene:
+        context.route(
+            "**/viser/**", lambda route: route.fulfill(content_type="text/html", body=SCENE_LEFT_OUT)
+        )
     return context
 
 
 @pytest.fixture
-def page(browser, server):
+def page(browser, server, request):
     """A logged-in tab (the token URL that ``lcn serve`` prints); its console errors fail the test."""
-    context = new_context(browser)
+    context = new_context(browser, scene=request.node.get_closest_marker("viser_scene") is not None)
     tab = context.new_page()
     errors: list[str] = []
     tab.on("pageerror", lambda error: errors.append(str(error)))
@@ -92,7 +102,7 @@ def page(browser, server):
 
 
 def test_without_the_token_the_panel_shows_the_login_page(browser, server):
-    context = new_context(browser)
+    context = new_context(browser, scene=True)  # the scene's own answer: refused without the token
     tab = context.new_page()
     tab.goto(f"{server}/#/rig")
     expect(tab.get_by_label("Access token")).to_be_visible()
@@ -217,6 +227,7 @@ def wait_scene(rest: RigClient, condition, timeout: float = HANG_MS / 1000) -> d
     raise AssertionError(f"the scene never got there: {state}")
 
 
+@pytest.mark.viser_scene
 def test_rig_page_fires_legs_by_button_and_key_and_space_latches_the_estop(page, rest):
     page.goto(page.url.split("#")[0] + "#/rig")
     viser = page.frame_locator("#viser-frame")
