@@ -115,3 +115,6 @@ class Launcher:
                 else:
                     self._codes[message["pid"]] = message["code"]
                 self._changed.notify_all()
+        with self._changed:  # the launcher is gone: its workers still running end as orphans
+            self._lost |= self._mine - set(self._codes)
+            self._changed.notify_all()
