@@ -14,8 +14,9 @@
    the ratio is what finding the strip and its tip adds).
 5. With ``--fig PATH``: a recorded curve saved as a MATLAB figure (the thesis author's own is
    ``angle_mearurment_tool/2.fig`` in github.com/amankhan47/Aman_SPM_TUNI; it is not copied
-   here, the repository carries no licence): fitted with one relaxation time and as the fit
-   chooses, the RMS error over the whole curve and by phase, against the frames' own scatter.
+   here, the repository carries no licence): fitted with one relaxation time, with two, and as
+   the fit chooses (the snap onto the substrate too), the RMS error over the whole curve and by
+   phase, against the frames' scatter at rest and a spline's floor in the relaxation.
 
 Final JSON line with the figures.
 """
@@ -109,10 +110,21 @@ def recorded_curve(path: Path) -> dict:
     t, angle = figure_line(path)
     figures = analyse(AngleSeries(t, angle, np.ones(len(t), bool)))
     out: dict = {"frames": len(t), "light_on_s": figures.light_on_s, "plateau_end_s": figures.light_off_s}
-    for label, scales in (("one relaxation time", 1), ("chosen by the curve", None)):
+    variants = (
+        ("one relaxation time, no snap", 1, False),
+        ("two relaxation times, no snap", 2, False),
+        ("chosen by the curve", None, None),
+    )
+    for label, scales, snap in variants:
         started = time.perf_counter()
         fit = fit_model(
-            t, angle, figures.light_on_s, contact=True, plateau_end_s=figures.light_off_s, time_scales=scales
+            t,
+            angle,
+            figures.light_on_s,
+            contact=True,
+            plateau_end_s=figures.light_off_s,
+            time_scales=scales,
+            snap=snap,
         )
         seconds = time.perf_counter() - started
         residual = fit.model.angle(t, fit.schedule) - angle
@@ -122,6 +134,8 @@ def recorded_curve(path: Path) -> dict:
             "relaxing": t >= figures.light_off_s,
         }
         out[label] = {
+            "snap": fit.snap["taken"],
+            "snap_evidence": fit.snap["evidence"],
             "time_scales": fit.relaxation["time_scales"],
             "evidence": fit.relaxation["evidence"],
             "rms_deg": round(fit.rms_deg, 2),
@@ -138,9 +152,37 @@ def recorded_curve(path: Path) -> dict:
             f"recorded curve, {label}: {r['time_scales']} time scale(s), RMS {r['rms_deg']} deg "
             f"({r['rms_over_frame_noise']}x the frames' scatter {fit.noise_deg:.2f}); by phase "
             + ", ".join(f"{k} {v}" for k, v in r["rms_by_phase_deg"].items())
-            + f"; evidence for a second time {r['evidence']} (threshold {fit.relaxation['threshold']})"
+            + f"; evidence for a second time {r['evidence']}, for the snap {r['snap_evidence']} "
+            f"(threshold {fit.relaxation['threshold']})"
         )
+    out["smooth reference"] = smooth_reference(t, angle, figures.light_off_s)
     return out
+
+
+def smooth_reference(t: np.ndarray, angle: np.ndarray, plateau_end_s: float) -> dict:
+    """What no smooth curve can get below: a cubic spline through the relaxation with a knot
+    every second (far more freedom than any model of it) still misses the recording's held
+    values (the same angle for several frames while the strip moves), so its RMS there is the
+    recording's own floor, not the frames' 0.12 degree scatter at rest."""
+    from scipy.interpolate import LSQUnivariateSpline
+
+    relaxing = t >= plateau_end_s
+    times, angles = t[relaxing], angle[relaxing]
+    knots = [k for k in np.arange(times[0] + 0.5, times[-1], 1.0) if ((times > k - 1) & (times <= k)).any()]
+    spline = LSQUnivariateSpline(times, angles, knots, k=3)
+    rms = float(np.sqrt(np.mean((spline(times) - angles) ** 2)))
+    held = int(np.sum(np.diff(angles) == 0.0))
+    print(
+        f"recorded curve, a cubic spline with a knot every second through the relaxation "
+        f"({len(knots) + 4} coefficients for {len(times)} frames, {held} of them holding the last "
+        f"frame's value): RMS {rms:.2f} deg"
+    )
+    return {
+        "coefficients": len(knots) + 4,
+        "frames": len(times),
+        "held_frames": held,
+        "rms_deg": round(rms, 2),
+    }
 
 
 def fit_recovery(seeds: int, strips: list[str] | None = None) -> dict[str, dict]:
@@ -148,7 +190,7 @@ def fit_recovery(seeds: int, strips: list[str] | None = None) -> dict[str, dict]
     for name, truth in synthetic_strips().items():
         if strips is not None and name not in strips:
             continue
-        held = total = straight_named = straight = two_scales = 0
+        held = total = straight_named = straight = two_scales = snaps = 0
         worst_rms, seconds = 0.0, []
         truths = true_values(truth)
         for seed in range(seeds):
@@ -159,6 +201,7 @@ def fit_recovery(seeds: int, strips: list[str] | None = None) -> dict[str, dict]
             )
             seconds.append(time.perf_counter() - started)
             two_scales += fit.relaxation["time_scales"] == 2
+            snaps += fit.snap.get("taken", False)
             worst_rms = max(worst_rms, fit.rms_deg / float(np.ptp(truth.angle(t, [LIGHT]))))
             for key, p in fit.parameters.items():
                 if truths[key] is None:
@@ -175,13 +218,14 @@ def fit_recovery(seeds: int, strips: list[str] | None = None) -> dict[str, dict]
             "worst_rms_fraction_of_range": round(worst_rms, 4),
             "fit_s_median": round(float(np.median(seconds)), 2),
             "two_relaxation_times": f"{two_scales}/{seeds}",
+            "snap": f"{snaps}/{seeds}",
         }
         r = out[name]
         print(
             f"fit on {name:<27} {seeds} seeds: {r['coverage']:6.1%} of {total} intervals hold the truth, "
             f"straight parts not determined {r['straight_parts_not_determined']}, worst RMS "
             f"{100 * worst_rms:.2f} % of the range, two relaxation times chosen "
-            f"{r['two_relaxation_times']}, {r['fit_s_median']} s a fit",
+            f"{r['two_relaxation_times']}, the snap {r['snap']}, {r['fit_s_median']} s a fit",
             flush=True,
         )
     return out

@@ -157,6 +157,8 @@ def test_the_fit_recovers_synthetic_strips_within_its_intervals(name):
     assert fit.rms_deg == pytest.approx(1.5, rel=0.1)  # down to the frame noise
     # a second relaxation time only where the strip has one
     assert fit.relaxation["time_scales"] == (2 if truth.slow_share else 1), fit.relaxation
+    # the snap onto the substrate only where the substrate pulls
+    assert fit.snap.get("taken", False) == (truth.snap_gap_deg > 0), fit.snap
     truths = true_values(truth)
     for key, p in fit.parameters.items():
         true = truths[key]
@@ -166,6 +168,40 @@ def test_the_fit_recovers_synthetic_strips_within_its_intervals(name):
         else:
             low, high = p.ci95
             assert p.determined and low <= true <= high, (key, p)
+
+
+@pytest.mark.parametrize("saturation_deg", [None, 600.0])
+def test_the_snap_onto_the_substrate_solves_its_own_law(saturation_deg):
+    """The closed form against the law itself, integrated in small steps: while lit, within the
+    gap of the contact, the substrate adds its rate; elsewhere the strip heats and relaxes as
+    without it, and a second flash starting on the substrate is not pulled again."""
+    from lcn_core.vision.strip_model import StripModel
+
+    model = StripModel(
+        0.0, 120.0, saturation_deg, 20.0, 8.0, contact_deg=240.0, snap_gap_deg=70.0, snap_rate_deg_s=180.0
+    )
+    schedule = [(1.0, 4.0), (5.0, 5.5)]
+    dt = 1e-4
+    t = np.arange(0.0, 12.0, dt)
+    inverse = 0.0 if saturation_deg is None else 1.0 / saturation_deg
+    stepped = np.zeros_like(t)
+    bend = 0.0
+    for i, now in enumerate(t):
+        stepped[i] = bend
+        lit = any(on <= now < off for on, off in schedule)
+        if lit:
+            rate = 120.0 * (1.0 - bend * inverse) + (180.0 if 170.0 <= bend < 240.0 else 0.0)
+        else:
+            rate = -(20.0 + bend / 8.0) if bend > 0 else 0.0
+        bend = max(bend + rate * dt, 0.0)
+    exact = model.free_bend(t, schedule)
+    assert np.max(np.abs(exact - stepped)) < 0.05  # the steps' own error, 1e-4 s at ~300 deg/s
+    # the pull shortens the rise to the substrate by what it adds over the last 70 degrees
+    without = StripModel(0.0, 120.0, saturation_deg, 20.0, 8.0, contact_deg=240.0)
+    touch = t[np.argmax(model.angle(t, schedule) >= 240.0 - 1e-9)]
+    touch_without = t[np.argmax(without.angle(t, schedule) >= 240.0 - 1e-9)]
+    assert touch < touch_without - 0.2
+    assert np.allclose(model.angle(t[t < 1.5], schedule), without.angle(t[t < 1.5], schedule))
 
 
 @pytest.mark.slow

@@ -284,14 +284,29 @@ def test_the_heartbeat_beats_while_the_job_is_busy_and_a_terminal_status_is_fina
 def test_a_job_whose_worker_has_not_started_is_not_failed_for_silence(tmp_path):
     """Before: the runner started a job's heartbeat clock when it handed the job over, so a
     worker slow to start on a busy machine (imports, a Ray worker to spawn) was failed with "no
-    heartbeat" before it ran. The clock now starts with the worker's own first beat."""
+    heartbeat" before it ran. The clock now starts with the worker's own first beat.
+
+    The worker is started as its own process that stops itself before it runs (a worker the
+    machine has not yet given a moment to): stopping one forked from the launcher after the
+    launch raced its first beat, and on a busy machine the beat won."""
+    from app.jobs import executor as executor_module
+
     settings = Settings(data_dir=tmp_path, heartbeat_timeout_s=0.5)
     _, factory = open_registry(settings)
     runner = JobRunner(settings, factory, poll_interval=0.05)
+    runner.executor.launcher = None  # a process of its own, so it can stop before its first line
+
+    popen = subprocess.Popen
+
+    def stopped_before_it_runs(command, **options):  # a shell that stops itself, then execs it
+        return popen(["sh", "-c", 'kill -STOP $$ && exec "$@"', "sh", *command], **options)
+
     run_id = runner.submit_training(QUICK)
-    runner.tick()  # handed to a worker process
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(executor_module.subprocess, "Popen", stopped_before_it_runs)
+        runner.tick()  # handed to a worker process
     pid = runner.executor.processes[run_id].pid
-    os.kill(pid, signal.SIGSTOP)  # a worker that has not started yet, as on a starved machine
+    eventually(lambda: Path(f"/proc/{pid}/stat").read_text().split(") ")[1][0] == "T", what="the stop")
     try:
         with factory.begin() as session:
             assert repository.get_run(session, run_id).heartbeat_at is None

@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -87,6 +88,45 @@ def test_a_calibration_on_the_twin_finds_its_true_mirror(twin):
     rig.steering = result.steering
     fired = rig.fire(2, 0.05).wait(30)
     assert fired.hit == "middle" and math.dist(fired.spot_mm, fired.pose_before.middle) < 0.05
+
+
+class LateStreamRig(SimulatedRig):
+    """A twin whose camera's frames reach the rig ``LAG_S`` after they were exposed, at 25 fps,
+    as a stream behind its camera does on a busy machine (the lab's, in a full test suite)."""
+
+    LAG_S = 0.2
+
+    def __init__(self, **options) -> None:
+        super().__init__(**options)
+        self.exposed: list[tuple[float, object]] = []
+
+    def camera_view(self):
+        time.sleep(0.04)
+        frame = super().camera_view()
+        now = time.monotonic()
+        self.exposed = [(at, f) for at, f in self.exposed if at > now - 2.0] + [(now, frame)]
+        arrived = [f for at, f in self.exposed if at <= now - self.LAG_S]
+        return arrived[-1] if arrived else self.exposed[0][1]
+
+
+@pytest.mark.slow
+def test_a_stream_behind_the_camera_still_shows_each_flash():
+    """Found: the calibration looked for each flash's spot in the one frame that arrived halfway
+    through the pulse; a stream 0.2 s behind gave a frame exposed before the beam, and the lab on a
+    busy machine saw the spot at 10 of 16 aims. Every frame up to half a second after the pulse
+    is now looked at, and an aim with no spot is flashed again."""
+    truth = another_mirror()
+    rig = LateStreamRig(
+        stage=1, camera=SyntheticCamera(noise_sigma=3.0), true_steering=truth, time_scale=20.0
+    )
+    try:
+        rig.arm().wait()
+        result = rig.calibrate_steering(columns=3, rows=3, flash_s=0.1).wait(120)
+        assert sum(s is not None for s in result.spot_mm) == 9  # seen at every aim
+        assert worst_aim_error_mm(result.steering, truth) < 0.1
+        assert all(off - on <= 0.1 + 0.05 for on, off in rig.interlock.laser.pulses)  # never past flash_s
+    finally:
+        rig.close()
 
 
 def test_bad_settings_are_refused_before_anything_moves(twin):

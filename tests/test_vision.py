@@ -410,13 +410,32 @@ def test_the_loop_stops_on_a_stale_frame_or_a_lost_robot_with_the_laser_off():
         old = RobotPose(
             fresh.left, fresh.middle, fresh.right, fresh.angle_deg, fresh.target, time.time() - 1.0
         )
-        doubtful = RobotPose(
-            fresh.left, fresh.middle, fresh.right, fresh.angle_deg, fresh.target, time.time(), 0.2
-        )
-        for pose, outcome in [(old, "stale frame"), (doubtful, "lost"), (None, "lost")]:
-            loop = ClosedLoop(rig, EdgeRule(), observe=lambda p=pose: p, frame_period_s=0.04)
+
+        def doubtful() -> RobotPose:  # a fresh frame each look, in which the tracker is unsure
+            return RobotPose(
+                fresh.left, fresh.middle, fresh.right, fresh.angle_deg, fresh.target, time.time(), 0.2
+            )
+
+        for look, outcome in [(lambda: old, "stale frame"), (doubtful, "lost"), (lambda: None, "lost")]:
+            loop = ClosedLoop(rig, EdgeRule(), observe=look, frame_period_s=0.04)
             assert loop.run_episode(fresh.target).outcome == outcome
             assert not rig.interlock.laser.on and rig.interlock.fires == 0
+    finally:
+        rig.close()
+
+
+def test_one_frame_without_the_robot_is_looked_past_not_called_lost():
+    """Found in the lab on a busy machine: a mission ended "lost" at one frame in which the
+    tracker could not find the robot (a frame still lit by the spot, delivered late). The loop
+    now looks again, frame by frame, for up to a second before it calls the robot lost."""
+    rig = SimulatedRig(stage=1, time_scale=20.0)
+    try:
+        rig.arm().wait()
+        target = rig.true_pose().target
+        looks = iter([None, None])  # two frames that do not show it, then the camera's own
+        loop = ClosedLoop(rig, EdgeRule(), observe=lambda: next(looks, rig.true_pose()), frame_period_s=1.0)
+        episode = loop.run_episode(target, max_steps=3)
+        assert episode.outcome != "lost" and rig.interlock.fires >= 1, episode
     finally:
         rig.close()
 

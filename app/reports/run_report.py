@@ -53,6 +53,16 @@ def _relaxation(relaxation: dict | None) -> str:
     )
 
 
+def _snap(snap: dict | None) -> str:
+    """The bending fit's choice of the snap onto the substrate, with its evidence (docs/bending.md)."""
+    if not snap:
+        return ""
+    taken = "taken, the substrate pulls the strip in" if snap["taken"] else "not taken"
+    return (
+        f" Snap onto the substrate: {taken} (evidence {snap['evidence']:.1f}, needs {snap['threshold']:.1f})."
+    )
+
+
 def _table(head: list[str], rows: list[list[Any]], numeric_from: int = 1) -> str:
     header = "".join(f"<th>{escape(h)}</th>" for h in head)
     body = "".join(
@@ -335,7 +345,8 @@ def _analysis(settings: Settings, run: Run) -> str:
             "<h3>Fitted model</h3>"
             + _table(["Parameter", "Value", "95 % interval (profile likelihood)"], rows)
             + f"<p>RMS error {model['rms_deg']:.2f} degrees (frame noise {model.get('noise_deg', 0):.2f}); "
-            f"light off {model.get('light_off_s', 0):.2f} s.{_relaxation(model.get('relaxation'))}</p>"
+            f"light off {model.get('light_off_s', 0):.2f} s.{_relaxation(model.get('relaxation'))}"
+            f"{_snap(model.get('snap'))}</p>"
             + "".join(f'<p class="muted">{escape(w)}</p>' for w in model.get("warnings", []))
         )
     return "".join(parts)

@@ -6,7 +6,9 @@ the rig's pose in mm is mapped to the simulator's workspace by :class:`Workspace
 same transform) and the distance and signed angle are computed as the simulator computes them.
 An episode ends at the target, at the boundary, at the step limit, on a stale frame (older than
 two frame periods), on a lost robot or a tracking score below threshold, or on a rig fault:
-always with the laser off.
+always with the laser off. A robot is lost when no frame shows it for :data:`LOST_AFTER_S`: one
+frame in which the tracker cannot find it (a late frame still lit by the spot, a bubble over a
+leg) is looked past.
 
 :class:`EdgeRule` is the film swimmer's Algorithm 1 as a controller: irradiate the edge farther
 from the destination (the lit edge heats and the film moves away from the spot).
@@ -35,6 +37,9 @@ from lcn_core.workspace import RobotPose, WorkspaceTransform
 
 if TYPE_CHECKING:
     from lcn_core.missions.flight import MissionFlight
+
+LOST_AFTER_S = 1.0  # no frame has shown the robot for this long: it is lost
+LOOK_AGAIN_S = 0.04  # between looks for a robot a frame did not show (a 25 fps camera's period)
 
 
 def observation(pose: RobotPose, target_mm: tuple[float, float], transform: WorkspaceTransform) -> np.ndarray:
@@ -121,6 +126,18 @@ class ClosedLoop:
         self.clock = clock
         self.should_stop = should_stop
 
+    def _sighting(self) -> RobotPose | None:
+        """The robot now: a pose the tracker is sure of, or, after :data:`LOST_AFTER_S` of
+        frames that did not show it, the last look (None or a doubtful pose: lost)."""
+        looked_until = time.monotonic() + LOST_AFTER_S
+        while True:
+            pose = self.observe()
+            if pose is not None and pose.score >= self.min_score:
+                return pose
+            if time.monotonic() >= looked_until or self.should_stop():
+                return pose
+            time.sleep(LOOK_AGAIN_S)
+
     def _check(self, pose: RobotPose | None) -> str | None:
         if pose is None:
             return "lost"
@@ -166,7 +183,7 @@ class ClosedLoop:
         previous_d = None
         with self._ends_safely(result):
             for step in range(max_steps + 1):
-                pose = self.observe()
+                pose = self._sighting()
                 problem = self._check(pose)
                 if problem:
                     result.outcome, result.detail = problem, f"at step {step}"
@@ -230,7 +247,7 @@ class ClosedLoop:
         previous_d = None
         with self._ends_safely(result):
             for step in range(flight.batch.step_limit() + 1):
-                pose = self.observe()
+                pose = self._sighting()
                 problem = self._check(pose)
                 if problem:
                     result.outcome, result.detail = problem, f"at step {step}"

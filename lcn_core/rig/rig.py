@@ -44,6 +44,12 @@ if TYPE_CHECKING:
 PoseSource = Callable[[], RobotPose | None]
 
 
+# the mirror's calibration: a stream behind its camera (a busy machine, a slow link) delivers the
+# frames exposed while the beam was on after it closed, so a flash looks at every frame from
+# halfway through the pulse until SPOT_LATE_S after it, and an aim is flashed again before its
+# spot is called not seen
+SPOT_LATE_S = 0.5
+SPOT_FLASHES = 3
 REAL_ROBOT_STAGE = 4  # a real robot has all the thesis's randomness
 
 
@@ -291,7 +297,6 @@ class Rig:
         from lcn_core.rig.steering_calibration import (
             STEERING_MODELS,
             aim_grid,
-            find_spot,
             fit_pairs,
             seen_area,
         )
@@ -314,8 +319,11 @@ class Rig:
             for aim in aims:
                 self._aim(self.steering.to_motor(*aim))
                 motors.append(tuple(axis.status().position_mm for axis in self.axes))
-                dark, lit, calibration = self._flash(flash_s)
-                spots.append(find_spot(dark, lit, calibration))
+                spot = None
+                for _ in range(SPOT_FLASHES):
+                    if (spot := self._flash_for_spot(flash_s)) is not None:
+                        break
+                spots.append(spot)
             self._event(
                 f"mirror calibrated: the spot seen at {sum(s is not None for s in spots)} of {len(aims)} aims"
             )
@@ -439,22 +447,37 @@ class Rig:
         self._event(f"fire leg {leg} ({LEGS[leg]}): {'hit ' + hit if hit else 'missed'}")
         return FireResult(leg, hit, spot, settle_ms, before, after, settled_at)
 
-    def _flash(self, duration_s: float) -> tuple[np.ndarray, np.ndarray, Calibration]:
-        """A camera frame without the beam and one with it, at the current aim (the laser on for
-        ``duration_s`` through the interlock; the frame is taken halfway through the pulse)."""
+    def _flash_for_spot(self, duration_s: float) -> tuple[float, float] | None:
+        """One flash at the current aim and the spot it shows (None: no frame showed it): a
+        frame without the beam, the laser on for ``duration_s`` through the interlock, then each
+        frame from halfway through the pulse to :data:`SPOT_LATE_S` after it, compared with the
+        dark one, until one shows the spot (the beam closes early once one has)."""
+        from lcn_core.rig.steering_calibration import find_spot
+
         view = self.camera_view()
         if view is None:
             raise RigRefused("no camera: the spot cannot be seen")
         dark, calibration = view
+
+        def spot_in_next_frame() -> tuple[float, float] | None:
+            lit = self.camera_view()
+            if lit is None:
+                raise RigRefused("the camera stopped giving frames")
+            return find_spot(dark, lit[0], calibration)
+
         self.commands.gated(lambda: self.interlock.begin_fire(duration_s))
+        opened = time.monotonic()
         try:
             self.commands.pause(duration_s / 2)
-            lit = self.camera_view()
+            spot = spot_in_next_frame()
+            while spot is None and time.monotonic() < opened + duration_s:
+                spot = spot_in_next_frame()
         finally:
             self.interlock.end_fire()
-        if lit is None:
-            raise RigRefused("the camera stopped giving frames")
-        return dark, lit[0], calibration
+        closed = time.monotonic()
+        while spot is None and time.monotonic() < closed + SPOT_LATE_S:
+            spot = spot_in_next_frame()
+        return spot
 
     def _landing_spot(self) -> tuple[float, float]:
         return self.steering.to_workspace(*(axis.status().position_mm for axis in self.axes))

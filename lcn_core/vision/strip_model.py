@@ -40,6 +40,7 @@ from lcn_core.errors import ConfigError
 
 MIN_FRAMES = 12
 PRE_LIGHT_FRAMES = 3  # the baseline's median needs at least these
+SNAP_RATE_MAX = 1e4  # deg/s: the snap's added rate, at most (a bound for the solver, not physics)
 SLOW_SHARE_MAX = 0.95  # the slow part's share of the bend, at most (the fast part stays a part)
 # the relaxation's times, fitted as their inverses: what each is reported as, and why it may not be
 RELAXATION_TIMES = {
@@ -66,6 +67,10 @@ class StripModel:
     direction: float = 1.0  # +1: the angle grows as the strip bends; -1: it falls
     slow_share: float = 0.0  # the share of the bend at the light-off that relaxes on the slow time
     tau_slow_s: float | None = None  # the slow time (None with a share: a set that never relaxes)
+    # the snap onto the substrate: while lit, once the free bend is within snap_gap_deg of the
+    # contact angle, the substrate pulls the strip in at snap_rate_deg_s more (0: no snap)
+    snap_gap_deg: float = 0.0
+    snap_rate_deg_s: float = 0.0
 
     @property
     def tau_heat_s(self) -> float | None:
@@ -85,14 +90,20 @@ class StripModel:
             bend = _dark(fast, dt, *relax)
             return bend if slow == 0.0 else bend + slow * np.exp(-slow_cooling * dt)
 
+        def lit(start: float, dt: np.ndarray) -> np.ndarray:
+            if self.contact_deg is None or self.snap_gap_deg <= 0.0 or self.snap_rate_deg_s <= 0.0:
+                return _lit(start, dt, self.rise_rate_deg_s, inverse)
+            snap = (self.contact_deg, self.snap_gap_deg, self.snap_rate_deg_s)
+            return _lit_snapping(start, dt, self.rise_rate_deg_s, inverse, *snap)
+
         fast, slow, since = 0.0, 0.0, -math.inf  # the bend's two shares in the dark
         for on, off in sorted(schedule):
             span = (time_s >= since) & (time_s < on)
             out[span] = dark(fast, slow, time_s[span] - since)
             bend = float(dark(fast, slow, np.array([on - since]))[0])
-            lit = (time_s >= on) & (time_s < off)
-            out[lit] = _lit(bend, time_s[lit] - on, self.rise_rate_deg_s, inverse)
-            bend = float(_lit(bend, np.array([off - on]), self.rise_rate_deg_s, inverse)[0])
+            period = (time_s >= on) & (time_s < off)
+            out[period] = lit(bend, time_s[period] - on)
+            bend = float(lit(bend, np.array([off - on]))[0])
             fast, slow, since = (1.0 - self.slow_share) * bend, self.slow_share * bend, off
         after = time_s >= since
         out[after] = dark(fast, slow, time_s[after] - since)
@@ -122,6 +133,38 @@ def _lit(start: float, dt: np.ndarray, rate: float, inverse: float) -> np.ndarra
     return start * np.exp(-rate * inverse * dt) - np.expm1(-rate * inverse * dt) / inverse
 
 
+def _lit_reaches(start: float, target: float, rate: float, inverse: float) -> float:
+    """How long the lit bend takes from ``start`` to ``target`` (inf: it saturates first)."""
+    if start >= target:
+        return 0.0
+    if inverse == 0.0:
+        return (target - start) / rate
+    if target * inverse >= 1.0:
+        return math.inf
+    return math.log((1.0 - start * inverse) / (1.0 - target * inverse)) / (rate * inverse)
+
+
+def _lit_snapping(
+    start: float, dt: np.ndarray, rate: float, inverse: float, contact: float, gap: float, snap: float
+) -> np.ndarray:
+    """The lit bend with the snap: from ``contact - gap`` to ``contact`` the substrate adds
+    ``snap`` to the rate, ``db/dt = rate (1 - b inverse) + snap``, itself first-order with the
+    rate ``rate + snap`` and the inverse saturation ``rate inverse / (rate + snap)``; past the
+    contact the heating goes on as before (the strip pressed on the substrate)."""
+    out = _lit(start, dt, rate, inverse)
+    reached = _lit_reaches(start, contact - gap, rate, inverse)
+    if start >= contact or not math.isfinite(reached):
+        return out
+    entered = max(start, contact - gap)
+    pulled_rate, pulled_inverse = rate + snap, rate * inverse / (rate + snap)
+    touched = reached + _lit_reaches(entered, contact, pulled_rate, pulled_inverse)
+    pulled = (dt >= reached) & (dt < touched)
+    out[pulled] = _lit(entered, dt[pulled] - reached, pulled_rate, pulled_inverse)
+    pressed = dt >= touched
+    out[pressed] = _lit(contact, dt[pressed] - touched, rate, inverse)
+    return out
+
+
 @dataclass(frozen=True)
 class ParameterInterval:
     value: float | None
@@ -141,6 +184,7 @@ class ModelFit:
     schedule: tuple[tuple[float, float], ...]
     warnings: list[str] = field(default_factory=list)
     relaxation: dict = field(default_factory=dict)  # the time scales chosen, and the evidence
+    snap: dict = field(default_factory=dict)  # whether the snap onto the substrate was taken, and why
 
     @property
     def light_off_s(self) -> float:
@@ -156,6 +200,7 @@ class ModelFit:
             "light_off_s": self.light_off_s,
             "warnings": self.warnings,
             "relaxation": self.relaxation,
+            "snap": self.snap,
         }
 
 
@@ -185,6 +230,8 @@ class _Problem:
             direction=self.direction,
             slow_share=values.get("slow_share", 0.0),
             tau_slow_s=_inverted(values.get("inverse_tau_slow", 0.0)),
+            snap_gap_deg=values.get("snap_gap_deg", 0.0),
+            snap_rate_deg_s=values.get("snap_rate_deg_s", 0.0),
         )
         off = values.get("light_off_s", self.light_off_s)
         return model, ((self.light_on_s, off),)
@@ -201,6 +248,16 @@ class _Problem:
             names=(*self.names, "slow_share", "inverse_tau_slow"),
             lower=np.append(self.lower, [0.0, 0.0]),
             upper=np.append(self.upper, [SLOW_SHARE_MAX, self.upper[self.names.index("inverse_tau_cool")]]),
+        )
+
+    def with_snap(self) -> _Problem:
+        """The same curve with the snap onto the substrate: the gap it starts at, the rate it adds."""
+        contact_upper = self.upper[self.names.index("contact_deg")]
+        return replace(
+            self,
+            names=(*self.names, "snap_gap_deg", "snap_rate_deg_s"),
+            lower=np.append(self.lower, [0.0, 0.0]),
+            upper=np.append(self.upper, [contact_upper, SNAP_RATE_MAX]),
         )
 
     def best_of(self, starts: Sequence[np.ndarray]) -> tuple[np.ndarray, float]:
@@ -321,11 +378,13 @@ def fit_model(
     contact: bool = False,
     plateau_end_s: float | None = None,
     time_scales: int | None = None,
+    snap: bool | None = None,
 ) -> ModelFit:
     """The model fitted to one actuation: the light came on at ``light_on_s``; ``light_off_s``
     given, or fitted (``plateau_end_s``, where the curve leaves its peak, bounds it). ``contact``:
     the strip touches the substrate (a plateau). ``time_scales``: the relaxation's, 1 or 2, or
-    None to let the curve choose (:func:`_time_scales`)."""
+    None to let the curve choose (:func:`_time_scales`). ``snap``: whether the substrate pulls the
+    strip in over its last degrees (with contact), or None to let the curve choose (:func:`_snap`)."""
     t, a = np.asarray(time_s, float), np.asarray(angle_deg, float)
     if len(t) < MIN_FRAMES:
         raise ConfigError("series", f"needs at least {MIN_FRAMES} frames with the strip found; has {len(t)}")
@@ -366,6 +425,7 @@ def fit_model(
         np.array(upper),
     )
     best, rss = problem.best_of(_guesses(problem, baseline, plateau, off_guess, max(rate_guess, 1e-3)))
+    problem, best, rss, snapped = _snap(problem, best, rss, snap)
     problem, best, rss, relaxation = _time_scales(problem, best, rss, time_scales)
     names = list(problem.names)
     model, schedule = problem.model(best)
@@ -439,19 +499,46 @@ def fit_model(
         best, rss = _solve(problem, best, limits)
         model, schedule = problem.model(best)
     rms = math.sqrt(rss / len(t))
-    return ModelFit(model, intervals, rms, noise, schedule, warnings, relaxation)
+    return ModelFit(model, intervals, rms, noise, schedule, warnings, relaxation, snapped)
+
+
+def _taken(problem: _Problem, rss: float, rss_more: float) -> tuple[float, float]:
+    """The evidence for two more parameters, ``n ln(RSS / RSS_more)``, and what it must pass: the
+    Bayesian information criterion's ``2 ln n`` (a curve without the part passes it about once in
+    n fits, as chi-square(2) exceeds 2 ln n)."""
+    n = len(problem.t)
+    return n * math.log(max(rss, 1e-300) / max(rss_more, 1e-300)), 2.0 * math.log(n)
+
+
+def _snap(problem: _Problem, best: np.ndarray, rss: float, forced: bool | None = None):
+    """Whether the substrate pulls the strip in over its last degrees (docs/bending.md, "The snap
+    onto the substrate"): taken, as the second relaxation time is, only when the curve asks for
+    it, so a strip that rises onto the substrate at its own pace keeps the model it had.
+    ``forced``: True or False whatever the evidence (True needs contact)."""
+    if forced not in (None, True, False):
+        raise ConfigError("snap", f"must be true, false or None (chosen by the curve); got {forced}")
+    if "contact_deg" not in problem.names:
+        if forced:
+            raise ConfigError("snap", "needs contact: the snap is onto the substrate")
+        return problem, best, rss, {}
+    snapping = problem.with_snap()
+    contact = best[problem.names.index("contact_deg")]
+    rate = best[problem.names.index("rise_rate_deg_s")]
+    starts = [np.append(best, [gap * contact, added * rate]) for gap in (0.15, 0.35) for added in (0.7, 2.0)]
+    best_snap, rss_snap = snapping.best_of(starts)
+    evidence, threshold = _taken(problem, rss, rss_snap)
+    decision = {"taken": False, "evidence": round(evidence, 2), "threshold": round(threshold, 2)}
+    if forced is False or (forced is None and evidence <= threshold):
+        return problem, best, rss, decision
+    return snapping, best_snap, rss_snap, {**decision, "taken": True}
 
 
 def _time_scales(problem: _Problem, best: np.ndarray, rss: float, forced: int | None = None):
     """One relaxation time or two: the fit with a second, slower part is taken only when the
-    curve asks for it, by the Bayesian information criterion (its two more parameters must buy
-    ``n ln(RSS_1 / RSS_2) > 2 ln n``; a strip that relaxes on one time passes that about once in
-    n fits, as chi-square(2) exceeds 2 ln n), so such a strip keeps the model, and the
-    intervals, it had. ``forced``: 1 or 2 whatever the evidence."""
+    curve asks for it (:func:`_taken`), so a strip that relaxes on one time keeps the model, and
+    the intervals, it had. ``forced``: 1 or 2 whatever the evidence."""
     if forced not in (None, 1, 2):
         raise ConfigError("time_scales", f"must be 1, 2 or None (chosen by the curve); got {forced}")
-    n = len(problem.t)
-    threshold = 2.0 * math.log(n)
     slower = problem.with_slow_part()
     cooling = best[problem.names.index("inverse_tau_cool")]
     starts = [
@@ -460,7 +547,7 @@ def _time_scales(problem: _Problem, best: np.ndarray, rss: float, forced: int | 
         for ratio, slow_s in ((0.3, 30.0), (0.1, 100.0))
     ]
     best_slow, rss_slow = slower.best_of(starts)
-    evidence = n * math.log(max(rss, 1e-300) / max(rss_slow, 1e-300))
+    evidence, threshold = _taken(problem, rss, rss_slow)
     relaxation = {"time_scales": 1, "evidence": round(evidence, 2), "threshold": round(threshold, 2)}
     if forced == 1 or (forced is None and evidence <= threshold):
         return problem, best, rss, relaxation

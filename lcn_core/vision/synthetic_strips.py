@@ -116,6 +116,10 @@ def synthetic_strips() -> dict:
         "contact, two relaxation times": StripModel(
             51.0, 180.0, 400.0, 0.0, 4.0, contact_deg=240.0, slow_share=0.4, tau_slow_s=15.0
         ),
+        # a straight rise that the substrate pulls in over its last 70 degrees, as the author's strip
+        "contact, snap": StripModel(
+            51.0, 120.0, None, 20.0, None, contact_deg=240.0, snap_gap_deg=70.0, snap_rate_deg_s=180.0
+        ),
     }
 
 
@@ -132,4 +136,6 @@ def true_values(truth) -> dict:
         "light_off_s": LIGHT[1],
         "slow_share": truth.slow_share,
         "tau_slow_s": truth.tau_slow_s,
+        "snap_gap_deg": truth.snap_gap_deg,
+        "snap_rate_deg_s": truth.snap_rate_deg_s,
     }

@@ -19,6 +19,9 @@ const interval = ([low, high]) => `${low === null ? "−∞" : fmtNumber(low, 3)
 // one relaxation time or two, and the evidence the curve gave for the second (docs/bending.md)
 const relaxation = (r) => `${r.time_scales === 2 ? "two times (a fast fall, a slow tail)" : "one time"}: evidence for a second ${fmtNumber(r.evidence, 1)}, needs ${fmtNumber(r.threshold, 1)}`;
 
+// whether the substrate pulled the strip in over its last degrees, and the curve's evidence
+const snap = (r) => `${r.taken ? "taken (the substrate pulls the strip in)" : "not taken"}: evidence ${fmtNumber(r.evidence, 1)}, needs ${fmtNumber(r.threshold, 1)}`;
+
 function resultView(result) {
   const box = el("div", { id: "analysis-result" });
   const run = result.run;
@@ -37,7 +40,8 @@ function resultView(result) {
           el("td", { class: "num" }, interval(p.ci95)))))),
       el("dl", { class: "facts" }, el("dt", {}, "RMS error"), el("dd", { id: "analysis-rms" }, `${fmtNumber(result.model.rms_deg, 2)} ° (frame noise ${fmtNumber(result.model.noise_deg, 2)} °)`),
         el("dt", {}, "Light off (model)"), el("dd", {}, `${fmtNumber(result.model.light_off_s, 2)} s`),
-        result.model.relaxation ? [el("dt", {}, "Relaxation"), el("dd", { id: "analysis-relaxation" }, relaxation(result.model.relaxation))] : []),
+        result.model.relaxation ? [el("dt", {}, "Relaxation"), el("dd", { id: "analysis-relaxation" }, relaxation(result.model.relaxation))] : [],
+        result.model.snap?.threshold ? [el("dt", {}, "Snap onto the substrate"), el("dd", { id: "analysis-snap" }, snap(result.model.snap))] : []),
       result.model.warnings.map((w) => el("p", { class: "notice", "data-kind": "warning" }, w))) : null));
   const chart = el("div", { class: "chart card", id: "analysis-chart" });
   box.append(chart, el("p", {}, el("a", { href: `/api/analyses/${run.id}/files/plot`, target: "_blank" }, "Plot (PNG)"), " · ",
