@@ -160,29 +160,25 @@ def recorded_curve(path: Path) -> dict:
 
 
 def smooth_reference(t: np.ndarray, angle: np.ndarray, plateau_end_s: float) -> dict:
-    """What no smooth curve can get below: a cubic spline through the relaxation with a knot
-    every second (far more freedom than any model of it) still misses the recording's held
+    """What no smooth curve gets below: a cubic spline through the relaxation with a knot at
+    every third frame (far more freedom than any model of it) still misses the recording's held
     values (the same angle for several frames while the strip moves), so its RMS there is the
     recording's own floor, not the frames' 0.12 degree scatter at rest."""
     from scipy.interpolate import LSQUnivariateSpline
 
     relaxing = t >= plateau_end_s
     times, angles = t[relaxing], angle[relaxing]
-    knots = [k for k in np.arange(times[0] + 0.5, times[-1], 1.0) if ((times > k - 1) & (times <= k)).any()]
+    knots = times[3:-3:3]  # every interval between knots holds frames: the fit is well posed
     spline = LSQUnivariateSpline(times, angles, knots, k=3)
     rms = float(np.sqrt(np.mean((spline(times) - angles) ** 2)))
     held = int(np.sum(np.diff(angles) == 0.0))
+    coefficients = len(knots) + 4
     print(
-        f"recorded curve, a cubic spline with a knot every second through the relaxation "
-        f"({len(knots) + 4} coefficients for {len(times)} frames, {held} of them holding the last "
+        f"recorded curve, a cubic spline with a knot at every third frame through the relaxation "
+        f"({coefficients} coefficients for {len(times)} frames, {held} of them holding the last "
         f"frame's value): RMS {rms:.2f} deg"
     )
-    return {
-        "coefficients": len(knots) + 4,
-        "frames": len(times),
-        "held_frames": held,
-        "rms_deg": round(rms, 2),
-    }
+    return {"coefficients": coefficients, "frames": len(times), "held_frames": held, "rms_deg": round(rms, 2)}
 
 
 def fit_recovery(seeds: int, strips: list[str] | None = None) -> dict[str, dict]:

@@ -103,5 +103,8 @@ def serve(requests: Any, out: Any) -> None:
 
 if __name__ == "__main__":
     preload()
-    _send(sys.stdout, {"ready": True})
-    serve(sys.stdin, sys.stdout)
+    try:
+        _send(sys.stdout, {"ready": True})
+        serve(sys.stdin, sys.stdout)
+    except BrokenPipeError:  # the server is gone while a reply was on its way: exit as at its close
+        os._exit(0)  # no flush into the closed pipe on the way out

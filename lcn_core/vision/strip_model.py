@@ -7,7 +7,7 @@ at full heat is the saturation angle, the heating time constant ``saturation / r
 the dark it relaxes, ``db/dt = -(relax_rate_deg_s + b / tau_cool_s)`` until it is straight
 again: a steady part (the thesis reports its strip relaxing at a nearly constant 8 deg/s) and a
 first-order cooling part, either of which the curve may show, and where the curve asks for it
-(:func:`_time_scales`) a slow share of the bend at the light-off that relaxes on a time of its
+(:func:`_parts`) a slow share of the bend at the light-off that relaxes on a time of its
 own (a fast fall and a slow tail, docs/bending.md). Touching the substrate holds the strip at
 ``contact_deg``: the angle is ``baseline + direction * min(b, contact)``, so the strip stays on
 the substrate while it heats and, after the light goes off, until it has cooled enough to leave
@@ -383,8 +383,8 @@ def fit_model(
     """The model fitted to one actuation: the light came on at ``light_on_s``; ``light_off_s``
     given, or fitted (``plateau_end_s``, where the curve leaves its peak, bounds it). ``contact``:
     the strip touches the substrate (a plateau). ``time_scales``: the relaxation's, 1 or 2, or
-    None to let the curve choose (:func:`_time_scales`). ``snap``: whether the substrate pulls the
-    strip in over its last degrees (with contact), or None to let the curve choose (:func:`_snap`)."""
+    None to let the curve choose (:func:`_parts`). ``snap``: whether the substrate pulls the
+    strip in over its last degrees (with contact), or None to let the curve choose."""
     t, a = np.asarray(time_s, float), np.asarray(angle_deg, float)
     if len(t) < MIN_FRAMES:
         raise ConfigError("series", f"needs at least {MIN_FRAMES} frames with the strip found; has {len(t)}")
@@ -425,8 +425,7 @@ def fit_model(
         np.array(upper),
     )
     best, rss = problem.best_of(_guesses(problem, baseline, plateau, off_guess, max(rate_guess, 1e-3)))
-    problem, best, rss, snapped = _snap(problem, best, rss, snap)
-    problem, best, rss, relaxation = _time_scales(problem, best, rss, time_scales)
+    problem, best, rss, relaxation, snapped = _parts(problem, best, rss, time_scales, snap)
     names = list(problem.names)
     model, schedule = problem.model(best)
     intervals: dict[str, ParameterInterval] = {}
@@ -502,53 +501,74 @@ def fit_model(
     return ModelFit(model, intervals, rms, noise, schedule, warnings, relaxation, snapped)
 
 
-def _taken(problem: _Problem, rss: float, rss_more: float) -> tuple[float, float]:
-    """The evidence for two more parameters, ``n ln(RSS / RSS_more)``, and what it must pass: the
-    Bayesian information criterion's ``2 ln n`` (a curve without the part passes it about once in
-    n fits, as chi-square(2) exceeds 2 ln n)."""
-    n = len(problem.t)
-    return n * math.log(max(rss, 1e-300) / max(rss_more, 1e-300)), 2.0 * math.log(n)
-
-
-def _snap(problem: _Problem, best: np.ndarray, rss: float, forced: bool | None = None):
-    """Whether the substrate pulls the strip in over its last degrees (docs/bending.md, "The snap
-    onto the substrate"): taken, as the second relaxation time is, only when the curve asks for
-    it, so a strip that rises onto the substrate at its own pace keeps the model it had.
-    ``forced``: True or False whatever the evidence (True needs contact)."""
-    if forced not in (None, True, False):
-        raise ConfigError("snap", f"must be true, false or None (chosen by the curve); got {forced}")
-    if "contact_deg" not in problem.names:
-        if forced:
-            raise ConfigError("snap", "needs contact: the snap is onto the substrate")
-        return problem, best, rss, {}
-    snapping = problem.with_snap()
-    contact = best[problem.names.index("contact_deg")]
-    rate = best[problem.names.index("rise_rate_deg_s")]
-    starts = [np.append(best, [gap * contact, added * rate]) for gap in (0.15, 0.35) for added in (0.7, 2.0)]
-    best_snap, rss_snap = snapping.best_of(starts)
-    evidence, threshold = _taken(problem, rss, rss_snap)
-    decision = {"taken": False, "evidence": round(evidence, 2), "threshold": round(threshold, 2)}
-    if forced is False or (forced is None and evidence <= threshold):
-        return problem, best, rss, decision
-    return snapping, best_snap, rss_snap, {**decision, "taken": True}
-
-
-def _time_scales(problem: _Problem, best: np.ndarray, rss: float, forced: int | None = None):
-    """One relaxation time or two: the fit with a second, slower part is taken only when the
-    curve asks for it (:func:`_taken`), so a strip that relaxes on one time keeps the model, and
-    the intervals, it had. ``forced``: 1 or 2 whatever the evidence."""
-    if forced not in (None, 1, 2):
-        raise ConfigError("time_scales", f"must be 1, 2 or None (chosen by the curve); got {forced}")
-    slower = problem.with_slow_part()
+def _parts(problem: _Problem, best: np.ndarray, rss: float, time_scales: int | None, snap: bool | None):
+    """Which optional parts the curve asks for: a second, slower relaxation (docs/bending.md, "A
+    second relaxation time") and, with contact, the snap onto the substrate ("The snap onto the
+    substrate"). The four fits are made and the one with the least Bayesian information criterion
+    kept: each part's two parameters must buy ``n ln(RSS / RSS_with) > 2 ln n`` (a curve without
+    the part passes that about once in n fits, as chi-square(2) exceeds 2 ln n), so a strip that
+    lacks a part keeps the model, and the intervals, it had. The parts are chosen together: the
+    one-time fit of a strip with a slow tail misses at its peak, where a snap seemed to help.
+    ``time_scales`` (1 or 2) and ``snap`` impose a choice; the evidence for each part, beside the
+    other's choice, is in the fit."""
+    if time_scales not in (None, 1, 2):
+        raise ConfigError("time_scales", f"must be 1, 2 or None (chosen by the curve); got {time_scales}")
+    if snap not in (None, True, False):
+        raise ConfigError("snap", f"must be true, false or None (chosen by the curve); got {snap}")
+    contact = "contact_deg" in problem.names
+    if snap and not contact:
+        raise ConfigError("snap", "needs contact: the snap is onto the substrate")
     cooling = best[problem.names.index("inverse_tau_cool")]
-    starts = [
-        np.append(best, [share, ratio * cooling if cooling > 0 else 1.0 / slow_s])
+    slow_starts = [
+        (share, ratio * cooling if cooling > 0 else 1.0 / slow_s)
         for share in (0.2, 0.5)
         for ratio, slow_s in ((0.3, 30.0), (0.1, 100.0))
     ]
-    best_slow, rss_slow = slower.best_of(starts)
-    evidence, threshold = _taken(problem, rss, rss_slow)
-    relaxation = {"time_scales": 1, "evidence": round(evidence, 2), "threshold": round(threshold, 2)}
-    if forced == 1 or (forced is None and evidence <= threshold):
-        return problem, best, rss, relaxation
-    return slower, best_slow, rss_slow, {**relaxation, "time_scales": 2}
+    fits: dict[tuple[int, bool], tuple[_Problem, np.ndarray, float]] = {(1, False): (problem, best, rss)}
+    slower = problem.with_slow_part()
+    fits[2, False] = (slower, *slower.best_of([np.append(best, part) for part in slow_starts]))
+    if contact:
+        contact_deg = best[problem.names.index("contact_deg")]
+        rate = best[problem.names.index("rise_rate_deg_s")]
+        snap_starts = [(gap * contact_deg, added * rate) for gap in (0.15, 0.35) for added in (0.7, 2.0)]
+        snapping = problem.with_snap()
+        fits[1, True] = (snapping, *snapping.best_of([np.append(best, part) for part in snap_starts]))
+        both = slower.with_snap()
+        slow_best, snap_best = fits[2, False][1], fits[1, True][1]
+        fits[2, True] = (
+            both,
+            *both.best_of(
+                [
+                    np.append(slow_best, snap_best[-2:]),
+                    np.concatenate([snap_best[:-2], slow_best[-2:], snap_best[-2:]]),
+                ]
+            ),
+        )
+    n = len(problem.t)
+    threshold = 2.0 * math.log(n)
+
+    def criterion(key: tuple[int, bool]) -> float:
+        return n * math.log(max(fits[key][2], 1e-300)) + threshold * ((key[0] - 1) + key[1])
+
+    allowed = [k for k in fits if time_scales in (None, k[0]) and snap in (None, k[1])]
+    chosen = min(allowed, key=criterion)
+
+    def evidence(without: tuple[int, bool], with_: tuple[int, bool]) -> float:
+        return round(n * math.log(max(fits[without][2], 1e-300) / max(fits[with_][2], 1e-300)), 2)
+
+    scales, snapped = chosen
+    relaxation = {
+        "time_scales": scales,
+        "evidence": evidence((1, snapped), (2, snapped)),
+        "threshold": round(threshold, 2),
+    }
+    snap_choice = (
+        {
+            "taken": snapped,
+            "evidence": evidence((scales, False), (scales, True)),
+            "threshold": round(threshold, 2),
+        }
+        if contact
+        else {}
+    )
+    return *fits[chosen], relaxation, snap_choice
