@@ -9,6 +9,7 @@ that latches), on a thread of its own and within :data:`SAFE_WITHIN_S`; then ope
 
 from __future__ import annotations
 
+import gc
 import logging
 import signal
 import threading
@@ -57,7 +58,13 @@ def serve(app: Any, host: str, port: int) -> None:
         timeout_graceful_shutdown=GRACE_S,
         log_config=access_log_without_queries(),
     )
-    SafeServer(config).run()
+    try:
+        SafeServer(config).run()
+    finally:
+        # the application's shutdown has run (the rig safe, the registry closed): what is left is
+        # the interpreter's own exit, whose last garbage collections walked every object torch,
+        # scipy and the app had made, 2.7 s on the 2-core machine; frozen, they are not walked
+        gc.freeze()
 
 
 def access_log_without_queries() -> dict[str, Any]:

@@ -63,3 +63,11 @@ def engine(database_url):
     engine = make_engine(database_url)
     yield engine
     engine.dispose()
+
+
+def pytest_unconfigure(config):
+    """The session is over: each worker's exit need not walk every object the tests made in its
+    last garbage collections (seconds a process, at the very end of the suite's wall time)."""
+    import gc
+
+    gc.freeze()

@@ -208,6 +208,11 @@ def test_wilson_interval_known_values():
     assert wilson_interval(100, 100)[1] == 1.0 and wilson_interval(100, 100)[0] == pytest.approx(
         0.963, abs=1e-3
     )
+    from scipy.stats import binomtest  # the closed form gives scipy's numbers
+
+    for successes, n in [(0, 1), (1, 1), (0, 20), (3, 20), (17, 20), (500, 1000), (999, 1000), (1, 7)]:
+        expected = binomtest(successes, n).proportion_ci(confidence_level=0.95, method="wilson")
+        assert wilson_interval(successes, n) == pytest.approx((expected.low, expected.high), abs=1e-12)
 
 
 def test_evaluation_statistics_on_scripted_policies():

@@ -8,6 +8,7 @@ same for a :class:`~lcn_core.errors.ConfigError` raised by a spec or the library
 from __future__ import annotations
 
 import argparse
+import gc
 import sys
 from collections.abc import Sequence
 
@@ -75,6 +76,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.exit(2, f"lcn {args.command}: error: {problems}\n")
     except RegistryUnavailable as error:
         parser.exit(1, f"lcn {args.command}: error: {error}\n")
+    finally:
+        # the command is done: the interpreter's exit need not walk every object torch and scipy
+        # made in its last garbage collections (1.5 to 3 s of a 2-core machine's CPU a command)
+        gc.freeze()
     return 0
 
 

@@ -8,12 +8,14 @@ comparisons between policies much sharper than independent runs would be.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 
 from lcn_core.budgets import EVAL_EPISODES
+from lcn_core.confidence import Z_95
 from lcn_core.errors import require_int
 from lcn_core.rl.acting import TimedPolicy, choose
 from lcn_core.sim import dynamics
@@ -24,14 +26,16 @@ from lcn_core.sim.vector_env import SwimmerVectorEnv
 
 
 def wilson_interval(successes: int, n: int) -> tuple[float, float]:
-    """Wilson score 95 % interval for a binomial proportion (sound near 0 and 1, unlike p +- z se),
-    from scipy's ``binomtest``; (0, 1) when there is nothing to count."""
+    """Wilson score 95 % interval for a binomial proportion (sound near 0 and 1, unlike p +- z se);
+    (0, 1) when there is nothing to count. Its closed form, the same numbers as scipy's
+    ``binomtest(...).proportion_ci(method="wilson")`` without the 2 s of importing scipy.stats
+    into every evaluation and closed loop that counts one."""
     if n == 0:
         return 0.0, 1.0
-    from scipy.stats import binomtest  # seconds to import: only where an interval is counted
-
-    interval = binomtest(successes, n).proportion_ci(confidence_level=0.95, method="wilson")
-    return float(interval.low), float(interval.high)
+    p, z2 = successes / n, Z_95**2
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = Z_95 * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 @dataclass(frozen=True)
