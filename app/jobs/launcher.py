@@ -29,10 +29,19 @@ REAP_EVERY_S = 0.05
 
 def preload() -> None:
     """Import what every worker needs, and torch's compiler stack that ``torch.optim`` imports
-    at a training's first step."""
+    at a training's first step; and step the simulator once, so that its compiled loops (numba,
+    from their on-disk cache) are loaded here, not in each worker: a small training's worker
+    spent 2 of its 4 CPU-seconds loading them and tensorboardX."""
+    import numpy as np
+    import tensorboardX  # noqa: F401  (each training run writes its curves)
     import torch._dynamo  # noqa: F401
 
     import app.jobs.worker  # noqa: F401  (the trainer, torch, the registry)
+    from lcn_core.sim.vector_env import SwimmerVectorEnv
+
+    swimmers = SwimmerVectorEnv(num_envs=2)
+    swimmers.reset(seed=0)
+    swimmers.step(np.zeros(2, dtype=np.int64))
 
 
 def _child(request: dict[str, Any]) -> None:
