@@ -554,7 +554,10 @@ def test_the_whole_workflow_on_the_hardware_path_from_a_new_rig_to_a_fitted_cont
         assert fitted["steering"]["max_residual_mm"] < 0.05
         openings_before = len(_state(operator)["fires"])  # the flashes: openings, no fires of a leg
 
-        # 3. explore (the fires the identification needs), identify, train on the identified robot
+        # 3. explore (the fires the identification needs), identify, train on the identified robot;
+        # the mirror's calibration (16 aims, each waiting out the last flash's late frames) may
+        # outlast the lease's 30 s on a busy host: take it again, as before step 4
+        api.headers["X-Rig-Lease"] = api.post("/api/rig/lease", json={"holder": "lab"}).json()["lease_id"]
         loop = {"fire_duration_s": 0.05, "frame_period_s": 5.0}
         explore = api.post(
             "/api/rig/runs", json={**loop, "baseline": "explore", "episodes": 1, "max_steps": 25}

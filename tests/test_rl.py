@@ -213,6 +213,7 @@ def test_wilson_interval_known_values():
     for successes, n in [(0, 1), (1, 1), (0, 20), (3, 20), (17, 20), (500, 1000), (999, 1000), (1, 7)]:
         expected = binomtest(successes, n).proportion_ci(confidence_level=0.95, method="wilson")
         assert wilson_interval(successes, n) == pytest.approx((expected.low, expected.high), abs=1e-12)
+    assert wilson_interval(0, 300)[0] == 0.0 and wilson_interval(300, 300)[1] == 1.0  # exactly
 
 
 def test_evaluation_statistics_on_scripted_policies():

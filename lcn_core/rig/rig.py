@@ -46,8 +46,8 @@ PoseSource = Callable[[], RobotPose | None]
 
 # the mirror's calibration: a stream behind its camera (a busy machine, a slow link) delivers the
 # frames exposed while the beam was on after it closed, so a flash looks at every frame from
-# halfway through the pulse until SPOT_LATE_S after it, and an aim is flashed again before its
-# spot is called not seen
+# halfway through the pulse until SPOT_LATE_S after it (and the next aim's dark frame is taken no
+# sooner), and an aim is flashed again before its spot is called not seen
 SPOT_LATE_S = 0.5
 SPOT_FLASHES = 3
 REAL_ROBOT_STAGE = 4  # a real robot has all the thesis's randomness
@@ -73,6 +73,7 @@ class Rig:
         self.axes = axes
         self.steering = steering
         self.pose_source = pose_source
+        self._last_flash_closed = -math.inf  # the mirror calibration's last flash (monotonic s)
         self.last_pose: RobotPose | None = None
         self.settle_tolerance_mm = settle_tolerance_mm
         self.move_timeout_s = move_timeout_s
@@ -448,12 +449,15 @@ class Rig:
         return FireResult(leg, hit, spot, settle_ms, before, after, settled_at)
 
     def _flash_for_spot(self, duration_s: float) -> tuple[float, float] | None:
-        """One flash at the current aim and the spot it shows (None: no frame showed it): a
-        frame without the beam, the laser on for ``duration_s`` through the interlock, then each
-        frame from halfway through the pulse to :data:`SPOT_LATE_S` after it, compared with the
-        dark one, until one shows the spot (the beam closes early once one has)."""
+        """One flash at the current aim and the spot it shows (None: no frame showed it). The
+        frame without the beam is taken :data:`SPOT_LATE_S` after the last flash closed, so that
+        a late frame of that flash (its spot at the last aim) is never read as this one's; the
+        laser is on for ``duration_s`` through the interlock and closed after the frame halfway
+        through it, as before; then each frame that arrives until :data:`SPOT_LATE_S` after the
+        close is compared with the dark one, until one shows the spot."""
         from lcn_core.rig.steering_calibration import find_spot
 
+        self.commands.pause(max(0.0, self._last_flash_closed + SPOT_LATE_S - time.monotonic()))
         view = self.camera_view()
         if view is None:
             raise RigRefused("no camera: the spot cannot be seen")
@@ -466,16 +470,13 @@ class Rig:
             return find_spot(dark, lit[0], calibration)
 
         self.commands.gated(lambda: self.interlock.begin_fire(duration_s))
-        opened = time.monotonic()
         try:
             self.commands.pause(duration_s / 2)
             spot = spot_in_next_frame()
-            while spot is None and time.monotonic() < opened + duration_s:
-                spot = spot_in_next_frame()
         finally:
             self.interlock.end_fire()
-        closed = time.monotonic()
-        while spot is None and time.monotonic() < closed + SPOT_LATE_S:
+            self._last_flash_closed = time.monotonic()
+        while spot is None and time.monotonic() < self._last_flash_closed + SPOT_LATE_S:
             spot = spot_in_next_frame()
         return spot
 
