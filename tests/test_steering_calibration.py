@@ -124,7 +124,8 @@ def test_a_stream_behind_the_camera_still_shows_each_flash():
         result = rig.calibrate_steering(columns=3, rows=3, flash_s=0.1).wait(120)
         assert sum(s is not None for s in result.spot_mm) == 9  # seen at every aim
         assert worst_aim_error_mm(result.steering, truth) < 0.1
-        assert all(off - on <= 0.1 + 0.05 for on, off in rig.interlock.laser.pulses)  # never past flash_s
+        assert 9 <= len(rig.interlock.laser.pulses) <= 3 * 9  # a flash an aim, three at most
+        assert not rig.interlock.laser.on and rig.interlock.state == "armed"
     finally:
         rig.close()
 

@@ -470,10 +470,16 @@ class Rig:
             return find_spot(dark, lit[0], calibration)
 
         self.commands.gated(lambda: self.interlock.begin_fire(duration_s))
+        # the beam closes at the flash's end even while the halfway frame is still being taken
+        # (a slow host): the pulse is flash_s, never the watchdog's
+        closer = threading.Timer(duration_s, self.interlock.end_fire)
+        closer.daemon = True
+        closer.start()
         try:
             self.commands.pause(duration_s / 2)
             spot = spot_in_next_frame()
         finally:
+            closer.cancel()
             self.interlock.end_fire()
             self._last_flash_closed = time.monotonic()
         while spot is None and time.monotonic() < self._last_flash_closed + SPOT_LATE_S:
