@@ -6,7 +6,7 @@ frames the camera's stream dropped while the loop ran (docs/lab.md, "The figures
    -0.8 %, 0.4 degrees and (0.25, -0.2) mm). The hardware rig (``open_rig`` on
    ``LCN_RIG=hardware``: the KDC101 driver on both cubes, the SC10 driver, the camera tracker
    over HTTP) is calibrated as a lab would: the camera from the lab's grid plate, then the mirror
-   from the camera (``Rig.calibrate_steering``, a 5 x 5 grid of flashes). The aim's error over
+   from the camera (``Rig.calibrate_steering``, a 5 x 5 grid of flashes: ``--grid``). The aim's error over
    the dish is printed before and after, measured against the lab's true mirror.
 2. ``--episodes`` episodes of one controller (the greedy turn rule, stage 4): episode ``i`` on
    the lab starts as the simulator's ``reset(seed=i)`` does (``POST /episode``: the start pose
@@ -27,7 +27,7 @@ frames the camera's stream dropped while the loop ran (docs/lab.md, "The figures
    that hit no leg (the lab's log).
 
     python -m benchmarks.bench_lab                 # 200 paired episodes
-    python -m benchmarks.bench_lab --smoke         # 3, for the test suite
+    python -m benchmarks.bench_lab --smoke         # 2, on a 3 x 3 calibration, for the test suite
 """
 
 import argparse
@@ -65,7 +65,7 @@ def percentiles(values: list[float]) -> dict[str, float]:
     }
 
 
-def open_calibrated_rig(lab: dict[str, str], base: str, folder: Path):
+def open_calibrated_rig(lab: dict[str, str], base: str, folder: Path, grid: int):
     """The hardware rig on the lab, its camera calibrated from the plate (``lcn vision calibrate``
     --camera, as a lab does) and its mirror from the camera; the rig and the mirror's figures."""
     from app.cli import main
@@ -92,7 +92,7 @@ def open_calibrated_rig(lab: dict[str, str], base: str, folder: Path):
     rig = open_rig(settings)
     rig.arm().wait(HANG_S)
     before = aim_error(rig.steering)
-    fitted = rig.calibrate_steering(columns=5, rows=5, flash_s=0.2, model="homography").wait(120)
+    fitted = rig.calibrate_steering(columns=grid, rows=grid, flash_s=0.2, model="homography").wait(120)
     rig.steering = fitted.steering
     mirror = {
         "spots_seen": sum(spot is not None for spot in fitted.spot_mm),
@@ -148,7 +148,9 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=200)
     parser.add_argument("--max-steps", type=int, default=20)
     parser.add_argument("--fire-s", type=float, default=0.2, help="each fire's on-time")
-    args = parse_args(parser, episodes=3)
+    parser.add_argument("--grid", type=int, default=5, help="the mirror's calibration: N x N flashes")
+    # the smoke: the fewest flashes a homography is fitted from with points to spare, two episodes
+    args = parse_args(parser, episodes=2, grid=3)
 
     from lcn_core.rig.closed_loop import ClosedLoop
     from lcn_core.rl.evaluation import wilson_interval
@@ -163,7 +165,7 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory() as folder, lcn_lab("--seed", "0") as lab:
         base = lab["LCN_CAMERA"].rsplit("/", 1)[0]
-        rig, mirror = open_calibrated_rig(lab, base, Path(folder))
+        rig, mirror = open_calibrated_rig(lab, base, Path(folder), args.grid)
         try:
             print(f"mirror: {json.dumps(mirror)}", flush=True)
             frames_seen: list[float] = []  # each observed frame's arrival, monotonic

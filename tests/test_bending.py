@@ -152,17 +152,16 @@ def test_the_old_fit_reported_an_undetermined_amplitude_to_eight_digits():
     assert fit.rms_deg < 0.03 * figures.total_bend_deg
 
 
-# one noise draw each; a 95 % interval misses its truth one time in twenty, which bench_bending
-# measures over many draws: on the snap strip, draw 3's light-off interval starts 1e-4 s after
-# the truth (its 8-draw coverage: 96.4 %), so it is shown on draw 4
-SEEDS = {name: 4 if name == "contact, snap" else 3 for name in SYNTHETIC_STRIPS}
+# one noise draw each (the same for every strip); a 95 % interval misses its truth one time in
+# twenty, which bench_bending measures over many draws
+NOISE_DRAW = 3
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", SYNTHETIC_STRIPS)
 def test_the_fit_recovers_synthetic_strips_within_its_intervals(name):
     truth = SYNTHETIC_STRIPS[name]
-    t, angles = strip_curve(truth, seed=SEEDS[name])
+    t, angles = strip_curve(truth, seed=NOISE_DRAW)
     fit = fit_model(t, angles, 2.0, contact=truth.contact_deg is not None, plateau_end_s=8.0)
     assert fit.rms_deg < 0.03 * np.ptp(truth.angle(t, [(2.0, 6.0)]))
     assert fit.rms_deg == pytest.approx(1.5, rel=0.1)  # down to the frame noise

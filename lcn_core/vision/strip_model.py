@@ -39,6 +39,11 @@ from lcn_core.confidence import LIKELIHOOD_RATIO_95
 from lcn_core.errors import ConfigError
 
 MIN_FRAMES = 12
+# the solver's first pass steps its finite differences this far (relative to each parameter, at
+# least 1 in its units): the contact kinks the residuals where a frame goes onto or off the
+# substrate, and at scipy's default step (1.5e-8) the slope of one side of a kink stalls the
+# solver with a descent still open (docs/bending.md, "Solving across the kinks")
+SPANNING_STEP = 1e-5
 PRE_LIGHT_FRAMES = 3  # the baseline's median needs at least these
 SNAP_RATE_MAX = 1e4  # deg/s: the snap's added rate, at most (a bound for the solver, not physics)
 SLOW_SHARE_MAX = 0.95  # the slow part's share of the bend, at most (the fast part stays a part)
@@ -285,15 +290,25 @@ def _solve(problem: _Problem, start: np.ndarray, fixed: dict[int, float] | None 
         return v
 
     x0 = np.clip(start[free], problem.lower[free], problem.upper[free])
-    result = optimize.least_squares(
-        lambda x: problem.residuals(full(x)),
-        x0,
-        bounds=(problem.lower[free], problem.upper[free]),
-        x_scale="jac",
-        method="trf",
-    )
-    v = full(result.x)
-    return v, float(np.sum(problem.residuals(v) ** 2))
+    bounds = (problem.lower[free], problem.upper[free])
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        return problem.residuals(full(x))
+
+    def rss_of(x: np.ndarray) -> float:
+        return float(np.sum(residuals(x) ** 2))
+
+    def solved(x: np.ndarray, step: float | None) -> np.ndarray:
+        return optimize.least_squares(
+            residuals, x, bounds=bounds, x_scale="jac", method="trf", diff_step=step
+        ).x
+
+    # across the kinks with the spanning step, then polished at the default one (where the
+    # curve is smooth near the optimum it gets closer); the better of the two is kept
+    spanned = solved(x0, SPANNING_STEP)
+    polished = solved(spanned, None)
+    x = polished if rss_of(polished) < rss_of(spanned) else spanned
+    return full(x), rss_of(x)
 
 
 def _profile_interval(
