@@ -16,6 +16,11 @@ from lcn_core.rig.emulated_serial import register
 from lcn_core.rig.tcp_device import TcpDevice
 
 EMULATORS: dict[str, Kdc101Model] = {}  # what kdc101emu://NAME opens
+# how often a read that is waiting asks the model what it says on its own: at the millisecond
+# while a move is under way (its end is what a driver waits on), at 10 ms at rest (a status
+# update every 0.1 s, an injected frame); a reply to what was written wakes the read at once
+MOVING_POLL_S = 0.001
+RESTING_POLL_S = 0.01
 
 
 def register_emulator(name: str, model: Kdc101Model) -> str:
@@ -34,6 +39,7 @@ class EmulatedPort:
         self._reader = FrameReader(sender=codec.HOST)
         self._out = bytearray()
         self._lock = threading.Lock()
+        self._written = threading.Condition(self._lock)  # a reply is waiting to be read
 
     def _check(self) -> None:
         import serial
@@ -47,21 +53,25 @@ class EmulatedPort:
         with self._lock:
             for frame in self._reader.feed(bytes(data)):
                 self._out += self.model.line_bytes(self.model.handle(frame))
+            if self._out:
+                self._written.notify_all()
         return len(data)
 
     def read(self, size: int = 1) -> bytes:
         deadline = time.monotonic() + (self.timeout or 0)
-        while True:
-            self._check()
-            with self._lock:
+        with self._written:
+            while True:
+                self._check()
                 self._out += self.model.line_bytes(self.model.advance())
                 if self._out:
                     chunk = bytes(self._out[:size])
                     del self._out[:size]
                     return chunk
-            if time.monotonic() >= deadline:
-                return b""
-            time.sleep(0.001)  # the device's own pace: fine enough, and leaves the CPU to others
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    return b""
+                poll = MOVING_POLL_S if self.model.motion is not None else RESTING_POLL_S
+                self._written.wait(min(poll, remaining))
 
     @property
     def in_waiting(self) -> int:
