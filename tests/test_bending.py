@@ -178,6 +178,9 @@ def test_the_fit_recovers_synthetic_strips_within_its_intervals(name):
         else:
             low, high = p.ci95
             assert p.determined and low <= true <= high, (key, p)
+            # the value reported is the fitted model's own, inside its interval
+            own = fit.light_off_s if key == "light_off_s" else getattr(fit.model, key)
+            assert p.value == pytest.approx(own, rel=1e-12) and low <= p.value <= high, (key, p, own)
 
 
 @pytest.mark.parametrize("saturation_deg", [None, 600.0])

@@ -512,8 +512,19 @@ def fit_model(
     if limits:
         best, rss = _solve(problem, best, limits)
         model, schedule = problem.model(best)
+        # each value reported is the refitted model's own, not the free optimum's
+        intervals = {
+            name: p if p.value is None else replace(p, value=_reported(model, schedule, name))
+            for name, p in intervals.items()
+        }
     rms = math.sqrt(rss / len(t))
     return ModelFit(model, intervals, rms, noise, schedule, warnings, relaxation, snapped)
+
+
+def _reported(model: StripModel, schedule: tuple[tuple[float, float], ...], name: str) -> float:
+    """The value of the reported parameter ``name`` in a fitted model and its light schedule."""
+    value = schedule[-1][1] if name == "light_off_s" else getattr(model, name)
+    return float(value)
 
 
 def _parts(problem: _Problem, best: np.ndarray, rss: float, time_scales: int | None, snap: bool | None):
