@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import math
 import os
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -20,13 +18,13 @@ from app.config import Settings
 from app.main import create_app
 from lcn_core.errors import ConfigError
 from lcn_core.rig.errors import RigError, RigRefused
+from lcn_core.rig.rig import SPOT_LATE_S
 from lcn_core.rig.steering import FittedSteering, LinearSteering
 from lcn_core.rig.steering_calibration import find_spot
 from lcn_core.rig.twin import SimulatedRig
 from lcn_core.vision.synthetic import SyntheticCamera
 from lcn_core.vision.tracking import synthetic_tracker
-from tests.serving import lcn_serve
-from tests.waiting import HANG_S
+from tests.serving import lcn_serve, run_lcn
 
 REPO = Path(__file__).resolve().parent.parent
 TOKEN = "steering-token-0123456789abcdef"
@@ -92,9 +90,11 @@ def test_a_calibration_on_the_twin_finds_its_true_mirror(twin):
 
 class LateStreamRig(SimulatedRig):
     """A twin whose camera's frames reach the rig ``LAG_S`` after they were exposed, at 25 fps,
-    as a stream behind its camera does on a busy machine (the lab's, in a full test suite)."""
+    as a stream behind its camera does on a busy machine (the lab's, in a full test suite); the
+    rig allows for late frames as a hardware rig does (the twin's own are never late)."""
 
     LAG_S = 0.2
+    frames_late_s = SPOT_LATE_S
 
     def __init__(self, **options) -> None:
         super().__init__(**options)
@@ -219,24 +219,14 @@ def test_lcn_rig_calibrate_steering_against_a_running_dashboard(tmp_path):
         "rig_time_scale": "20",
     }
     with lcn_serve(tmp_path / "data", **settings) as base:
-        command = [
-            sys.executable,
-            "-m",
-            "app.cli",
-            "rig",
-            "calibrate-steering",
-            "--url",
-            base,
-        ]
+        command = ["rig", "calibrate-steering", "--url", base]
         with_token = {**os.environ, "LCN_TOKEN": TOKEN}  # never on the command line (ps shows it)
         from app.cli import main
 
         with pytest.raises(SystemExit) as bad:  # refused before the dashboard is asked
             main(["rig", "calibrate-steering", "--url", base, "--rows", "1"])
         assert bad.value.code == 2
-        disarmed = subprocess.run(
-            command, cwd=REPO, env=with_token, capture_output=True, text=True, timeout=HANG_S
-        )
+        disarmed = run_lcn(*command, env=with_token)
         assert disarmed.returncode == 2 and "disarmed" in disarmed.stderr
         from app.console import RigClient
 
@@ -244,13 +234,6 @@ def test_lcn_rig_calibrate_steering_against_a_running_dashboard(tmp_path):
         panel.take_lease("lab")
         panel.call("POST", "/api/rig/arm", {})
         panel.call("DELETE", "/api/rig/lease")
-        done = subprocess.run(
-            [*command, "--columns", "3", "--rows", "3", "--flash", "0.05"],
-            cwd=REPO,
-            env=with_token,
-            capture_output=True,
-            text=True,
-            timeout=HANG_S,
-        )
+        done = run_lcn(*command, "--columns", "3", "--rows", "3", "--flash", "0.05", env=with_token)
         assert done.returncode == 0, done.stderr
         assert "homography fit from 9 of 9 aims" in done.stdout and "saved to" in done.stdout

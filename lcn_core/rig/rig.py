@@ -19,7 +19,7 @@ import math
 import threading
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from lcn_core.errors import CameraFault, ConfigError
 from lcn_core.rig.apt.codec import StatusBits
@@ -31,7 +31,7 @@ from lcn_core.rig.state import FireResult, RigState
 from lcn_core.rig.status import AllOf, RigStatus
 from lcn_core.rig.steering import Steering
 from lcn_core.sim.params import LEGS_BY_K
-from lcn_core.workspace import GRID_PITCH_MM, RobotPose, WorkspaceTransform
+from lcn_core.workspace import RobotPose, WorkspaceTransform
 
 LEGS = LEGS_BY_K  # the thesis's k (1, 2, 3) -> the leg it fires
 HOLD_MAX_SPEED_MM_S = 2.0  # a held jog's fastest, on the workspace (the Z812 runs 2.6 mm/s at most)
@@ -47,7 +47,8 @@ PoseSource = Callable[[], RobotPose | None]
 # the mirror's calibration: a stream behind its camera (a busy machine, a slow link) delivers the
 # frames exposed while the beam was on after it closed, so a flash looks at every frame from
 # halfway through the pulse until SPOT_LATE_S after it (and the next aim's dark frame is taken no
-# sooner), and an aim is flashed again before its spot is called not seen
+# sooner), and an aim is flashed again before its spot is called not seen; a rig whose frames
+# are made when asked for (the twin's) sets Rig.frames_late_s to 0
 SPOT_LATE_S = 0.5
 SPOT_FLASHES = 3
 REAL_ROBOT_STAGE = 4  # a real robot has all the thesis's randomness
@@ -55,6 +56,7 @@ REAL_ROBOT_STAGE = 4  # a real robot has all the thesis's randomness
 
 class Rig:
     kind = "rig"
+    frames_late_s = SPOT_LATE_S  # how long after its exposure a camera frame may still arrive
 
     def __init__(
         self,
@@ -350,15 +352,10 @@ class Rig:
         self._await_stops(stopping)
         return RigStatus.completed("estop")
 
-    def calibrate_camera(
-        self,
-        origin_mm: tuple[float, float],
-        pattern: tuple[int, int] = (6, 5),
-        pitch_mm: float = GRID_PITCH_MM,
-        frames: int = 3,
-    ) -> RigStatus:
+    def calibrate_camera(self, origin_mm: tuple[float, float], *plate: Any, **options: Any) -> RigStatus:
         """Calibrate the camera from the dot-grid plate in its view: a hardware rig's alone (the
-        twin's synthetic camera is calibrated on its own grid when it starts)."""
+        twin's synthetic camera is calibrated on its own grid when it starts); the plate's
+        options are :meth:`HardwareRig.calibrate_camera`'s."""
         raise RigRefused(f"the {self.kind} rig has no camera of its own to calibrate")
 
     def reset_robot(self, seed: int | None = None, target_mm: tuple[float, float] | None = None) -> RobotPose:
@@ -450,14 +447,14 @@ class Rig:
 
     def _flash_for_spot(self, duration_s: float) -> tuple[float, float] | None:
         """One flash at the current aim and the spot it shows (None: no frame showed it). The
-        frame without the beam is taken :data:`SPOT_LATE_S` after the last flash closed, so that
+        frame without the beam is taken :attr:`frames_late_s` after the last flash closed, so that
         a late frame of that flash (its spot at the last aim) is never read as this one's; the
         laser is on for ``duration_s`` through the interlock and closed after the frame halfway
-        through it, as before; then each frame that arrives until :data:`SPOT_LATE_S` after the
+        through it, as before; then each frame that arrives until :attr:`frames_late_s` after the
         close is compared with the dark one, until one shows the spot."""
         from lcn_core.rig.steering_calibration import find_spot
 
-        self.commands.pause(max(0.0, self._last_flash_closed + SPOT_LATE_S - time.monotonic()))
+        self.commands.pause(max(0.0, self._last_flash_closed + self.frames_late_s - time.monotonic()))
         view = self.camera_view()
         if view is None:
             raise RigRefused("no camera: the spot cannot be seen")
@@ -482,7 +479,7 @@ class Rig:
             closer.cancel()
             self.interlock.end_fire()
             self._last_flash_closed = time.monotonic()
-        while spot is None and time.monotonic() < self._last_flash_closed + SPOT_LATE_S:
+        while spot is None and time.monotonic() < self._last_flash_closed + self.frames_late_s:
             spot = spot_in_next_frame()
         return spot
 

@@ -37,6 +37,7 @@ class SimulatedRig(Rig):
     """The digital twin (see the module docstring)."""
 
     kind = "simulated"
+    frames_late_s = 0.0  # camera_view renders the frame when asked for: none arrives late
 
     def __init__(
         self,
