@@ -265,7 +265,7 @@ class RigService:
             lease_id,
             actor,
             arguments,
-            lambda rig: rig.calibrate_camera(origin_mm, pattern, pitch_mm, frames),
+            lambda rig: rig.calibrate_camera(origin_mm, pattern=pattern, pitch_mm=pitch_mm, frames=frames),
             timeout=30.0 + 5.0 * frames,
         )
         result.save(save_to)

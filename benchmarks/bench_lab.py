@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.smoke import parse_args
-from tests.serving import lcn_lab
+from tests.serving import hardware_settings, lcn_lab
 from tests.waiting import HANG_S
 
 FRAME_PERIOD_S = 0.04  # the lab camera's 25 fps
@@ -79,16 +79,7 @@ def open_calibrated_rig(lab: dict[str, str], base: str, folder: Path, grid: int)
     if main([*command, "--out", str(calibration_file), "--origin", *map(str, origin)]) != 0:
         raise SystemExit("the camera's calibration from the lab's plate failed")
     lab_call(base, "/grid", {"in": False})
-    settings = Settings(
-        data_dir=folder,
-        rig="hardware",
-        rig_x_port=lab["LCN_RIG_X_PORT"],
-        rig_y_port=lab["LCN_RIG_Y_PORT"],
-        laser="sc10",
-        laser_port=lab["LCN_LASER_PORT"],
-        camera=lab["LCN_CAMERA"],
-        calibration_file=calibration_file,
-    )
+    settings = Settings(data_dir=folder, calibration_file=calibration_file, **hardware_settings(lab))
     rig = open_rig(settings)
     rig.arm().wait(HANG_S)
     before = aim_error(rig.steering)

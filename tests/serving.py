@@ -1,4 +1,4 @@
-"""Real ``lcn serve`` processes for the tests that need a server on a TCP port."""
+"""Real ``lcn`` processes for the tests: ``lcn serve`` on a TCP port, ``lcn lab``, any command."""
 
 from __future__ import annotations
 
@@ -16,6 +16,16 @@ from typing import Any
 from tests.waiting import HANG_S
 
 REPO = Path(__file__).resolve().parent.parent
+LCN = [sys.executable, "-m", "app.cli"]  # the lcn command, as a process of its own
+
+
+def run_lcn(
+    *args: object, env: dict[str, str] | None = None, timeout: float = HANG_S
+) -> subprocess.CompletedProcess:
+    """``lcn ARGS`` in a process of its own from the repository's root, its output captured as
+    text (``env``: its whole environment; default this process's)."""
+    command = [*LCN, *map(str, args)]
+    return subprocess.run(command, cwd=REPO, env=env, capture_output=True, text=True, timeout=timeout)
 
 
 def free_port() -> int:
@@ -52,7 +62,7 @@ def start_lcn_serve(data_dir: Path, **settings: str) -> tuple[subprocess.Popen, 
     Path(data_dir).mkdir(parents=True, exist_ok=True)
     with log_path.open("a") as log:
         process = subprocess.Popen(
-            [sys.executable, "-m", "app.cli", "serve", "--port", str(port)],
+            [*LCN, "serve", "--port", str(port)],
             cwd=REPO,
             env=env,
             stdout=log,
@@ -91,6 +101,19 @@ def lcn_serve(data_dir: Path, **settings: str) -> Iterator[str]:
         yield base
 
 
+def served_module(folder: str, token: str, **settings: str) -> Any:
+    """A test module's ``lcn serve`` as its ``server`` fixture (``server = served_module(...)``):
+    started once on each worker that runs one of the module's tests; yields its base URL."""
+    import pytest
+
+    @pytest.fixture(scope="module")
+    def server(tmp_path_factory: Any) -> Iterator[str]:
+        with lcn_serve(tmp_path_factory.mktemp(folder), token=token, **settings) as base:
+            yield base
+
+    return server
+
+
 @contextmanager
 def dashboard(data_dir: Path, token: str, **settings: object) -> Iterator[Any]:
     """The dashboard in this process (FastAPI's TestClient, lifespan and all), its requests
@@ -111,7 +134,7 @@ def lcn_lab(*arguments: str) -> Iterator[dict[str, str]]:
     """``lcn lab`` in its own process on free ports (``arguments`` added, e.g. ``--mirror thesis``):
     yields the ``LCN_*`` settings it printed; terminated on the way out."""
     process = subprocess.Popen(
-        [sys.executable, "-m", "app.cli", "lab", "--port-base", "0", "--env", *arguments],
+        [*LCN, "lab", "--port-base", "0", "--env", *arguments],
         cwd=REPO,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,

@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis.errors import Unsatisfiable
 from schemathesis.checks import not_a_server_error
 
-from tests.serving import lcn_serve
+from tests.serving import served_module
 
 REPO = Path(__file__).resolve().parent.parent
 TOKEN = "schema-token-0123456789abcdef"
@@ -25,10 +25,7 @@ AUTH = {"Authorization": f"Bearer {TOKEN}"}
 EXAMPLES = 40  # per operation
 
 
-@pytest.fixture(scope="module")
-def server(tmp_path_factory):
-    with lcn_serve(tmp_path_factory.mktemp("schema-data"), token=TOKEN, run_jobs="false") as base:
-        yield base
+server = served_module("schema-data", TOKEN, run_jobs="false")
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 import time
 import urllib.request
 from pathlib import Path
@@ -16,11 +15,10 @@ from fastapi.testclient import TestClient
 from app.cli import main
 from app.config import Settings
 from app.main import create_app
-from tests.serving import free_port
+from tests.serving import LCN, free_port, run_lcn
 from tests.waiting import HANG_S
 
 REPO = Path(__file__).resolve().parent.parent
-LCN = [sys.executable, "-m", "app.cli"]
 
 
 def test_health_and_index(tmp_path):
@@ -36,8 +34,9 @@ def test_health_and_index(tmp_path):
 
 @pytest.mark.slow
 def test_help_lists_the_subcommands():
-    out = subprocess.run([*LCN, "--help"], capture_output=True, text=True, cwd=REPO, check=True).stdout
-    assert "serve" in out and "sim" in out
+    done = run_lcn("--help")
+    assert done.returncode == 0, done.stderr
+    assert "serve" in done.stdout and "sim" in done.stdout
 
 
 @pytest.mark.slow
@@ -63,7 +62,7 @@ def test_sim_prints_a_summary_and_draws_a_trajectory(tmp_path, capsys):
 )
 @pytest.mark.slow
 def test_bad_arguments_exit_2_with_a_message(argv, message):
-    result = subprocess.run([*LCN, *argv], capture_output=True, text=True, cwd=REPO)
+    result = run_lcn(*argv)
     assert result.returncode == 2
     assert message in result.stderr
 
@@ -138,13 +137,13 @@ def test_lcn_train_records_into_the_registry_and_runs_reads_it(tmp_path):
     )
     assert train.returncode == 0, train.stderr
     assert "(registry run 1)" in train.stdout and (tmp_path / "runs" / "run-1" / "policy_final.pt").is_file()
-    listed = subprocess.run([*LCN, "runs", "list"], cwd=REPO, env=env, capture_output=True, text=True)
+    listed = run_lcn("runs", "list", env=env)
     assert listed.returncode == 0 and "succeeded" in listed.stdout and "      40  stage 1" in listed.stdout
-    shown = subprocess.run([*LCN, "runs", "show", "1"], cwd=REPO, env=env, capture_output=True, text=True)
+    shown = run_lcn("runs", "show", "1", env=env)
     assert shown.returncode == 0, shown.stderr
     assert (
         "episodes recorded: 40" in shown.stdout and "policy final: runs/run-1/policy_final.pt" in shown.stdout
     )
     assert "evaluation policy_final.pt: success@20" in shown.stdout
-    missing = subprocess.run([*LCN, "runs", "show", "7"], cwd=REPO, env=env, capture_output=True, text=True)
+    missing = run_lcn("runs", "show", "7", env=env)
     assert missing.returncode == 2 and "run_id: no run 7" in missing.stderr

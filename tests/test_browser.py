@@ -17,7 +17,7 @@ from PIL import Image
 from app.console import RigClient, ServerRefused
 from app.rig_service import DASHBOARD_HOLDER
 from app.viz.chromium import launch, missing_reason
-from tests.serving import lcn_serve
+from tests.serving import lcn_serve, served_module
 from tests.waiting import HANG_S, eventually
 
 pytestmark = pytest.mark.slow
@@ -44,10 +44,7 @@ HANG_MS = int(HANG_S * 1000)
 expect.set_options(timeout=HANG_MS)
 
 
-@pytest.fixture(scope="module")
-def server(tmp_path_factory):
-    with lcn_serve(tmp_path_factory.mktemp("browser"), token=TOKEN, rig_time_scale="4") as base:
-        yield base
+server = served_module("browser", TOKEN, rig_time_scale="4")
 
 
 @pytest.fixture(scope="module")

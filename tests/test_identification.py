@@ -7,7 +7,6 @@ import json
 import math
 import re
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -25,17 +24,16 @@ from lcn_core.identification.fit import identify
 from lcn_core.sim import dynamics
 from lcn_core.sim.config import make_config
 from lcn_core.sim.motion import COMPONENTS, LEGS, MotionModel, thesis_model
+from tests.serving import dashboard, run_lcn
 from tests.waiting import HANG_S
 
 REPO = Path(__file__).resolve().parent.parent
 TOKEN = "identify-token-0123456789"
 
 
-def run_lcn(data: Path, *args: str) -> subprocess.CompletedProcess:
+def lcn_on(data: Path, *args: str) -> subprocess.CompletedProcess:
     """``lcn ARGS`` in a process of its own, on a data folder of the test's."""
-    env = {"LCN_DATA_DIR": str(data), "PATH": "/usr/bin:/bin"}
-    command = [sys.executable, "-m", "app.cli", *args]
-    return subprocess.run(command, capture_output=True, text=True, cwd=REPO, env=env, timeout=HANG_S)
+    return run_lcn(*args, env={"LCN_DATA_DIR": str(data), "PATH": "/usr/bin:/bin"})
 
 
 def test_the_thesis_stages_are_instances_of_the_motion_model():
@@ -141,7 +139,7 @@ def test_lcn_identify_prints_the_fit_as_json_and_saves_the_model(tmp_path):
         tmp_path / "fires.csv", simulated_fires(TRUTHS["big noisy turns"], 300, np.random.default_rng(5))
     )
     out = tmp_path / "model.json"
-    done = run_lcn(tmp_path / "data", "identify", "--fires", str(csv), "--out", str(out))
+    done = lcn_on(tmp_path / "data", "identify", "--fires", str(csv), "--out", str(out))
     assert done.returncode == 0, done.stderr
     report = json.loads(done.stdout)
     assert set(report) >= {"legs", "fires", "heldout_loglik"} and report["fires"] == 300
@@ -156,27 +154,32 @@ def test_lcn_identify_prints_the_fit_as_json_and_saves_the_model(tmp_path):
     )
     bad = tmp_path / "bad.csv"
     bad.write_text("leg,x0,y0,a0,x1,y1,a1\n7,0,0,0,0,0,0\n")
-    refused = run_lcn(tmp_path / "data", "identify", "--fires", str(bad))
+    refused = lcn_on(tmp_path / "data", "identify", "--fires", str(bad))
     assert refused.returncode == 2 and "line 2: leg must be 1, 2 or 3" in refused.stderr
 
 
-@pytest.mark.slow
-def test_every_fire_on_the_rig_goes_to_the_fire_log(tmp_path):
-    settings = Settings(data_dir=tmp_path, token=TOKEN, run_jobs=False)
-    with TestClient(create_app(settings), base_url="http://127.0.0.1:8000") as api:
-        api.headers["Authorization"] = f"Bearer {TOKEN}"
+@pytest.fixture
+def armed(tmp_path):
+    """A dashboard on the twin (jobs left queued), its rig leased to the test and armed."""
+    with dashboard(tmp_path, TOKEN, run_jobs=False) as api:
         api.headers["X-Rig-Lease"] = api.post("/api/rig/lease", json={"holder": "lab"}).json()["lease_id"]
-        api.post("/api/rig/arm")
-        before = api.get("/api/rig").json()["pose"]
-        fired = api.post("/api/rig/fire", json={"leg": 2, "duration_s": 0.05}).json()
-        assert fired["fire"]["hit"] == "middle"
-        with api.app.state.factory.begin() as session:
-            [fire] = repository.fires_of(session, by_hand=True)
-        workspace = api.app.state.rig.rig.workspace
-        assert (fire.x0, fire.y0) == pytest.approx(workspace.to_sim(*before["middle"]))
-        assert (fire.x1, fire.y1) == pytest.approx(workspace.to_sim(*fired["state"]["pose"]["middle"]))
-        assert fire.leg == 2 and fire.on_time_s == 0.05
-        assert decompose([fire])["advance"][0] == pytest.approx(20.0)  # the thesis's step, in simulator units
+        assert api.post("/api/rig/arm").status_code == 200
+        yield api
+
+
+@pytest.mark.slow
+def test_every_fire_on_the_rig_goes_to_the_fire_log(armed):
+    api = armed
+    before = api.get("/api/rig").json()["pose"]
+    fired = api.post("/api/rig/fire", json={"leg": 2, "duration_s": 0.05}).json()
+    assert fired["fire"]["hit"] == "middle"
+    with api.app.state.factory.begin() as session:
+        [fire] = repository.fires_of(session, by_hand=True)
+    workspace = api.app.state.rig.rig.workspace
+    assert (fire.x0, fire.y0) == pytest.approx(workspace.to_sim(*before["middle"]))
+    assert (fire.x1, fire.y1) == pytest.approx(workspace.to_sim(*fired["state"]["pose"]["middle"]))
+    assert fire.leg == 2 and fire.on_time_s == 0.05
+    assert decompose([fire])["advance"][0] == pytest.approx(20.0)  # the thesis's step, in simulator units
 
 
 # -- the simulator on a motion model ---------------------------------------------------------
@@ -243,7 +246,7 @@ def test_training_and_evaluation_take_the_model_from_the_cli_and_the_spec(tmp_pa
         parse(TrainSpec, {"stage": 4, "steps": 1000, "model": {"legs": {}}})
     registry_config(EvaluateSpec(policy="greedy:30", model=model, episodes=100))
     drift_file = str(tmp_path / "drift.json")
-    done = run_lcn(
+    done = lcn_on(
         tmp_path / "data",
         "eval",
         "greedy:30",
@@ -277,56 +280,49 @@ def test_the_oracle_plans_for_any_model():
 
 # -- the identification job ------------------------------------------------------------------
 @pytest.mark.slow
-def test_an_identification_job_fits_the_fire_log_and_fires_given_and_the_api_shows_it(tmp_path):
+def test_an_identification_job_fits_the_fire_log_and_fires_given_and_the_api_shows_it(armed):
     from app.jobs.runner import JobRunner
 
-    settings = Settings(data_dir=tmp_path, token=TOKEN, run_jobs=False)
-    with TestClient(create_app(settings), base_url="http://127.0.0.1:8000") as api:
-        api.headers["Authorization"] = f"Bearer {TOKEN}"
-        api.headers["X-Rig-Lease"] = api.post("/api/rig/lease", json={"holder": "lab"}).json()["lease_id"]
-        api.post("/api/rig/arm")
-        for leg in (2, 2, 1):
-            assert api.post("/api/rig/fire", json={"leg": leg, "duration_s": 0.02}).status_code == 200
-        given = [vars(f) for f in simulated_fires(TRUTHS["weak left leg"], 120, np.random.default_rng(9))]
-        nothing = api.post("/api/identifications", json={})
-        assert nothing.status_code == 422 and "nothing to fit" in nothing.json()["message"]
-        bad = api.post("/api/identifications", json={"fires": [{**given[0], "leg": 5}]})
-        assert bad.status_code == 422 and bad.json()["fields"][0]["field"] == "fires.0.leg"
-        launched = api.post(
-            "/api/identifications", json={"by_hand": True, "fires": given, "name": "lab robot"}
-        )
-        assert launched.status_code == 202, launched.text
-        run_id = launched.json()["id"]
-        runner = JobRunner(
-            settings.model_copy(update={"run_jobs": True}), api.app.state.factory, poll_interval=0.2
-        )
-        assert runner.wait_for(run_id, ("succeeded", "failed"), timeout=HANG_S) == "succeeded"
-        body = api.get(f"/api/identifications/{run_id}").json()
-        assert body["run"]["kind"] == "identify" and body["request"]["fires_given"] == 120
-        assert body["report"]["fires"] == 123  # the three fired by hand, then the 120 given
-        assert body["report"]["legs"]["middle"]["advance"]["fires"] > 0
-        model = MotionModel.from_dict(body["model"])
-        assert model.middle.advance.kind == "normal"
-        # the fitted model is what a training launch takes
-        checked = api.post("/api/runs/validate", json={"stage": 4, "steps": 1000, "model": body["model"]})
-        assert checked.status_code == 200, checked.text
-        by_run = api.post("/api/runs/validate", json={"stage": 4, "steps": 1000, "model_run": run_id})
-        assert by_run.status_code == 200, by_run.text  # or named by the identification that fitted it
-        assert (
-            by_run.json()["resolved"]["curriculum"]["stages"][0]["motion"]["name"]
-            == f"identified (run {run_id})"
-        )
-        robust = {"stage": 4, "steps": 1000, "model_run": run_id, "model_samples": 6}
-        robust_check = api.post("/api/runs/validate", json=robust)
-        assert robust_check.status_code == 200, robust_check.text  # robots drawn from its intervals
-        assert len(robust_check.json()["resolved"]["curriculum"]["stages"][0]["motion"]["variants"]) == 6
-        alone = api.post("/api/runs/validate", json={"stage": 4, "model_samples": 6})
-        assert alone.status_code == 422 and alone.json()["fields"][0]["field"] == "model_samples"
-        both = api.post("/api/runs/validate", json={"stage": 4, "model": body["model"], "model_run": run_id})
-        assert both.status_code == 422 and both.json()["fields"][0]["field"] == "model_run"
-        assert api.post("/api/evaluations", json={"baseline": "greedy", "model_run": 999}).status_code == 404
-        listed = api.get("/api/identifications").json()
-        assert [item["id"] for item in listed["items"]] == [run_id]
+    api, settings = armed, armed.app.state.settings
+    for leg in (2, 2, 1):
+        assert api.post("/api/rig/fire", json={"leg": leg, "duration_s": 0.02}).status_code == 200
+    given = [vars(f) for f in simulated_fires(TRUTHS["weak left leg"], 120, np.random.default_rng(9))]
+    nothing = api.post("/api/identifications", json={})
+    assert nothing.status_code == 422 and "nothing to fit" in nothing.json()["message"]
+    bad = api.post("/api/identifications", json={"fires": [{**given[0], "leg": 5}]})
+    assert bad.status_code == 422 and bad.json()["fields"][0]["field"] == "fires.0.leg"
+    launched = api.post("/api/identifications", json={"by_hand": True, "fires": given, "name": "lab robot"})
+    assert launched.status_code == 202, launched.text
+    run_id = launched.json()["id"]
+    runner = JobRunner(
+        settings.model_copy(update={"run_jobs": True}), api.app.state.factory, poll_interval=0.2
+    )
+    assert runner.wait_for(run_id, ("succeeded", "failed"), timeout=HANG_S) == "succeeded"
+    body = api.get(f"/api/identifications/{run_id}").json()
+    assert body["run"]["kind"] == "identify" and body["request"]["fires_given"] == 120
+    assert body["report"]["fires"] == 123  # the three fired by hand, then the 120 given
+    assert body["report"]["legs"]["middle"]["advance"]["fires"] > 0
+    model = MotionModel.from_dict(body["model"])
+    assert model.middle.advance.kind == "normal"
+    # the fitted model is what a training launch takes
+    checked = api.post("/api/runs/validate", json={"stage": 4, "steps": 1000, "model": body["model"]})
+    assert checked.status_code == 200, checked.text
+    by_run = api.post("/api/runs/validate", json={"stage": 4, "steps": 1000, "model_run": run_id})
+    assert by_run.status_code == 200, by_run.text  # or named by the identification that fitted it
+    assert (
+        by_run.json()["resolved"]["curriculum"]["stages"][0]["motion"]["name"] == f"identified (run {run_id})"
+    )
+    robust = {"stage": 4, "steps": 1000, "model_run": run_id, "model_samples": 6}
+    robust_check = api.post("/api/runs/validate", json=robust)
+    assert robust_check.status_code == 200, robust_check.text  # robots drawn from its intervals
+    assert len(robust_check.json()["resolved"]["curriculum"]["stages"][0]["motion"]["variants"]) == 6
+    alone = api.post("/api/runs/validate", json={"stage": 4, "model_samples": 6})
+    assert alone.status_code == 422 and alone.json()["fields"][0]["field"] == "model_samples"
+    both = api.post("/api/runs/validate", json={"stage": 4, "model": body["model"], "model_run": run_id})
+    assert both.status_code == 422 and both.json()["fields"][0]["field"] == "model_run"
+    assert api.post("/api/evaluations", json={"baseline": "greedy", "model_run": 999}).status_code == 404
+    listed = api.get("/api/identifications").json()
+    assert [item["id"] for item in listed["items"]] == [run_id]
 
 
 @pytest.mark.slow

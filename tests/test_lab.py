@@ -214,14 +214,7 @@ def test_the_hardware_rig_calibrates_sees_and_fires_on_the_lab(lab_process, tmp_
 
     # 2. the rig LCN_RIG=hardware opens, from the settings lcn lab printed
     settings = Settings(
-        data_dir=tmp_path,
-        rig=lab_process["LCN_RIG"],
-        rig_x_port=lab_process["LCN_RIG_X_PORT"],
-        rig_y_port=lab_process["LCN_RIG_Y_PORT"],
-        laser=lab_process["LCN_LASER"],
-        laser_port=lab_process["LCN_LASER_PORT"],
-        camera=lab_process["LCN_CAMERA"],
-        calibration_file=calibration_file,
+        data_dir=tmp_path, calibration_file=calibration_file, **hardware_settings(lab_process)
     )
     rig = open_rig(settings)
     try:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -16,6 +14,7 @@ from app.db.engine import RegistryUnavailable, check_connection, make_engine, se
 from app.db.models import Base
 from lcn_core.rl import PRESETS, GreedyTurnPolicy, StopCriteria, Trainer, evaluate, record_trajectory
 from lcn_core.sim import make_config
+from tests.serving import run_lcn
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -178,18 +177,12 @@ def test_unreachable_database_gives_one_clear_error():
 @pytest.mark.slow
 def test_lcn_db_upgrade_creates_the_embedded_registry(tmp_path):
     env = {"LCN_DATA_DIR": str(tmp_path / "data"), "PATH": "/usr/bin:/bin"}
-    result = subprocess.run(
-        [sys.executable, "-m", "app.cli", "db", "upgrade"], cwd=REPO, env=env, capture_output=True, text=True
-    )
+    result = run_lcn("db", "upgrade", env=env)
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "data" / "registry.sqlite3").is_file()
     assert "at revision" in result.stdout
-    bad = subprocess.run(
-        [sys.executable, "-m", "app.cli", "db", "upgrade"],
-        cwd=REPO,
-        env={**env, "LCN_DATABASE_URL": "postgresql+psycopg://nobody@127.0.0.1:1/none"},
-        capture_output=True,
-        text=True,
+    bad = run_lcn(
+        "db", "upgrade", env={**env, "LCN_DATABASE_URL": "postgresql+psycopg://nobody@127.0.0.1:1/none"}
     )
     assert bad.returncode == 1
     assert "cannot be reached" in bad.stderr and "Traceback" not in bad.stderr

@@ -4,15 +4,13 @@ its settings, version, curves, evaluations beside the oracle's ceiling and recor
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from app.config import Settings
+from tests.serving import run_lcn
 from tests.test_api import TOKEN, client_for, wait_status
-from tests.waiting import HANG_S
 
 REPO = Path(__file__).resolve().parent.parent
 SHORT_TRAINING = {
@@ -72,19 +70,10 @@ def test_a_training_and_an_evaluation_report_with_curves_ceiling_and_episodes(ap
 
     env = {"LCN_DATA_DIR": str(tmp_path / "data"), "PATH": "/usr/bin:/bin"}
     out = tmp_path / "notebook.html"
-    done = subprocess.run(
-        [sys.executable, "-m", "app.cli", "report", str(trained), "--out", str(out)],
-        cwd=REPO,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=HANG_S,
-    )
+    done = run_lcn("report", trained, "--out", out, env=env)
     assert done.returncode == 0, done.stderr
     assert "self-contained" in done.stdout and out.read_text().startswith("<!doctype html>")
-    missing = subprocess.run(
-        [sys.executable, "-m", "app.cli", "report", "999"], cwd=REPO, env=env, capture_output=True, text=True
-    )
+    missing = run_lcn("report", "999", env=env)
     assert missing.returncode == 2 and "run: no run 999 in this registry" in missing.stderr
 
 

@@ -238,3 +238,14 @@ def test_a_deploy_run_is_recorded_cancellable_and_replayable(tmp_path):
             time.sleep(0.2)
         assert stopped["status"] == "cancelled"
         assert api.get("/api/rig").json()["interlock"] in ("armed", "disarmed")  # laser off, rig usable
+
+
+def test_the_twin_refuses_a_camera_calibration_in_words(api):
+    """The twin's synthetic camera is calibrated on its own grid: asking for a plate's calibration
+    (any of its options, as the API passes them) is a 409 that says so, and nothing is saved."""
+    lease = {"X-Rig-Lease": api.post("/api/rig/lease", json={"holder": "lab"}).json()["lease_id"]}
+    body = {"origin_x_mm": 20.0, "origin_y_mm": 15.0, "columns": 6, "rows": 5, "pitch_mm": 5.0, "frames": 2}
+    refused = api.post("/api/rig/camera/calibrate", json=body, headers=lease)
+    assert refused.status_code == 409, refused.text
+    assert "the simulated rig has no camera of its own to calibrate" in refused.json()["message"]
+    assert not (api.app.state.settings.data_dir / "calibration.json").exists()

@@ -10,17 +10,14 @@ from concurrent.futures import ThreadPoolExecutor
 import httpx
 import pytest
 
-from tests.serving import lcn_serve
+from tests.serving import served_module
 from tests.waiting import HANG_S
 
 TOKEN = "safety-token-0123456789abcdef"
 pytestmark = pytest.mark.slow
 
 
-@pytest.fixture(scope="module")
-def server(tmp_path_factory):
-    with lcn_serve(tmp_path_factory.mktemp("safety"), token=TOKEN, viser="false") as base:
-        yield base
+server = served_module("safety", TOKEN, viser="false")
 
 
 @pytest.fixture

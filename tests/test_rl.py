@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import os
 import subprocess
-import sys
 import tempfile
 from dataclasses import replace
 from pathlib import Path
@@ -41,10 +40,10 @@ from lcn_core.rl.networks import ThesisCritic
 from lcn_core.rl.trainer import Callback
 from lcn_core.sim import SwimmerEnv, make_config
 from lcn_core.sim.rewards import REWARD_PRESETS
+from tests.serving import LCN, run_lcn
 from tests.waiting import HANG_S
 
 REPO = Path(__file__).resolve().parent.parent
-LCN = [sys.executable, "-m", "app.cli"]
 DATA_DIR = tempfile.mkdtemp(prefix="lcn-test-data-")  # the registry these CLI runs record into
 CLI_ENV = {**os.environ, "LCN_DATA_DIR": DATA_DIR}
 
@@ -332,14 +331,14 @@ def test_periodic_evaluation_keeps_the_best(tmp_path):
 
 
 # -- command line --------------------------------------------------------------------------------
-def run_lcn(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([*LCN, *args], capture_output=True, text=True, cwd=REPO, env=CLI_ENV)
+def lcn(*args: str) -> subprocess.CompletedProcess:
+    return run_lcn(*args, env=CLI_ENV)
 
 
 @pytest.mark.slow
 def test_lcn_train_eval_and_oracle(tmp_path):
     out = tmp_path / "run"
-    trained = run_lcn(
+    trained = lcn(
         "train",
         "--stage",
         "1",
@@ -359,19 +358,19 @@ def test_lcn_train_eval_and_oracle(tmp_path):
     assert "final policy: success@20" in trained.stdout
     for name in ("policy_final.pt", "policy_best.pt", "checkpoint.pt", "history.csv", "summary.json"):
         assert (out / name).is_file(), name
-    evaluated = run_lcn(
+    evaluated = lcn(
         "eval", str(out / "policy_final.pt"), "--stage", "1", "--episodes", "100", "--max-steps", "20"
     )
     assert evaluated.returncode == 0, evaluated.stderr
     assert "success" in evaluated.stdout and "100" in evaluated.stdout
-    baseline = run_lcn("eval", "greedy:40", "--stage", "4", "--episodes", "2000", "--max-steps", "20", "50")
+    baseline = lcn("eval", "greedy:40", "--stage", "4", "--episodes", "2000", "--max-steps", "20", "50")
     assert baseline.returncode == 0 and baseline.stdout.count("greedy:40") == 2
-    oracle = run_lcn("oracle", "--stage", "2", "--episodes", "2000", "--out", str(tmp_path / "oracle.pt"))
+    oracle = lcn("oracle", "--stage", "2", "--episodes", "2000", "--out", str(tmp_path / "oracle.pt"))
     assert oracle.returncode == 0 and "success ceiling" in oracle.stdout
     assert isinstance(
         load_policy(tmp_path / "oracle.pt"), type(Oracle(OracleSpec(stage=2, horizon=2)).policy())
     )
-    resumed = run_lcn(
+    resumed = lcn(
         "train",
         "--stage",
         "1",
@@ -406,7 +405,7 @@ def test_lcn_train_eval_and_oracle(tmp_path):
 )
 @pytest.mark.slow
 def test_bad_training_and_eval_arguments_exit_2(args, message):
-    result = run_lcn(*args)
+    result = lcn(*args)
     assert result.returncode == 2, result.stdout
     assert message in result.stderr
 
@@ -415,7 +414,7 @@ def test_bad_training_and_eval_arguments_exit_2(args, message):
 def test_eval_rejects_a_checkpoint_with_exit_2(tmp_path):
     trainer = Trainer(SMALL_FAST, make_config(stage=1), seed=0)
     trainer.save_checkpoint(tmp_path / "checkpoint.pt")
-    result = run_lcn("eval", str(tmp_path / "checkpoint.pt"))
+    result = lcn("eval", str(tmp_path / "checkpoint.pt"))
     assert result.returncode == 2 and "training checkpoint" in result.stderr
 
 
@@ -438,7 +437,7 @@ def test_interrupted_training_resumes_to_the_same_result(tmp_path):
         "--final-eval-episodes",
         "1000",
     ]
-    straight = run_lcn(*args, "--out", str(tmp_path / "straight"))
+    straight = lcn(*args, "--out", str(tmp_path / "straight"))
     assert straight.returncode == 0, straight.stderr
     out = tmp_path / "interrupted"
     process = subprocess.Popen(
@@ -452,7 +451,7 @@ def test_interrupted_training_resumes_to_the_same_result(tmp_path):
     stdout, _ = process.communicate(timeout=HANG_S)
     assert process.returncode == 130, stdout
     assert "resume with --resume" in stdout and (out / "checkpoint.pt").is_file()
-    resumed = run_lcn(*args, "--out", str(out), "--resume", str(out / "checkpoint.pt"))
+    resumed = lcn(*args, "--out", str(out), "--resume", str(out / "checkpoint.pt"))
     assert resumed.returncode == 0, resumed.stderr
     a = load_policy(tmp_path / "straight" / "policy_final.pt").network.state_dict()
     b = load_policy(out / "policy_final.pt").network.state_dict()

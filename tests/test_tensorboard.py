@@ -7,8 +7,6 @@ tensorboardX's protobufs: what TensorBoard itself would read.
 from __future__ import annotations
 
 import struct
-import subprocess
-import sys
 from collections import defaultdict
 from pathlib import Path
 
@@ -16,13 +14,9 @@ import pytest
 from tensorboardX.proto import event_pb2
 
 from lcn_core.rl.tensorboard import EPISODE_SCALARS, EPISODES_PER_POINT
+from tests.serving import run_lcn
 
 REPO = Path(__file__).resolve().parent.parent
-LCN = [sys.executable, "-m", "app.cli"]
-
-
-def lcn(env: dict[str, str], *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([*LCN, *args], cwd=REPO, env=env, capture_output=True, text=True)
 
 
 def read_scalars(folder: Path) -> dict[str, list[tuple[int, float]]]:
@@ -57,7 +51,7 @@ def test_a_training_run_writes_its_curves_and_the_export_writes_the_same(tmp_pat
         "--final-eval-episodes",
         "500",
     ]
-    train = lcn(env, "train", "--preset", "thesis", "--stage", "1", *budget, "--quiet")
+    train = run_lcn("train", "--preset", "thesis", "--stage", "1", *budget, "--quiet", env=env)
     assert train.returncode == 0, train.stderr
     live = read_scalars(tmp_path / "data" / "runs" / "run-1" / "tensorboard")
     points = -(-episodes // EPISODES_PER_POINT)  # the last, partial bucket too
@@ -69,7 +63,7 @@ def test_a_training_run_writes_its_curves_and_the_export_writes_the_same(tmp_pat
     assert live["episode/loss"], "the loss curve is written once learning starts"
     assert len(live["evaluation/success_rate"]) >= 2  # periodic ones, and the stage's last
 
-    export = lcn(env, "export", "1", "--tensorboard", str(tmp_path / "exported"))
+    export = run_lcn("export", "1", "--tensorboard", tmp_path / "exported", env=env)
     assert export.returncode == 0, export.stderr
     assert (
         "registry: sqlite:///" in export.stderr and f"{episodes} episodes as {points} points" in export.stdout
@@ -83,7 +77,7 @@ def test_a_training_run_writes_its_curves_and_the_export_writes_the_same(tmp_pat
 
 def test_export_refuses_a_run_that_is_not_there(tmp_path):
     env = {"LCN_DATA_DIR": str(tmp_path), "PATH": "/usr/bin:/bin"}
-    done = lcn(env, "export", "7", "--tensorboard", str(tmp_path / "out"))
+    done = run_lcn("export", "7", "--tensorboard", tmp_path / "out", env=env)
     assert done.returncode == 2 and "registry: no registry at" in done.stderr  # none made either
     assert not (tmp_path / "registry.sqlite3").exists()
     assert not (tmp_path / "out").exists()

@@ -6,12 +6,12 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from app.api.artifact_files import identified_model, policy_file
-from app.api.deps import AppSettings, Index, PageLimit, PageOffset, Registry, RunId, Runner, visible_run
+from app.api.deps import AppSettings, Index, Registry, RunId, Runner, visible_run
 from app.api.errors import responses
 from app.api.schemas.evaluations import EvaluationLaunch, EvaluationOut
-from app.api.schemas.runs import EvaluationResultOut, RunOut, RunPage, TrajectoryOut
+from app.api.schemas.runs import EvaluationResultOut, RunOut, TrajectoryOut
 from app.api.trajectories import summaries, trajectory_out
-from app.api.views import run_out, run_page
+from app.api.views import run_out, serve_runs_of_kind
 from app.db import repository
 
 router = APIRouter(prefix="/api/evaluations", tags=["evaluations"], responses=responses(401, 422))
@@ -30,13 +30,7 @@ async def launch_evaluation(body: EvaluationLaunch, runner: Runner, settings: Ap
         return run_out(repository.get_run(session, run_id))
 
 
-@router.get("", response_model=RunPage)
-async def list_evaluations(
-    session: Registry,
-    limit: PageLimit = 50,
-    offset: PageOffset = 0,
-) -> RunPage:
-    return run_page(session, limit, offset, kind="evaluate")
+serve_runs_of_kind(router, "evaluate", "Evaluation runs, newest first.")
 
 
 @router.get("/{run_id}", response_model=EvaluationOut, responses=responses(404))

@@ -8,11 +8,11 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Query
 
-from app.api.deps import AppSettings, PageLimit, PageOffset, Registry, RunId, Runner, visible_run
+from app.api.deps import AppSettings, Registry, RunId, Runner, visible_run
 from app.api.errors import responses
 from app.api.schemas.identifications import FiresCsv, FiresRead, IdentificationLaunch, IdentificationOut
-from app.api.schemas.runs import RunOut, RunPage
-from app.api.views import run_out, run_page
+from app.api.schemas.runs import RunOut
+from app.api.views import run_out, serve_runs_of_kind
 from app.config import Settings
 from app.db import repository
 from app.jobs.identify import MODEL, REPORT
@@ -62,13 +62,7 @@ def identification_widths(
     return widths(fires)
 
 
-@router.get("", response_model=RunPage)
-async def list_identifications(
-    session: Registry,
-    limit: PageLimit = 50,
-    offset: PageOffset = 0,
-) -> RunPage:
-    return run_page(session, limit, offset, kind="identify")
+serve_runs_of_kind(router, "identify", "Identification runs, newest first.")
 
 
 def _read(settings: Settings, run_id: int, name: str) -> dict[str, Any] | None:

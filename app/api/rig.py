@@ -19,7 +19,7 @@ from fastapi import APIRouter, Header, Query, Response
 from starlette.concurrency import run_in_threadpool
 
 from app.api.artifact_files import identified_model, policy_file
-from app.api.deps import Actor, AppSettings, Factory, PageLimit, Registry, RigAfterBody, RigControl
+from app.api.deps import Actor, AppSettings, Factory, PageLimit, Registry, RigAfterBody, RigControl, RigSlot
 from app.api.errors import Conflict, Unavailable, responses
 from app.api.schemas.rig import (
     AuditOut,
@@ -58,27 +58,19 @@ Result = TypeVar("Result")
 
 
 def state_out(service: RigService) -> RigStateOut:
+    """The rig's state as the API shows it: the pose as a body, the lease, and every other field
+    of the schema as the rig's state has it."""
     state = service.state()
     lease = service.live_lease()
     live = lease is not None
-    return RigStateOut(
-        connected=True,
-        kind=state.kind,
-        interlock=state.interlock,
-        reason=state.reason,
-        armed=state.armed,
-        spot_mm=state.spot_mm,
-        motor_mm=state.motor_mm,
-        homed=state.homed,
-        pose=None if state.pose is None else state.pose.to_dict(),
-        fires=state.fires,
-        watchdog_trips=state.watchdog_trips,
-        commands=state.commands,
-        last_error=state.last_error,
-        events=state.events,
-        lease_holder=lease.holder if live else None,
-        lease_expires_in_s=lease.expires_in() if live else None,
-    )
+    shown = {
+        "connected": True,
+        "pose": None if state.pose is None else state.pose.to_dict(),
+        "lease_holder": lease.holder if live else None,
+        "lease_expires_in_s": lease.expires_in() if live else None,
+    }
+    rest = RigStateOut.model_fields.keys() - shown.keys()
+    return RigStateOut(**shown, **{name: getattr(state, name) for name in rest})
 
 
 async def controlling(call: Callable[..., Result], *arguments: Any) -> Result:
@@ -101,6 +93,15 @@ async def making_safe(service: RigService, call: Callable[[str], None], actor: s
 
 def reply(service: RigService, command: str, fire: FireOut | None = None) -> RigCommandOut:
     return RigCommandOut(command=command, status="ok", fire=fire, state=state_out(service))
+
+
+async def spot_moved(
+    slot: RigSlot, move: Callable[..., object], command: str, lease_id: str | None, actor: str, *to: float
+) -> RigCommandOut:
+    """The spot moved by ``move`` (a jog, a goto) on the rig in ``slot``, under the lease."""
+    service = slot.get()
+    await controlling(lambda *arguments: move(service, *arguments), lease_id, actor, *to)
+    return reply(service, command)
 
 
 @router.get("/legs", response_model=dict[int, str])
@@ -209,9 +210,7 @@ async def jog(
     body: JogRequest, slot: RigAfterBody, actor: Actor, lease_id: LeaseHeader = None
 ) -> RigCommandOut:
     """Move the laser spot by (dx, dy) mm in the workspace."""
-    service = slot.get()
-    await controlling(service.jog, lease_id, actor, body.dx_mm, body.dy_mm)
-    return reply(service, "jog")
+    return await spot_moved(slot, RigService.jog, "jog", lease_id, actor, body.dx_mm, body.dy_mm)
 
 
 @router.post("/jog/hold", response_model=JogHoldOut, responses=responses(409, 422, 503))
@@ -245,9 +244,7 @@ async def goto(
     body: GotoRequest, slot: RigAfterBody, actor: Actor, lease_id: LeaseHeader = None
 ) -> RigCommandOut:
     """Aim the laser spot at (x, y) mm in the workspace."""
-    service = slot.get()
-    await controlling(service.goto, lease_id, actor, body.x_mm, body.y_mm)
-    return reply(service, "goto")
+    return await spot_moved(slot, RigService.goto, "goto", lease_id, actor, body.x_mm, body.y_mm)
 
 
 @router.post("/fire", response_model=RigCommandOut)

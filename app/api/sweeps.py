@@ -3,11 +3,9 @@ that ranks the children."""
 
 from __future__ import annotations
 
-from typing import Annotated
+from fastapi import APIRouter
 
-from fastapi import APIRouter, Query
-
-from app.api.deps import Registry, RunId, Runner, visible_run
+from app.api.deps import PageLimit, PageOffset, Registry, RunId, Runner, visible_run
 from app.api.errors import responses
 from app.api.schemas.runs import RunPage, RunStatus
 from app.api.schemas.sweeps import SweepDetail, SweepLaunch
@@ -29,8 +27,8 @@ async def launch_sweep(body: SweepLaunch, runner: Runner) -> SweepDetail:
 async def list_sweeps(
     session: Registry,
     status: RunStatus | None = None,
-    limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    offset: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
+    limit: PageLimit = 50,
+    offset: PageOffset = 0,
 ) -> RunPage:
     """Newest first; a sweep's children are runs of kind ``train`` with its ``parent_id``."""
     return run_page(session, limit, offset, status=status, kind="sweep")

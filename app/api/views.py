@@ -8,6 +8,9 @@ from __future__ import annotations
 
 from typing import Any
 
+from fastapi import APIRouter
+
+from app.api.deps import PageLimit, PageOffset, Registry
 from app.api.schemas.runs import ArtifactOut, RunListItem, RunOut, RunPage
 from app.db import repository
 from app.db.models import Artifact, EpisodeMetric, Run
@@ -44,6 +47,17 @@ def run_page(session: Any, limit: int, offset: int, **filters: Any) -> RunPage:
     fires = repository.fire_counts(session, [r.id for r in items if r.kind == "deploy"])
     rows = [list_item(r, *figures.get(r.id, (None, None)), fires.get(r.id)) for r in items]
     return RunPage(items=rows, total=total, limit=limit, offset=offset)
+
+
+def serve_runs_of_kind(router: APIRouter, kind: str, about: str) -> None:
+    """``GET`` on ``router``'s own path: the runs of one ``kind``, newest first, a page at a time
+    (the list endpoint of each kind's router: evaluations, identifications)."""
+
+    async def listing(session: Registry, limit: PageLimit = 50, offset: PageOffset = 0) -> RunPage:
+        return run_page(session, limit, offset, kind=kind)
+
+    plural = router.prefix.rsplit("/", 1)[-1]
+    router.get("", response_model=RunPage, name=f"list_{plural}", description=about)(listing)
 
 
 def list_item(
