@@ -170,6 +170,11 @@ def test_a_sweep_runs_on_the_local_executor(tmp_path):
 
 
 # -- Ray ------------------------------------------------------------------------------------------
+# the Ray tests run on one test worker (scripts/test.sh hands out tests by group): each worker that
+# ran one started its own Ray instance, and three of them at once cost the suite half a minute
+ON_RAY = pytest.mark.xdist_group("ray")
+
+
 @pytest.fixture(scope="module")
 def ray_instance():
     """One real local Ray instance, with 2 CPUs, for this module's tests, started as the executor
@@ -191,6 +196,7 @@ def ray_runner(ray_instance, tmp_path, database_url):
         runner.executor.kill(run_id)
 
 
+@ON_RAY
 @pytest.mark.slow
 def test_a_sweep_of_four_runs_completes_on_ray(ray_runner, tmp_path):
     sweep_id = ray_runner.submit_sweep({"name": "on ray", "base": TINY, "grid": {"seed": [0, 1, 2, 3]}})
@@ -207,6 +213,7 @@ def test_a_sweep_of_four_runs_completes_on_ray(ray_runner, tmp_path):
     assert summary["counts"]["succeeded"] == 4 and [r["rank"] for r in summary["children"]] == [1, 2, 3, 4]
 
 
+@ON_RAY
 @pytest.mark.slow
 def test_ray_children_cancel_and_fail_alone(ray_runner):
     long = {"stage_overrides.0.episodes": 100_000, "checkpoint_every": 200}
@@ -268,6 +275,7 @@ def test_sweeps_through_the_api(tmp_path):
         assert client.get("/api/runs").json()["total"] == 0  # the sweep went with its children
 
 
+@ON_RAY
 @pytest.mark.slow
 def test_the_dashboard_runs_a_sweep_on_ray_when_configured(ray_instance, tmp_path):
     from tests.test_api import TOKEN, client_for
@@ -343,6 +351,7 @@ def _ray_task_pids() -> list[int]:
     return pids
 
 
+@ON_RAY
 @pytest.mark.slow
 def test_a_killed_ray_worker_fails_its_child_and_keeps_its_episodes(ray_runner):
     sweep_id = ray_runner.submit_sweep(
@@ -367,6 +376,7 @@ def test_a_killed_ray_worker_fails_its_child_and_keeps_its_episodes(ray_runner):
         assert repository.get_run(session, survivor).status == "succeeded"
 
 
+@ON_RAY
 @pytest.mark.slow
 def test_cancelling_a_ray_sweep_stops_its_running_children_and_drops_the_queued(ray_runner):
     long = {"stage_overrides.0.episodes": 100_000}
