@@ -1,7 +1,9 @@
 """How registry rows become API bodies: runs, pages of runs, artifacts, episodes, a run's summary.
 
 Not a router: the routers, the event stream and the viser panel all present runs the same way
-through these functions, so no router needs to import another.
+through these functions, so no router needs to import another. The one list endpoint that several
+routers share (a kind's runs, a page at a time) is added to the router that asks for it
+(:func:`serve_runs_of_kind`).
 """
 
 from __future__ import annotations
